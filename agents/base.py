@@ -1,0 +1,192 @@
+"""Planner and Policy interfaces, results, errors and the planner registry (DESIGN.md API).
+
+A *planner* maps (GridMap, start, goal) to a polyline of waypoints; every planner derives
+from :class:`BasePlanner`, which validates the query, times the call, scores the path with
+``disinfect_env.metrics`` and refuses to return a path that breaks the geometry rule.
+A *policy* is anything that acts in the env through SB3's ``predict`` signature, so one
+evaluation loop serves trackers, tabular agents and PPO alike.
+"""
+
+from __future__ import annotations
+
+import importlib
+import inspect
+import time
+from dataclasses import dataclass, field
+from typing import Any, ClassVar, Protocol, runtime_checkable
+
+import numpy as np
+
+from disinfect_env.geometry import path_is_valid
+from disinfect_env.maps import GridMap, Point
+from disinfect_env.metrics import count_turns, path_length
+
+
+class NoPathError(RuntimeError):
+    """The query has no collision-free solution (or the planner found none within budget)."""
+
+
+@dataclass
+class PlanResult:
+    """What every planner returns. ``waypoints`` (K, 2) world coords, first = start, last = goal."""
+
+    waypoints: np.ndarray
+    length: float
+    turns: int
+    plan_time_s: float
+    method: str = ""
+    info: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "method": self.method,
+            "waypoints": np.asarray(self.waypoints).tolist(),
+            "length": self.length,
+            "turns": self.turns,
+            "plan_time_s": self.plan_time_s,
+            "info": _jsonable(self.info),
+        }
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, np.generic):
+        return x.item()
+    return x
+
+
+@runtime_checkable
+class Planner(Protocol):
+    name: str
+
+    def plan(
+        self, grid: GridMap, start: Point | None = None, goal: Point | None = None
+    ) -> PlanResult: ...
+
+
+@runtime_checkable
+class Policy(Protocol):
+    """SB3's PolicyPredictor signature."""
+
+    def predict(
+        self,
+        observation: Any,
+        state: Any = None,
+        episode_start: Any = None,
+        deterministic: bool = True,
+    ) -> tuple[Any, Any]: ...
+
+
+class BasePlanner:
+    """Base class: subclasses set ``name``, take their parameters as keyword-only arguments
+    in ``__init__`` (calling ``super().__init__(seed=seed, clearance=clearance)``) and
+    implement ``_plan(grid, start, goal, rng) -> (waypoints, info)``.
+
+    ``grid_based`` planners put their waypoints at free cell centres (plus start and goal), so
+    none can beat ``optimal`` (DESIGN.md).
+    """
+
+    name: ClassVar[str] = ""
+    grid_based: ClassVar[bool] = True
+
+    def __init__(self, *, seed: int | None = None, clearance: float = 0.0) -> None:
+        if seed is not None and (not isinstance(seed, int | np.integer) or seed < 0):
+            raise ValueError(f"seed must be a non-negative int or None, got {seed!r}")
+        if not (np.isfinite(clearance) and clearance >= 0):
+            raise ValueError(f"clearance must be >= 0, got {clearance}")
+        self.seed = None if seed is None else int(seed)
+        self.clearance = float(clearance)
+
+    def params(self) -> dict[str, Any]:
+        """The constructor parameters of this instance (for result keys and logs)."""
+        sig = inspect.signature(type(self).__init__)
+        return {k: getattr(self, k) for k in sig.parameters if k != "self" and hasattr(self, k)}
+
+    def plan(
+        self, grid: GridMap, start: Point | None = None, goal: Point | None = None
+    ) -> PlanResult:
+        start, goal = grid.validate_query(start, goal, self.clearance)
+        rng = np.random.default_rng(self.seed)
+        t0 = time.perf_counter()
+        waypoints, info = self._plan(grid, start, goal, rng)
+        elapsed = time.perf_counter() - t0
+        wp = np.asarray(waypoints, dtype=float).reshape(-1, 2)
+        if not path_is_valid(wp, grid.boxes, start, goal, self.clearance):
+            raise RuntimeError(
+                f"{self.name} produced an invalid path (a bug); it is never returned"
+            )
+        return PlanResult(wp, path_length(wp), count_turns(wp), elapsed, self.name, dict(info))
+
+    def _plan(
+        self, grid: GridMap, start: Point, goal: Point, rng: np.random.Generator
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        raise NotImplementedError
+
+    def __repr__(self) -> str:
+        args = ", ".join(f"{k}={v!r}" for k, v in self.params().items())
+        return f"{type(self).__name__}({args})"
+
+
+# name -> module defining it (imported on first use, so `import agents` stays light)
+_MODULES: dict[str, str] = {
+    "csa": "agents.csa",
+    "pso": "agents.pso",
+    "nli-pso": "agents.pso",
+    "sa-pso": "agents.pso",
+    "prm": "agents.sampling",
+    "rrt*": "agents.sampling",
+    "dijkstra": "agents.grid_search",
+    "astar": "agents.grid_search",
+    "theta*": "agents.grid_search",
+    "optimal": "agents.grid_search",
+    "q-learning": "agents.qlearning",
+}
+_REGISTRY: dict[str, type[BasePlanner]] = {}
+
+
+def register(name: str):
+    """Class decorator adding a planner to the registry under ``name``."""
+
+    def deco(cls: type[BasePlanner]) -> type[BasePlanner]:
+        cls.name = name
+        _REGISTRY[name] = cls
+        return cls
+
+    return deco
+
+
+def planner_names() -> list[str]:
+    """Every planner name accepted by :func:`make_planner`."""
+    return list(_MODULES)
+
+
+def planner_class(name: str) -> type[BasePlanner]:
+    if name not in _MODULES:
+        raise ValueError(f"unknown planner {name!r}; valid: {', '.join(planner_names())}")
+    if name not in _REGISTRY:
+        importlib.import_module(_MODULES[name])
+    return _REGISTRY[name]
+
+
+def planner_params(name: str) -> list[str]:
+    """The keyword parameters planner ``name`` accepts."""
+    sig = inspect.signature(planner_class(name).__init__)
+    return [k for k in sig.parameters if k != "self"]
+
+
+def make_planner(name: str, seed: int | None = None, **params: Any) -> BasePlanner:
+    """Build a planner by name; an unknown parameter is a TypeError listing the valid ones."""
+    cls = planner_class(name)
+    valid = planner_params(name)
+    unknown = [k for k in params if k not in valid]
+    if unknown:
+        raise TypeError(
+            f"planner {name!r} got unknown parameter(s) {', '.join(map(repr, unknown))}; "
+            f"valid: {', '.join(valid)}"
+        )
+    return cls(seed=seed, **params)

@@ -1,0 +1,28 @@
+"""disinfect-nav simulation: grid maps, a pymunk world with lidar, a UV-C dose model and
+Gymnasium environments. Importing the package registers the environments:
+
+* ``DisinfectNav-v0``: continuous (v, omega) actions in [-1, 1]^2.
+* ``DisinfectNavDiscrete-v0``: a small discrete action set.
+
+Both are also reachable as ``gymnasium.make("disinfect_env:DisinfectNav-v0")``.
+"""
+
+from gymnasium.envs.registration import register, registry
+
+__version__ = "0.1.0"
+
+_ENVS = {
+    "DisinfectNav-v0": {"discrete": False},
+    "DisinfectNavDiscrete-v0": {"discrete": True},
+}
+
+for _id, _kwargs in _ENVS.items():
+    if _id not in registry:
+        register(
+            id=_id,
+            entry_point="disinfect_env.env:DisinfectNavEnv",
+            max_episode_steps=None,
+            kwargs=_kwargs,
+        )
+
+__all__ = ["__version__"]

@@ -1,0 +1,144 @@
+"""Segment / box geometry shared by planners, metrics and the env (DESIGN.md geometry rule).
+
+A straight segment is collision-free iff its distance to every closed obstacle square is
+greater than ``clearance`` (touching an edge or a corner is a collision at clearance 0).
+Obstacles are axis-aligned boxes ``[xmin, ymin, xmax, ymax]`` (``GridMap.boxes`` merges the
+obstacle cells and adds the map border).
+
+Distance from a segment to a box: 0 if they intersect (closed slab test, Liang & Barsky
+1984); otherwise the minimum of the endpoint-to-box distances and the corner-to-segment
+distances, which is exact for two disjoint convex polygons in the plane. Corner-to-segment
+distances use the cross product, so a segment through an integer corner from half-integer
+cell centres gives exactly 0 in floating point.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+_CHUNK = 1 << 21  # segment-box pairs per vectorised block (bounded memory)
+
+
+def points_distance(points: np.ndarray, boxes: np.ndarray) -> np.ndarray:
+    """Distance from each point (P, 2) to the nearest box (B, 4); 0 inside or on a box."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    bx = np.asarray(boxes, dtype=float).reshape(-1, 4)
+    if len(bx) == 0:
+        return np.full(len(pts), np.inf)
+    out = np.empty(len(pts))
+    step = max(1, _CHUNK // max(len(bx), 1))
+    for i in range(0, len(pts), step):
+        p = pts[i:i + step, None, :]
+        dx = np.maximum(np.maximum(bx[None, :, 0] - p[..., 0], p[..., 0] - bx[None, :, 2]), 0.0)
+        dy = np.maximum(np.maximum(bx[None, :, 1] - p[..., 1], p[..., 1] - bx[None, :, 3]), 0.0)
+        out[i:i + step] = np.hypot(dx, dy).min(axis=1)
+    return out
+
+
+def _pair_distances(p0: np.ndarray, p1: np.ndarray, bx: np.ndarray) -> np.ndarray:
+    """(S, B) distances between segments p0->p1 (S, 2) and boxes (B, 4)."""
+    a = p0[:, None, :]
+    d = (p1 - p0)[:, None, :]
+    lo = bx[None, :, :2]
+    hi = bx[None, :, 2:]
+    # closed slab intersection test
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t1 = (lo - a) / d
+        t2 = (hi - a) / d
+    tlo = np.minimum(t1, t2)
+    thi = np.maximum(t1, t2)
+    flat = d == 0.0
+    inside = (a >= lo) & (a <= hi)
+    tlo = np.where(flat, np.where(inside, -np.inf, np.inf), tlo)
+    thi = np.where(flat, np.where(inside, np.inf, -np.inf), thi)
+    t_in = np.maximum(np.maximum(tlo[..., 0], tlo[..., 1]), 0.0)
+    t_out = np.minimum(np.minimum(thi[..., 0], thi[..., 1]), 1.0)
+    hit = t_in <= t_out
+
+    def pt_box(p: np.ndarray) -> np.ndarray:
+        dx = np.maximum(np.maximum(lo[..., 0] - p[..., 0], p[..., 0] - hi[..., 0]), 0.0)
+        dy = np.maximum(np.maximum(lo[..., 1] - p[..., 1], p[..., 1] - hi[..., 1]), 0.0)
+        return np.hypot(dx, dy)
+
+    dist = np.minimum(pt_box(a), pt_box(p1[:, None, :]))
+    dd = (d * d).sum(-1)
+    length = np.sqrt(dd)
+    nz = dd > 0
+    for cx, cy in ((0, 1), (2, 1), (0, 3), (2, 3)):
+        qx = bx[None, :, cx] - a[..., 0]
+        qy = bx[None, :, cy] - a[..., 1]
+        dot = qx * d[..., 0] + qy * d[..., 1]
+        cross = np.abs(d[..., 0] * qy - d[..., 1] * qx)
+        interior = nz & (dot > 0) & (dot < dd)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            dc = np.where(interior, cross / length, np.inf)
+        dist = np.minimum(dist, dc)
+    return np.where(hit, 0.0, dist)
+
+
+def segment_distances(p0: np.ndarray, p1: np.ndarray, boxes: np.ndarray) -> np.ndarray:
+    """Distance of each segment p0[i] -> p1[i] to the nearest box; shape (S,)."""
+    a = np.asarray(p0, dtype=float).reshape(-1, 2)
+    b = np.asarray(p1, dtype=float).reshape(-1, 2)
+    if a.shape != b.shape:
+        raise ValueError(f"p0 and p1 differ in shape: {a.shape} vs {b.shape}")
+    bx = np.asarray(boxes, dtype=float).reshape(-1, 4)
+    if len(bx) == 0:
+        return np.full(len(a), np.inf)
+    out = np.empty(len(a))
+    step = max(1, _CHUNK // len(bx))
+    for i in range(0, len(a), step):
+        out[i:i + step] = _pair_distances(a[i:i + step], b[i:i + step], bx).min(axis=1)
+    return out
+
+
+def segments_free(
+    p0: np.ndarray, p1: np.ndarray, boxes: np.ndarray, clearance: float = 0.0
+) -> np.ndarray:
+    """Boolean (S,): True where segment i is farther than ``clearance`` from every box."""
+    return segment_distances(p0, p1, boxes) > clearance
+
+
+def polyline_distance(points: np.ndarray, boxes: np.ndarray) -> float:
+    """Minimum distance from a polyline (N, 2) to the boxes (a single point: point distance)."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    if len(pts) == 0:
+        raise ValueError("empty polyline")
+    if len(pts) == 1:
+        return float(points_distance(pts, boxes)[0])
+    return float(segment_distances(pts[:-1], pts[1:], boxes).min())
+
+
+def polyline_free(points: np.ndarray, boxes: np.ndarray, clearance: float = 0.0) -> bool:
+    """True iff every segment of the polyline is collision-free under the geometry rule."""
+    return polyline_distance(points, boxes) > clearance
+
+
+def path_is_valid(
+    points: np.ndarray,
+    boxes: np.ndarray,
+    start: tuple[float, float],
+    goal: tuple[float, float],
+    clearance: float = 0.0,
+) -> bool:
+    """DESIGN.md: valid iff it starts at ``start``, ends at ``goal`` and every segment is free."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    if len(pts) < 2:
+        return False
+    if not (np.allclose(pts[0], start, atol=1e-9) and np.allclose(pts[-1], goal, atol=1e-9)):
+        return False
+    return polyline_free(pts, boxes, clearance)
+
+
+def line_of_sight(
+    boxes: np.ndarray, a: tuple[float, float], b: tuple[float, float], clearance: float = 0.0
+) -> bool:
+    """True iff the segment a -> b is collision-free (boxes far from its bounding box skipped)."""
+    bx = np.asarray(boxes, dtype=float).reshape(-1, 4)
+    x0, x1 = sorted((a[0], b[0]))
+    y0, y1 = sorted((a[1], b[1]))
+    m = clearance
+    near = (bx[:, 0] <= x1 + m) & (bx[:, 2] >= x0 - m) & (bx[:, 1] <= y1 + m) & (bx[:, 3] >= y0 - m)
+    if not near.any():
+        return True
+    return bool(segments_free(np.array([a]), np.array([b]), bx[near], clearance)[0])

@@ -1,0 +1,693 @@
+"""Grid maps: occupancy, start/goal, file formats, built-in maps, generators, inflation.
+
+Coordinates (DESIGN.md): ``occupancy[row, col]`` is int8 with 1 = obstacle, 0 = free.
+Cell (row r, col c) covers x in [c, c+1], y in [r, r+1]; one world unit is one cell and
+``cell_size`` (metres per cell) converts to SI. Cell centres are (c + 0.5, r + 0.5).
+Text maps list row 0 (y in [0, 1]) on their first line; plots draw row 0 at the bottom.
+
+Formats
+-------
+* Text (``.txt``): one row per line; ``0``/``.`` free, ``1``/``#``/``@`` obstacle,
+  ``S`` start cell, ``T`` target cell. Cells may be separated by single spaces or commas;
+  blank lines are ignored.
+* MovingAI ``.map`` (``type``/``height``/``width``/``map`` header; ``.``, ``G``, ``S`` free,
+  ``@``, ``O``, ``T``, ``W`` blocked) and ``.scen`` start/goal lists (Sturtevant 2012,
+  "Benchmarks for Grid-Based Pathfinding"). The first map row is y = 0 here too.
+
+Every format error is a :class:`MapFormatError` (a ``ValueError``) naming file, line, column.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+from scipy import ndimage
+
+Point = tuple[float, float]
+
+_FREE = {"0", "."}
+_BLOCKED = {"1", "#", "@"}
+_MOVINGAI_FREE = {".", "G", "S"}
+_MOVINGAI_BLOCKED = {"@", "O", "T", "W"}
+_FOUR = np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], dtype=bool)
+
+
+class MapFormatError(ValueError):
+    """A map file that cannot be parsed; the message names file, line and column."""
+
+    def __init__(self, source: str, line: int | None, column: int | None, message: str):
+        where = str(source)
+        if line is not None:
+            where += f", line {line}"
+        if column is not None:
+            where += f", column {column}"
+        super().__init__(f"{where}: {message}")
+        self.source = str(source)
+        self.line = line
+        self.column = column
+
+
+@dataclass(frozen=True, eq=False)
+class GridMap:
+    """An occupancy grid with optional start and goal points (world coordinates).
+
+    Build one with :meth:`from_array`, :func:`load_map` or :func:`builtin_maps`.
+    The occupancy array is stored read-only; a GridMap is immutable and picklable.
+    """
+
+    occupancy: np.ndarray
+    start: Point | None = None
+    goal: Point | None = None
+    cell_size: float = 0.5
+    name: str = ""
+    _cache: dict = field(default_factory=dict, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        occ = np.asarray(self.occupancy)
+        if occ.ndim != 2 or occ.shape[0] < 1 or occ.shape[1] < 1:
+            raise ValueError(f"occupancy must be a non-empty 2-D array, got shape {occ.shape}")
+        if not np.isin(occ, (0, 1)).all():
+            raise ValueError("occupancy must contain only 0 (free) and 1 (obstacle)")
+        occ = np.ascontiguousarray(occ, dtype=np.int8).copy()
+        occ.setflags(write=False)
+        object.__setattr__(self, "occupancy", occ)
+        if not (np.isfinite(self.cell_size) and self.cell_size > 0):
+            raise ValueError(f"cell_size must be a positive number of metres, got {self.cell_size}")
+        for label in ("start", "goal"):
+            p = getattr(self, label)
+            if p is not None:
+                p = _as_point(p, label)
+                object.__setattr__(self, label, p)
+                self.check_point(p, label)
+
+    # ----------------------------------------------------------------- constructors
+    @classmethod
+    def from_array(
+        cls,
+        occupancy: np.ndarray | Sequence[Sequence[int]],
+        start: Point | None = None,
+        goal: Point | None = None,
+        cell_size: float = 0.5,
+        name: str = "",
+    ) -> GridMap:
+        """Wrap a 0/1 array (row 0 = y in [0, 1]); start/goal are world points (x, y)."""
+        return cls(np.asarray(occupancy), start, goal, cell_size, name)
+
+    def replace(self, **changes) -> GridMap:
+        """A copy with some fields changed (start, goal, name, cell_size, occupancy)."""
+        kw = dict(
+            occupancy=self.occupancy,
+            start=self.start,
+            goal=self.goal,
+            cell_size=self.cell_size,
+            name=self.name,
+        )
+        kw.update(changes)
+        return GridMap(**kw)
+
+    # ----------------------------------------------------------------- basic properties
+    @property
+    def height(self) -> int:
+        return int(self.occupancy.shape[0])
+
+    @property
+    def width(self) -> int:
+        return int(self.occupancy.shape[1])
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return (self.height, self.width)
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, GridMap):
+            return NotImplemented
+        return self.content_hash() == other.content_hash()
+
+    def __hash__(self) -> int:
+        return hash(self.content_hash())
+
+    def __getstate__(self) -> dict:
+        return {k: getattr(self, k) for k in ("occupancy", "start", "goal", "cell_size", "name")}
+
+    def __setstate__(self, state: dict) -> None:
+        for k, v in state.items():
+            object.__setattr__(self, k, v)
+        object.__setattr__(self, "_cache", {})
+
+    def content_hash(self) -> str:
+        """SHA-256 of occupancy, start, goal and cell size (the name does not count)."""
+        h = self._cache.get("hash")
+        if h is None:
+            m = hashlib.sha256()
+            m.update(np.asarray(self.shape, dtype=np.int64).tobytes())
+            m.update(self.occupancy.tobytes())
+            m.update(repr((self.start, self.goal, float(self.cell_size))).encode())
+            h = m.hexdigest()
+            self._cache["hash"] = h
+        return h
+
+    # ----------------------------------------------------------------- cells and points
+    def cell_of(self, point: Point) -> tuple[int, int]:
+        """(row, col) of the cell holding a point (half-open cells, closed at the far edge)."""
+        x, y = point
+        c = min(int(np.floor(x)), self.width - 1)
+        r = min(int(np.floor(y)), self.height - 1)
+        return r, c
+
+    @staticmethod
+    def cell_center(row: int, col: int) -> Point:
+        return (col + 0.5, row + 0.5)
+
+    def in_bounds(self, point: Point) -> bool:
+        x, y = point
+        return 0.0 <= x <= self.width and 0.0 <= y <= self.height
+
+    def free_cells(self) -> np.ndarray:
+        """(K, 2) int array of (row, col) of the free cells, row-major order."""
+        return np.argwhere(self.occupancy == 0)
+
+    def free_centers(self) -> np.ndarray:
+        """(K, 2) float array of the free cells' centres (x, y), row-major order."""
+        rc = self.free_cells()
+        return np.column_stack([rc[:, 1] + 0.5, rc[:, 0] + 0.5]).astype(float)
+
+    @property
+    def boxes(self) -> np.ndarray:
+        """Obstacles as few axis-aligned rectangles [xmin, ymin, xmax, ymax] plus the border.
+
+        The obstacle cells are merged into maximal horizontal runs, then runs of equal span in
+        consecutive rows are stacked; the union equals the union of the obstacle squares, so
+        distances to these boxes are distances to the obstacle squares. Four unit-thick walls
+        just outside the map close it.
+        """
+        b = self._cache.get("boxes")
+        if b is None:
+            rects = merge_rectangles(self.occupancy)
+            w, h = float(self.width), float(self.height)
+            border = np.array(
+                [
+                    [-1.0, -1.0, w + 1.0, 0.0],
+                    [-1.0, h, w + 1.0, h + 1.0],
+                    [-1.0, 0.0, 0.0, h],
+                    [w, 0.0, w + 1.0, h],
+                ]
+            )
+            b = np.vstack([rects, border]) if len(rects) else border
+            b.setflags(write=False)
+            self._cache["boxes"] = b
+        return b
+
+    @property
+    def obstacle_rects(self) -> np.ndarray:
+        """The merged obstacle rectangles alone (no border), (R, 4)."""
+        return self.boxes[:-4]
+
+    def check_point(self, point: Point, label: str = "point", clearance: float = 0.0) -> None:
+        """Raise ValueError saying why a start/goal point is unusable, else return None."""
+        x, y = _as_point(point, label)
+        if not self.in_bounds((x, y)):
+            raise ValueError(
+                f"{label} ({x:g}, {y:g}) is off the map "
+                f"(x must be in [0, {self.width}], y in [0, {self.height}])"
+            )
+        r, c = self.cell_of((x, y))
+        from disinfect_env.geometry import points_distance
+
+        d = float(points_distance(np.array([[x, y]]), self.boxes)[0])
+        if self.occupancy[r, c] == 1 or d <= 0.0:
+            raise ValueError(
+                f"{label} ({x:g}, {y:g}) lies inside or on an obstacle (cell row {r}, col {c})"
+            )
+        if d <= clearance:
+            raise ValueError(
+                f"{label} ({x:g}, {y:g}) is {d:.3g} from an obstacle, not more than the "
+                f"clearance {clearance:g}"
+            )
+
+    # ----------------------------------------------------------------- connectivity
+    def components(self) -> np.ndarray:
+        """Label array of 4-connected free regions (0 = obstacle).
+
+        With clearance < 0.5 this is exactly the connectivity of the open free space under the
+        geometry rule: two free cells that share only a corner cannot be crossed between
+        (touching a corner is a collision) and every pair of edge-adjacent free centres is
+        joined by a segment 0.5 away from all obstacles.
+        """
+        lab = self._cache.get("components")
+        if lab is None:
+            lab, _ = ndimage.label(self.occupancy == 0, structure=_FOUR)
+            lab.setflags(write=False)
+            self._cache["components"] = lab
+        return lab
+
+    def is_reachable(self, start: Point | None = None, goal: Point | None = None) -> bool:
+        """True iff goal can be reached from start through free space (clearance < 0.5)."""
+        start = self.start if start is None else start
+        goal = self.goal if goal is None else goal
+        if start is None or goal is None:
+            raise ValueError("is_reachable needs a start and a goal")
+        lab = self.components()
+        a = lab[self.cell_of(start)]
+        b = lab[self.cell_of(goal)]
+        return bool(a != 0 and a == b)
+
+    def validate_query(
+        self, start: Point | None = None, goal: Point | None = None, clearance: float = 0.0
+    ) -> tuple[Point, Point]:
+        """Resolve start/goal (defaults from the map) and raise ValueError on a bad one."""
+        start = self.start if start is None else start
+        goal = self.goal if goal is None else goal
+        if start is None:
+            raise ValueError("no start given and the map has none")
+        if goal is None:
+            raise ValueError("no goal given and the map has none")
+        start = _as_point(start, "start")
+        goal = _as_point(goal, "goal")
+        self.check_point(start, "start", clearance)
+        self.check_point(goal, "goal", clearance)
+        return start, goal
+
+    def check_reachable(self, start: Point | None = None, goal: Point | None = None) -> None:
+        """validate_query, then ValueError if the goal is unreachable from the start."""
+        start, goal = self.validate_query(start, goal)
+        if not self.is_reachable(start, goal):
+            raise ValueError(
+                f"goal ({goal[0]:g}, {goal[1]:g}) is not reachable from start "
+                f"({start[0]:g}, {start[1]:g})"
+            )
+
+    # ----------------------------------------------------------------- transforms
+    def inflate(self, radius: float) -> GridMap:
+        """Block every free cell whose centre lies within ``radius`` of an obstacle square.
+
+        The map border counts as an obstacle. Start and goal are kept if still free, else
+        dropped (set to None).
+        """
+        if not (np.isfinite(radius) and radius >= 0):
+            raise ValueError(f"inflation radius must be >= 0, got {radius}")
+        if radius == 0:
+            return self
+        k = int(np.ceil(radius + 0.5))
+        off = np.arange(-k, k + 1)
+        dr, dc = np.meshgrid(off, off, indexing="ij")
+        # distance from a cell centre to the square offset by (dr, dc) cells
+        gap = np.hypot(np.maximum(np.abs(dr) - 0.5, 0), np.maximum(np.abs(dc) - 0.5, 0))
+        footprint = gap <= radius
+        padded = np.pad(self.occupancy == 1, k, constant_values=True)
+        grown = ndimage.binary_dilation(padded, structure=footprint)[k:-k, k:-k]
+        occ = grown.astype(np.int8)
+        def keep(p: Point | None) -> Point | None:
+            return p if p is not None and occ[self.cell_of(p)] == 0 else None
+
+        start, goal = keep(self.start), keep(self.goal)
+        return GridMap(occ, start, goal, self.cell_size, self.name + f"+inflate{radius:g}")
+
+    # ----------------------------------------------------------------- output
+    def to_text(self) -> str:
+        """The map in the text format (row 0 first)."""
+        chars = np.where(self.occupancy == 1, "#", ".").astype("<U1")
+        for p, ch in ((self.start, "S"), (self.goal, "T")):
+            if p is not None:
+                chars[self.cell_of(p)] = ch
+        return "\n".join("".join(row) for row in chars) + "\n"
+
+
+def _as_point(p: object, label: str) -> Point:
+    try:
+        arr = np.asarray(p, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise ValueError(f"{label} must be a pair of numbers (x, y), got {p!r}") from None
+    if arr.shape != (2,) or not np.isfinite(arr).all():
+        raise ValueError(f"{label} must be a pair of finite numbers (x, y), got {p!r}")
+    return (float(arr[0]), float(arr[1]))
+
+
+def merge_rectangles(occupancy: np.ndarray) -> np.ndarray:
+    """Cover the obstacle cells with few disjoint rectangles, (R, 4) [xmin, ymin, xmax, ymax].
+
+    Greedy: horizontal runs per row, extended upwards while the next row has the same run.
+    """
+    occ = np.asarray(occupancy) == 1
+    h, w = occ.shape
+    used = np.zeros_like(occ)
+    rects = []
+    for r in range(h):
+        row = occ[r] & ~used[r]
+        c = 0
+        while c < w:
+            if not row[c]:
+                c += 1
+                continue
+            c1 = c
+            while c1 < w and row[c1]:
+                c1 += 1
+            r1 = r + 1
+            while r1 < h and occ[r1, c:c1].all() and not used[r1, c:c1].any():
+                r1 += 1
+            used[r:r1, c:c1] = True
+            rects.append((float(c), float(r), float(c1), float(r1)))
+            c = c1
+    return np.array(rects, dtype=float).reshape(-1, 4)
+
+
+# --------------------------------------------------------------------------- parsing
+def parse_text_map(text: str, source: str = "<string>", cell_size: float = 0.5) -> GridMap:
+    """Parse the text format (see module docstring)."""
+    rows: list[list[int]] = []
+    starts: list[tuple[int, int, int, int]] = []  # (row, col, line, column)
+    goals: list[tuple[int, int, int, int]] = []
+    width = None
+    for lineno, raw in enumerate(text.splitlines(), start=1):
+        line = raw.rstrip("\r\n")
+        if not line.strip():
+            continue
+        cells: list[tuple[str, int]] = []  # (char, 1-based column)
+        sep = "," if "," in line else (" " if " " in line.strip() else None)
+        if sep is None:
+            stripped = line.rstrip()
+            lead = len(stripped) - len(stripped.lstrip())
+            if lead:
+                raise MapFormatError(source, lineno, 1, "leading white space in a row")
+            cells = [(ch, i + 1) for i, ch in enumerate(stripped)]
+        else:
+            col = 1
+            tokens = line.rstrip().split(sep)
+            for tok in tokens:
+                t = tok.strip() if sep == "," else tok
+                if len(t) != 1:
+                    what = "an empty cell" if not t else f"{t!r} (one character per cell)"
+                    raise MapFormatError(source, lineno, col, f"expected one cell, found {what}")
+                cells.append((t, col + (len(tok) - len(tok.lstrip()) if sep == "," else 0)))
+                col += len(tok) + 1
+        r = len(rows)
+        values = []
+        for c, (ch, column) in enumerate(cells):
+            if ch in _FREE:
+                values.append(0)
+            elif ch in _BLOCKED:
+                values.append(1)
+            elif ch == "S":
+                values.append(0)
+                starts.append((r, c, lineno, column))
+            elif ch == "T":
+                values.append(0)
+                goals.append((r, c, lineno, column))
+            else:
+                raise MapFormatError(
+                    source, lineno, column, f"unknown cell character {ch!r} (use 0 . 1 # @ S T)"
+                )
+        if width is None:
+            width = len(values)
+        elif len(values) != width:
+            raise MapFormatError(
+                source, lineno, None, f"row has {len(values)} cells, the first row has {width}"
+            )
+        rows.append(values)
+    if not rows:
+        raise MapFormatError(source, None, None, "the map is empty")
+    for label, found in (("S (start)", starts), ("T (target)", goals)):
+        if len(found) > 1:
+            _, _, ln, col = found[1]
+            raise MapFormatError(source, ln, col, f"more than one {label} cell")
+    start = GridMap.cell_center(*starts[0][:2]) if starts else None
+    goal = GridMap.cell_center(*goals[0][:2]) if goals else None
+    name = Path(source).stem if source != "<string>" else ""
+    return GridMap(np.array(rows, dtype=np.int8), start, goal, cell_size, name)
+
+
+def parse_movingai_map(text: str, source: str = "<string>", cell_size: float = 0.5) -> GridMap:
+    """Parse a MovingAI ``.map`` file (first map row is y = 0)."""
+    lines = text.splitlines()
+    header: dict[str, str] = {}
+    i = 0
+    while i < len(lines):
+        line = lines[i].strip()
+        i += 1
+        if not line:
+            continue
+        if line.lower() == "map":
+            break
+        parts = line.split()
+        if len(parts) != 2 or parts[0].lower() not in ("type", "height", "width"):
+            raise MapFormatError(source, i, 1, f"unexpected header line {line!r}")
+        header[parts[0].lower()] = parts[1]
+    else:
+        raise MapFormatError(source, None, None, "no 'map' line: not a MovingAI .map file")
+    for key in ("height", "width"):
+        if key not in header:
+            raise MapFormatError(source, None, None, f"header has no '{key}'")
+        if not header[key].isdigit() or int(header[key]) < 1:
+            raise MapFormatError(source, None, None, f"bad {key} {header[key]!r}")
+    h, w = int(header["height"]), int(header["width"])
+    rows = []
+    for j in range(i, len(lines)):
+        line = lines[j].rstrip("\r\n")
+        if not line.strip():
+            continue
+        if len(line) != w:
+            raise MapFormatError(source, j + 1, None, f"row has {len(line)} cells, width is {w}")
+        vals = []
+        for c, ch in enumerate(line):
+            if ch in _MOVINGAI_FREE:
+                vals.append(0)
+            elif ch in _MOVINGAI_BLOCKED:
+                vals.append(1)
+            else:
+                raise MapFormatError(source, j + 1, c + 1, f"unknown terrain {ch!r}")
+        rows.append(vals)
+    if len(rows) != h:
+        raise MapFormatError(source, None, None, f"found {len(rows)} rows, header says {h}")
+    name = Path(source).stem if source != "<string>" else ""
+    return GridMap(np.array(rows, dtype=np.int8), None, None, cell_size, name)
+
+
+def load_scen(path: str | os.PathLike) -> list[tuple[Point, Point, float]]:
+    """Read a MovingAI ``.scen`` file: a list of (start, goal, optimal_length) in world coords.
+
+    MovingAI cells are integers (x = column, y = row); they become cell centres here.
+    """
+    path = Path(path)
+    out = []
+    lines = path.read_text().splitlines()
+    for n, line in enumerate(lines, start=1):
+        s = line.strip()
+        if not s or s.lower().startswith("version"):
+            continue
+        parts = s.split()
+        if len(parts) < 9:
+            raise MapFormatError(str(path), n, None, f"expected 9 fields, found {len(parts)}")
+        try:
+            sx, sy, gx, gy = (int(v) for v in parts[4:8])
+            opt = float(parts[8])
+        except ValueError:
+            raise MapFormatError(str(path), n, None, "start/goal must be integers") from None
+        out.append(((sx + 0.5, sy + 0.5), (gx + 0.5, gy + 0.5), opt))
+    if not out:
+        raise MapFormatError(str(path), None, None, "no scenarios in file")
+    return out
+
+
+def load_map(path: str | os.PathLike, cell_size: float = 0.5) -> GridMap:
+    """Load a ``.txt`` or MovingAI ``.map`` file."""
+    p = Path(path)
+    if not p.exists():
+        raise FileNotFoundError(f"map file not found: {p}")
+    text = p.read_text()
+    if p.suffix.lower() == ".map":
+        return parse_movingai_map(text, str(p), cell_size)
+    return parse_text_map(text, str(p), cell_size)
+
+
+# --------------------------------------------------------------------------- built-ins
+BUILTIN_NAMES = ("paper20", "rooms30")
+
+
+@functools.cache
+def _builtin(name: str) -> GridMap:
+    text = resources.files("disinfect_env").joinpath("data").joinpath(f"{name}.txt").read_text()
+    return parse_text_map(text, f"{name}.txt").replace(name=name)
+
+
+def builtin_maps() -> dict[str, GridMap]:
+    """The built-in maps by name: ``paper20`` (20x20 blocks, after the paper's Fig. 4) and
+    ``rooms30`` (30x30 rooms with walls, doors and furniture, after its Fig. 6)."""
+    return {n: _builtin(n) for n in BUILTIN_NAMES}
+
+
+def get_map(name_or_path: str | os.PathLike | GridMap) -> GridMap:
+    """A built-in map by name, a map file by path, or a GridMap as it is."""
+    if isinstance(name_or_path, GridMap):
+        return name_or_path
+    s = str(name_or_path)
+    if s in BUILTIN_NAMES:
+        return _builtin(s)
+    if os.path.exists(s):
+        return load_map(s)
+    raise ValueError(
+        f"unknown map {s!r}: not a built-in ({', '.join(BUILTIN_NAMES)}) and no such file"
+    )
+
+
+# --------------------------------------------------------------------------- generators
+def _with_endpoints(occ: np.ndarray, rng: np.random.Generator, name: str,
+                    start: Point | None, goal: Point | None, cell_size: float) -> GridMap:
+    """Attach start/goal (given, or drawn as a far-apart reachable pair) to an occupancy."""
+    grid = GridMap(occ, None, None, cell_size, name)
+    if start is not None and goal is not None:
+        occ = occ.copy()
+        for p in (start, goal):
+            occ[grid.cell_of(p)] = 0
+        grid = GridMap(occ, None, None, cell_size, name)
+        return grid.replace(start=start, goal=goal)
+    s, g = random_query(grid, rng)
+    return grid.replace(start=s, goal=g)
+
+
+def random_query(
+    grid: GridMap, rng: np.random.Generator, min_distance: float | None = None
+) -> tuple[Point, Point]:
+    """Draw a reachable (start, goal) pair of free cell centres from ``rng``.
+
+    Both lie in the largest free region; the goal is at least ``min_distance`` (default: a
+    third of the map diagonal, relaxed if impossible) from the start.
+    """
+    lab = grid.components()
+    if lab.max() == 0:
+        raise ValueError("the map has no free cell")
+    sizes = np.bincount(lab.ravel())
+    sizes[0] = 0
+    big = int(np.argmax(sizes))
+    cells = np.argwhere(lab == big)
+    if len(cells) < 2:
+        raise ValueError("the map has no two connected free cells")
+    if min_distance is None:
+        min_distance = np.hypot(grid.width, grid.height) / 3
+    a = cells[rng.integers(len(cells))]
+    d = np.hypot(*(cells - a).T)
+    far = cells[d >= min_distance]
+    pool = far if len(far) else cells[d == d.max()]
+    b = pool[rng.integers(len(pool))]
+    return GridMap.cell_center(*a), GridMap.cell_center(*b)
+
+
+def random_blocks(
+    height: int = 20,
+    width: int = 20,
+    density: float = 0.25,
+    rng: np.random.Generator | None = None,
+    max_block: int = 4,
+    start: Point | None = None,
+    goal: Point | None = None,
+    cell_size: float = 0.5,
+) -> GridMap:
+    """Random rectangular blocks (1..max_block cells a side) until ``density`` is reached.
+
+    With ``start``/``goal`` given those cells are kept free (the query may be unreachable);
+    otherwise a reachable pair is drawn. Deterministic for a given ``rng`` state.
+    """
+    if not 0.0 <= density < 1.0:
+        raise ValueError(f"density must be in [0, 1), got {density}")
+    if height < 2 or width < 2:
+        raise ValueError("a map needs at least 2 x 2 cells")
+    rng = np.random.default_rng(0) if rng is None else rng
+    occ = np.zeros((height, width), dtype=np.int8)
+    target = density * height * width
+    while occ.sum() < target:
+        bh, bw = rng.integers(1, max_block + 1, size=2)
+        r = rng.integers(0, height - bh + 1)
+        c = rng.integers(0, width - bw + 1)
+        occ[r:r + bh, c:c + bw] = 1
+    return _with_endpoints(occ, rng, f"blocks{height}x{width}", start, goal, cell_size)
+
+
+def rooms(
+    height: int = 30,
+    width: int = 30,
+    rng: np.random.Generator | None = None,
+    room: int = 10,
+    door: int = 2,
+    furniture: float = 0.08,
+    cell_size: float = 0.5,
+) -> GridMap:
+    """Rooms of about ``room`` cells joined by doors ``door`` cells wide, with furniture."""
+    rng = np.random.default_rng(0) if rng is None else rng
+    if room < door + 3:
+        raise ValueError("room must be at least door + 3 cells")
+    occ = np.zeros((height, width), dtype=np.int8)
+    walls_r = list(range(room, height - 2, room))
+    walls_c = list(range(room, width - 2, room))
+    for r in walls_r:
+        occ[r, :] = 1
+    for c in walls_c:
+        occ[:, c] = 1
+    # one door in each wall segment between crossings
+    rb = [-1, *walls_r, height]
+    cb = [-1, *walls_c, width]
+    for r in walls_r:
+        for c0, c1 in zip(cb[:-1], cb[1:], strict=True):
+            if c1 - c0 - 1 >= door:
+                d = rng.integers(c0 + 1, c1 - door + 1)
+                occ[r, d:d + door] = 0
+    for c in walls_c:
+        for r0, r1 in zip(rb[:-1], rb[1:], strict=True):
+            if r1 - r0 - 1 >= door:
+                d = rng.integers(r0 + 1, r1 - door + 1)
+                occ[d:d + door, c] = 0
+    # furniture: small blocks not touching walls or doors
+    target = furniture * height * width + occ.sum()
+    tries = 0
+    while occ.sum() < target and tries < 1000:
+        tries += 1
+        bh, bw = rng.integers(1, 4, size=2)
+        r = rng.integers(1, height - bh)
+        c = rng.integers(1, width - bw)
+        if occ[max(r - 1, 0):r + bh + 1, max(c - 1, 0):c + bw + 1].any():
+            continue
+        occ[r:r + bh, c:c + bw] = 1
+    return _with_endpoints(occ, rng, f"rooms{height}x{width}", None, None, cell_size)
+
+
+def maze(
+    height: int = 21,
+    width: int = 21,
+    rng: np.random.Generator | None = None,
+    cell_size: float = 0.5,
+) -> GridMap:
+    """A perfect maze (randomised depth-first carving on the odd cells)."""
+    rng = np.random.default_rng(0) if rng is None else rng
+    if height < 3 or width < 3:
+        raise ValueError("a maze needs at least 3 x 3 cells")
+    occ = np.ones((height, width), dtype=np.int8)
+    nr, nc = (height - 1) // 2, (width - 1) // 2
+    seen = np.zeros((nr, nc), dtype=bool)
+    stack = [(0, 0)]
+    seen[0, 0] = True
+    occ[1, 1] = 0
+    while stack:
+        r, c = stack[-1]
+        nbrs = [
+            (r + dr, c + dc)
+            for dr, dc in ((1, 0), (-1, 0), (0, 1), (0, -1))
+            if 0 <= r + dr < nr and 0 <= c + dc < nc and not seen[r + dr, c + dc]
+        ]
+        if not nbrs:
+            stack.pop()
+            continue
+        r2, c2 = nbrs[rng.integers(len(nbrs))]
+        seen[r2, c2] = True
+        occ[2 * r2 + 1, 2 * c2 + 1] = 0
+        occ[r + r2 + 1, c + c2 + 1] = 0
+        stack.append((r2, c2))
+    start = GridMap.cell_center(1, 1)
+    goal = GridMap.cell_center(2 * (nr - 1) + 1, 2 * (nc - 1) + 1)
+    return GridMap(occ, start, goal, cell_size, f"maze{height}x{width}")
+
+
+GENERATORS = {"blocks": random_blocks, "rooms": rooms, "maze": maze}

@@ -1,0 +1,132 @@
+"""Path metrics with one definition used everywhere (DESIGN.md "Metrics").
+
+* length: sum of Euclidean segment lengths (paper Eq. 2), world units.
+* turns of a plan: interior waypoints whose heading changes by more than 1e-6 rad.
+* turns of an executed trajectory: Ramer-Douglas-Peucker simplification at 0.1 cell
+  (Ramer 1972; Douglas & Peucker 1973), then vertices turning by more than 10 degrees.
+* clearance: minimum distance from the path to any obstacle square (map border included).
+* curvature: numerically from a sampled curve, kappa = |x'y'' - y'x''| / |r'|^3.
+* optimality gap: length / optimum - 1.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from disinfect_env.geometry import polyline_distance
+
+PLAN_TURN_TOL = 1e-6
+TRAJ_RDP_TOL = 0.1
+TRAJ_TURN_DEG = 10.0
+
+
+def _pts(points: np.ndarray) -> np.ndarray:
+    p = np.asarray(points, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 2:
+        raise ValueError(f"expected an (N, 2) array of points, got shape {p.shape}")
+    return p
+
+
+def path_length(points: np.ndarray) -> float:
+    """Sum of Euclidean segment lengths (paper Eq. 2)."""
+    p = _pts(points)
+    if len(p) < 2:
+        return 0.0
+    return float(np.hypot(*np.diff(p, axis=0).T).sum())
+
+
+def heading_changes(points: np.ndarray) -> np.ndarray:
+    """Absolute heading change (rad, in [0, pi]) at each interior vertex; zero-length
+    segments are dropped first so repeated points do not count."""
+    p = _pts(points)
+    if len(p) >= 2:
+        keep = np.ones(len(p), dtype=bool)
+        keep[1:] = np.hypot(*np.diff(p, axis=0).T) > 1e-12
+        p = p[keep]
+    if len(p) < 3:
+        return np.zeros(0)
+    d = np.diff(p, axis=0)
+    h = np.arctan2(d[:, 1], d[:, 0])
+    dh = np.diff(h)
+    return np.abs((dh + np.pi) % (2 * np.pi) - np.pi)
+
+
+def count_turns(points: np.ndarray, tol: float = PLAN_TURN_TOL) -> int:
+    """Number of interior waypoints of a plan whose heading changes by more than ``tol``."""
+    return int((heading_changes(points) > tol).sum())
+
+
+def rdp(points: np.ndarray, tol: float = TRAJ_RDP_TOL) -> np.ndarray:
+    """Ramer-Douglas-Peucker simplification (iterative, keeps the endpoints)."""
+    p = _pts(points)
+    n = len(p)
+    if n < 3:
+        return p.copy()
+    keep = np.zeros(n, dtype=bool)
+    keep[0] = keep[-1] = True
+    stack = [(0, n - 1)]
+    while stack:
+        i, j = stack.pop()
+        if j - i < 2:
+            continue
+        a, b = p[i], p[j]
+        seg = b - a
+        q = p[i + 1:j] - a
+        L = np.hypot(*seg)
+        if L < 1e-12:
+            d = np.hypot(q[:, 0], q[:, 1])
+        else:
+            d = np.abs(seg[0] * q[:, 1] - seg[1] * q[:, 0]) / L
+        k = int(np.argmax(d))
+        if d[k] > tol:
+            m = i + 1 + k
+            keep[m] = True
+            stack.append((i, m))
+            stack.append((m, j))
+    return p[keep]
+
+
+def trajectory_turns(
+    points: np.ndarray, rdp_tol: float = TRAJ_RDP_TOL, angle_deg: float = TRAJ_TURN_DEG
+) -> int:
+    """Turns of an executed trajectory: RDP at ``rdp_tol`` then heading changes > angle_deg."""
+    p = _pts(points)
+    if len(p) < 3:
+        return 0
+    return int((heading_changes(rdp(p, rdp_tol)) > np.deg2rad(angle_deg)).sum())
+
+
+def path_clearance(points: np.ndarray, boxes: np.ndarray) -> float:
+    """Minimum distance from the polyline to any obstacle box (``GridMap.boxes``)."""
+    return polyline_distance(_pts(points), boxes)
+
+
+def curvature(points: np.ndarray) -> np.ndarray:
+    """Unsigned curvature at each sample of a densely sampled curve (finite differences in
+    arc length); use the spline's own derivatives where available."""
+    p = _pts(points)
+    if len(p) < 3:
+        return np.zeros(len(p))
+    ds = np.hypot(*np.diff(p, axis=0).T)
+    s = np.concatenate([[0.0], np.cumsum(ds)])
+    keep = np.concatenate([[True], ds > 1e-12])
+    p, s = p[keep], s[keep]
+    if len(p) < 3:
+        return np.zeros(len(p))
+    dx = np.gradient(p[:, 0], s)
+    dy = np.gradient(p[:, 1], s)
+    ddx = np.gradient(dx, s)
+    ddy = np.gradient(dy, s)
+    return np.abs(dx * ddy - dy * ddx) / np.maximum((dx * dx + dy * dy) ** 1.5, 1e-12)
+
+
+def max_curvature(points: np.ndarray) -> float:
+    c = curvature(points)
+    return float(c.max()) if len(c) else 0.0
+
+
+def optimality_gap(length: float, optimal_length: float) -> float:
+    """length / optimum - 1 (NaN when either is missing or the optimum is zero)."""
+    if not (np.isfinite(length) and np.isfinite(optimal_length)) or optimal_length <= 0:
+        return float("nan")
+    return float(length / optimal_length - 1.0)
