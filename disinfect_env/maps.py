@@ -65,7 +65,7 @@ class GridMap:
     occupancy: np.ndarray
     start: Point | None = None
     goal: Point | None = None
-    cell_size: float = 0.5
+    cell_size: float = 1.0
     name: str = ""
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
@@ -94,7 +94,7 @@ class GridMap:
         occupancy: np.ndarray | Sequence[Sequence[int]],
         start: Point | None = None,
         goal: Point | None = None,
-        cell_size: float = 0.5,
+        cell_size: float = 1.0,
         name: str = "",
     ) -> GridMap:
         """Wrap a 0/1 array (row 0 = y in [0, 1]); start/goal are world points (x, y)."""
@@ -358,7 +358,7 @@ def merge_rectangles(occupancy: np.ndarray) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------- parsing
-def parse_text_map(text: str, source: str = "<string>", cell_size: float = 0.5) -> GridMap:
+def parse_text_map(text: str, source: str = "<string>", cell_size: float = 1.0) -> GridMap:
     """Parse the text format (see module docstring)."""
     rows: list[list[int]] = []
     starts: list[tuple[int, int, int, int]] = []  # (row, col, line, column)
@@ -422,7 +422,7 @@ def parse_text_map(text: str, source: str = "<string>", cell_size: float = 0.5) 
     return GridMap(np.array(rows, dtype=np.int8), start, goal, cell_size, name)
 
 
-def parse_movingai_map(text: str, source: str = "<string>", cell_size: float = 0.5) -> GridMap:
+def parse_movingai_map(text: str, source: str = "<string>", cell_size: float = 1.0) -> GridMap:
     """Parse a MovingAI ``.map`` file (first map row is y = 0)."""
     lines = text.splitlines()
     header: dict[str, str] = {}
@@ -494,7 +494,7 @@ def load_scen(path: str | os.PathLike) -> list[tuple[Point, Point, float]]:
     return out
 
 
-def load_map(path: str | os.PathLike, cell_size: float = 0.5) -> GridMap:
+def load_map(path: str | os.PathLike, cell_size: float = 1.0) -> GridMap:
     """Load a ``.txt`` or MovingAI ``.map`` file."""
     p = Path(path)
     if not p.exists():
@@ -585,7 +585,7 @@ def random_blocks(
     max_block: int = 4,
     start: Point | None = None,
     goal: Point | None = None,
-    cell_size: float = 0.5,
+    cell_size: float = 1.0,
 ) -> GridMap:
     """Random rectangular blocks (1..max_block cells a side) until ``density`` is reached.
 
@@ -614,7 +614,7 @@ def rooms(
     room: int = 10,
     door: int = 2,
     furniture: float = 0.08,
-    cell_size: float = 0.5,
+    cell_size: float = 1.0,
 ) -> GridMap:
     """Rooms of about ``room`` cells joined by doors ``door`` cells wide, with furniture."""
     rng = np.random.default_rng(0) if rng is None else rng
@@ -658,7 +658,7 @@ def maze(
     height: int = 21,
     width: int = 21,
     rng: np.random.Generator | None = None,
-    cell_size: float = 0.5,
+    cell_size: float = 1.0,
 ) -> GridMap:
     """A perfect maze (randomised depth-first carving on the odd cells)."""
     rng = np.random.default_rng(0) if rng is None else rng
