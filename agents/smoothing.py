@@ -374,28 +374,11 @@ class _UnitCorner:
         self.length = 2.0 * float(self._s_half[-1])
 
     def _refine_kmax(self, u: np.ndarray, k: np.ndarray) -> float:
-        """Max |curvature|: dense grid, then a golden-section refinement around the peak."""
+        """Max |curvature|: a dense grid, then a fine grid between the peak's neighbours."""
         j = int(np.argmax(k))
-        best = float(k[j])
         lo, hi = float(u[max(j - 1, 0)]), float(u[min(j + 1, len(u) - 1)])
-        g = (math.sqrt(5.0) - 1.0) / 2.0
-
-        def kappa(x: float) -> float:
-            _, _, kk = evaluate_corner(self.control, x)
-            return abs(float(kk[0]))
-
-        a, b = hi - g * (hi - lo), lo + g * (hi - lo)
-        fa, fb = kappa(a), kappa(b)
-        for _ in range(40):
-            if fa > fb:
-                hi, b, fb = b, a, fa
-                a = hi - g * (hi - lo)
-                fa = kappa(a)
-            else:
-                lo, a, fa = a, b, fb
-                b = lo + g * (hi - lo)
-                fb = kappa(b)
-        return max(best, fa, fb)
+        _, _, fine = evaluate_corner(self.control, np.linspace(lo, hi, 401))
+        return max(float(k[j]), float(np.max(np.abs(fine))))
 
     def sample_u(self, n_half: int) -> np.ndarray:
         """Parameters at 2 * n_half + 1 arc-length-uniform positions, u = 0.5 exactly mid."""
@@ -467,16 +450,29 @@ def _largest_free_d2(
 
 
 def _clean_waypoints(waypoints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Drop repeated points; return (points, original indices)."""
+    """Drop repeated and collinear interior points; return (points, original indices).
+
+    Collinear points are not corners, and dropping them lets a neighbouring corner use the
+    whole straight run (not just the piece up to the collinear point) for its curve.
+    """
     wp = np.asarray(waypoints, dtype=float)
     if wp.ndim != 2 or wp.shape[1] != 2 or len(wp) < 1:
         raise ValueError(f"waypoints must have shape (K, 2) with K >= 1, got {wp.shape}")
     if not np.all(np.isfinite(wp)):
         raise ValueError("waypoints must be finite (no NaN or inf)")
-    keep = [0]
+    distinct = [0]
     for i in range(1, len(wp)):
-        if np.hypot(*(wp[i] - wp[keep[-1]])) > 1e-12:
+        if np.hypot(*(wp[i] - wp[distinct[-1]])) > 1e-12:
+            distinct.append(i)
+    keep = [distinct[0]]
+    for j, i in enumerate(distinct[1:-1], start=1):
+        a = wp[i] - wp[keep[-1]]
+        b = wp[distinct[j + 1]] - wp[i]
+        turn = math.atan2(a[0] * b[1] - a[1] * b[0], float(a @ b))
+        if abs(turn) > _TURN_TOL:
             keep.append(i)
+    if len(distinct) > 1:
+        keep.append(distinct[-1])
     idx = np.asarray(keep, dtype=int)
     return wp[idx], idx
 
@@ -533,9 +529,9 @@ def smooth_path(
         u_in, u_out = dirs[i - 1], dirs[i]
         cross = u_in[0] * u_out[1] - u_in[1] * u_out[0]
         turn = math.atan2(cross, float(u_in @ u_out))
-        if abs(turn) <= _TURN_TOL:
-            continue  # collinear: not a corner
-        phi = abs(turn) / 2.0
+        if abs(turn) <= _TURN_TOL:  # pragma: no cover - removed by _clean_waypoints
+            continue
+        phi = float(abs(turn) / 2.0)
         d2_nominal = d2_for_curvature(phi, config.kmax)
         if abs(turn) >= math.pi - _REVERSAL_TOL:
             plans.append(dict(i=i, phi=phi, turn=turn, d2=0.0, d2n=d2_nominal, unit=None))
@@ -545,7 +541,7 @@ def smooth_path(
         unit = _UnitCorner(u_in, u_out, c)
         if boxes is not None and len(boxes):
             d2 = _largest_free_d2(wp[i], unit, d2, spu, boxes, config.clearance)
-        plans.append(dict(i=i, phi=phi, turn=turn, d2=d2, d2n=d2_nominal, unit=unit))
+        plans.append(dict(i=i, phi=phi, turn=turn, d2=float(d2), d2n=d2_nominal, unit=unit))
 
     # --- assemble the dense samples -----------------------------------------------------
     pieces_pts: list[np.ndarray] = []
@@ -599,7 +595,7 @@ def smooth_path(
         i, d2, phi = plan["i"], plan["d2"], plan["phi"]
         unit = plan["unit"]
         if d2 > 0.0:
-            k_meas = unit.kmax / d2
+            k_meas = float(unit.kmax / d2)
             control = corner_control_points(wp[i], dirs[i - 1], dirs[i], d2, c)
         else:
             k_meas = math.inf
@@ -614,10 +610,10 @@ def smooth_path(
                 s_start=float(s[a]),
                 s_end=float(s[b]),
                 kmax_measured=k_meas,
-                kmax_bound=bound,
+                kmax_bound=float(bound),
                 breaks_kmax=bool(bound > config.kmax * (1.0 + 1e-9)),
-                deviation=corner_deviation(phi, d2),
-                turn=plan["turn"],
+                deviation=float(corner_deviation(phi, d2)),
+                turn=float(plan["turn"]),
                 control=control,
             )
         )
