@@ -1,0 +1,233 @@
+"""2-D lidar: batched ray casting against the map's axis-aligned boxes (slab method).
+
+Each ray i starts at the robot centre p with direction (cos a_i, sin a_i), where
+
+    a_i = heading - pi + 2 pi i / N                      if fov = 360 deg (ray N/2 looks ahead),
+    a_i = heading - fov/2 + fov i / (N - 1)              otherwise (a single ray looks ahead),
+
+and returns the distance to the first obstacle box along it, capped at ``max_range``. The hit
+distance against box [x0, x1] x [y0, y1] is the slab entry parameter (Kay & Kajiya 1986;
+Williams et al. 2005, "An efficient and robust ray-box intersection algorithm"):
+
+    t_x = sort((x0 - px) / dx, (x1 - px) / dx),   t_y likewise (a ray parallel to a slab
+                                                   hits only from inside it),
+    t_in = max(t_x[0], t_y[0]),   t_out = min(t_x[1], t_y[1]),
+    hit iff t_in <= t_out and t_out >= 0, at distance max(t_in, 0)
+
+(closed boxes: a ray grazing a corner or running along a face hits it). The boxes are
+``GridMap.boxes``: merged obstacle rectangles plus the border walls, the same shapes the pymunk
+world holds, so pymunk's ``Space.segment_query_first`` is the ground truth
+(:func:`pymunk_ranges`, used by the tests and the benchmark).
+
+Optional noise: ``range + N(0, noise_std)``, drawn from a passed ``numpy.random.Generator``,
+then clipped to [0, max_range].
+
+Encoding of :meth:`Lidar.scan`: float32, ``range / max_range`` in [0, 1]; 1.0 means no
+obstacle within ``max_range``; ray order as above. Distances are measured from the robot
+centre (subtract ``radius / max_range`` for the gap to the robot's rim).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+__all__ = ["LidarConfig", "Lidar", "cast_rays", "pymunk_ranges", "ray_offsets", "scan_kernel"]
+
+
+@dataclass(frozen=True)
+class LidarConfig:
+    """Lidar parameters (SI units; world units are cells of ``cell_size`` metres).
+
+    Attributes:
+        n_rays: number of rays N (>= 1).
+        fov_deg: field of view, degrees, in (0, 360].
+        max_range_m: maximum range, m (> 0).
+        noise_std_m: standard deviation of additive Gaussian range noise, m (>= 0; 0 = none).
+    """
+
+    n_rays: int = 32
+    fov_deg: float = 360.0
+    max_range_m: float = 5.0
+    noise_std_m: float = 0.0
+
+    def __post_init__(self) -> None:
+        if isinstance(self.n_rays, bool) or not isinstance(self.n_rays, int | np.integer):
+            raise ValueError(f"LidarConfig.n_rays must be an int, got {self.n_rays!r}")
+        if self.n_rays < 1:
+            raise ValueError(f"LidarConfig.n_rays must be >= 1, got {self.n_rays}")
+        for name in ("fov_deg", "max_range_m", "noise_std_m"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float | np.integer | np.floating):
+                raise ValueError(f"LidarConfig.{name} must be a number, got {v!r}")
+            if not math.isfinite(v):
+                raise ValueError(f"LidarConfig.{name} must be finite, got {v!r}")
+        if not 0.0 < self.fov_deg <= 360.0:
+            raise ValueError(f"LidarConfig.fov_deg must be in (0, 360], got {self.fov_deg}")
+        if self.max_range_m <= 0:
+            raise ValueError(f"LidarConfig.max_range_m must be > 0, got {self.max_range_m}")
+        if self.noise_std_m < 0:
+            raise ValueError(f"LidarConfig.noise_std_m must be >= 0, got {self.noise_std_m}")
+
+
+def ray_offsets(n_rays: int, fov_deg: float) -> np.ndarray:
+    """Ray angles relative to the heading, rad (see the module docstring)."""
+    if fov_deg >= 360.0:
+        return -math.pi + 2.0 * math.pi * np.arange(n_rays) / n_rays
+    fov = math.radians(fov_deg)
+    if n_rays == 1:
+        return np.zeros(1)
+    return -fov / 2.0 + fov * np.arange(n_rays) / (n_rays - 1)
+
+
+@njit(cache=True, fastmath=False)
+def _first_hit(px, py, dx, dy, boxes, max_range):  # pragma: no cover - jitted
+    """Distance along the unit ray (dx, dy) from (px, py) to the first closed box, capped."""
+    best = max_range
+    ix = 1.0 / dx if dx != 0.0 else math.inf
+    iy = 1.0 / dy if dy != 0.0 else math.inf
+    for b in range(boxes.shape[0]):
+        if dx != 0.0:
+            t1 = (boxes[b, 0] - px) * ix
+            t2 = (boxes[b, 2] - px) * ix
+            if t1 > t2:
+                t1, t2 = t2, t1
+        elif boxes[b, 0] <= px and px <= boxes[b, 2]:
+            t1 = -math.inf
+            t2 = math.inf
+        else:
+            continue
+        if dy != 0.0:
+            s1 = (boxes[b, 1] - py) * iy
+            s2 = (boxes[b, 3] - py) * iy
+            if s1 > s2:
+                s1, s2 = s2, s1
+        elif boxes[b, 1] <= py and py <= boxes[b, 3]:
+            s1 = -math.inf
+            s2 = math.inf
+        else:
+            continue
+        t_in = t1 if t1 > s1 else s1
+        t_out = t2 if t2 < s2 else s2
+        if t_out >= 0.0 and t_in <= t_out:
+            t = t_in if t_in > 0.0 else 0.0
+            if t < best:
+                best = t
+    return best
+
+
+@njit(cache=True, fastmath=False)
+def _cast(px, py, heading, offsets, boxes, max_range, out):  # pragma: no cover - jitted
+    for i in range(offsets.shape[0]):
+        a = heading + offsets[i]
+        out[i] = _first_hit(px, py, math.cos(a), math.sin(a), boxes, max_range)
+
+
+@njit(cache=True, fastmath=False)
+def scan_kernel(px, py, heading, offsets, boxes, max_range, noise, sigma, out):
+    # pragma: no cover - jitted
+    """Normalised readings into out[:N] (noise[i] standard normal, used iff sigma > 0)."""
+    inv = 1.0 / max_range
+    for i in range(offsets.shape[0]):
+        a = heading + offsets[i]
+        r = _first_hit(px, py, math.cos(a), math.sin(a), boxes, max_range)
+        if sigma > 0.0:
+            r = min(max(r + sigma * noise[i], 0.0), max_range)
+        out[i] = r * inv
+
+
+def cast_rays(
+    position: tuple[float, float],
+    heading: float,
+    offsets: np.ndarray,
+    boxes: np.ndarray,
+    max_range: float,
+    out: np.ndarray | None = None,
+) -> np.ndarray:
+    """Exact ranges (float64, world units, capped at max_range) of rays at heading + offsets."""
+    offsets = np.ascontiguousarray(offsets, dtype=np.float64)
+    boxes = np.ascontiguousarray(boxes, dtype=np.float64).reshape(-1, 4)
+    if out is None:
+        out = np.empty(len(offsets))
+    _cast(float(position[0]), float(position[1]), float(heading), offsets, boxes,
+          float(max_range), out)
+    return out
+
+
+def pymunk_ranges(
+    space,
+    position: tuple[float, float],
+    heading: float,
+    offsets: np.ndarray,
+    max_range: float,
+    shape_filter=None,
+) -> np.ndarray:
+    """Reference ranges from pymunk: one ``Space.segment_query_first`` per ray (slow)."""
+    import pymunk
+
+    if shape_filter is None:
+        shape_filter = pymunk.ShapeFilter()
+    px, py = float(position[0]), float(position[1])
+    out = np.empty(len(offsets))
+    for i, off in enumerate(offsets):
+        a = heading + float(off)
+        end = (px + max_range * math.cos(a), py + max_range * math.sin(a))
+        hit = space.segment_query_first((px, py), end, 0.0, shape_filter)
+        out[i] = max_range if hit is None else hit.alpha * max_range
+    return out
+
+
+class Lidar:
+    """A lidar over a fixed set of boxes (world units), configured in SI units.
+
+    Args:
+        config: a LidarConfig.
+        boxes: (B, 4) [xmin, ymin, xmax, ymax] obstacle boxes, world units (``GridMap.boxes``).
+        cell_size: metres per world unit.
+    """
+
+    def __init__(self, config: LidarConfig, boxes: np.ndarray, cell_size: float = 1.0) -> None:
+        if not isinstance(config, LidarConfig):
+            raise ValueError(f"config must be a LidarConfig, got {type(config).__name__}")
+        self.config = config
+        self.cell_size = float(cell_size)
+        self.boxes = np.ascontiguousarray(boxes, dtype=np.float64).reshape(-1, 4)
+        self.offsets = np.ascontiguousarray(ray_offsets(config.n_rays, config.fov_deg))
+        self.n_rays = int(config.n_rays)
+        self.max_range = float(config.max_range_m) / self.cell_size  # world units
+        self.noise_std = float(config.noise_std_m) / self.cell_size  # world units
+        self._noise = np.zeros(self.n_rays)
+
+    def ranges(self, position: tuple[float, float], heading: float) -> np.ndarray:
+        """Noise-free ranges, float64 world units (capped at max_range)."""
+        return cast_rays(position, heading, self.offsets, self.boxes, self.max_range)
+
+    def scan(
+        self,
+        position: tuple[float, float],
+        heading: float,
+        rng: np.random.Generator | None = None,
+        out: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Normalised float32 readings ``range / max_range`` in [0, 1] (module docstring).
+
+        With ``noise_std_m > 0`` an ``rng`` is required; the noise is drawn from it. ``out``
+        (float32, (N,)) is filled in place if given.
+        """
+        if out is None:
+            out = np.empty(self.n_rays, dtype=np.float32)
+        noise = self.draw_noise(rng)
+        scan_kernel(position[0], position[1], heading, self.offsets, self.boxes, self.max_range,
+                    noise, self.noise_std, out)
+        return out
+
+    def draw_noise(self, rng: np.random.Generator | None) -> np.ndarray:
+        """The standard-normal noise buffer for one scan, drawn from ``rng`` if noise is on."""
+        if self.noise_std > 0.0:
+            if rng is None:
+                raise ValueError("a numpy Generator is needed for lidar noise")
+            rng.standard_normal(out=self._noise)
+        return self._noise

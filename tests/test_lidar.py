@@ -1,0 +1,142 @@
+"""The batched lidar against pymunk's own segment queries and against hand-computed walls."""
+
+import math
+
+import numpy as np
+import pytest
+
+from disinfect_env.lidar import Lidar, LidarConfig, cast_rays, pymunk_ranges, ray_offsets
+from disinfect_env.maps import GridMap, builtin_maps
+from disinfect_env.world import World
+
+
+def world_for(grid):
+    start = tuple(grid.free_centers()[0])
+    return World(grid, start)
+
+
+@pytest.mark.parametrize("name", ["paper20", "rooms30"])
+def test_matches_pymunk_on_random_poses(name):
+    grid = builtin_maps()[name]
+    w = world_for(grid)
+    lid = Lidar(LidarConfig(n_rays=32, max_range_m=8.0), grid.boxes)
+    rng = np.random.default_rng(1)
+    centres = grid.free_centers()
+    worst = 0.0
+    hits = 0
+    for _ in range(300):
+        p = centres[rng.integers(len(centres))] + rng.uniform(-0.5, 0.5, 2)
+        h = rng.uniform(-math.pi, math.pi)
+        fast = lid.ranges(p, h)
+        ref = pymunk_ranges(w.space, p, h, lid.offsets, lid.max_range, w.obstacle_query_filter)
+        worst = max(worst, float(np.abs(fast - ref).max()))
+        hits += int((ref < lid.max_range).sum())
+    assert worst <= 1e-5
+    assert hits > 1000  # most rays hit something: the comparison is not vacuous
+
+
+def test_matches_pymunk_on_rays_grazing_corners():
+    grid = builtin_maps()["paper20"]
+    w = world_for(grid)
+    rects = grid.obstacle_rects
+    corners = np.concatenate([rects[:, [0, 1]], rects[:, [2, 1]], rects[:, [0, 3]],
+                              rects[:, [2, 3]]])
+    rng = np.random.default_rng(2)
+    centres = grid.free_centers()
+    worst = 0.0
+    n = 0
+    for _ in range(400):
+        p = centres[rng.integers(len(centres))] + rng.uniform(-0.4, 0.4, 2)
+        c = corners[rng.integers(len(corners))]
+        d = c - p
+        dist = float(np.hypot(*d))
+        if dist < 1e-3 or dist > 15:
+            continue
+        # aim at the corner, then nudge the ray by +-1e-7 rad (clip or just miss the corner)
+        for nudge in (-1e-7, 0.0, 1e-7):
+            h = math.atan2(d[1], d[0]) + nudge
+            fast = cast_rays(p, h, np.zeros(1), grid.boxes, 20.0)
+            ref = pymunk_ranges(w.space, p, h, np.zeros(1), 20.0, w.obstacle_query_filter)
+            diff = abs(fast[0] - ref[0])
+            if nudge == 0.0 and diff > 1e-5:
+                # exactly through a corner (measure zero): the hit may be the corner itself
+                # or the next face; both implementations must see the corner's distance or
+                # farther, never nearer
+                assert fast[0] >= dist - 1e-9 and ref[0] >= dist - 1e-9
+                continue
+            worst = max(worst, diff)
+            n += 1
+    assert n > 700
+    assert worst <= 1e-5
+
+
+def test_wall_at_known_distance():
+    occ = np.zeros((10, 10), dtype=np.int8)
+    occ[:, 7] = 1  # wall face at x = 7
+    grid = GridMap.from_array(occ)
+    lid = Lidar(LidarConfig(n_rays=4, fov_deg=360.0, max_range_m=10.0), grid.boxes)
+    # rays at heading + (-pi, -pi/2, 0, pi/2): back, right, ahead, left
+    r = lid.ranges((2.5, 4.0), 0.0)
+    np.testing.assert_allclose(r, [2.5, 4.0, 4.5, 6.0], atol=1e-12)
+    # at 60 degrees off the wall normal the range is 4.5 / cos(60) = 9
+    r60 = cast_rays((2.5, 1.0), math.radians(60), np.zeros(1), grid.boxes, 10.0)
+    assert r60[0] == pytest.approx(9.0, abs=1e-12)
+    # normalised float32 encoding, ray N/2 = straight ahead
+    s = lid.scan((2.5, 4.0), 0.0)
+    assert s.dtype == np.float32
+    np.testing.assert_allclose(s, np.array([2.5, 4.0, 4.5, 6.0]) / 10.0, atol=1e-7)
+
+
+def test_cell_size_scales_range():
+    occ = np.zeros((10, 10), dtype=np.int8)
+    occ[:, 7] = 1
+    grid = GridMap.from_array(occ, cell_size=0.5)
+    lid = Lidar(LidarConfig(n_rays=1, fov_deg=10.0, max_range_m=2.0), grid.boxes, 0.5)
+    assert lid.max_range == 4.0  # world units
+    assert lid.scan((5.0, 4.0), 0.0)[0] == pytest.approx(2.0 / 4.0)  # 2 cells of 4
+    assert lid.scan((1.0, 4.0), 0.0)[0] == 1.0  # 6 cells away: out of range
+
+
+def test_out_of_range_reads_one_and_inside_box_reads_zero():
+    grid = GridMap.from_array(np.zeros((50, 50), dtype=np.int8))
+    lid = Lidar(LidarConfig(max_range_m=5.0), grid.boxes)
+    assert (lid.scan((25.0, 25.0), 0.3) == 1.0).all()
+    occ = np.zeros((5, 5), dtype=np.int8)
+    occ[2, 2] = 1
+    g2 = GridMap.from_array(occ)
+    assert (cast_rays((2.5, 2.5), 0.0, ray_offsets(8, 360.0), g2.boxes, 5.0) == 0.0).all()
+
+
+def test_ray_offsets_layout():
+    off = ray_offsets(32, 360.0)
+    assert off[0] == pytest.approx(-math.pi) and off[16] == pytest.approx(0.0)
+    np.testing.assert_allclose(np.diff(off), 2 * math.pi / 32)
+    off = ray_offsets(5, 90.0)
+    np.testing.assert_allclose(off, np.radians([-45, -22.5, 0, 22.5, 45]))
+    assert ray_offsets(1, 30.0).tolist() == [0.0]
+
+
+def test_noise_is_seeded_and_clipped():
+    grid = builtin_maps()["paper20"]
+    lid = Lidar(LidarConfig(noise_std_m=0.05), grid.boxes)
+    clean = lid.ranges((10.5, 10.5), 0.2) / lid.max_range
+    a = lid.scan((10.5, 10.5), 0.2, np.random.default_rng(5))
+    b = lid.scan((10.5, 10.5), 0.2, np.random.default_rng(5))
+    c = lid.scan((10.5, 10.5), 0.2, np.random.default_rng(6))
+    assert np.array_equal(a, b) and not np.array_equal(a, c)
+    assert ((a >= 0) & (a <= 1)).all()
+    err = (a - clean) * lid.max_range
+    hit = clean < 1.0
+    assert 0.01 < float(np.std(err[hit])) < 0.1
+    with pytest.raises(ValueError, match="Generator"):
+        lid.scan((10.5, 10.5), 0.2)
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [{"n_rays": 0}, {"n_rays": 3.0}, {"fov_deg": 0.0}, {"fov_deg": 361.0},
+     {"max_range_m": -1.0}, {"noise_std_m": -0.1}, {"max_range_m": math.inf}],
+)
+def test_config_validation(kw):
+    with pytest.raises(ValueError):
+        LidarConfig(**kw)
