@@ -963,6 +963,22 @@ class DisinfectNavEnv(gym.Env):
     def pose(self) -> np.ndarray:
         return np.array([self._x, self._y, _wrap_angle(self._h)])
 
+    # ----------------------------------------------------------------- helpers for agents
+    def command_to_action(self, v_mps: float, omega: float) -> np.ndarray:
+        """The continuous action that commands forward speed ``v_mps`` (m/s) and turn rate
+        ``omega`` (rad/s), the inverse of the Action Space mapping (clipped to the space)."""
+        rc = self.robot_config
+        vn = float(v_mps) / rc.v_max
+        if not rc.reverse:
+            vn = 2.0 * vn - 1.0
+        a = np.array([vn, float(omega) / rc.omega_max], dtype=np.float32)
+        return np.clip(a, -1.0, 1.0)
+
+    def lidar_min_distance(self, obs: np.ndarray) -> float:
+        """Nearest lidar return in an observation, world units from the robot centre."""
+        n = self.lidar_config.n_rays
+        return float(np.min(np.asarray(obs)[:n])) * self.lidar.max_range
+
     # ----------------------------------------------------------------- render / close
     def render(self):
         if self.render_mode is None:

@@ -1,0 +1,121 @@
+"""The path tracker and the shared evaluation loop, in the real env."""
+
+import numpy as np
+import pytest
+
+from agents import make_planner
+from agents.evaluation import rollout
+from agents.tracking import PathTracker, TrackerConfig, polyline_samples
+from disinfect_env.geometry import points_distance
+from disinfect_env.maps import GridMap, builtin_maps
+from experiments.evaluate import execute_path, make_env
+
+
+@pytest.fixture(scope="module")
+def paper20():
+    return builtin_maps()["paper20"]
+
+
+@pytest.fixture(scope="module")
+def csa_run(paper20):
+    env = make_env(paper20)
+    res = make_planner("csa", seed=0, clearance=env.unwrapped.clearance).plan(paper20)
+    runs = {}
+    for smooth, adaptive in [(False, False), (True, False), (True, True)]:
+        ep, pol = execute_path(env, res.waypoints, seed=0, smooth=smooth,
+                               adaptive_speed=adaptive)
+        runs[smooth, adaptive] = (ep, pol)
+    return res, runs
+
+
+def test_csa_agent_reaches_goal_on_paper20_without_collision(csa_run, paper20):
+    res, runs = csa_run
+    for (smooth, adaptive), (ep, _) in runs.items():
+        assert ep.success, (smooth, adaptive)
+        assert ep.info["collisions"] == 0, (smooth, adaptive)
+        assert ep.terminated and not ep.truncated
+        # the executed trajectory ends within the goal tolerance
+        assert np.hypot(*(ep.trajectory[-1] - np.array(paper20.goal))) < 0.5
+        # the robot stays off the obstacles by more than its radius
+        assert ep.info["min_clearance"] > 0.3
+
+
+def test_executed_path_follows_the_plan(csa_run):
+    res, runs = csa_run
+    ep, pol = runs[True, True]
+    # every trajectory point is near the reference path (cross-track error)
+    d = np.min(np.hypot(ep.trajectory[:, None, 0] - pol.path.points[None, :, 0],
+                        ep.trajectory[:, None, 1] - pol.path.points[None, :, 1]), axis=1)
+    assert d.max() < 0.25
+    assert ep.info["path_length"] == pytest.approx(res.length, rel=0.05)
+
+
+def test_adaptive_speed_raises_coverage_and_takes_longer(csa_run):
+    _, runs = csa_run
+    const, _ = runs[True, False]
+    adapt, _ = runs[True, True]
+    assert adapt.info["coverage"] > const.info["coverage"]
+    assert adapt.info["mean_dose"] > const.info["mean_dose"]
+    assert adapt.info["time_s"] > const.info["time_s"]
+    # the constant-speed run cruises at v_max (0.5 m/s) most of the way
+    assert np.median(const.speeds) == pytest.approx(0.5, rel=0.02)
+
+
+def test_speed_profile_slows_in_corners(csa_run):
+    _, runs = csa_run
+    _, pol = runs[True, True]
+    mask = pol.path.corner_mask()
+    assert mask.any()
+    assert pol.speeds[mask].max() <= pol.speed_config.corner_speed + 1e-12
+    assert pol.speeds.max() == pytest.approx(pol.speed_config.v_max)
+
+
+def test_command_to_action_inverts_the_action_mapping(paper20):
+    env = make_env(paper20)
+    u = env.unwrapped
+    a = u.command_to_action(0.25, -0.75)
+    assert a.tolist() == pytest.approx([0.25 / u.robot_config.v_max,
+                                        -0.75 / u.robot_config.omega_max])
+    assert u.command_to_action(99.0, 99.0).tolist() == [1.0, 1.0]
+
+
+def test_lidar_min_distance_matches_geometry():
+    g = GridMap.from_array(np.zeros((9, 9), dtype=int))  # only the border walls
+    env = make_env(g)
+    obs, info = env.reset(seed=0, options={"start": (2.5, 4.5), "goal": (6.5, 4.5)})
+    d = env.unwrapped.lidar_min_distance(obs)
+    truth = points_distance(np.array([[2.5, 4.5]]), g.boxes)[0]
+    # 32 rays: the nearest wall (x = 0, straight left) lies on a ray
+    assert d == pytest.approx(truth, abs=1e-5)
+
+
+def test_polyline_samples():
+    p = polyline_samples(np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 2.0]]), step=0.1)
+    assert p.s[-1] == pytest.approx(3.0)
+    assert p.points[0].tolist() == [0, 0] and p.points[-1].tolist() == [1, 2]
+    assert not p.corners
+
+
+def test_predict_needs_pose(paper20):
+    env = make_env(paper20)
+    res = make_planner("theta*", clearance=env.unwrapped.clearance).plan(paper20)
+    pol = PathTracker.for_env(env, res.waypoints, TrackerConfig())
+    obs, _ = env.reset(seed=0)
+    with pytest.raises(RuntimeError, match="observe_info"):
+        pol.predict(obs)
+
+
+def test_rollout_is_deterministic(paper20):
+    env = make_env(paper20)
+    res = make_planner("theta*", clearance=env.unwrapped.clearance).plan(paper20)
+    a = rollout(env, PathTracker.for_env(env, res.waypoints), seed=3)
+    b = rollout(env, PathTracker.for_env(env, res.waypoints), seed=3)
+    assert np.array_equal(a.trajectory, b.trajectory)
+    assert a.total_reward == b.total_reward
+
+
+def test_tracker_config_validation():
+    with pytest.raises(ValueError, match="kmax"):
+        TrackerConfig(kmax=0)
+    with pytest.raises(ValueError, match="c must"):
+        TrackerConfig(c=1.5)
