@@ -600,7 +600,8 @@ def random_blocks(
     occ = np.zeros((height, width), dtype=np.int8)
     target = density * height * width
     while occ.sum() < target:
-        bh, bw = rng.integers(1, max_block + 1, size=2)
+        bh = rng.integers(1, min(max_block, height) + 1)
+        bw = rng.integers(1, min(max_block, width) + 1)
         r = rng.integers(0, height - bh + 1)
         c = rng.integers(0, width - bw + 1)
         occ[r:r + bh, c:c + bw] = 1

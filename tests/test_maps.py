@@ -270,6 +270,11 @@ def test_random_blocks_density():
     assert 0.3 <= g.occupancy.mean() < 0.45
 
 
+def test_random_blocks_on_a_map_narrower_than_a_block():
+    g = random_blocks(3, 2, density=0.3, rng=np.random.default_rng(0))
+    assert g.shape == (3, 2)
+
+
 def test_random_query_is_reachable_and_far():
     g = builtin_maps()["rooms30"]
     rng = np.random.default_rng(0)

@@ -1,0 +1,874 @@
+"""UV-C dose model (and an optional spray model) on the obstacle faces of a grid map.
+
+The paper (Sect. 1-2) motivates adaptive speed by the UV-C dose and spray deposit that
+obstacles receive; it gives no dose formula, so this module implements the standard
+point-source model used for UV-C disinfection robots (e.g. Kowalski, "Ultraviolet Germicidal
+Irradiation Handbook", Springer 2009: inverse-square law with Lambert's cosine at the
+receiving surface; DESIGN.md "coverage" metric).
+
+Targets
+-------
+One target per unit edge of an obstacle cell whose neighbour across that edge is a free cell
+of the map, placed at the edge midpoint with the outward unit normal (pointing into the free
+cell). Edges between two obstacle cells and edges of obstacle cells on the map border are not
+targets; the map border itself is not a target. Targets are ordered row-major by cell, and
+within a cell -x, +x, -y, +y.
+
+Irradiance (point lamp at the robot position L, target midpoint M, normal n)
+----------------------------------------------------------------------------
+    u = L - M,   cos(theta) = (u . n) / |u|,   d = max(|u| * cell_size, min_distance_m)
+
+    E = P cos(theta) / (4 pi d^2)     [W/m^2]   if cos(theta) > 0 and M is visible from L,
+    E = 0                                       otherwise,
+
+P being the lamp's UV-C radiant power (W). Dose H = integral of E dt [J/m^2], accumulated as
+``H += E(L_k) dt`` for every physics-step lamp position L_k in order (so one call with K
+positions gives bit-for-bit the same dose as K calls with one position). Coverage is the
+fraction of targets with H >= target_dose (100 J/m^2 = 10 mJ/cm^2 by default; SARS-CoV-2 D90
+at 254 nm is about 3.7 mJ/cm^2, so about 3 log).
+
+Visibility (exact line of sight)
+--------------------------------
+The obstacles are the closed boxes of ``GridMap.boxes`` (merged obstacle cells plus the four
+walls just outside the map). M is visible from L iff
+
+1. L lies strictly in front of the target's edge, (L - M) . n > 0 (this is cos(theta) > 0), and
+2. the closed segment [L, M] meets no box other than the target's own box.
+
+The target's own box needs no test: it lies in the half-plane (x - M) . n <= 0, and under
+condition 1 every point of the segment except M is strictly in front of it, so the segment
+meets the own box in M alone (the endpoint lying on its own face is not an occlusion). No other
+box contains M (it is the midpoint of an edge between an obstacle cell and a free cell). Every
+other box counts as closed, as in the planning geometry rule: a segment that touches another
+box, grazes its corner or runs along its face is blocked; in particular light does not pass
+through the zero-width gap between two obstacle cells that share only a corner. A lamp on or
+inside an obstacle box sees nothing: it is not in front of that box's own faces (the box lies
+behind each of them), and every other segment starts on the box. (A robot's centre never gets
+there: its radius keeps it off the obstacles.) A lamp exactly on the line of a target's edge has
+cos(theta) = 0 and gives that target nothing.
+
+The segment-box test is the separating-axis theorem for closed convex sets: the segment and an
+axis-aligned box are disjoint iff their bounding boxes are disjoint (x or y axis) or all four
+box corners lie strictly on one side of the segment's line. The side test is the sign of the
+cross product u x (corner - M); box corners and midpoints are small dyadic numbers, so
+(corner - M) is exact and the test is exact whenever the lamp coordinates are short dyadic
+numbers (integers, halves, quarters, ...: every grazing case in the tests); for general
+positions the decision can differ from the real-number one only for lamps within a relative
+~1e-16 of a shadow boundary.
+
+Spray (optional, :class:`SprayConfig`)
+--------------------------------------
+A nozzle at the robot deposits ``rate`` (deposit units per second) on every target whose
+distance |u| * cell_size is at most ``radius_m``; with ``line_of_sight`` the target must also be
+visible as above (in front and unoccluded). Spray coverage is the fraction of targets whose
+deposit reaches ``target_deposit``.
+
+Implementation
+--------------
+The fast path is numba (``fastmath=False``: IEEE arithmetic, deterministic, bit-identical
+across processes). Occlusion is tested exactly in one of two ways, which agree (except, as said
+above, possibly for lamps within rounding of a shadow boundary):
+
+* per-cell candidate lists (default): on a lamp's first visit to a grid cell F, every target
+  gets the boxes that could meet a segment from any point of F to it (a superset, proven by
+  exact certificates that the others miss hull(F + {M})); typically about one box, so a
+  step costs little more than the irradiance arithmetic. The lists are built lazily, shared
+  by all models of the same occupancy (cached) and capped in memory;
+* a column sweep over the occupancy grid (lamps outside the map, cells beyond the memory
+  cap, maps too large for the lists): the rows the segment can touch in each column are
+  over-approximated and each obstacle cell there gets the exact test.
+
+A pure numpy reference (``backend="numpy"``) uses neither: it takes the unit obstacle squares
+and :func:`disinfect_env.geometry.segment_distances` (distance > 0 means visible), and serves
+the tests as an independent check of the kernel.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from collections import OrderedDict
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from disinfect_env.geometry import segment_distances
+from disinfect_env.maps import GridMap, merge_rectangles
+
+__all__ = [
+    "UVConfig",
+    "SprayConfig",
+    "DoseModel",
+    "edge_targets",
+]
+
+# outward normals of the four edges of a cell, in target order within a cell
+_EDGE_NORMALS = np.array([[-1.0, 0.0], [1.0, 0.0], [0.0, -1.0], [0.0, 1.0]])
+# (d_row, d_col) of the neighbour across each edge
+_EDGE_NEIGHBOUR = np.array([[0, -1], [0, 1], [-1, 0], [1, 0]])
+# midpoint offset from the cell's lower-left corner (x, y)
+_EDGE_MID = np.array([[0.0, 0.5], [1.0, 0.5], [0.5, 0.0], [0.5, 1.0]])
+
+
+def _check_positive(name: str, value: float, allow_zero: bool = False) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name} must be a number, got {value!r}")
+    ok = math.isfinite(value) and (value >= 0 if allow_zero else value > 0)
+    if not ok:
+        bound = ">= 0" if allow_zero else "> 0"
+        raise ValueError(f"{name} must be finite and {bound}, got {value!r}")
+
+
+def _check_bool(name: str, value: object) -> None:
+    if not isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"{name} must be a bool, got {value!r}")
+
+
+@dataclass(frozen=True)
+class UVConfig:
+    """UV-C point lamp carried at the robot's position.
+
+    Attributes:
+        enabled: lamp on; when False no UV dose accumulates (coverage stays 0).
+        power_w: UV-C radiant power of the lamp P, W (> 0).
+        target_dose: dose H a target needs to count as disinfected, J/m^2 (> 0).
+            100 J/m^2 = 10 mJ/cm^2, about 3 log for SARS-CoV-2 (D90 ~ 3.7 mJ/cm^2 at 254 nm).
+        min_distance_m: floor of the lamp-target distance in E = P cos / (4 pi d^2), m (> 0),
+            which removes the singularity at d = 0.
+    """
+
+    enabled: bool = True
+    power_w: float = 150.0
+    target_dose: float = 100.0
+    min_distance_m: float = 0.05
+
+    def __post_init__(self) -> None:
+        _check_bool("UVConfig.enabled", self.enabled)
+        _check_positive("UVConfig.power_w", self.power_w)
+        _check_positive("UVConfig.target_dose", self.target_dose)
+        _check_positive("UVConfig.min_distance_m", self.min_distance_m)
+
+
+@dataclass(frozen=True)
+class SprayConfig:
+    """Disinfectant spray nozzle carried at the robot's position (off by default).
+
+    Attributes:
+        enabled: spray on; when False the deposit stays 0.
+        radius_m: nozzle reach, m (> 0): targets within this distance receive spray.
+        rate: deposit per second on a target within reach (deposit units/s, > 0).
+        target_deposit: deposit a target needs to count as sprayed (> 0), same units x s.
+        line_of_sight: if True a target must also be visible (in front of its face and not
+            occluded, as for UV); if False the mist reaches every target within the radius.
+    """
+
+    enabled: bool = False
+    radius_m: float = 1.0
+    rate: float = 1.0
+    target_deposit: float = 2.0
+    line_of_sight: bool = True
+
+    def __post_init__(self) -> None:
+        _check_bool("SprayConfig.enabled", self.enabled)
+        _check_positive("SprayConfig.radius_m", self.radius_m)
+        _check_positive("SprayConfig.rate", self.rate)
+        _check_positive("SprayConfig.target_deposit", self.target_deposit)
+        _check_bool("SprayConfig.line_of_sight", self.line_of_sight)
+
+
+def edge_targets(occupancy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Targets of an occupancy grid: (midpoints (T, 2), normals (T, 2), cells (T, 2) [row, col]).
+
+    One target per unit edge of an obstacle cell whose neighbour across the edge is an in-map
+    free cell; row-major by cell, then -x, +x, -y, +y.
+    """
+    occ = np.asarray(occupancy) == 1
+    h, w = occ.shape
+    padded = np.pad(occ, 1, constant_values=True)  # outside the map: never a free neighbour
+    cells = np.argwhere(occ)  # row-major
+    if len(cells) == 0:
+        empty = np.zeros((0, 2))
+        return empty, empty.copy(), np.zeros((0, 2), dtype=np.int64)
+    nb = cells[:, None, :] + _EDGE_NEIGHBOUR[None, :, :] + 1
+    free_nb = ~padded[nb[..., 0], nb[..., 1]]  # (C, 4)
+    ci, ei = np.nonzero(free_nb)  # row-major over (cell, edge): the documented order
+    rc = cells[ci]
+    mid = np.column_stack([rc[:, 1], rc[:, 0]]).astype(float) + _EDGE_MID[ei]
+    return mid, _EDGE_NORMALS[ei].copy(), rc.astype(np.int64)
+
+
+# ============================================================================ numba kernels
+# params vector of the kernels
+_P_CELL, _P_COEF, _P_DMIN, _P_UV_TARGET, _P_SPRAY_R, _P_SPRAY_RATE, _P_SPRAY_TARGET = range(7)
+_P_UV_ON, _P_SPRAY_ON, _P_SPRAY_LOS = range(7, 10)
+_DONE = -1  # kernel return codes; a value >= 0 is the index of a position whose cell is unbuilt
+_NOT_FINITE = -2
+_SWEEP = 0  # slot of lamps outside the map and of cells without candidate lists
+_SWEEP_EPS = 1e-6  # outward margin of the sweep's (superset) row ranges, world units
+
+
+@njit(cache=True, fastmath=False)
+def _cell_slot(lx, ly, slot, width, height):
+    """Slot of the lamp's cell (closed squares: floor, the far map edge to the last cell); the
+    sweep slot outside the map; -1 if the cell has not been visited yet."""
+    if lx >= 0.0 and lx <= width and ly >= 0.0 and ly <= height:
+        c = min(int(math.floor(lx)), width - 1)
+        r = min(int(math.floor(ly)), height - 1)
+        return slot[r * width + c]
+    return _SWEEP
+
+
+@njit(cache=True, fastmath=False)
+def _meets_box(mx, my, ux, uy, xlo, xhi, ylo, yhi, bx0, by0, bx1, by1):
+    """Does the closed segment M -> M + u (bounding box [xlo, xhi] x [ylo, yhi]) meet the
+    closed box [bx0, bx1] x [by0, by1]? Separating axes: x and y (bounding boxes), and the
+    segment's normal (all four corners strictly on one side of its line)."""
+    if bx0 > xhi or bx1 < xlo or by0 > yhi or by1 < ylo:
+        return False
+    wx0 = bx0 - mx
+    wx1 = bx1 - mx
+    wy0 = by0 - my
+    wy1 = by1 - my
+    s00 = ux * wy0 - uy * wx0
+    s10 = ux * wy0 - uy * wx1
+    s01 = ux * wy1 - uy * wx0
+    s11 = ux * wy1 - uy * wx1
+    if s00 > 0.0 and s10 > 0.0 and s01 > 0.0 and s11 > 0.0:
+        return False
+    if s00 < 0.0 and s10 < 0.0 and s01 < 0.0 and s11 < 0.0:
+        return False
+    return True
+
+
+@njit(cache=True, fastmath=False)
+def _blocked_lists(lx, ly, mx, my, ux, uy, c0, c1, pool, boxes):
+    """True iff the closed segment [L, M] meets one of the boxes boxes[pool[c0:c1]]."""
+    xlo = min(lx, mx)
+    xhi = max(lx, mx)
+    ylo = min(ly, my)
+    yhi = max(ly, my)
+    for j in range(c0, c1):
+        b = pool[j]
+        if _meets_box(mx, my, ux, uy, xlo, xhi, ylo, yhi,
+                      boxes[b, 0], boxes[b, 1], boxes[b, 2], boxes[b, 3]):
+            return True
+    return False
+
+
+@njit(cache=True, fastmath=False)
+def _blocked_sweep(lx, ly, mx, my, ux, uy, own_r, own_c, occ, boxes):
+    """True iff the closed segment [L, M] meets an obstacle cell other than (own_r, own_c) or
+    one of the four border walls (the last four boxes).
+
+    Column by column, the rows the segment can touch are over-approximated (its y range over
+    the column, widened by _SWEEP_EPS, clipped to its bounding box) and every obstacle cell
+    there gets the exact box test; memory-free, cost proportional to the segment's length.
+    """
+    h = occ.shape[0]
+    w = occ.shape[1]
+    xlo = min(lx, mx)
+    xhi = max(lx, mx)
+    ylo = min(ly, my)
+    yhi = max(ly, my)
+    if xlo <= 0.0 or ylo <= 0.0 or xhi >= w or yhi >= h:
+        for b in range(boxes.shape[0] - 4, boxes.shape[0]):
+            if _meets_box(mx, my, ux, uy, xlo, xhi, ylo, yhi,
+                          boxes[b, 0], boxes[b, 1], boxes[b, 2], boxes[b, 3]):
+                return True
+    c0 = max(0, int(math.ceil(xlo)) - 1)
+    c1 = min(w - 1, int(math.floor(xhi)))
+    slope = uy / ux if ux != 0.0 else 0.0
+    for c in range(c0, c1 + 1):
+        if ux != 0.0:
+            ya = my + (max(xlo, c) - mx) * slope
+            yb = my + (min(xhi, c + 1.0) - mx) * slope
+            y0 = max(min(ya, yb) - _SWEEP_EPS, ylo)
+            y1 = min(max(ya, yb) + _SWEEP_EPS, yhi)
+        else:
+            y0 = ylo
+            y1 = yhi
+        r0 = max(0, int(math.ceil(y0)) - 1)
+        r1 = min(h - 1, int(math.floor(y1)))
+        for r in range(r0, r1 + 1):
+            if occ[r, c] != 0 and not (r == own_r and c == own_c):
+                if _meets_box(mx, my, ux, uy, xlo, xhi, ylo, yhi, c, r, c + 1.0, r + 1.0):
+                    return True
+    return False
+
+
+@njit(cache=True, fastmath=False)
+def _build_cell(x0, y0, tgt, own, boxes, out_ptr, out_idx, out_act):
+    """Occluder candidates of every target for lamps in the closed cell F = [x0, x0+1] x
+    [y0, y0+1].
+
+    Any segment from a point of F to M lies in hull(F + {M}). A box is kept unless it is the
+    target's own box or a certificate shows it disjoint from that hull: it does not reach into
+    the open half-plane in front of the target (there the segment lives, but for M, which the
+    box does not contain), its bounding box misses the hull's, or a line through M and a
+    corner of F has F on one closed side and the box strictly on the other. Targets whose face
+    F lies wholly behind get no candidates (they are never lit from F); the others are listed
+    in ``out_act``. All quantities are small dyadic numbers, so these tests are exact.
+    Returns the numbers of candidates and of active targets written.
+    """
+    n = 0
+    n_act = 0
+    out_ptr[0] = 0
+    x1 = x0 + 1.0
+    y1 = y0 + 1.0
+    fx = (x0, x1, x0, x1)
+    fy = (y0, y0, y1, y1)
+    for t in range(tgt.shape[0]):
+        mx = tgt[t, 0]
+        my = tgt[t, 1]
+        nx = tgt[t, 2]
+        ny = tgt[t, 3]
+        front = False
+        for i in range(4):
+            if (fx[i] - mx) * nx + (fy[i] - my) * ny > 0.0:
+                front = True
+        if front:
+            out_act[n_act] = t
+            n_act += 1
+            level = mx * nx + my * ny
+            hx0 = min(x0, mx)
+            hx1 = max(x1, mx)
+            hy0 = min(y0, my)
+            hy1 = max(y1, my)
+            for b in range(boxes.shape[0]):
+                if b == own[t, 0]:
+                    continue
+                bx0 = boxes[b, 0]
+                by0 = boxes[b, 1]
+                bx1 = boxes[b, 2]
+                by1 = boxes[b, 3]
+                # max over the box of x . n for an axis-aligned n
+                reach = (bx1 if nx > 0 else -bx0 if nx < 0 else 0.0) * abs(nx) + (
+                    by1 if ny > 0 else -by0 if ny < 0 else 0.0
+                ) * abs(ny)
+                if not reach > level:
+                    continue
+                if bx0 > hx1 or bx1 < hx0 or by0 > hy1 or by1 < hy0:
+                    continue
+                bx = (bx0, bx1, bx0, bx1)
+                by = (by0, by0, by1, by1)
+                separated = False
+                for i in range(4):
+                    dx = fx[i] - mx
+                    dy = fy[i] - my
+                    f_min = math.inf
+                    f_max = -math.inf
+                    b_min = math.inf
+                    b_max = -math.inf
+                    for q in range(4):
+                        sf = dx * (fy[q] - my) - dy * (fx[q] - mx)
+                        sb = dx * (by[q] - my) - dy * (bx[q] - mx)
+                        f_min = min(f_min, sf)
+                        f_max = max(f_max, sf)
+                        b_min = min(b_min, sb)
+                        b_max = max(b_max, sb)
+                    if (f_min >= 0.0 and b_max < 0.0) or (f_max <= 0.0 and b_min > 0.0):
+                        separated = True
+                        break
+                if not separated:
+                    out_idx[n] = b
+                    n += 1
+        out_ptr[t + 1] = n
+    return n, n_act
+
+
+@njit(cache=True, fastmath=False)
+def _irradiance_kernel(lx, ly, tgt, own, boxes, occ, slot, cptrs, pool, act_rng, act, params,
+                       out, vis):
+    """out[t] = E at target t from a lamp at (lx, ly), vis[t] = visibility; False if the lamp's
+    cell has not been visited yet (nothing written)."""
+    s = _cell_slot(lx, ly, slot, occ.shape[1], occ.shape[0])
+    if s < 0:
+        return False
+    cell_size = params[_P_CELL]
+    coef = params[_P_COEF]
+    dmin_m = params[_P_DMIN]
+    out[:] = 0.0
+    vis[:] = False
+    for i in range(act_rng[s, 0], act_rng[s, 1]):
+        t = act[i]
+        ux = lx - tgt[t, 0]
+        uy = ly - tgt[t, 1]
+        proj = ux * tgt[t, 2] + uy * tgt[t, 3]
+        if not proj > 0.0:
+            continue
+        if s == _SWEEP:
+            blocked = _blocked_sweep(
+                lx, ly, tgt[t, 0], tgt[t, 1], ux, uy, own[t, 1], own[t, 2], occ, boxes
+            )
+        else:
+            blocked = _blocked_lists(
+                lx, ly, tgt[t, 0], tgt[t, 1], ux, uy, cptrs[s, t], cptrs[s, t + 1], pool, boxes
+            )
+        if not blocked:
+            vis[t] = True
+            dist = math.sqrt(ux * ux + uy * uy)
+            d_m = max(dist * cell_size, dmin_m)
+            out[t] = coef * (proj / dist) / (d_m * d_m)
+    return True
+
+
+@njit(cache=True, fastmath=False)
+def _accumulate_kernel(pos, k0, dt, tgt, own, boxes, occ, slot, cptrs, pool, act_rng, act,
+                       params, acc, stats):
+    """Add E(L_k) dt to acc[0] (and the spray deposit to acc[1]) for L_k = pos[k], k >= k0.
+
+    Returns _DONE, _NOT_FINITE (checked when k0 == 0, before any change), or the index k of
+    the first position whose cell has not been visited yet (positions before it are done;
+    prepare the cell and call again from k). Only the cell's active targets (in front of some
+    point of it) are visited, unless spray without line of sight needs them all (act[:T] is
+    0..T-1). When done, ``stats`` receives [number of UV-covered targets, number of sprayed
+    targets, sum of doses].
+    """
+    k_n = pos.shape[0]
+    if k0 == 0:
+        for k in range(k_n):
+            if not (math.isfinite(pos[k, 0]) and math.isfinite(pos[k, 1])):
+                return _NOT_FINITE
+    cell_size = params[_P_CELL]
+    coef = params[_P_COEF]
+    dmin_m = params[_P_DMIN]
+    spray_r_m = params[_P_SPRAY_R]
+    spray_amount = params[_P_SPRAY_RATE] * dt
+    uv_on = params[_P_UV_ON] != 0.0
+    spray_on = params[_P_SPRAY_ON] != 0.0
+    spray_los = params[_P_SPRAY_LOS] != 0.0
+    n_t = tgt.shape[0]
+    all_targets = spray_on and not spray_los
+    for k in range(k0, k_n):
+        lx = pos[k, 0]
+        ly = pos[k, 1]
+        s = _cell_slot(lx, ly, slot, occ.shape[1], occ.shape[0])
+        if s < 0:
+            return k
+        a0 = 0 if all_targets else act_rng[s, 0]
+        a1 = n_t if all_targets else act_rng[s, 1]
+        for i in range(a0, a1):
+            t = act[i]
+            ux = lx - tgt[t, 0]
+            uy = ly - tgt[t, 1]
+            proj = ux * tgt[t, 2] + uy * tgt[t, 3]
+            want_uv = uv_on and proj > 0.0
+            in_spray = False
+            dist = 0.0
+            if spray_on:
+                dist = math.sqrt(ux * ux + uy * uy)
+                in_spray = dist * cell_size <= spray_r_m
+            need_los = want_uv or (in_spray and spray_los and proj > 0.0)
+            if not (need_los or in_spray):
+                continue
+            visible = False
+            if need_los:
+                if s == _SWEEP:
+                    visible = not _blocked_sweep(
+                        lx, ly, tgt[t, 0], tgt[t, 1], ux, uy, own[t, 1], own[t, 2], occ, boxes
+                    )
+                else:
+                    visible = not _blocked_lists(
+                        lx, ly, tgt[t, 0], tgt[t, 1], ux, uy, cptrs[s, t], cptrs[s, t + 1],
+                        pool, boxes,
+                    )
+            if want_uv and visible:
+                if not spray_on:
+                    dist = math.sqrt(ux * ux + uy * uy)
+                d_m = max(dist * cell_size, dmin_m)
+                acc[0, t] += coef * (proj / dist) / (d_m * d_m) * dt
+            if in_spray and (visible or not spray_los):
+                acc[1, t] += spray_amount
+    n_uv = 0
+    n_sp = 0
+    total = 0.0
+    uv_target = params[_P_UV_TARGET]
+    spray_target = params[_P_SPRAY_TARGET]
+    for t in range(n_t):
+        total += acc[0, t]
+        if acc[0, t] >= uv_target:
+            n_uv += 1
+        if acc[1, t] >= spray_target:
+            n_sp += 1
+    stats[0] = n_uv
+    stats[1] = n_sp
+    stats[2] = total
+    return _DONE
+
+
+# ============================================================================ model
+class DoseModel:
+    """UV-C dose (and spray deposit) on the obstacle-edge targets of a grid map.
+
+    Args:
+        grid: the map; targets and occluders come from its occupancy, SI units from
+            ``grid.cell_size`` (metres per world unit).
+        uv: lamp parameters.
+        spray: spray parameters (off by default).
+        backend: ``"numba"`` (fast kernel, default) or ``"numpy"`` (slow reference, for tests
+            and benchmarks).
+
+    Attributes (read-only arrays; :meth:`reset` clears the dose):
+        targets: (T, 2) float64 target midpoints, world units.
+        normals: (T, 2) float64 outward unit normals.
+        cells: (T, 2) int64 (row, col) of each target's obstacle cell.
+        dose: (T,) accumulated UV dose, J/m^2.
+        deposit: (T,) accumulated spray deposit (zeros when spray is disabled).
+    """
+
+    def __init__(
+        self,
+        grid: GridMap,
+        uv: UVConfig = UVConfig(),  # noqa: B008 - frozen, immutable default
+        spray: SprayConfig = SprayConfig(),  # noqa: B008
+        *,
+        backend: str = "numba",
+    ) -> None:
+        if not isinstance(grid, GridMap):
+            raise ValueError(f"grid must be a GridMap, got {type(grid).__name__}")
+        if not isinstance(uv, UVConfig):
+            raise ValueError(f"uv must be a UVConfig, got {type(uv).__name__}")
+        if not isinstance(spray, SprayConfig):
+            raise ValueError(f"spray must be a SprayConfig, got {type(spray).__name__}")
+        if backend not in ("numba", "numpy"):
+            raise ValueError(f"backend must be 'numba' or 'numpy', got {backend!r}")
+        self.grid = grid
+        self.uv = uv
+        self.spray = spray
+        self.backend = backend
+        self.cell_size = float(grid.cell_size)
+        self._coef = float(uv.power_w) / (4.0 * math.pi)
+
+        self._geo = _geometry(grid)
+        geo = self._geo
+        mid, nrm, cells = geo.mid, geo.nrm, geo.cells
+        n = len(mid)
+        self._tgt = geo.tgt  # (T, 4): midpoint x, y, normal x, y
+        self.targets = _readonly(mid)
+        self.normals = _readonly(nrm)
+        self.cells = _readonly(cells)
+        self._params = np.array(
+            [
+                self.cell_size,
+                self._coef,
+                uv.min_distance_m,
+                uv.target_dose,
+                spray.radius_m,
+                spray.rate,
+                spray.target_deposit,
+                float(bool(uv.enabled)),
+                float(bool(spray.enabled)),
+                float(bool(spray.line_of_sight)),
+            ],
+            dtype=np.float64,
+        )
+        self._acc = np.zeros((2, n))
+        self.dose = _readonly_view(self._acc[0])
+        self.deposit = _readonly_view(self._acc[1])
+        self._stats = np.zeros(3)
+
+        # the numpy reference occludes with unit squares: every obstacle cell + the border
+        occ_cells = np.argwhere(grid.occupancy == 1)
+        squares = np.column_stack(
+            [occ_cells[:, 1], occ_cells[:, 0], occ_cells[:, 1] + 1, occ_cells[:, 0] + 1]
+        ).astype(float)
+        self._squares = np.vstack([squares.reshape(-1, 4), grid.boxes[-4:]])
+        square_of = np.full(grid.shape, -1, dtype=np.int64)
+        square_of[occ_cells[:, 0], occ_cells[:, 1]] = np.arange(len(occ_cells))
+        self._own_square = square_of[cells[:, 0], cells[:, 1]]
+
+    # ----------------------------------------------------------------- state
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        del state["dose"], state["deposit"]  # views of _acc: rebuilt on unpickling
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self.dose = _readonly_view(self._acc[0])
+        self.deposit = _readonly_view(self._acc[1])
+
+    @property
+    def n_targets(self) -> int:
+        return int(self._tgt.shape[0])
+
+    def reset(self) -> None:
+        """Clear the accumulated dose and deposit."""
+        self._acc[:] = 0.0
+        self._stats[:] = 0.0
+
+    @property
+    def coverage(self) -> float:
+        """Fraction of targets with dose >= uv.target_dose (1.0 on a map without targets)."""
+        n = self._tgt.shape[0]
+        return float(self._stats[0]) / n if n else 1.0
+
+    @property
+    def spray_coverage(self) -> float:
+        """Fraction of targets with deposit >= spray.target_deposit.
+
+        0.0 with spray disabled; 1.0 with spray enabled on a map without targets.
+        """
+        if not self.spray.enabled:
+            return 0.0
+        n = self._tgt.shape[0]
+        return float(self._stats[1]) / n if n else 1.0
+
+    @property
+    def mean_dose(self) -> float:
+        """Mean UV dose over the targets, J/m^2 (0.0 on a map without targets)."""
+        n = self._tgt.shape[0]
+        return float(self._stats[2]) / n if n else 0.0
+
+    def covered(self) -> np.ndarray:
+        """(T,) bool: dose >= uv.target_dose."""
+        return self._acc[0] >= self.uv.target_dose
+
+    def sprayed(self) -> np.ndarray:
+        """(T,) bool: deposit >= spray.target_deposit (all False with spray disabled)."""
+        if not self.spray.enabled:
+            return np.zeros(self.n_targets, dtype=bool)
+        return self._acc[1] >= self.spray.target_deposit
+
+    # ----------------------------------------------------------------- physics
+    def _kernel_irradiance(self, lx: float, ly: float) -> tuple[np.ndarray, np.ndarray]:
+        out = np.empty(self.n_targets)
+        vis = np.empty(self.n_targets, dtype=np.bool_)
+        geo = self._geo
+        while not _irradiance_kernel(
+            lx, ly, geo.tgt, geo.own, geo.boxes, geo.occ, *geo.state, self._params, out, vis
+        ):
+            geo.prepare(lx, ly)
+        return out, vis
+
+    def visible(self, position) -> np.ndarray:
+        """(T,) bool: target in front of a lamp at ``position`` and not occluded (module doc)."""
+        lx, ly = _as_position(position)
+        if self.backend == "numpy":
+            return self._visible_ref(lx, ly)
+        return self._kernel_irradiance(lx, ly)[1]
+
+    def irradiance(self, position) -> np.ndarray:
+        """(T,) irradiance E, W/m^2, from the lamp at world point ``position`` = (x, y).
+
+        Zeros when the lamp is disabled. Returns a new array.
+        """
+        lx, ly = _as_position(position)
+        if not self.uv.enabled:
+            return np.zeros(self.n_targets)
+        if self.backend == "numpy":
+            return self._irradiance_ref(lx, ly)
+        return self._kernel_irradiance(lx, ly)[0]
+
+    def accumulate(self, positions: np.ndarray, dt: float) -> None:
+        """Add the dose of K lamp positions (K, 2), each held for ``dt`` seconds, in order.
+
+        One call with K positions gives the same bits as K calls with one position each.
+        Raises ValueError for a wrong shape, a non-finite position, or dt not finite >= 0
+        (the state is then unchanged).
+        """
+        if not (dt >= 0.0 and dt < math.inf):
+            raise ValueError(f"dt must be finite and >= 0, got {dt!r}")
+        pos = positions
+        if not (type(pos) is np.ndarray and pos.dtype == np.float64 and pos.flags.c_contiguous):
+            pos = np.ascontiguousarray(positions, dtype=np.float64)
+        if pos.ndim != 2 or pos.shape[1] != 2:
+            raise ValueError(f"positions must have shape (K, 2), got {pos.shape}")
+        if self.backend == "numpy":
+            self._accumulate_ref(pos, float(dt))
+            return
+        geo = self._geo
+        k = 0
+        while True:
+            k = _accumulate_kernel(
+                pos, k, float(dt), geo.tgt, geo.own, geo.boxes, geo.occ, *geo.state,
+                self._params, self._acc, self._stats,
+            )
+            if k == _DONE:
+                return
+            if k == _NOT_FINITE:
+                raise ValueError("positions must be finite")
+            geo.prepare(pos[k, 0], pos[k, 1])  # first visit of this cell (once per map)
+
+    # ----------------------------------------------------------------- numpy reference
+    def _visible_ref(self, lx: float, ly: float) -> np.ndarray:
+        """Reference visibility: in front, and the closed segment [L, M] at a positive distance
+        from every obstacle unit square except the target's own, and from the border walls."""
+        ux = lx - self._tgt[:, 0]
+        uy = ly - self._tgt[:, 1]
+        front = ux * self._tgt[:, 2] + uy * self._tgt[:, 3] > 0.0
+        vis = np.zeros(self.n_targets, dtype=bool)
+        sq = self._squares
+        keep = np.ones(len(sq), dtype=bool)
+        lamp = np.array([[lx, ly]])
+        for t in np.flatnonzero(front):
+            keep[:] = True
+            keep[self._own_square[t]] = False
+            vis[t] = segment_distances(lamp, self.targets[t:t + 1], sq[keep])[0] > 0.0
+        return vis
+
+    def _irradiance_ref(self, lx: float, ly: float) -> np.ndarray:
+        ux = lx - self._tgt[:, 0]
+        uy = ly - self._tgt[:, 1]
+        proj = ux * self._tgt[:, 2] + uy * self._tgt[:, 3]
+        vis = self._visible_ref(lx, ly)
+        dist = np.sqrt(ux * ux + uy * uy)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            d_m = np.maximum(dist * self.cell_size, self.uv.min_distance_m)
+            e = self._coef * (proj / dist) / (d_m * d_m)
+        return np.where(vis, e, 0.0)
+
+    def _accumulate_ref(self, pos: np.ndarray, dt: float) -> None:
+        if not np.isfinite(pos).all():
+            raise ValueError("positions must be finite")
+        dose, deposit = self._acc
+        for lx, ly in pos:
+            lx, ly = float(lx), float(ly)
+            if self.uv.enabled:
+                dose += self._irradiance_ref(lx, ly) * dt
+            if self.spray.enabled:
+                ux = lx - self._tgt[:, 0]
+                uy = ly - self._tgt[:, 1]
+                near = np.sqrt(ux * ux + uy * uy) * self.cell_size <= self.spray.radius_m
+                if self.spray.line_of_sight:
+                    near &= self._visible_ref(lx, ly)
+                deposit[near] += self.spray.rate * dt
+        self._stats[0] = np.count_nonzero(dose >= self.uv.target_dose)
+        self._stats[1] = np.count_nonzero(deposit >= self.spray.target_deposit)
+        self._stats[2] = float(np.sum(dose))
+
+
+class _Geometry:
+    """Occupancy-dependent precomputation shared by the DoseModels of one map (cached).
+
+    ``tgt`` (T, 4) targets, ``own`` (T, 3) [own box, row, col], and per-cell occluder candidate
+    lists, built on a lamp's first visit to each cell (:meth:`prepare`): ``slot[r * W + c]``
+    is a row of ``cptrs`` (S, T + 1), CSR offsets into ``pool`` (box indices), and
+    ``act[act_rng[s, 0]:act_rng[s, 1]]`` are the targets in front of some point of the cell.
+    Slot 0 (_SWEEP) means "no lists: column sweep over the occupancy grid, all targets"; it
+    serves lamps outside the map, cells visited once the lists would exceed MEMORY_BYTES, and
+    maps where building one cell's lists (T x B box tests) would exceed MAX_BUILD.
+
+    The kernels take ``state`` = (slot, cptrs, pool, act_rng, act), republished as a whole
+    after each change (slot copy-on-write; rows and entries are only ever appended), so a
+    call always sees a consistent snapshot.
+    """
+
+    MEMORY_BYTES = 1 << 25
+    MAX_BUILD = 2_000_000
+
+    def __init__(self, grid: GridMap) -> None:
+        self.mid, self.nrm, self.cells = edge_targets(grid.occupancy)
+        n_t = len(self.mid)
+        self.tgt = np.ascontiguousarray(np.hstack([self.mid, self.nrm]), dtype=np.float64)
+        self.boxes = np.ascontiguousarray(grid.boxes, dtype=np.float64)
+        self.occ = np.ascontiguousarray(grid.occupancy, dtype=np.int8)
+        self.width, self.height = grid.width, grid.height
+        rects = merge_rectangles(grid.occupancy)
+        if len(rects) != len(self.boxes) - 4 or not np.array_equal(rects, self.boxes[:-4]):
+            raise RuntimeError("GridMap.boxes does not start with merge_rectangles(occupancy)")
+        cell_box = np.full(grid.shape, -1, dtype=np.int64)
+        for i, (x0, y0, x1, y1) in enumerate(rects.astype(np.int64)):
+            cell_box[y0:y1, x0:x1] = i
+        own_box = cell_box[self.cells[:, 0], self.cells[:, 1]]
+        self.own = np.ascontiguousarray(np.column_stack([own_box, self.cells]), dtype=np.int64)
+        self.slot = np.full(self.width * self.height, -1, dtype=np.int32)
+        self.cptrs = np.zeros((8, n_t + 1), dtype=np.int32)
+        self.act_rng = np.zeros((8, 2), dtype=np.int32)
+        self.pool = np.zeros(64, dtype=np.int32)
+        self.act = np.zeros(max(64, 4 * n_t), dtype=np.int32)
+        self.n_slots = self.n_pool = self.n_act = 0
+        self.lists = n_t * len(self.boxes) <= self.MAX_BUILD
+        self._idx = np.empty(n_t * len(self.boxes) if self.lists else 0, dtype=np.int32)
+        self._ptr = np.empty(n_t + 1, dtype=np.int32)
+        self._act = np.empty(n_t, dtype=np.int32)
+        self._add(np.zeros(n_t + 1, np.int32), self._idx[:0], np.arange(n_t))  # slot 0: sweep
+        self._publish()
+
+    def _publish(self) -> None:
+        self.state = (self.slot, self.cptrs, self.pool, self.act_rng, self.act)
+
+    def _bytes(self) -> int:
+        return 4 * (self.n_slots * self.cptrs.shape[1] + self.n_pool + self.n_act)
+
+    def _add(self, ptr: np.ndarray, idx: np.ndarray, act: np.ndarray) -> int:
+        if self.n_slots == len(self.cptrs):
+            self.cptrs = np.concatenate([self.cptrs, np.zeros_like(self.cptrs)])
+            self.act_rng = np.concatenate([self.act_rng, np.zeros_like(self.act_rng)])
+        self.pool = _append(self.pool, self.n_pool, idx)
+        self.act = _append(self.act, self.n_act, act)
+        self.cptrs[self.n_slots] = ptr + self.n_pool
+        self.act_rng[self.n_slots] = (self.n_act, self.n_act + len(act))
+        self.n_pool += len(idx)
+        self.n_act += len(act)
+        self.n_slots += 1
+        return self.n_slots - 1
+
+    def prepare(self, lx: float, ly: float) -> None:
+        """Give the cell holding the lamp (lx, ly), inside the map, a slot."""
+        w, h = self.width, self.height
+        c = min(int(math.floor(lx)), w - 1)
+        r = min(int(math.floor(ly)), h - 1)
+        if self.slot[r * w + c] >= 0:
+            return
+        slot = _SWEEP
+        if self.lists:
+            n, n_act = _build_cell(
+                float(c), float(r), self.tgt, self.own, self.boxes, self._ptr, self._idx,
+                self._act,
+            )
+            if self._bytes() + 4 * (len(self._ptr) + n + n_act) <= self.MEMORY_BYTES:
+                slot = self._add(self._ptr, self._idx[:n], self._act[:n_act])
+        new_slot = self.slot.copy()
+        new_slot[r * w + c] = slot
+        self.slot = new_slot
+        self._publish()
+
+
+def _append(buf: np.ndarray, n: int, values: np.ndarray) -> np.ndarray:
+    """buf[n:n + len(values)] = values, growing buf (doubling) if needed; returns buf."""
+    end = n + len(values)
+    if end > len(buf):
+        grown = np.zeros(max(end, 2 * len(buf)), dtype=buf.dtype)
+        grown[:n] = buf[:n]
+        buf = grown
+    buf[n:end] = values
+    return buf
+
+
+_GEOMETRY_CACHE: OrderedDict[str, _Geometry] = OrderedDict()
+_GEOMETRY_CACHE_SIZE = 32
+
+
+def _geometry(grid: GridMap) -> _Geometry:
+    occ = grid.occupancy
+    key = f"{occ.shape}:" + hashlib.sha256(np.ascontiguousarray(occ).tobytes()).hexdigest()
+    geo = _GEOMETRY_CACHE.get(key)
+    if geo is None:
+        geo = _Geometry(grid)
+        _GEOMETRY_CACHE[key] = geo
+        while len(_GEOMETRY_CACHE) > _GEOMETRY_CACHE_SIZE:
+            _GEOMETRY_CACHE.popitem(last=False)
+    else:
+        _GEOMETRY_CACHE.move_to_end(key)
+    return geo
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a = np.ascontiguousarray(a).copy()
+    a.setflags(write=False)
+    return a
+
+
+def _readonly_view(a: np.ndarray) -> np.ndarray:
+    v = a.view()
+    v.setflags(write=False)
+    return v
+
+
+def _as_position(position) -> tuple[float, float]:
+    p = np.asarray(position, dtype=float).reshape(-1)
+    if p.shape != (2,) or not np.isfinite(p).all():
+        raise ValueError(f"position must be a finite (x, y) pair, got {position!r}")
+    return float(p[0]), float(p[1])
