@@ -271,7 +271,8 @@ def test_random_blocks_density():
 
 
 def test_random_blocks_on_a_map_narrower_than_a_block():
-    g = random_blocks(3, 2, density=0.3, rng=np.random.default_rng(0))
+    g = random_blocks(3, 2, density=0.3, rng=np.random.default_rng(0),
+                      start=(0.5, 0.5), goal=(1.5, 2.5))
     assert g.shape == (3, 2)
 
 
