@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["render_rgb", "draw_scene", "dose_colors", "speed_colors", "HumanViewer"]
+__all__ = ["render_rgb", "draw_scene", "dose_colors", "speed_colors", "HumanViewer", "save_frames"]
 
 _FLOOR = np.array([248, 248, 244], dtype=np.float64)
 _OBSTACLE = np.array([64, 64, 72], dtype=np.float64)
@@ -245,3 +245,23 @@ class HumanViewer:
 
     def close(self) -> None:
         self._plt.close(self.fig)
+
+
+def save_frames(frames: list[np.ndarray], path: str | os.PathLike, fps: int = 10) -> str:
+    """Write one frame as ``.png`` or several as an animated ``.gif`` (Pillow, which
+    matplotlib already depends on, is imported lazily)."""
+    from PIL import Image
+
+    if not frames:
+        raise ValueError("no frames to save")
+    path = os.fspath(path)
+    ext = os.path.splitext(path)[1].lower()
+    images = [Image.fromarray(np.asarray(f, dtype=np.uint8)) for f in frames]
+    if ext == ".gif":
+        images[0].save(path, save_all=True, append_images=images[1:],
+                       duration=max(1, int(1000 / fps)), loop=0)
+    elif ext == ".png":
+        images[-1].save(path)
+    else:
+        raise ValueError(f"unsupported image type {ext!r}: use .png or .gif")
+    return path
