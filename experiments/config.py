@@ -1,0 +1,748 @@
+"""Experiment configuration: a TOML file -> :class:`ExperimentConfig` -> a list of :class:`Job`.
+
+The format (DESIGN.md "Experiment config", read with the standard library's ``tomllib``)::
+
+    name = "paper"                       # also the default output directory results/<name>
+    description = "optional free text"
+    seeds = [0, 1, 2]
+    maps = ["paper20", "rooms30", { path = "maps/x.txt", name = "office" }]
+    methods = [
+        "csa", "pso", "ppo",
+        # a table runs one method under another label, e.g. for ablations:
+        { label = "csa-raw", method = "csa", smooth = false, adaptive_speed = false },
+        # ... optionally on a subset of the maps:
+        { method = "prm", maps = ["rooms30"] },
+    ]
+    [env]                                # overrides of the env config (validated by the env)
+    [env.tracker]                        # how paths are executed (agents.tracking.TrackerConfig)
+    [params.csa]                         # keyword arguments of method (or label) "csa"
+    [params.ppo]
+    total_timesteps = 100000
+
+Per-method keyword arguments live under ``[params.<label or method>]``, not under
+``[methods.<name>]`` as DESIGN.md first sketched: TOML cannot hold both an array
+``methods = [...]`` and tables ``[methods.csa]`` in one file (``tomllib`` rejects it with
+"Cannot declare ('methods', 'csa') twice"). A labelled entry takes ``[params.<method>]``
+first and then ``[params.<label>]`` on top, so ablation variants share a method's budget.
+
+Map paths are relative to the config file's directory (then to the current directory).
+Every fault (unknown top-level key, unknown method, unknown parameter, unknown built-in map,
+missing map file, empty or repeated seeds, ...) is a :class:`ConfigError` (a ``ValueError``)
+naming the fault, raised by :func:`load_config` before any job runs.
+
+Job keys: ``key = sha256(canonical JSON of (method, label, map content hash, seed, params,
+execution, env config))``. The canonical JSON sorts keys, has no whitespace and forbids
+NaN/inf, so a key is the same in every process and every Python version (``hash()`` is not:
+it is salted per process). Moving or renaming a map file does not change the key; editing it
+does.
+"""
+
+from __future__ import annotations
+
+import copy
+import datetime as _dt
+import hashlib
+import importlib
+import importlib.util
+import json
+import math
+import os
+import re
+import tomllib
+import warnings
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields, is_dataclass
+from pathlib import Path
+from typing import Any
+
+from disinfect_env.maps import BUILTIN_NAMES, GridMap, get_map, load_map
+
+__all__ = [
+    "ConfigError",
+    "ExperimentConfig",
+    "Job",
+    "MapEntry",
+    "MethodEntry",
+    "canonical_json",
+    "config_from_dict",
+    "default_execution",
+    "expand_jobs",
+    "job_key",
+    "load_config",
+    "method_names",
+    "packaged_configs",
+]
+
+KEY_VERSION = 1
+TOP_LEVEL_KEYS = ("name", "description", "seeds", "maps", "methods", "env", "params")
+METHOD_TABLE_KEYS = ("label", "method", "smooth", "adaptive_speed", "maps")
+MAP_TABLE_KEYS = ("path", "name")
+EXECUTION_KEYS = ("smooth", "adaptive_speed")
+_NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._+*-]*$")
+
+
+class ConfigError(ValueError):
+    """A bad experiment config; the message names the fault (and the file, when known)."""
+
+
+# ----------------------------------------------------------------------------- keys
+def _canonical(obj: Any, where: str = "value") -> Any:
+    """Plain JSON types only (dict/list/str/int/float/bool/None), finite floats."""
+    if isinstance(obj, Mapping):
+        out = {}
+        for k, v in obj.items():
+            if not isinstance(k, str):
+                raise ConfigError(f"{where}: keys must be strings, got {k!r}")
+            out[k] = _canonical(v, f"{where}.{k}")
+        return out
+    if isinstance(obj, list | tuple):
+        return [_canonical(v, f"{where}[{i}]") for i, v in enumerate(obj)]
+    if isinstance(obj, bool) or obj is None or isinstance(obj, str):
+        return obj
+    if isinstance(obj, int):
+        return int(obj)
+    if isinstance(obj, float):
+        if not math.isfinite(obj):
+            raise ConfigError(f"{where}: non-finite number {obj!r} is not allowed")
+        return float(obj)
+    if hasattr(obj, "item") and callable(obj.item):  # numpy scalar
+        return _canonical(obj.item(), where)
+    if isinstance(obj, _dt.date | _dt.time):
+        raise ConfigError(f"{where}: dates and times are not allowed, got {obj!r}")
+    raise ConfigError(f"{where}: unsupported value {obj!r} ({type(obj).__name__})")
+
+
+def canonical_json(obj: Any) -> str:
+    """Deterministic JSON: sorted keys, no whitespace, ASCII only, no NaN/inf."""
+    return json.dumps(
+        _canonical(obj), sort_keys=True, separators=(",", ":"), ensure_ascii=True, allow_nan=False
+    )
+
+
+def job_key(
+    method: str,
+    label: str,
+    map_hash: str,
+    seed: int,
+    params: Mapping[str, Any],
+    execution: Mapping[str, Any],
+    env: Mapping[str, Any],
+) -> str:
+    """SHA-256 hex digest of the canonical JSON of a job's identity."""
+    payload = {
+        "v": KEY_VERSION,
+        "method": method,
+        "label": label,
+        "map": map_hash,
+        "seed": int(seed),
+        "params": dict(params),
+        "execution": dict(execution),
+        "env": dict(env),
+    }
+    return hashlib.sha256(canonical_json(payload).encode("ascii")).hexdigest()
+
+
+# ----------------------------------------------------------------------------- methods
+def method_names() -> list[str]:
+    """Every method a config may name: the planners plus ``ppo``."""
+    from agents import planner_names
+
+    return [*planner_names(), "ppo"]
+
+
+def default_execution(method: str) -> dict[str, bool]:
+    """How the tracker executes a method's path unless the config says otherwise: the
+    paper's CSA smooths its corners and adapts its speed; the comparators move as in the
+    paper, along the raw polyline at constant speed."""
+    on = method == "csa"
+    return {"smooth": on, "adaptive_speed": on}
+
+
+def _resolve_map_spec(spec: str | Mapping[str, Any]) -> GridMap:
+    if isinstance(spec, Mapping):
+        return load_map(spec["path"])
+    return get_map(spec)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Job:
+    """One (method, map, seed) run. Built by :func:`expand_jobs`; picklable.
+
+    Attributes:
+        method: planner name or ``"ppo"``.
+        label: display name (the ``method`` column of the results); defaults to ``method``.
+        map_name: display name of the map.
+        map_spec: a built-in map name or ``{"path": absolute path}``.
+        seed: the run's seed.
+        params: keyword arguments of the planner (or the PPO trainer). Treat as read-only.
+        execution: ``{"smooth": bool, "adaptive_speed": bool}``, how the tracker executes
+            the path; missing entries take :func:`default_execution`.
+        env: the config's ``[env]`` table as written (``env_kwargs_from_config`` turns it
+            into env keyword arguments).
+        map_hash: ``GridMap.content_hash()`` of the map; resolved from ``map_spec`` if empty.
+        key: the row key (see the module docstring); computed if empty, checked if given.
+    """
+
+    method: str
+    label: str = ""
+    map_name: str
+    map_spec: str | dict[str, Any]
+    seed: int
+    params: dict[str, Any] = field(default_factory=dict)
+    execution: dict[str, bool] = field(default_factory=dict)
+    env: dict[str, Any] = field(default_factory=dict)
+    map_hash: str = ""
+    key: str = ""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.method, str) or not self.method:
+            raise ValueError(f"method must be a non-empty string, got {self.method!r}")
+        if not self.label:
+            object.__setattr__(self, "label", self.method)
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ValueError(f"seed must be a non-negative int, got {self.seed!r}")
+        if isinstance(self.map_spec, Mapping):
+            if set(self.map_spec) != {"path"}:
+                raise ValueError(f"map_spec table must be {{'path': ...}}, got {self.map_spec!r}")
+            object.__setattr__(self, "map_spec", {"path": str(self.map_spec["path"])})
+        elif not isinstance(self.map_spec, str):
+            raise ValueError(
+                f"map_spec must be a map name or {{'path': ...}}, got {self.map_spec!r}"
+            )
+        execution = default_execution(self.method)
+        for k, v in dict(self.execution).items():
+            if k not in EXECUTION_KEYS:
+                raise ValueError(
+                    f"unknown execution option {k!r}; valid: {', '.join(EXECUTION_KEYS)}"
+                )
+            if not isinstance(v, bool):
+                raise ValueError(f"execution option {k!r} must be true or false, got {v!r}")
+            execution[k] = v
+        object.__setattr__(self, "execution", execution)
+        object.__setattr__(self, "params", copy.deepcopy(dict(self.params)))
+        object.__setattr__(self, "env", copy.deepcopy(dict(self.env)))
+        if not self.map_hash:
+            object.__setattr__(self, "map_hash", _resolve_map_spec(self.map_spec).content_hash())
+        key = job_key(
+            self.method, self.label, self.map_hash, self.seed, self.params, self.execution, self.env
+        )
+        if self.key and self.key != key:
+            raise ValueError(f"job key {self.key!r} does not match its fields (expected {key!r})")
+        object.__setattr__(self, "key", key)
+
+    def __hash__(self) -> int:
+        return hash(self.key)
+
+    def grid(self) -> GridMap:
+        """The job's map; ValueError if the map's content changed since the job was made."""
+        grid = _resolve_map_spec(self.map_spec)
+        if grid.content_hash() != self.map_hash:
+            raise ValueError(
+                f"map {self.map_spec!r} changed since the job was created "
+                f"(content hash {grid.content_hash()[:12]} != {self.map_hash[:12]})"
+            )
+        return grid.replace(name=self.map_name) if grid.name != self.map_name else grid
+
+    def to_dict(self) -> dict[str, Any]:
+        """The job as plain JSON data (``Job(**job.to_dict())`` rebuilds it)."""
+        return {
+            "method": self.method,
+            "label": self.label,
+            "map_name": self.map_name,
+            "map_spec": copy.deepcopy(self.map_spec),
+            "seed": self.seed,
+            "params": copy.deepcopy(self.params),
+            "execution": dict(self.execution),
+            "env": copy.deepcopy(self.env),
+            "map_hash": self.map_hash,
+            "key": self.key,
+        }
+
+
+# ----------------------------------------------------------------------------- config
+@dataclass(frozen=True)
+class MapEntry:
+    """A map of the sweep: display ``name``, ``spec`` (built-in name or {"path": abs path})
+    and the content hash of the map it resolved to."""
+
+    name: str
+    spec: str | dict[str, Any]
+    map_hash: str
+
+
+@dataclass(frozen=True)
+class MethodEntry:
+    """A method of the sweep under a ``label`` with its keyword ``params``, its execution
+    options and optionally the subset of maps (names) it runs on (None = all)."""
+
+    label: str
+    method: str
+    params: dict[str, Any] = field(default_factory=dict)
+    smooth: bool | None = None
+    adaptive_speed: bool | None = None
+    maps: tuple[str, ...] | None = None
+
+    def execution(self) -> dict[str, bool]:
+        out = default_execution(self.method)
+        if self.smooth is not None:
+            out["smooth"] = self.smooth
+        if self.adaptive_speed is not None:
+            out["adaptive_speed"] = self.adaptive_speed
+        return out
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    """A validated sweep: methods x maps x seeds, with shared env overrides."""
+
+    name: str
+    seeds: tuple[int, ...]
+    maps: tuple[MapEntry, ...]
+    methods: tuple[MethodEntry, ...]
+    env: dict[str, Any] = field(default_factory=dict)
+    description: str = ""
+    source: str | None = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not _NAME_RE.match(self.name):
+            raise ConfigError(
+                f"name must be a non-empty string of letters, digits, '.', '_', '-', got "
+                f"{self.name!r}"
+            )
+        if not self.seeds:
+            raise ConfigError("seeds is empty: give at least one seed")
+        for s in self.seeds:
+            if isinstance(s, bool) or not isinstance(s, int) or s < 0:
+                raise ConfigError(f"seeds must be non-negative integers, got {s!r}")
+        dup = sorted({s for s in self.seeds if self.seeds.count(s) > 1})
+        if dup:
+            raise ConfigError(f"seeds repeated: {dup}")
+        if not self.maps:
+            raise ConfigError("maps is empty: give at least one map")
+        if not self.methods:
+            raise ConfigError("methods is empty: give at least one method")
+        names = [m.name for m in self.maps]
+        dup_maps = sorted({n for n in names if names.count(n) > 1})
+        if dup_maps:
+            raise ConfigError(
+                f"map name(s) {dup_maps} used twice; give one of them a distinct name = ..."
+            )
+        hashes = {}
+        for m in self.maps:
+            if m.map_hash in hashes:
+                raise ConfigError(
+                    f"maps {hashes[m.map_hash]!r} and {m.name!r} have the same content; "
+                    "list each map once"
+                )
+            hashes[m.map_hash] = m.name
+        labels = [m.label for m in self.methods]
+        dup_labels = sorted({n for n in labels if labels.count(n) > 1})
+        if dup_labels:
+            raise ConfigError(
+                f"method label(s) {dup_labels} used twice; give each variant its own label"
+            )
+        for m in self.methods:
+            if m.maps is not None:
+                missing = [n for n in m.maps if n not in names]
+                if missing:
+                    raise ConfigError(
+                        f"method {m.label!r} lists map(s) {missing} that are not in maps "
+                        f"({', '.join(names)})"
+                    )
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data, for the run's provenance file."""
+        return {
+            "name": self.name,
+            "description": self.description,
+            "source": self.source,
+            "seeds": list(self.seeds),
+            "maps": [{"name": m.name, "spec": m.spec, "map_hash": m.map_hash} for m in self.maps],
+            "methods": [
+                {
+                    "label": m.label,
+                    "method": m.method,
+                    "params": m.params,
+                    "execution": m.execution(),
+                    "maps": None if m.maps is None else list(m.maps),
+                }
+                for m in self.methods
+            ],
+            "env": self.env,
+        }
+
+
+def expand_jobs(config: ExperimentConfig) -> list[Job]:
+    """All jobs of a config, maps outermost, then methods in config order, then seeds."""
+    jobs = []
+    for m in config.maps:
+        for entry in config.methods:
+            if entry.maps is not None and m.name not in entry.maps:
+                continue
+            for seed in config.seeds:
+                jobs.append(
+                    Job(
+                        method=entry.method,
+                        label=entry.label,
+                        map_name=m.name,
+                        map_spec=m.spec,
+                        seed=seed,
+                        params=entry.params,
+                        execution=entry.execution(),
+                        env=config.env,
+                        map_hash=m.map_hash,
+                    )
+                )
+    return jobs
+
+
+# ----------------------------------------------------------------------------- parsing
+# next to this file rather than importlib.resources.files("experiments"): that fails when
+# the package was installed in editable mode before it had an __init__.py (a namespace package)
+CONFIG_DIR = Path(__file__).resolve().parent / "configs"
+
+
+def packaged_configs() -> list[str]:
+    """Names of the configs shipped in experiments/configs (without .toml)."""
+    return sorted(p.stem for p in CONFIG_DIR.glob("*.toml"))
+
+
+def load_config(path: str | os.PathLike | None = None) -> ExperimentConfig:
+    """Read and validate a config file. ``None`` is the packaged ``default.toml``; a bare
+    name such as ``"paper"`` that is not a file is a packaged config."""
+    if path is None:
+        path = "default"
+    p = Path(path)
+    if p.is_file():
+        source, base_dir = str(p), p.resolve().parent
+        raw = p.read_bytes()
+    else:
+        stem = p.name[:-5] if p.name.endswith(".toml") else p.name
+        if str(p) in (stem, f"{stem}.toml") and stem in packaged_configs():
+            source, base_dir = f"<packaged {stem}.toml>", None
+            raw = (CONFIG_DIR / f"{stem}.toml").read_bytes()
+        else:
+            raise ConfigError(
+                f"config file not found: {p} (packaged configs: {', '.join(packaged_configs())})"
+            )
+    try:
+        data = tomllib.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError as e:
+        raise ConfigError(f"{source}: not UTF-8 text ({e})") from None
+    except tomllib.TOMLDecodeError as e:
+        hint = ""
+        if "('methods'," in str(e):
+            hint = (
+                "; per-method parameters go under [params.<method>], since TOML cannot have "
+                "both methods = [...] and [methods.<name>]"
+            )
+        raise ConfigError(f"{source}: invalid TOML: {e}{hint}") from None
+    default_name = p.name[:-5] if p.name.endswith(".toml") else p.name
+    return config_from_dict(data, base_dir=base_dir, source=source, default_name=default_name)
+
+
+def config_from_dict(
+    data: Mapping[str, Any],
+    base_dir: str | os.PathLike | None = None,
+    source: str | None = None,
+    default_name: str = "experiment",
+) -> ExperimentConfig:
+    """Validate parsed TOML data (see the module docstring) into an ExperimentConfig."""
+    where = f"{source}: " if source else ""
+    try:
+        return _parse(data, Path(base_dir) if base_dir is not None else None, source, default_name)
+    except ConfigError as e:
+        if where and not str(e).startswith(where):
+            raise ConfigError(f"{where}{e}") from None
+        raise
+
+
+def _parse(
+    data: Mapping[str, Any], base_dir: Path | None, source: str | None, default_name: str
+) -> ExperimentConfig:
+    if not isinstance(data, Mapping):
+        raise ConfigError("the config must be a table")
+    unknown = [k for k in data if k not in TOP_LEVEL_KEYS]
+    if unknown:
+        raise ConfigError(
+            f"unknown top-level key(s) {', '.join(map(repr, unknown))}; valid: "
+            f"{', '.join(TOP_LEVEL_KEYS)}"
+        )
+    if isinstance(data.get("methods"), Mapping):
+        raise ConfigError(
+            "methods must be a list of names or tables; per-method parameters go under "
+            "[params.<method>]"
+        )
+    name = data.get("name", default_name)
+    description = data.get("description", "")
+    if not isinstance(description, str):
+        raise ConfigError(f"description must be a string, got {description!r}")
+    seeds = data.get("seeds")
+    if seeds is None:
+        raise ConfigError("missing key 'seeds' (a list of integers)")
+    if not isinstance(seeds, list):
+        raise ConfigError(f"seeds must be a list of integers, got {seeds!r}")
+    maps = _parse_maps(data.get("maps"), base_dir)
+    param_tables = data.get("params", {})
+    if not isinstance(param_tables, Mapping) or not all(
+        isinstance(v, Mapping) for v in param_tables.values()
+    ):
+        raise ConfigError("params must hold one table per method: [params.<method>]")
+    methods = _parse_methods(data.get("methods"), param_tables)
+    env = data.get("env", {})
+    if not isinstance(env, Mapping):
+        raise ConfigError("env must be a table: [env]")
+    env = _canonical(env, "[env]")
+    _validate_env(env)
+    return ExperimentConfig(
+        name=name,
+        seeds=tuple(seeds),
+        maps=tuple(maps),
+        methods=tuple(methods),
+        env=env,
+        description=description,
+        source=source,
+    )
+
+
+def _parse_maps(value: Any, base_dir: Path | None) -> list[MapEntry]:
+    if value is None:
+        raise ConfigError("missing key 'maps' (built-in names or {path = ...} tables)")
+    if not isinstance(value, list):
+        raise ConfigError(f"maps must be a list, got {value!r}")
+    out = []
+    for i, item in enumerate(value):
+        name = None
+        if isinstance(item, Mapping):
+            bad = [k for k in item if k not in MAP_TABLE_KEYS]
+            if bad:
+                raise ConfigError(
+                    f"maps[{i}]: unknown key(s) {', '.join(map(repr, bad))}; valid: "
+                    f"{', '.join(MAP_TABLE_KEYS)}"
+                )
+            if "path" not in item or not isinstance(item["path"], str):
+                raise ConfigError(f"maps[{i}]: a map table needs path = \"file\"")
+            name = item.get("name")
+            if name is not None and (not isinstance(name, str) or not _NAME_RE.match(name)):
+                raise ConfigError(f"maps[{i}]: bad map name {name!r}")
+            path = _find_file(item["path"], base_dir)
+            if path is None:
+                raise ConfigError(f"maps[{i}]: map file not found: {item['path']}"
+                                  + _tried(item["path"], base_dir))
+            spec: str | dict[str, Any] = {"path": str(path)}
+            name = name or path.stem
+        elif isinstance(item, str):
+            if item in BUILTIN_NAMES:
+                spec, name = item, item
+            else:
+                path = _find_file(item, base_dir)
+                if path is None:
+                    raise ConfigError(
+                        f"maps[{i}]: unknown built-in map {item!r} and no such file; built-in "
+                        f"maps: {', '.join(BUILTIN_NAMES)} (or use {{path = \"file\"}})"
+                    )
+                spec, name = {"path": str(path)}, path.stem
+        else:
+            raise ConfigError(f"maps[{i}]: expected a map name or {{path = ...}}, got {item!r}")
+        try:
+            grid = _resolve_map_spec(spec)
+        except (ValueError, OSError) as e:  # MapFormatError is a ValueError
+            raise ConfigError(f"maps[{i}]: {e}") from None
+        out.append(MapEntry(name=name, spec=spec, map_hash=grid.content_hash()))
+    return out
+
+
+def _tried(path: str, base_dir: Path | None) -> str:
+    if base_dir is None or Path(path).is_absolute():
+        return ""
+    return f" (looked in {base_dir} and {Path.cwd()})"
+
+
+def _find_file(path: str, base_dir: Path | None) -> Path | None:
+    p = Path(path).expanduser()
+    candidates = [p] if p.is_absolute() else [*([base_dir / p] if base_dir else []), p]
+    for c in candidates:
+        if c.is_file():
+            return c.resolve()
+    return None
+
+
+def _parse_methods(value: Any, param_tables: Mapping[str, Mapping[str, Any]]) -> list[MethodEntry]:
+    if value is None:
+        raise ConfigError("missing key 'methods' (a list of method names)")
+    if not isinstance(value, list):
+        raise ConfigError(f"methods must be a list, got {value!r}")
+    valid = method_names()
+    entries: list[tuple[str, str, dict[str, Any]]] = []
+    for i, item in enumerate(value):
+        if isinstance(item, str):
+            table: dict[str, Any] = {"method": item}
+        elif isinstance(item, Mapping):
+            table = dict(item)
+            bad = [k for k in table if k not in METHOD_TABLE_KEYS]
+            if bad:
+                raise ConfigError(
+                    f"methods[{i}]: unknown key(s) {', '.join(map(repr, bad))}; valid: "
+                    f"{', '.join(METHOD_TABLE_KEYS)} (parameters go under [params.<label>])"
+                )
+            if "method" not in table:
+                raise ConfigError(f"methods[{i}]: a method table needs method = \"<name>\"")
+        else:
+            raise ConfigError(f"methods[{i}]: expected a method name or a table, got {item!r}")
+        method = table["method"]
+        if method not in valid:
+            raise ConfigError(f"unknown method {method!r}; valid: {', '.join(valid)}")
+        label = table.get("label", method)
+        if not isinstance(label, str) or not label.strip() or any(ch in label for ch in "/\\\n"):
+            raise ConfigError(f"methods[{i}]: bad label {label!r}")
+        for k in EXECUTION_KEYS:
+            if k in table and not isinstance(table[k], bool):
+                raise ConfigError(f"methods[{i}] ({label}): {k} must be true or false")
+        maps = table.get("maps")
+        if maps is not None and (
+            not isinstance(maps, list) or not maps or not all(isinstance(m, str) for m in maps)
+        ):
+            raise ConfigError(f"methods[{i}] ({label}): maps must be a non-empty list of names")
+        entries.append((label, method, table))
+    labels = {lab for lab, _, _ in entries}
+    used = labels | {m for _, m, _ in entries}
+    stray = [k for k in param_tables if k not in used]
+    if stray:
+        raise ConfigError(
+            f"[params.{stray[0]}] matches no method or label in methods "
+            f"({', '.join(sorted(used))})"
+        )
+    out = []
+    for label, method, table in entries:
+        params: dict[str, Any] = {}
+        if label != method:
+            params.update(param_tables.get(method, {}))
+        params.update(param_tables.get(label, {}))
+        params = _canonical(params, f"[params.{label}]")
+        _validate_params(method, label, params)
+        out.append(
+            MethodEntry(
+                label=label,
+                method=method,
+                params=params,
+                smooth=table.get("smooth"),
+                adaptive_speed=table.get("adaptive_speed"),
+                maps=None if table.get("maps") is None else tuple(table["maps"]),
+            )
+        )
+    return out
+
+
+def _validate_params(method: str, label: str, params: dict[str, Any]) -> None:
+    """Unknown keys name the key and list the valid ones; values are checked by building the
+    planner (or the PPO config) once. Nothing is imported for a method without parameters."""
+    if not params:
+        return
+    where = f"[params.{label}]" + (f" (method {method!r})" if label != method else "")
+    if "seed" in params:
+        raise ConfigError(f"{where}: 'seed' comes from the top-level seeds list, not params")
+    if method == "ppo":
+        _validate_ppo(where, params)
+        return
+    from agents import make_planner, planner_params
+
+    try:
+        valid = [k for k in planner_params(method) if k != "seed"]
+    except ImportError as e:
+        raise ConfigError(f"{where}: cannot check parameters, planner {method!r} failed to "
+                          f"import: {e}") from None
+    unknown = [k for k in params if k not in valid]
+    if unknown:
+        raise ConfigError(
+            f"{where}: unknown parameter(s) {', '.join(map(repr, unknown))}; valid: "
+            f"{', '.join(valid)}"
+        )
+    try:
+        make_planner(method, seed=0, **params)
+    except (TypeError, ValueError) as e:
+        raise ConfigError(f"{where}: {e}") from None
+
+
+def _validate_ppo(where: str, params: dict[str, Any]) -> None:
+    if importlib.util.find_spec("agents.ppo") is None:
+        warnings.warn(f"{where}: agents.ppo is absent, PPO parameters not validated",
+                      stacklevel=4)
+        return
+    try:
+        mod = importlib.import_module("agents.ppo")
+    except ImportError as e:
+        raise ConfigError(f"{where}: cannot check parameters, agents.ppo failed to import: {e}"
+                          ) from None
+    cfg = getattr(mod, "PPOConfig", None)
+    if cfg is None or not is_dataclass(cfg):
+        warnings.warn(f"{where}: agents.ppo has no PPOConfig dataclass, parameters not "
+                      "validated", stacklevel=4)
+        return
+    valid = [f.name for f in fields(cfg) if f.init]
+    unknown = [k for k in params if k not in valid]
+    if unknown:
+        raise ConfigError(
+            f"{where}: unknown parameter(s) {', '.join(map(repr, unknown))}; valid: "
+            f"{', '.join(valid)}"
+        )
+    try:
+        cfg(**params)
+    except (TypeError, ValueError) as e:
+        raise ConfigError(f"{where}: {e}") from None
+
+
+def _validate_env(env: dict[str, Any]) -> None:
+    """``[env]`` goes through ``disinfect_env.env.env_kwargs_from_config``; its ``tracker``
+    sub-table (how paths are executed, ``agents.tracking.TrackerConfig`` fields) is checked
+    against TrackerConfig, except ``smooth``/``adaptive_speed``, which are per method."""
+    env = copy.deepcopy(env)
+    tracker = env.pop("tracker", None)
+    if tracker is not None:
+        _validate_tracker(tracker)
+    if importlib.util.find_spec("disinfect_env.env") is None:
+        if env:
+            warnings.warn("[env]: disinfect_env.env is absent, env options not validated",
+                          stacklevel=4)
+        return
+    try:
+        mod = importlib.import_module("disinfect_env.env")
+    except ImportError as e:
+        raise ConfigError(f"[env]: cannot check options, disinfect_env.env failed to import: {e}"
+                          ) from None
+    check = getattr(mod, "env_kwargs_from_config", None)
+    if check is None:
+        if env:
+            warnings.warn("[env]: disinfect_env.env has no env_kwargs_from_config, env options "
+                          "not validated", stacklevel=4)
+        return
+    try:
+        check(env)
+    except (TypeError, ValueError, KeyError) as e:
+        raise ConfigError(f"[env]: {e}") from None
+
+
+def _validate_tracker(tracker: Any) -> None:
+    if not isinstance(tracker, Mapping):
+        raise ConfigError("[env.tracker] must be a table")
+    per_method = [k for k in tracker if k in EXECUTION_KEYS]
+    if per_method:
+        raise ConfigError(
+            f"[env.tracker]: {', '.join(per_method)} is set per method "
+            f"({{method = ..., {per_method[0]} = true}} in methods), not in [env.tracker]"
+        )
+    try:
+        from agents.tracking import TrackerConfig
+    except ImportError:
+        warnings.warn("[env.tracker]: agents.tracking is absent, not validated", stacklevel=5)
+        return
+    valid = [f.name for f in fields(TrackerConfig) if f.init and f.name not in EXECUTION_KEYS]
+    unknown = [k for k in tracker if k not in valid]
+    if unknown:
+        raise ConfigError(
+            f"[env.tracker]: unknown key(s) {', '.join(map(repr, unknown))}; valid: "
+            f"{', '.join(valid)}"
+        )
+    try:
+        TrackerConfig(**tracker)
+    except (TypeError, ValueError) as e:
+        raise ConfigError(f"[env.tracker]: {e}") from None

@@ -1,0 +1,522 @@
+"""Figures of a run, after the paper's Section 4 (matplotlib, Agg, small PNGs).
+
+* :func:`plot_paths`: every method's planned path on one map (paper Fig. 4 and Fig. 6a).
+* :func:`plot_speed`: the CSA trajectory coloured by speed, green fast, red slow (Fig. 5, 6b).
+* :func:`plot_dose`: accumulated UV-C dose per disinfection target (obstacle edge).
+* :func:`plot_metrics`: bar charts of the leaderboard metrics with std error bars.
+* :func:`plot_convergence`: best fitness per iteration, CSA vs the PSO variants.
+* :func:`plot_learning_curve`: PPO success rate and mean return against timesteps.
+* :func:`plot_plan`: one planner result on its map (``disinfect plan --plot``).
+* :func:`plot_all`: all of the above for an output directory, into ``DIR/figures``.
+
+Maps are drawn with row 0 at the bottom (y up, DESIGN.md): ``imshow(origin="lower")`` over
+the extent ``[0, width] x [0, height]``, so a world point (x, y) lands where a cell's
+coordinates say. Figures are built on ``matplotlib.figure.Figure`` directly (no pyplot and
+no global backend switch), so plotting is safe in worker processes and threads. Every plot
+function returns the PNG path it wrote, or ``None`` when the rows lack its data.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import os
+import re
+import warnings
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.collections import LineCollection
+from matplotlib.colors import LinearSegmentedColormap, ListedColormap, Normalize
+from matplotlib.figure import Figure
+
+from disinfect_env.maps import GridMap
+
+__all__ = [
+    "DPI",
+    "SPEED_CMAP",
+    "draw_map",
+    "plot_all",
+    "plot_convergence",
+    "plot_dose",
+    "plot_learning_curve",
+    "plot_metrics",
+    "plot_paths",
+    "plot_plan",
+    "plot_speed",
+    "speed_figure",
+]
+
+DPI = 120
+# dark red (slow) -> light green (fast), the paper's Fig. 5 colouring
+SPEED_CMAP = LinearSegmentedColormap.from_list(
+    "speed", ["#8b0000", "#e34a33", "#fdbb84", "#a6d96a", "#1a9641"]
+)
+_MAP_CMAP = ListedColormap(["#ffffff", "#404040"])
+_BAR_METRICS = (
+    ("success_rate", "success rate"),
+    ("path_length", "path length"),
+    ("turns", "turns"),
+    ("traj_turns", "trajectory turns"),
+    ("travel_time_s", "travel time (s)"),
+    ("coverage", "coverage"),
+    ("min_clearance", "min clearance"),
+    ("plan_time_s", "plan time (s)"),
+)
+
+
+# ----------------------------------------------------------------------------- helpers
+def _safe(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9._-]+", "_", name.replace("*", "star")).strip("_") or "x"
+
+
+def _save(fig: Figure, path: str | os.PathLike) -> Path:
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(p, dpi=DPI, bbox_inches="tight")
+    return p
+
+
+def _map_figure(grid: GridMap, width_in: float = 5.5) -> tuple[Figure, Any]:
+    aspect = grid.height / grid.width
+    fig = Figure(figsize=(width_in + 1.2, width_in * aspect + 0.6))
+    ax = fig.add_subplot(1, 1, 1)
+    draw_map(ax, grid)
+    return fig, ax
+
+
+def draw_map(ax: Any, grid: GridMap, start_goal: bool = True) -> None:
+    """Occupancy (obstacles dark) with row 0 at the bottom, start and goal markers."""
+    ax.imshow(
+        grid.occupancy,
+        origin="lower",
+        extent=(0, grid.width, 0, grid.height),
+        cmap=_MAP_CMAP,
+        vmin=0,
+        vmax=1,
+        interpolation="nearest",
+        zorder=0,
+    )
+    ax.set_xlim(0, grid.width)
+    ax.set_ylim(0, grid.height)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (cells)")
+    ax.set_ylabel("y (cells)")
+    if start_goal:
+        if grid.start is not None:
+            ax.plot(*grid.start, "o", color="#1f77b4", ms=8, mec="k", zorder=5, label="start")
+        if grid.goal is not None:
+            ax.plot(*grid.goal, "*", color="#d62728", ms=13, mec="k", zorder=5, label="goal")
+
+
+def _xy(a: Any) -> np.ndarray | None:
+    if a is None:
+        return None
+    try:
+        arr = np.asarray(a, dtype=float)
+    except (TypeError, ValueError):
+        return None
+    if arr.ndim != 2 or arr.shape[1] != 2 or len(arr) < 2:
+        return None
+    return arr
+
+
+def _best(rows: Sequence[Mapping[str, Any]], need: Sequence[str]) -> Mapping[str, Any] | None:
+    """The successful row with the shortest path among those holding all ``need`` keys
+    (unsuccessful rows only if no successful one has them)."""
+    have = [r for r in rows if all(r.get(k) is not None for k in need)]
+    if not have:
+        return None
+    ok = [r for r in have if r.get("success") is True] or have
+
+    def length(r: Mapping[str, Any]) -> float:
+        v = r.get("path_length")
+        return float(v) if isinstance(v, int | float) and math.isfinite(v) else math.inf
+
+    return min(ok, key=lambda r: (length(r), r.get("seed", 0)))
+
+
+def _by_method(rows: Sequence[Mapping[str, Any]]) -> dict[str, list[Mapping[str, Any]]]:
+    out: dict[str, list[Mapping[str, Any]]] = {}
+    for r in rows:
+        out.setdefault(str(r.get("method")), []).append(r)
+    return out
+
+
+def _reference_rows(
+    rows: Sequence[Mapping[str, Any]], method: str
+) -> list[Mapping[str, Any]]:
+    """Rows labelled ``method``, else rows whose base method is ``method`` with adaptive speed."""
+    same = [r for r in rows if r.get("method") == method]
+    if same:
+        return same
+    return [
+        r
+        for r in rows
+        if r.get("base_method") == method
+        and isinstance(r.get("execution"), Mapping)
+        and r["execution"].get("adaptive_speed")
+    ]
+
+
+def _colored_line(ax: Any, pts: np.ndarray, values: np.ndarray, cmap: Any, norm: Normalize,
+                  lw: float = 3.0) -> LineCollection:
+    seg = np.stack([pts[:-1], pts[1:]], axis=1)
+    mid = 0.5 * (values[:-1] + values[1:])
+    lc = LineCollection(seg, cmap=cmap, norm=norm, linewidths=lw, zorder=3)
+    lc.set_array(mid)
+    ax.add_collection(lc)
+    return lc
+
+
+# ----------------------------------------------------------------------------- per map
+def plot_paths(
+    rows: Sequence[Mapping[str, Any]], grid: GridMap, out_png: str | os.PathLike,
+    title: str | None = None,
+) -> Path | None:
+    """Every method's planned path (its shortest successful run) on one figure."""
+    paths = []
+    for method, rs in _by_method(rows).items():
+        best = _best(rs, ["waypoints"])
+        wp = _xy(best.get("waypoints")) if best else None
+        if wp is not None:
+            paths.append((method, best, wp))
+    if not paths:
+        return None
+    fig, ax = _map_figure(grid)
+    colors = [f"C{i % 10}" for i in range(len(paths))]
+    for (method, best, wp), color in zip(paths, colors, strict=True):
+        length = best.get("path_length")
+        turns = best.get("turns")
+        extra = []
+        if isinstance(length, int | float):
+            extra.append(f"L={length:.2f}")
+        if isinstance(turns, int | float):
+            extra.append(f"T={turns:g}")
+        label = method + (f" ({', '.join(extra)})" if extra else "")
+        ax.plot(wp[:, 0], wp[:, 1], "-", color=color, lw=2, marker=".", ms=5, zorder=3,
+                label=label)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
+    ax.set_title(title or f"{grid.name or 'map'}: planned paths")
+    return _save(fig, out_png)
+
+
+def speed_figure(
+    grid: GridMap, pts: np.ndarray, speeds: np.ndarray, title: str = "",
+    waypoints: np.ndarray | None = None, label: str = "speed (m/s)",
+) -> tuple[Figure, Any, LineCollection]:
+    """Map + a path coloured by speed (red slow, green fast) + colour bar."""
+    fig, ax = _map_figure(grid)
+    if waypoints is not None:
+        ax.plot(waypoints[:, 0], waypoints[:, 1], "--", color="0.55", lw=1, marker=".", ms=4,
+                zorder=2, label="planned")
+    lo, hi = float(np.min(speeds)), float(np.max(speeds))
+    norm = Normalize(vmin=lo, vmax=hi if hi > lo else lo + 1e-9)
+    lc = _colored_line(ax, pts, speeds, SPEED_CMAP, norm)
+    fig.colorbar(lc, ax=ax, fraction=0.046, pad=0.04, label=label)
+    if title:
+        ax.set_title(title)
+    return fig, ax, lc
+
+
+def plot_speed(
+    rows: Sequence[Mapping[str, Any]], grid: GridMap, out_png: str | os.PathLike,
+    method: str = "csa",
+) -> Path | None:
+    """The reference method's executed trajectory coloured by speed (paper Fig. 5 / 6b),
+    from a row's ``trajectory`` + ``speeds`` (or ``smoothed`` + ``speeds``)."""
+    cand = _reference_rows(rows, method)
+    best = None
+    for key in ("trajectory", "smoothed"):
+        best = _best([r for r in cand if _matching(r.get(key), r.get("speeds"))], [key])
+        if best is not None:
+            pts = _xy(best[key])
+            break
+    if best is None:
+        return None
+    v = np.asarray(best["speeds"], dtype=float)
+    fig, _, _ = speed_figure(
+        grid, pts, v, f"{grid.name or 'map'}: {best.get('method')} speed (seed {best.get('seed')})",
+        _xy(best.get("waypoints")),
+    )
+    return _save(fig, out_png)
+
+
+def _matching(points: Any, speeds: Any) -> bool:
+    pts = _xy(points)
+    if pts is None or speeds is None:
+        return False
+    try:
+        v = np.asarray(speeds, dtype=float)
+    except (TypeError, ValueError):
+        return False
+    return v.shape == (len(pts),) and bool(np.all(np.isfinite(v)))
+
+
+def _dose_targets(grid: GridMap) -> tuple[np.ndarray | None, float | None]:
+    """Targets of ``disinfect_env.disinfection.DoseModel(grid)`` as (T, 2, 2) unit edge
+    segments (midpoint +- half the edge along the face, from ``targets`` and ``normals``;
+    (T, 2) midpoints if the model has no normals), in the model's order, and its default
+    target dose."""
+    if importlib.util.find_spec("disinfect_env.disinfection") is None:
+        return None, None
+    try:
+        from disinfect_env.disinfection import DoseModel
+
+        model = DoseModel(grid)
+        mid = np.asarray(model.targets, dtype=float).reshape(-1, 2)
+        normals = getattr(model, "normals", None)
+        target = getattr(getattr(model, "uv", None), "target_dose", None)
+    except Exception as e:  # noqa: BLE001 - a plot must not take the run down
+        warnings.warn(f"dose plot skipped: DoseModel failed ({e})", stacklevel=3)
+        return None, None
+    if normals is not None and np.shape(normals) == mid.shape:
+        n = np.asarray(normals, dtype=float)
+        half = 0.5 * np.column_stack([-n[:, 1], n[:, 0]])  # along the edge
+        mid = np.stack([mid - half, mid + half], axis=1)
+    return mid, float(target) if _num(target) else None
+
+
+def _row_target_dose(row: Mapping[str, Any]) -> float | None:
+    env = row.get("env")
+    uv = env.get("uv") if isinstance(env, Mapping) else None
+    v = uv.get("target_dose") if isinstance(uv, Mapping) else None
+    return float(v) if _num(v) and v > 0 else None
+
+
+def plot_dose(
+    rows: Sequence[Mapping[str, Any]], grid: GridMap, out_png: str | os.PathLike,
+    method: str = "csa",
+) -> Path | None:
+    """Accumulated dose of every disinfection target (obstacle edge facing free space) for
+    the reference method's best run; edges coloured by dose, the trajectory faint."""
+    cand = _reference_rows(rows, method)
+    best = _best(cand, ["dose"])
+    if best is None:
+        return None
+    targets, target_dose = _dose_targets(grid)
+    if targets is None:
+        return None
+    target_dose = _row_target_dose(best) or target_dose
+    dose = np.asarray(best["dose"], dtype=float).reshape(-1)
+    if len(dose) != len(targets):
+        warnings.warn(
+            f"dose plot skipped: {len(dose)} doses for {len(targets)} targets", stacklevel=2
+        )
+        return None
+    fig, ax = _map_figure(grid)
+    traj = _xy(best.get("trajectory"))
+    if traj is not None:
+        ax.plot(traj[:, 0], traj[:, 1], "-", color="#1f77b4", lw=1, alpha=0.6, zorder=2)
+    # linear up to twice the target dose (brighter = more), so covered edges saturate
+    hi = 2.0 * target_dose if target_dose else (float(np.nanmax(dose)) if len(dose) else 1.0)
+    norm = Normalize(vmin=0.0, vmax=max(hi, 1e-12))
+    cmap = "inferno"
+    if targets.ndim == 3:
+        lc = LineCollection(targets, cmap=cmap, norm=norm, linewidths=3.5, zorder=4)
+        lc.set_array(dose)
+        ax.add_collection(lc)
+        mappable = lc
+    else:
+        mappable = ax.scatter(targets[:, 0], targets[:, 1], c=dose, cmap=cmap, norm=norm, s=18,
+                              zorder=4, edgecolors="none")
+    cb = fig.colorbar(mappable, ax=ax, fraction=0.046, pad=0.04, label="UV-C dose (J/m²)",
+                      extend="max")
+    title = f"{grid.name or 'map'}: {best.get('method')} UV-C dose"
+    if target_dose is not None:
+        cb.ax.axhline(target_dose, color="c", lw=2)
+        covered = float(np.mean(dose >= target_dose)) if len(dose) else 0.0
+        title += f" (coverage {covered:.0%})"
+    ax.set_title(title)
+    return _save(fig, out_png)
+
+
+def plot_metrics(
+    board: Sequence[Mapping[str, Any]], map_name: str, out_png: str | os.PathLike
+) -> Path | None:
+    """Bar charts of the leaderboard metrics of one map, std error bars."""
+    recs = [r for r in board if r.get("map") == map_name]
+    if not recs:
+        return None
+    metrics = [
+        (m, label)
+        for m, label in _BAR_METRICS
+        if any(_num(r.get(m if m == "success_rate" else f"{m}_mean")) for r in recs)
+    ]
+    if not metrics:
+        return None
+    ncols = 4
+    nrows = math.ceil(len(metrics) / ncols)
+    fig = Figure(figsize=(3.0 * ncols, 2.6 * nrows + 0.4))
+    names = [str(r["method"]) for r in recs]
+    x = np.arange(len(recs))
+    for i, (m, label) in enumerate(metrics):
+        ax = fig.add_subplot(nrows, ncols, i + 1)
+        if m == "success_rate":
+            vals = [r.get(m) for r in recs]
+            errs = [0.0] * len(recs)
+        else:
+            vals = [r.get(f"{m}_mean") for r in recs]
+            errs = [r.get(f"{m}_std") for r in recs]
+        v = np.array([float(a) if _num(a) else np.nan for a in vals])
+        e = np.array([float(a) if _num(a) else 0.0 for a in errs])
+        ax.bar(x, np.nan_to_num(v), yerr=e, capsize=3,
+               color=[f"C{j % 10}" for j in range(len(recs))])
+        ax.set_xticks(x, names, rotation=60, ha="right", fontsize=7)
+        ax.set_title(label, fontsize=9)
+        ax.tick_params(axis="y", labelsize=7)
+    fig.suptitle(f"{map_name}: mean ± std over seeds", fontsize=10)
+    fig.tight_layout()
+    return _save(fig, out_png)
+
+
+def _num(x: Any) -> bool:
+    return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def plot_convergence(
+    rows: Sequence[Mapping[str, Any]], out_png: str | os.PathLike, title: str = ""
+) -> Path | None:
+    """Best fitness per iteration of every method with a ``convergence`` list (CSA and the
+    PSO variants): the mean over seeds (shorter runs padded with their last value) and the
+    range between seeds shaded."""
+    curves = {}
+    for method, rs in _by_method(rows).items():
+        cs = []
+        for r in rs:
+            c = r.get("convergence")
+            if isinstance(c, list) and c and all(_num(v) for v in c):
+                cs.append(np.asarray(c, dtype=float))
+        if cs:
+            n = max(len(c) for c in cs)
+            curves[method] = np.stack([np.pad(c, (0, n - len(c)), mode="edge") for c in cs])
+    if not curves:
+        return None
+    fig = Figure(figsize=(6.4, 4.0))
+    ax = fig.add_subplot(1, 1, 1)
+    for i, (method, c) in enumerate(curves.items()):
+        it = np.arange(1, c.shape[1] + 1)
+        ax.plot(it, c.mean(axis=0), color=f"C{i % 10}", lw=2, label=f"{method} (n={len(c)})")
+        if len(c) > 1:
+            ax.fill_between(it, c.min(axis=0), c.max(axis=0), color=f"C{i % 10}", alpha=0.15)
+    ax.set_xlabel("iteration")
+    ax.set_ylabel("best fitness (path length)")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    ax.set_title(title or "convergence")
+    return _save(fig, out_png)
+
+
+def plot_learning_curve(
+    rows: Sequence[Mapping[str, Any]], out_png: str | os.PathLike
+) -> Path | None:
+    """PPO success rate and mean return against timesteps, one line per (map, seed)."""
+    curves = []
+    for r in rows:
+        lc = r.get("learning_curve")
+        if not isinstance(lc, Mapping):
+            continue
+        t = lc.get("timesteps")
+        if not isinstance(t, list) or not t:
+            continue
+        curves.append((r, lc))
+    if not curves:
+        return None
+    fig = Figure(figsize=(10, 3.8))
+    axes = [fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)]
+    maps = list(dict.fromkeys(str(r.get("map")) for r, _ in curves))
+    for r, lc in curves:
+        color = f"C{maps.index(str(r.get('map'))) % 10}"
+        t = np.asarray(lc["timesteps"], dtype=float)
+        for ax, key in zip(axes, ("success_rate", "mean_return"), strict=True):
+            y = lc.get(key)
+            if isinstance(y, list) and len(y) == len(t):
+                ax.plot(t, np.asarray(y, dtype=float), color=color, alpha=0.7, lw=1.5)
+    for ax, label in zip(axes, ("success rate", "mean return"), strict=True):
+        ax.set_xlabel("timesteps")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    for i, m in enumerate(maps):
+        axes[0].plot([], [], color=f"C{i % 10}", label=m)
+    axes[0].legend(fontsize=8)
+    fig.suptitle("PPO learning curves (one line per map and seed)", fontsize=10)
+    fig.tight_layout()
+    return _save(fig, out_png)
+
+
+# ----------------------------------------------------------------------------- single plan
+def plot_plan(grid: GridMap, result: Any, path_png: str | os.PathLike) -> Path:
+    """A planner result on its map: the raw polyline and, when agents.smoothing and
+    agents.speed are available, the corner-smoothed path coloured by adaptive speed."""
+    wp = np.asarray(result.waypoints, dtype=float).reshape(-1, 2)
+    title = (f"{getattr(result, 'method', '') or 'plan'}: length {result.length:.3f}, "
+             f"turns {result.turns}")
+    smoothed = None
+    if (
+        len(wp) >= 2
+        and importlib.util.find_spec("agents.smoothing") is not None
+        and importlib.util.find_spec("agents.speed") is not None
+    ):
+        try:
+            from agents.smoothing import SmoothingConfig, smooth_path
+            from agents.speed import SpeedConfig, speed_profile
+            from disinfect_env.geometry import points_distance
+
+            sm = smooth_path(wp, SmoothingConfig(), boxes=grid)
+            v = speed_profile(sm, SpeedConfig(), clearance=points_distance(sm.points, grid.boxes))
+            smoothed = (np.asarray(sm.points, dtype=float), np.asarray(v, dtype=float))
+        except Exception as e:  # noqa: BLE001 - fall back to the raw path
+            warnings.warn(f"smoothing skipped in the plot: {e}", stacklevel=2)
+    if smoothed is not None and len(smoothed[0]) >= 2:
+        fig, ax, _ = speed_figure(grid, smoothed[0], smoothed[1], title, wp,
+                                  label="planned speed (cells/s)")
+    else:
+        fig, ax = _map_figure(grid)
+        ax.plot(wp[:, 0], wp[:, 1], "-", color="C0", lw=2, marker=".", ms=6, zorder=3,
+                label="path")
+        ax.set_title(title)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0) if smoothed is None else None,
+              fontsize=8)
+    return _save(fig, path_png)
+
+
+# ----------------------------------------------------------------------------- everything
+def _grid_of(rows: Sequence[Mapping[str, Any]]) -> GridMap | None:
+    from disinfect_env.maps import get_map, load_map
+
+    for r in rows:
+        spec = r.get("map_spec")
+        try:
+            grid = load_map(spec["path"]) if isinstance(spec, Mapping) else get_map(str(spec))
+        except (ValueError, OSError, KeyError, TypeError):
+            continue
+        if r.get("map_hash") and grid.content_hash() != r["map_hash"]:
+            continue
+        return grid.replace(name=str(r.get("map"))) if grid.name != r.get("map") else grid
+    return None
+
+
+def plot_all(out_dir: str | os.PathLike, reference: str = "csa") -> list[Path]:
+    """Every figure for the rows of ``out_dir``, written to ``out_dir/figures``."""
+    from experiments.leaderboard import aggregate, load_rows
+
+    out = Path(out_dir)
+    fig_dir = out / "figures"
+    rows = load_rows(out)
+    board = aggregate(rows)
+    written: list[Path | None] = []
+    for map_name in dict.fromkeys(str(r.get("map")) for r in rows):
+        mrows = [r for r in rows if str(r.get("map")) == map_name]
+        stem = fig_dir / _safe(map_name)
+        grid = _grid_of(mrows)
+        if grid is not None:
+            written.append(plot_paths(mrows, grid, f"{stem}_paths.png"))
+            written.append(plot_speed(mrows, grid, f"{stem}_speed.png", reference))
+            written.append(plot_dose(mrows, grid, f"{stem}_dose.png", reference))
+        written.append(plot_metrics(board, map_name, f"{stem}_metrics.png"))
+        written.append(plot_convergence(mrows, f"{stem}_convergence.png",
+                                        f"{map_name}: convergence"))
+    written.append(plot_learning_curve(rows, fig_dir / "ppo_learning_curve.png"))
+    return [p for p in written if p is not None]

@@ -1,0 +1,157 @@
+"""The ``disinfect`` command: bad input is one line on stderr and exit status 2 (no
+traceback); plan prints the planner's own numbers; run resumes; leaderboard rebuilds."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from disinfect_env.maps import builtin_maps
+from disinfect_env.metrics import count_turns, path_length
+from experiments.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+TESTS_DIR = Path(__file__).resolve().parent
+
+
+def fake_job(job) -> dict:
+    """Top-level fake for ``run --job-fn test_cli:fake_job``."""
+    return {"success": True, "path_length": 20.0 + job.seed, "turns": 2, "plan_time_s": 0.0}
+
+
+def one_line_error(capsys, code: int, *parts: str) -> str:
+    out = capsys.readouterr()
+    lines = out.err.strip().splitlines()
+    assert len(lines) == 1, out.err
+    assert lines[0].startswith("disinfect: ")
+    assert "Traceback" not in out.err
+    for p in parts:
+        assert p in lines[0], lines[0]
+    return lines[0]
+
+
+def astar_available() -> bool:
+    from agents import planner_params
+
+    try:
+        planner_params("astar")
+    except ImportError:
+        return False
+    return True
+
+
+@pytest.mark.parametrize(
+    "argv, parts",
+    [
+        (["plan", "--map", "atlantis", "--method", "astar"], ["unknown map 'atlantis'"]),
+        (["plan", "--map", "paper20", "--method", "warp"], ["unknown method 'warp'", "astar"]),
+        (["plan", "--map", "paper20", "--method", "ppo"], ["not a planner"]),
+        (["plan", "--map", "paper20", "--method", "astar", "--start", "1"], ["X,Y"]),
+        (["run", "--config", "/no/such.toml"], ["config file not found"]),
+        (["leaderboard", "/no/such/dir"], ["no rows/ directory"]),
+        (["plots", "/no/such/dir"], ["no rows/ directory"]),
+        (["render", "--map", "paper20", "--method", "warp", "--out", "x.png"],
+         ["unknown method 'warp'"]),
+        (["render", "--map", "paper20", "--method", "astar", "--out", "x.mp4"], [".png or .gif"]),
+        (["render", "--map", "atlantis", "--method", "astar", "--out", "x.png"],
+         ["unknown map"]),
+    ],
+)
+def test_bad_input_exits_2_with_one_line(argv, parts, capsys):
+    assert main(argv) == 2
+    one_line_error(capsys, 2, *parts)
+
+
+def test_bad_config_key_is_named(tmp_path, capsys):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('seeds = [0]\nmaps = ["paper20"]\nmethods = ["astar"]\nworkerz = 3\n')
+    assert main(["run", "--config", str(cfg), "--out", str(tmp_path / "o")]) == 2
+    one_line_error(capsys, 2, "'workerz'", str(cfg))
+    assert not (tmp_path / "o").exists()
+
+
+def test_planner_errors_exit_2(capsys):
+    if not astar_available():
+        pytest.skip("astar not importable yet")
+    assert main(["plan", "--map", "paper20", "--method", "astar", "--param", "bogus=1"]) == 2
+    one_line_error(capsys, 2, "bogus")
+    # cell (row 2, col 2) of paper20 is an obstacle
+    assert builtin_maps()["paper20"].occupancy[2, 2] == 1
+    assert main(["plan", "--map", "paper20", "--method", "astar", "--start", "2.5,2.5"]) == 2
+    one_line_error(capsys, 2, "start", "obstacle")
+
+
+def test_plan_prints_the_planners_numbers(tmp_path, capsys):
+    if not astar_available():
+        pytest.skip("astar not importable yet")
+    assert main(["plan", "--map", "paper20", "--method", "astar", "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    wp = np.asarray(res["waypoints"])
+    grid = builtin_maps()["paper20"]
+    np.testing.assert_allclose(wp[0], grid.start)
+    np.testing.assert_allclose(wp[-1], grid.goal)
+    assert res["length"] == pytest.approx(path_length(wp))
+    assert res["turns"] == count_turns(wp)
+    png = tmp_path / "plan.png"
+    assert main(["plan", "--map", "paper20", "--method", "astar", "--start", "0.5,0.5",
+                 "--goal", "19.5,0.5", "--plot", str(png)]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("astar on paper20: length ")
+    length = float(out.split("length ")[1].split(",")[0])
+    # (0.5, 0.5) to (19.5, 0.5): row 0 of paper20 is free, a straight line
+    assert grid.occupancy[0].sum() == 0 and length == pytest.approx(19.0, abs=1e-4)
+    assert png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_run_then_resume_then_leaderboard(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('name = "cli"\nseeds = [0, 1]\nmaps = ["paper20"]\nmethods = ["astar"]\n')
+    argv = ["run", "--config", str(cfg), "--quiet", "--no-plots", "--workers", "1",
+            "--job-fn", "test_cli:fake_job"]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "# Leaderboard: cli" in out and "| 1 | astar | 2 | 100% | 20.5 ± 0.71 |" in out
+    assert "2 jobs: 2 run, 0 resumed, 0 errors; results in results/cli" in out
+    assert (tmp_path / "results" / "cli" / "results.csv").exists()  # default --out
+    assert main(argv) == 0
+    assert "2 jobs: 0 run, 2 resumed" in capsys.readouterr().out
+    assert main(["leaderboard", "results/cli"]) == 0
+    assert "| 1 | astar | 2 | 100% |" in capsys.readouterr().out
+
+
+def test_job_fn_must_be_module_colon_function(tmp_path, capsys):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('seeds = [0]\nmaps = ["paper20"]\nmethods = ["astar"]\n')
+    assert main(["run", "--config", str(cfg), "--out", str(tmp_path / "o"), "--quiet",
+                 "--job-fn", "nocolon"]) == 2
+    one_line_error(capsys, 2, "module:function")
+
+
+def test_console_script_exit_status_and_no_traceback(tmp_path):
+    exe = Path(sys.executable).with_name("disinfect")
+    if exe.exists():  # the installed entry point, run from elsewhere: no help from sys.path
+        cmd, env = [str(exe)], {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    else:
+        cmd = [sys.executable, "-m", "experiments.cli"]
+        env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    p = subprocess.run([*cmd, "plan", "--map", "atlantis", "--method", "astar"],
+                       capture_output=True, text=True, env=env, cwd=tmp_path)
+    assert p.returncode == 2
+    assert p.stderr.strip().startswith("disinfect: error: unknown map 'atlantis'")
+    assert "Traceback" not in p.stderr
+    p = subprocess.run([*cmd, "run", "--config", "nope"], capture_output=True, text=True,
+                       env=env, cwd=tmp_path)
+    assert p.returncode == 2 and "packaged configs: ablation, default, paper" in p.stderr
+    h = subprocess.run([*cmd, "--help"], capture_output=True, text=True, env=env)
+    assert h.returncode == 0
+    for sub in ("plan", "run", "leaderboard", "render"):
+        assert sub in h.stdout
+    assert "--job-fn" not in subprocess.run([*cmd, "run", "--help"], capture_output=True,
+                                            text=True, env=env).stdout
