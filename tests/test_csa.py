@@ -1,0 +1,254 @@
+"""Cuckoo search planner (agents/csa.py): Levy flight, Eq. 8, Algorithm 1's invariants,
+the Dijkstra local search and the memetic step, checked against ground truth."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from scipy.stats import levy_stable
+
+from agents import NoPathError, make_planner
+from agents.csa import (
+    CSAConfig,
+    _candidate_lengths,
+    _memetic,
+    _Problem,
+    discovery,
+    levy_steps,
+    mantegna_sigma,
+)
+from disinfect_env.geometry import path_is_valid, segments_free
+from disinfect_env.maps import GridMap, builtin_maps, random_blocks
+
+SMALL = {"n_nests": 8, "max_iter": 15, "n_waypoints": 16}
+
+
+# ---------------------------------------------------------------- Levy flight (Eq. 5-6)
+def test_mantegna_sigma_closed_form():
+    # Eq. 6 at mu = 1.5: (Gamma(2.5) sin(0.75 pi) / (Gamma(1.25) 1.5 2^0.25))^(2/3)
+    assert mantegna_sigma(1.5) == pytest.approx(0.6965745, abs=1e-7)
+    # mu = 1 reduces to (Gamma(2) sin(pi/2) / (Gamma(1) * 1 * 1)) = 1
+    assert mantegna_sigma(1.0) == pytest.approx(1.0, abs=1e-12)
+
+
+def test_levy_steps_have_the_stable_law_tail():
+    rng = np.random.default_rng(0)
+    steps = np.abs(levy_steps(rng, 1_000_000, 1.5))
+    tails = {}
+    for x in (20.0, 50.0):
+        emp = (steps > x).mean()
+        stable = 2 * levy_stable.sf(x, 1.5, 0.0)  # symmetric 1.5-stable, unit scale
+        assert emp == pytest.approx(stable, rel=0.12)
+        tails[x] = emp
+    # power law with exponent mu: P(>20) / P(>50) = 2.5^1.5
+    assert tails[20.0] / tails[50.0] == pytest.approx(2.5**1.5, rel=0.15)
+    # a Gaussian of the same sigma would essentially never exceed 20
+    assert tails[20.0] > 1e-3
+    # symmetric around 0
+    signed = levy_steps(np.random.default_rng(1), 200_000)
+    assert abs(np.mean(signed > 0) - 0.5) < 0.01
+
+
+# ---------------------------------------------------------------- Eq. 8
+def test_discovery_changes_about_pa_of_the_nests():
+    rng = np.random.default_rng(3)
+    n, d = 400, 6
+    pos = rng.uniform(0, 20, size=(n, d, 2))
+    fractions = []
+    for keep in (0, 17, 399):
+        new, mask = discovery(pos, rng, 0.25, keep)
+        changed = np.any(new != pos, axis=(1, 2))
+        assert not mask[keep]
+        assert np.array_equal(new[~mask], pos[~mask])  # the others untouched
+        assert np.all(mask[changed])
+        assert changed.sum() >= mask.sum() - 4  # unchanged only if j == k (prob. 1/n)
+        fractions.append(mask.mean())
+    assert np.mean(fractions) == pytest.approx(0.25, abs=0.03)
+    _, none = discovery(pos, rng, 0.0, -1)
+    _, all_ = discovery(pos, rng, 1.0, 5)
+    assert not none.any() and all_.sum() == n - 1
+
+
+def test_planner_discovers_about_pa_per_iteration():
+    grid = builtin_maps()["paper20"]
+    r = make_planner("csa", seed=2, n_nests=20, max_iter=60, pa=0.25).plan(grid)
+    trials = r.info["iterations"] * (r.info["n_nests"] - 1)  # the best nest is never chosen
+    mean, sd = 0.25 * trials, math.sqrt(trials * 0.25 * 0.75)
+    assert abs(r.info["discovered"] - mean) < 4 * sd
+    assert r.info["abandoned"] == r.info["discovered"]  # abandon="replace"
+
+
+# ---------------------------------------------------------------- Algorithm 1 invariants
+MAPS = {
+    "paper20": builtin_maps()["paper20"],
+    "rooms30": builtin_maps()["rooms30"],
+    "blocks": random_blocks(20, 20, density=0.3, rng=np.random.default_rng(7)),
+}
+
+
+@pytest.mark.parametrize("name", list(MAPS))
+@pytest.mark.parametrize("params", [{}, {"memetic_radius": 0, "init": "random"},
+                                    {"feedback": "none", "abandon": "greedy"}])
+def test_best_fitness_monotone_and_path_valid(name, params):
+    grid = MAPS[name]
+    r = make_planner("csa", seed=1, **params).plan(grid)
+    hist = np.array(r.info["best_fitness"])
+    assert len(hist) == r.info["iterations"] + 1
+    assert np.all(np.diff(hist) <= 0)
+    assert hist[-1] == pytest.approx(r.info["fitness"], abs=0)
+    assert r.length == pytest.approx(r.info["fitness"], abs=1e-9)  # the returned path is it
+    assert path_is_valid(r.waypoints, grid.boxes, grid.start, grid.goal)
+    assert r.info["n_evals"] >= r.info["n_nests"] * (r.info["iterations"] + 1)
+    opt = make_planner("optimal").plan(grid).length
+    assert r.length >= opt - 1e-9
+
+
+def test_dijkstra_nest_is_at_least_as_good_as_dijkstra():
+    for grid in MAPS.values():
+        r = make_planner("csa", seed=0, **SMALL).plan(grid)
+        dij = make_planner("dijkstra").plan(grid).length
+        assert r.info["init_fitness"] <= dij + 1e-9
+        assert r.info["best_fitness"][0] <= r.info["init_fitness"]
+
+
+def test_same_seed_same_path_different_seeds_differ():
+    grid = MAPS["blocks"]
+    params = {"init": "random", "memetic_radius": 0, "max_iter": 30}
+    a = make_planner("csa", seed=5, **params).plan(grid)
+    b = make_planner("csa", seed=5, **params).plan(grid)
+    assert np.array_equal(a.waypoints, b.waypoints)
+    assert a.info["best_fitness"] == b.info["best_fitness"]
+    runs = {tuple(make_planner("csa", seed=s, **params).plan(grid).info["best_fitness"])
+            for s in range(4)}
+    assert len(runs) > 1  # the seed is used
+
+
+def test_same_seed_bit_identical_across_processes():
+    code = (
+        "import numpy as np;from agents import make_planner;"
+        "from disinfect_env.maps import builtin_maps;"
+        "r=make_planner('csa',seed=3).plan(builtin_maps()['rooms30']);"
+        "print(r.waypoints.tobytes().hex(), r.info['n_evals'])"
+    )
+    out = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          check=True).stdout for _ in range(2)]
+    here = make_planner("csa", seed=3).plan(builtin_maps()["rooms30"])
+    assert out[0] == out[1] == f"{here.waypoints.tobytes().hex()} {here.info['n_evals']}\n"
+
+
+# ---------------------------------------------------------------- local search and memetic
+def brute_force_fitness(prob: _Problem, idx: np.ndarray, grid: GridMap) -> float:
+    """Sec. 2.3 by the geometry module: shortest S -> T path over {S, wp.., T}."""
+    from scipy.sparse.csgraph import dijkstra
+
+    pts = np.vstack([prob.start, prob.coords(idx), prob.goal])
+    n = len(pts)
+    w = np.zeros((n, n))
+    for i in range(n):
+        for j in range(i + 1, n):
+            if segments_free(pts[i:i + 1], pts[j:j + 1], grid.boxes)[0]:
+                w[i, j] = w[j, i] = math.dist(pts[i], pts[j])
+    return float(dijkstra(w, directed=False, indices=0)[n - 1])
+
+
+def test_fitness_equals_brute_force_local_search():
+    rng = np.random.default_rng(4)
+    grid = random_blocks(12, 12, density=0.3, rng=np.random.default_rng(4))
+    prob = _Problem(grid, grid.start, grid.goal, 0.0, 1)
+    nests = prob.comp_idx[rng.integers(len(prob.comp_idx), size=(40, 10))]
+    fit = prob.evaluate(nests)
+    truth = [brute_force_fitness(prob, nest, grid) for nest in nests]
+    assert np.isfinite(fit).sum() >= 10 and np.isinf(fit).sum() >= 10
+    assert len(np.unique(fit[np.isfinite(fit)])) >= 10
+    assert np.allclose(fit, truth, rtol=1e-12, atol=0)  # inf == inf included
+
+
+def test_memetic_candidate_scores_equal_full_evaluation():
+    rng = np.random.default_rng(0)
+    for k in range(10):
+        grid = random_blocks(15, 15, 0.25, np.random.default_rng(k))
+        prob = _Problem(grid, grid.start, grid.goal, 0.0, 1)
+        for _ in range(10):
+            d = int(rng.integers(2, 30))
+            idx = prob.comp_idx[rng.integers(len(prob.comp_idx), size=d)]
+            slot = int(rng.integers(d))
+            cands = prob.comp_idx[rng.integers(len(prob.comp_idx), size=30)]
+            fast = _candidate_lengths(idx, slot, cands, *prob.args)
+            nests = np.repeat(idx[None], len(cands), 0)
+            nests[:, slot] = cands
+            full = prob.evaluate(nests)
+            assert np.array_equal(np.isinf(fast), np.isinf(full))
+            fin = np.isfinite(full)
+            assert np.allclose(fast[fin], full[fin], rtol=1e-13)
+
+
+def test_memetic_never_worsens_and_reaches_optimum_on_open_map():
+    # on an obstacle-free map any nest containing a usable waypoint collapses to the
+    # straight line, and on a single-block map the memetic step finds the exact optimum
+    occ = np.zeros((7, 7), dtype=int)
+    occ[2:5, 2:5] = 1
+    grid = GridMap.from_array(occ, start=(0.5, 3.5), goal=(6.5, 3.5))
+    prob = _Problem(grid, grid.start, grid.goal, 0.0, 3)
+    idx = np.array([prob.vis.cell_index[6, 0], prob.vis.cell_index[6, 6]])  # (0.5,6.5) (6.5,6.5)
+    before = prob.evaluate(idx[None])[0]
+    length, evals, moves = _memetic(idx, prob.nbr, 100, True, *prob.args)
+    assert length < before and moves >= 1 and evals > moves
+    assert length == pytest.approx(4 + 2 * math.sqrt(5), abs=1e-12)
+    assert prob.evaluate(idx[None])[0] == length  # the nest was changed in place
+
+
+def test_csa_with_clearance_is_valid():
+    grid = builtin_maps()["paper20"]
+    r = make_planner("csa", seed=0, clearance=0.3, **SMALL).plan(grid)
+    assert path_is_valid(r.waypoints, grid.boxes, grid.start, grid.goal, 0.3)
+    opt = make_planner("optimal", clearance=0.3).plan(grid).length
+    assert r.length >= opt - 1e-9
+
+
+def test_csa_reaches_optimum_on_builtins():
+    # the quality target of the benchmark, on the two built-in maps, default parameters
+    for grid in builtin_maps().values():
+        opt = make_planner("optimal").plan(grid).length
+        gaps = [make_planner("csa", seed=s).plan(grid).length / opt - 1 for s in range(3)]
+        assert np.median(gaps) <= 0.005
+
+
+def test_start_equal_goal():
+    grid = builtin_maps()["paper20"]
+    r = make_planner("csa", seed=0, **SMALL).plan(grid, (0.5, 0.5), (0.5, 0.5))
+    assert r.length == 0.0
+
+
+def test_unreachable_raises():
+    occ = np.zeros((5, 5), dtype=int)
+    occ[2, :] = 1
+    grid = GridMap.from_array(occ)
+    with pytest.raises(NoPathError):
+        make_planner("csa", seed=0).plan(grid, (0.5, 0.5), (4.5, 4.5))
+
+
+# ---------------------------------------------------------------- config validation
+@pytest.mark.parametrize("bad", [
+    {"n_nests": 1}, {"n_waypoints": 0}, {"max_iter": 0}, {"pa": 1.5}, {"pa": -0.1},
+    {"alpha0": -1.0}, {"alpha0": float("nan")}, {"mu": 2.0}, {"mu": 0.0}, {"init": "greedy"},
+    {"feedback": "x"}, {"abandon": "x"}, {"memetic_scope": "x"}, {"memetic_radius": -1},
+    {"memetic_insert": 1}, {"patience": 0}, {"n_nests": 2.5},
+])
+def test_config_rejects_bad_values(bad):
+    with pytest.raises(ValueError):
+        CSAConfig(**bad)
+    with pytest.raises(ValueError):
+        make_planner("csa", **bad)
+
+
+def test_unknown_parameter_is_type_error_and_params_round_trip():
+    with pytest.raises(TypeError, match="n_birds"):
+        make_planner("csa", n_birds=3)
+    p = make_planner("csa", seed=4, n_nests=7, clearance=0.1)
+    params = p.params()
+    assert params["n_nests"] == 7 and params["seed"] == 4 and params["clearance"] == 0.1
+    assert set(params) >= set(vars(CSAConfig()))
