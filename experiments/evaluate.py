@@ -20,11 +20,7 @@ from agents.evaluation import Episode, rollout
 from agents.tracking import PathTracker, TrackerConfig
 from disinfect_env.maps import GridMap, get_map
 from disinfect_env.metrics import optimality_gap, path_length, trajectory_turns
-
-#: how each method executes unless the config says otherwise: the paper's method smooths
-#: and adapts its speed; its comparators move along their raw paths at constant speed.
-DEFAULT_EXECUTION = {"csa": {"smooth": True, "adaptive_speed": True}}
-_CONSTANT = {"smooth": False, "adaptive_speed": False}
+from experiments.config import default_execution
 
 METRICS = (
     "success",
@@ -42,10 +38,6 @@ METRICS = (
     "collisions",
     "max_curvature",
 )
-
-
-def default_execution(method: str) -> dict[str, bool]:
-    return dict(DEFAULT_EXECUTION.get(method, _CONSTANT))
 
 
 def resolve_map(spec: Any) -> GridMap:
@@ -113,7 +105,7 @@ def run_job(job) -> dict[str, Any]:
     clearance = float(env.unwrapped.clearance)
     opt = optimal_length(grid, clearance)
     params = dict(job.params or {})
-    execution = {**default_execution(job.method), **dict(job.execution or {})}
+    execution = dict(job.execution)  # complete: Job fills in default_execution
     row: dict[str, Any] = {}
     if job.method == "ppo":
         from agents.ppo import train_ppo
@@ -158,8 +150,9 @@ def run_job(job) -> dict[str, Any]:
             waypoints=np.asarray(res.waypoints).tolist(),
             smoothed=pol.path.points[::4].tolist() if execution.get("smooth") else None,
         )
-        conv = res.info.get("best_fitness")
-        if conv is not None:
+        # best fitness per iteration: "convergence" (PSO family) or "best_fitness" (CSA)
+        conv = res.info.get("convergence", res.info.get("best_fitness"))
+        if isinstance(conv, list | tuple | np.ndarray):
             row["convergence"] = [float(v) for v in conv]
     row.update(_score_episode(ep))
     row["optimal_length"] = opt
