@@ -13,6 +13,7 @@ other agent (:func:`agents.evaluation.rollout`).
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 from dataclasses import dataclass
 from typing import Any
@@ -33,7 +34,9 @@ class PPOConfig:
             ent_coef: PPO hyper-parameters (SB3 names).
         net_arch: hidden layer sizes of the policy and value networks.
         random_start_goal: train on random reachable start/goal pairs (generalisation).
-        max_episode_steps: training episode length (None: the env's default for the map).
+        max_episode_steps: training episode length (None: ``2 (H + W) cell_size / (v_max
+            control_dt)`` steps, time to drive twice the map's half-perimeter at v_max —
+            a quarter of the env's default, which leaves room for slow disinfection runs).
         eval_every: timesteps between learning-curve evaluations (0: only at the end).
         eval_episodes: episodes per evaluation.
         tensorboard_log: directory for TensorBoard logs (None: no logging).
@@ -88,14 +91,24 @@ def ppo_config(**params: Any) -> PPOConfig:
     return PPOConfig(**params)
 
 
+def _train_horizon(grid: GridMap, env_kwargs: dict, cfg: PPOConfig) -> int:
+    if cfg.max_episode_steps is not None:
+        return cfg.max_episode_steps
+    from disinfect_env.world import RobotConfig, WorldConfig, config_from
+
+    rc = config_from(RobotConfig, env_kwargs.get("robot"), "robot")
+    wc = config_from(WorldConfig, env_kwargs.get("world"), "world")
+    span = 2.0 * (grid.width + grid.height) * grid.cell_size
+    return int(math.ceil(span / (rc.v_max * wc.control_dt) - 1e-9))
+
+
 def _env_factory(grid: GridMap, env_config: dict, cfg: PPOConfig, rank: int):
     def make():
         from disinfect_env.env import DisinfectNavEnv, env_kwargs_from_config
 
         kw = env_kwargs_from_config(dict(env_config))
         kw.setdefault("random_start_goal", cfg.random_start_goal)
-        if cfg.max_episode_steps is not None:
-            kw["max_episode_steps"] = cfg.max_episode_steps
+        kw["max_episode_steps"] = _train_horizon(grid, kw, cfg)
         from stable_baselines3.common.monitor import Monitor
 
         return Monitor(DisinfectNavEnv(grid=grid, **kw))

@@ -143,6 +143,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--quick", action="store_true", help="fewer maps, seeds and ablations")
     ap.add_argument("--no-ablations", action="store_true")
     ap.add_argument("--extra", default=None, help="module:function adding columns per plan")
+    ap.add_argument("--no-execution", action="store_true",
+                    help="skip the executed-path coverage / travel time table")
     args = ap.parse_args(argv)
 
     n_random = 4 if args.quick else 20
@@ -206,7 +208,51 @@ def main(argv: list[str] | None = None) -> None:
             print(f"{lab:<34} {100 * max(meds['main']):10.3f} {100 * max(meds['hard']):10.3f} "
                   f"{100 * statistics.mean(meds['hard']):9.3f} {statistics.median(t):6.3f} "
                   f"{max(t):6.3f} {statistics.median(ev):9.0f}")
+    if not args.no_execution:
+        execution_table(maps, seeds[:3] if not args.quick else seeds[:1])
     print(f"\ntotal bench time {time.perf_counter() - t0:.1f} s")
+
+
+def execution_table(maps: dict[str, GridMap], seeds: Iterable[int]) -> None:
+    """Coverage and travel time of the executed CSA path: adaptive speed against the same
+    smoothed path at constant v_max (and the raw polyline at constant v_max), in the env."""
+    from experiments.evaluate import execute_path, make_env
+
+    modes = [("raw, constant v_max", False, False), ("spline, constant v_max", True, False),
+             ("spline, adaptive speed", True, True)]
+    print("\nexecuted CSA path in DisinfectNav-v0 (clearance = robot radius + margin): "
+          "coverage = share of obstacle faces at 10 mJ/cm^2")
+    hdr = (f"{'map':<12} {'mode':<24} {'success':>7} {'coll':>4} {'coverage':>8} "
+           f"{'mean dose':>9} {'time s':>7}")
+    print(hdr)
+    print("-" * len(hdr))
+    gains, costs = [], []
+    for name, grid in maps.items():
+        env = make_env(grid)
+        clearance = env.unwrapped.clearance
+        acc = {m[0]: [] for m in modes}
+        for seed in seeds:
+            res = make_planner("csa", seed=seed, clearance=clearance).plan(grid)
+            for label, smooth, adaptive in modes:
+                ep, _ = execute_path(env, res.waypoints, seed=seed, smooth=smooth,
+                                     adaptive_speed=adaptive)
+                i = ep.info
+                acc[label].append((i["success"], i["collisions"], i["coverage"],
+                                   i["mean_dose"], i["time_s"]))
+        for label, _, _ in modes:
+            a = np.array(acc[label], dtype=float)
+            print(f"{name:<12} {label:<24} {a[:, 0].mean():7.2f} {a[:, 1].sum():4.0f} "
+                  f"{a[:, 2].mean():8.4f} {a[:, 3].mean():9.2f} {a[:, 4].mean():7.1f}")
+        c = np.array(acc["spline, constant v_max"], dtype=float)
+        d = np.array(acc["spline, adaptive speed"], dtype=float)
+        gains.append(d[:, 2].mean() - c[:, 2].mean())
+        costs.append(d[:, 4].mean() / c[:, 4].mean())
+        env.close()
+    g = np.array(gains)
+    print(f"\nadaptive vs constant speed on the same smoothed path, over {len(gains)} maps: "
+          f"coverage +{100 * g.mean():.2f} points on average (min {100 * g.min():+.2f}, "
+          f"max {100 * g.max():+.2f}; raised on {(g > 0).sum()} of {len(g)} maps), "
+          f"travel time x{np.mean(costs):.2f} (min x{min(costs):.2f}, max x{max(costs):.2f})")
 
 
 if __name__ == "__main__":

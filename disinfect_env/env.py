@@ -568,7 +568,10 @@ class DisinfectNavEnv(gym.Env):
     Terminated when the robot centre is within ``goal_tolerance`` (world units) of the goal
     (``info["success"]``), or on a collision if ``terminate_on_collision``. Truncated (inside
     the env) after ``max_episode_steps`` control steps; the default is sized to the map,
-    ``ceil(2 (H + W) cell_size / (v_max control_dt))`` (1600 steps = 160 s on paper20).
+    ``ceil(8 (H + W) cell_size / (v_max control_dt))`` (6400 steps = 640 s on paper20): a
+    path of twice the map's half-perimeter driven at a quarter of v_max, so that a robot that
+    slows down to disinfect (adaptive speed) is not cut off. Learners usually want a shorter
+    horizon (``agents.ppo`` trains with the old ``2 (H + W)`` budget).
 
     Step ``info`` (also returned by reset): ``success``/``is_success``; ``collisions`` (pymunk
     contact episodes so far); ``coverage`` and ``mean_dose`` (J/m^2) of the dose model;
@@ -701,7 +704,7 @@ class DisinfectNavEnv(gym.Env):
         if self._max_steps_arg is not None:
             self.max_episode_steps = self._max_steps_arg
         else:
-            span = 2.0 * (grid.width + grid.height) * self.cell_size
+            span = 8.0 * (grid.width + grid.height) * self.cell_size
             self.max_episode_steps = int(
                 math.ceil(span / (rc.v_max * self.world_config.control_dt) - 1e-9)
             )

@@ -447,38 +447,39 @@ def plot_learning_curve(
 
 
 # ----------------------------------------------------------------------------- single plan
-def plot_plan(grid: GridMap, result: Any, path_png: str | os.PathLike) -> Path:
-    """A planner result on its map: the raw polyline and, when agents.smoothing and
-    agents.speed are available, the corner-smoothed path coloured by adaptive speed."""
-    wp = np.asarray(result.waypoints, dtype=float).reshape(-1, 2)
-    title = (f"{getattr(result, 'method', '') or 'plan'}: length {result.length:.3f}, "
-             f"turns {result.turns}")
-    smoothed = None
-    if (
-        len(wp) >= 2
-        and importlib.util.find_spec("agents.smoothing") is not None
-        and importlib.util.find_spec("agents.speed") is not None
-    ):
-        try:
-            from agents.smoothing import SmoothingConfig, smooth_path
-            from agents.speed import SpeedConfig, speed_profile
-            from disinfect_env.geometry import points_distance
+def plot_plan(
+    grid: GridMap, result: Any, path_png: str | os.PathLike, seed: int = 0,
+    env_config: Mapping[str, Any] | None = None,
+) -> Path:
+    """A planner result in the spirit of the paper's Fig. 5 / 6b: the map, the raw path
+    (dashed), the path executed in DisinfectNav-v0 after segmented B-spline smoothing with
+    adaptive speed, coloured by the robot's actual speed (red slow, green fast), and the
+    obstacle faces coloured by the UV-C dose they received during that run."""
+    from experiments.evaluate import execute_path, make_env
 
-            sm = smooth_path(wp, SmoothingConfig(), boxes=grid)
-            v = speed_profile(sm, SpeedConfig(), clearance=points_distance(sm.points, grid.boxes))
-            smoothed = (np.asarray(sm.points, dtype=float), np.asarray(v, dtype=float))
-        except Exception as e:  # noqa: BLE001 - fall back to the raw path
-            warnings.warn(f"smoothing skipped in the plot: {e}", stacklevel=2)
-    if smoothed is not None and len(smoothed[0]) >= 2:
-        fig, ax, _ = speed_figure(grid, smoothed[0], smoothed[1], title, wp,
-                                  label="planned speed (cells/s)")
-    else:
-        fig, ax = _map_figure(grid)
-        ax.plot(wp[:, 0], wp[:, 1], "-", color="C0", lw=2, marker=".", ms=6, zorder=3,
-                label="path")
-        ax.set_title(title)
-    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0) if smoothed is None else None,
-              fontsize=8)
+    wp = np.asarray(result.waypoints, dtype=float).reshape(-1, 2)
+    env = make_env(grid, dict(env_config or {}))
+    ep, _ = execute_path(env, wp, seed=seed, smooth=True, adaptive_speed=True)
+    model = env.unwrapped.dose_model
+    dose = np.asarray(model.dose, dtype=float)
+    target = float(model.uv.target_dose)
+    env.close()
+    info = ep.info
+    title = (f"{getattr(result, 'method', '') or 'plan'}: length {result.length:.2f}, "
+             f"turns {result.turns}; coverage {info['coverage']:.1%}, "
+             f"{info['time_s']:.0f} s")
+    fig, ax, _ = speed_figure(grid, ep.trajectory, ep.speeds, title, wp,
+                              label="speed (m/s)")
+    targets, _ = _dose_targets(grid)
+    if targets is not None and targets.ndim == 3 and len(targets) == len(dose):
+        norm = Normalize(vmin=0.0, vmax=2.0 * target)
+        lc = LineCollection(targets, cmap="inferno", norm=norm, linewidths=3.5, zorder=4)
+        lc.set_array(dose)
+        ax.add_collection(lc)
+        cb = fig.colorbar(lc, ax=ax, orientation="horizontal", fraction=0.05, pad=0.10,
+                          label="UV-C dose on the obstacle faces (J/m²)", extend="max")
+        cb.ax.axvline(target, color="c", lw=2)
+    ax.legend(loc="upper left", fontsize=8)
     return _save(fig, path_png)
 
 

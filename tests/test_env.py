@@ -346,7 +346,7 @@ def test_coverage_reward_sums_to_weighted_coverage():
 
 def test_truncation_inside_env_and_default_length():
     env = DisinfectNavEnv()
-    assert env.max_episode_steps == math.ceil(2 * 40 * 1.0 / (0.5 * 0.1))
+    assert env.max_episode_steps == math.ceil(8 * 40 * 1.0 / (0.5 * 0.1))
     env = DisinfectNavEnv(max_episode_steps=5)
     env.reset(seed=0)
     for k in range(5):
