@@ -42,6 +42,7 @@ import io
 import json
 import math
 import os
+import statistics
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from decimal import ROUND_DOWN, ROUND_HALF_UP, Decimal
@@ -190,10 +191,10 @@ def _mean_std(values: Sequence[float]) -> tuple[float | None, float | None]:
     if any(math.isinf(v) for v in values):
         m = math.fsum(values)  # inf, or nan for +inf and -inf
         return m, None
-    m = math.fsum(values) / n
     if n < 2:
-        return m, None
-    return m, math.sqrt(math.fsum((v - m) ** 2 for v in values) / (n - 1))
+        return float(values[0]), None
+    # statistics works in exact rationals: identical values give exactly their value and 0
+    return statistics.fmean(values), statistics.stdev(values)
 
 
 def _tie(a: float, b: float) -> bool:
