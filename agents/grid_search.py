@@ -68,120 +68,17 @@ import numpy as np
 from numba import njit
 
 from agents.base import BasePlanner, NoPathError, register
+from disinfect_env.geometry import seg_free_nb as _seg_free
+from disinfect_env.geometry import segment_distances_nb as _segment_distances
+from disinfect_env.geometry import segments_free_nb as _segments_free
 from disinfect_env.maps import GridMap, Point
 
 SQRT2 = math.sqrt(2.0)
-_CULL_EPS = 1e-9
 _CACHE_SIZE = 8
 _MOVES = ((-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1))
 
 
 # =========================================================================== numba kernels
-@njit(cache=True)
-def _seg_box_dist(ax, ay, bx, by, x0, y0, x1, y1):  # pragma: no cover - numba
-    """Distance from segment a->b to the closed box [x0, x1] x [y0, y1].
-
-    Mirrors geometry._pair_distances operation by operation (slab test, then endpoint-to-box
-    and corner-to-segment distances) so the float results are identical.
-    """
-    inf = np.inf
-    dx = bx - ax
-    dy = by - ay
-    if dx == 0.0:
-        if ax >= x0 and ax <= x1:
-            tlox = -inf
-            thix = inf
-        else:
-            tlox = inf
-            thix = -inf
-    else:
-        t1 = (x0 - ax) / dx
-        t2 = (x1 - ax) / dx
-        tlox = min(t1, t2)
-        thix = max(t1, t2)
-    if dy == 0.0:
-        if ay >= y0 and ay <= y1:
-            tloy = -inf
-            thiy = inf
-        else:
-            tloy = inf
-            thiy = -inf
-    else:
-        t1 = (y0 - ay) / dy
-        t2 = (y1 - ay) / dy
-        tloy = min(t1, t2)
-        thiy = max(t1, t2)
-    t_in = max(max(tlox, tloy), 0.0)
-    t_out = min(min(thix, thiy), 1.0)
-    if t_in <= t_out:
-        return 0.0
-    ex = max(max(x0 - ax, ax - x1), 0.0)
-    ey = max(max(y0 - ay, ay - y1), 0.0)
-    da = math.hypot(ex, ey)
-    ex = max(max(x0 - bx, bx - x1), 0.0)
-    ey = max(max(y0 - by, by - y1), 0.0)
-    db = math.hypot(ex, ey)
-    dist = min(da, db)
-    dd = dx * dx + dy * dy
-    if dd > 0.0:
-        length = math.sqrt(dd)
-        for k in range(4):
-            cx = x0 if (k == 0 or k == 2) else x1
-            cy = y0 if k < 2 else y1
-            qx = cx - ax
-            qy = cy - ay
-            dot = qx * dx + qy * dy
-            if dot > 0.0 and dot < dd:
-                cross = abs(dx * qy - dy * qx)
-                dc = cross / length
-                if dc < dist:
-                    dist = dc
-    return dist
-
-
-@njit(cache=True)
-def _seg_free(ax, ay, bx, by, boxes, clearance):  # pragma: no cover - numba
-    """True iff segment a->b is farther than ``clearance`` from every box (with culling)."""
-    lox = min(ax, bx)
-    hix = max(ax, bx)
-    loy = min(ay, by)
-    hiy = max(ay, by)
-    m = clearance + _CULL_EPS
-    for i in range(boxes.shape[0]):
-        x0 = boxes[i, 0]
-        y0 = boxes[i, 1]
-        x1 = boxes[i, 2]
-        y1 = boxes[i, 3]
-        if x0 - hix > m or lox - x1 > m or y0 - hiy > m or loy - y1 > m:
-            continue
-        if _seg_box_dist(ax, ay, bx, by, x0, y0, x1, y1) <= clearance:
-            return False
-    return True
-
-
-@njit(cache=True)
-def _segment_distances(p0, p1, boxes):  # pragma: no cover - numba
-    """(S,) distance of each segment to the nearest box, no culling (for tests)."""
-    out = np.empty(p0.shape[0])
-    for s in range(p0.shape[0]):
-        d = np.inf
-        for i in range(boxes.shape[0]):
-            v = _seg_box_dist(p0[s, 0], p0[s, 1], p1[s, 0], p1[s, 1],
-                              boxes[i, 0], boxes[i, 1], boxes[i, 2], boxes[i, 3])
-            if v < d:
-                d = v
-        out[s] = d
-    return out
-
-
-@njit(cache=True)
-def _segments_free(p0, p1, boxes, clearance):  # pragma: no cover - numba
-    out = np.empty(p0.shape[0], dtype=np.bool_)
-    for s in range(p0.shape[0]):
-        out[s] = _seg_free(p0[s, 0], p0[s, 1], p1[s, 0], p1[s, 1], boxes, clearance)
-    return out
-
-
 @njit(cache=True)
 def _all_pairs_los(px, py, comp, boxes, clearance):  # pragma: no cover - numba
     """(K, K) symmetric line-of-sight matrix between points; pairs in different components

@@ -65,6 +65,7 @@ from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
 from agents.base import BasePlanner, NoPathError, register
+from disinfect_env.geometry import seg_free_nb
 from disinfect_env.maps import GridMap, Point
 
 __all__ = ["PRMPlanner", "RRTStarPlanner", "shortcut_path"]
@@ -81,65 +82,10 @@ def _point_box(px: float, py: float, x0: float, y0: float, x1: float, y1: float)
 
 
 @njit(cache=True)
-def _seg_box(ax: float, ay: float, bx: float, by: float,
-             x0: float, y0: float, x1: float, y1: float) -> float:
-    """Distance from segment a-b to the closed box [x0, x1] x [y0, y1] (geometry.py method)."""
-    dx = bx - ax
-    dy = by - ay
-    t_in = 0.0
-    t_out = 1.0
-    hit = True
-    if dx == 0.0:
-        if ax < x0 or ax > x1:
-            hit = False
-    else:
-        t1 = (x0 - ax) / dx
-        t2 = (x1 - ax) / dx
-        t_in = max(t_in, min(t1, t2))
-        t_out = min(t_out, max(t1, t2))
-    if dy == 0.0:
-        if ay < y0 or ay > y1:
-            hit = False
-    else:
-        t1 = (y0 - ay) / dy
-        t2 = (y1 - ay) / dy
-        t_in = max(t_in, min(t1, t2))
-        t_out = min(t_out, max(t1, t2))
-    if hit and t_in <= t_out:
-        return 0.0
-    d = min(_point_box(ax, ay, x0, y0, x1, y1), _point_box(bx, by, x0, y0, x1, y1))
-    dd = dx * dx + dy * dy
-    if dd > 0.0:
-        length = math.sqrt(dd)
-        for k in range(4):
-            cx = x0 if k % 2 == 0 else x1
-            cy = y0 if k < 2 else y1
-            qx = cx - ax
-            qy = cy - ay
-            dot = qx * dx + qy * dy
-            if dot > 0.0 and dot < dd:
-                d = min(d, abs(dx * qy - dy * qx) / length)
-    return d
-
-
-@njit(cache=True)
 def _seg_clear(ax: float, ay: float, bx: float, by: float, boxes: np.ndarray,
-               thr: float) -> bool:
-    """True iff segment a-b is farther than ``thr`` from every box."""
-    lox = min(ax, bx) - thr
-    hix = max(ax, bx) + thr
-    loy = min(ay, by) - thr
-    hiy = max(ay, by) + thr
-    for i in range(boxes.shape[0]):
-        x0 = boxes[i, 0]
-        y0 = boxes[i, 1]
-        x1 = boxes[i, 2]
-        y1 = boxes[i, 3]
-        if x0 > hix or x1 < lox or y0 > hiy or y1 < loy:
-            continue
-        if _seg_box(ax, ay, bx, by, x0, y0, x1, y1) <= thr:
-            return False
-    return True
+               thr: float) -> bool:  # pragma: no cover - jitted
+    """True iff segment a-b is farther than ``thr`` from every box (geometry's kernel)."""
+    return seg_free_nb(ax, ay, bx, by, boxes, thr)
 
 
 @njit(cache=True)

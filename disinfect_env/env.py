@@ -36,6 +36,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from disinfect_env.disinfection import DoseModel, SprayConfig, UVConfig
+from disinfect_env.geometry import seg_boxes_distance_nb
 from disinfect_env.lidar import Lidar, LidarConfig, scan_kernel
 from disinfect_env.maps import GENERATORS, GridMap, get_map, random_query
 from disinfect_env.metrics import TRAJ_RDP_TOL, TRAJ_TURN_DEG
@@ -240,66 +241,6 @@ def env_kwargs_from_config(d: dict) -> dict:
 
 
 # ============================================================================ kernels
-@njit(cache=True, fastmath=False)
-def _segment_box_distance(ax, ay, bx, by, boxes):  # pragma: no cover - jitted
-    """Distance from segment a-b to the nearest closed box (geometry.segment_distances rule)."""
-    dx = bx - ax
-    dy = by - ay
-    dd = dx * dx + dy * dy
-    length = math.sqrt(dd)
-    best = math.inf
-    for i in range(boxes.shape[0]):
-        x0 = boxes[i, 0]
-        y0 = boxes[i, 1]
-        x1 = boxes[i, 2]
-        y1 = boxes[i, 3]
-        # closed slab test over t in [0, 1]
-        tin = 0.0
-        tout = 1.0
-        hit = True
-        if dx == 0.0:
-            if ax < x0 or ax > x1:
-                hit = False
-        else:
-            t1 = (x0 - ax) / dx
-            t2 = (x1 - ax) / dx
-            if t1 > t2:
-                t1, t2 = t2, t1
-            tin = max(tin, t1)
-            tout = min(tout, t2)
-        if hit:
-            if dy == 0.0:
-                if ay < y0 or ay > y1:
-                    hit = False
-            else:
-                t1 = (y0 - ay) / dy
-                t2 = (y1 - ay) / dy
-                if t1 > t2:
-                    t1, t2 = t2, t1
-                tin = max(tin, t1)
-                tout = min(tout, t2)
-        if hit and tin <= tout:
-            return 0.0
-        # endpoint-to-box distances
-        for px, py in ((ax, ay), (bx, by)):
-            ex = max(max(x0 - px, px - x1), 0.0)
-            ey = max(max(y0 - py, py - y1), 0.0)
-            d = math.hypot(ex, ey)
-            if d < best:
-                best = d
-        # corner-to-segment distances (interior projections only)
-        if dd > 0.0:
-            for cx, cy in ((x0, y0), (x1, y0), (x0, y1), (x1, y1)):
-                qx = cx - ax
-                qy = cy - ay
-                dot = qx * dx + qy * dy
-                if dot > 0.0 and dot < dd:
-                    d = abs(dx * qy - dy * qx) / length
-                    if d < best:
-                        best = d
-    return best
-
-
 @njit(cache=True, fastmath=False)
 def _interp_field(field, x, y):  # pragma: no cover - jitted
     """Bilinear interpolation of a cell-centre field at (x, y) over finite entries; -1 if none."""
@@ -788,7 +729,7 @@ class DisinfectNavEnv(gym.Env):
         self._last_geo = d0
         self._path_length = 0.0
         self._min_clearance = float(
-            _segment_box_distance(start[0], start[1], start[0], start[1], self._boxes)
+            seg_boxes_distance_nb(start[0], start[1], start[0], start[1], self._boxes)
         )
         self._turns = 0
         self._coverage = self.dose_model.coverage
@@ -862,7 +803,7 @@ class DisinfectNavEnv(gym.Env):
         speed = world.speed
         self._speeds[n] = speed
         self._path_length += math.hypot(x - px, y - py)
-        seg = _segment_box_distance(px, py, x, y, self._boxes)
+        seg = seg_boxes_distance_nb(px, py, x, y, self._boxes)
         if seg < self._min_clearance:
             self._min_clearance = seg
 

@@ -14,9 +14,15 @@ cell centres gives exactly 0 in floating point.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 
 _CHUNK = 1 << 21  # segment-box pairs per vectorised block (bounded memory)
+#: boxes farther than clearance + CULL_EPS from a segment's bounding box are skipped by the
+#: compiled kernels (a safe margin: a skipped box is provably farther than the clearance)
+CULL_EPS = 1e-9
 
 
 def points_distance(points: np.ndarray, boxes: np.ndarray) -> np.ndarray:
@@ -142,3 +148,125 @@ def line_of_sight(
     if not near.any():
         return True
     return bool(segments_free(np.array([a]), np.array([b]), bx[near], clearance)[0])
+
+
+# ----------------------------------------------------------------------------- compiled kernels
+# The same rule, one segment at a time, for hot loops (planners, the env step). The float
+# operations mirror _pair_distances one for one, so the results are bit-identical to
+# segment_distances (tests/test_geometry.py checks it).
+
+@njit(cache=True)
+def seg_box_distance_nb(ax, ay, bx, by, x0, y0, x1, y1):  # pragma: no cover - jitted
+    """Distance from segment a->b to the closed box [x0, x1] x [y0, y1].
+
+    Mirrors _pair_distances operation by operation (slab test, then endpoint-to-box
+    and corner-to-segment distances) so the float results are identical.
+    """
+    inf = np.inf
+    dx = bx - ax
+    dy = by - ay
+    if dx == 0.0:
+        if ax >= x0 and ax <= x1:
+            tlox = -inf
+            thix = inf
+        else:
+            tlox = inf
+            thix = -inf
+    else:
+        t1 = (x0 - ax) / dx
+        t2 = (x1 - ax) / dx
+        tlox = min(t1, t2)
+        thix = max(t1, t2)
+    if dy == 0.0:
+        if ay >= y0 and ay <= y1:
+            tloy = -inf
+            thiy = inf
+        else:
+            tloy = inf
+            thiy = -inf
+    else:
+        t1 = (y0 - ay) / dy
+        t2 = (y1 - ay) / dy
+        tloy = min(t1, t2)
+        thiy = max(t1, t2)
+    t_in = max(max(tlox, tloy), 0.0)
+    t_out = min(min(thix, thiy), 1.0)
+    if t_in <= t_out:
+        return 0.0
+    ex = max(max(x0 - ax, ax - x1), 0.0)
+    ey = max(max(y0 - ay, ay - y1), 0.0)
+    da = math.hypot(ex, ey)
+    ex = max(max(x0 - bx, bx - x1), 0.0)
+    ey = max(max(y0 - by, by - y1), 0.0)
+    db = math.hypot(ex, ey)
+    dist = min(da, db)
+    dd = dx * dx + dy * dy
+    if dd > 0.0:
+        length = math.sqrt(dd)
+        for k in range(4):
+            cx = x0 if (k == 0 or k == 2) else x1
+            cy = y0 if k < 2 else y1
+            qx = cx - ax
+            qy = cy - ay
+            dot = qx * dx + qy * dy
+            if dot > 0.0 and dot < dd:
+                cross = abs(dx * qy - dy * qx)
+                dc = cross / length
+                if dc < dist:
+                    dist = dc
+    return dist
+
+
+@njit(cache=True)
+def seg_free_nb(ax, ay, bx, by, boxes, clearance):  # pragma: no cover - jitted
+    """True iff segment a->b is farther than ``clearance`` from every box (with culling)."""
+    lox = min(ax, bx)
+    hix = max(ax, bx)
+    loy = min(ay, by)
+    hiy = max(ay, by)
+    m = clearance + CULL_EPS
+    for i in range(boxes.shape[0]):
+        x0 = boxes[i, 0]
+        y0 = boxes[i, 1]
+        x1 = boxes[i, 2]
+        y1 = boxes[i, 3]
+        if x0 - hix > m or lox - x1 > m or y0 - hiy > m or loy - y1 > m:
+            continue
+        if seg_box_distance_nb(ax, ay, bx, by, x0, y0, x1, y1) <= clearance:
+            return False
+    return True
+
+
+@njit(cache=True)
+def segment_distances_nb(p0, p1, boxes):  # pragma: no cover - jitted
+    """(S,) distance of each segment to the nearest box, no culling (for tests)."""
+    out = np.empty(p0.shape[0])
+    for s in range(p0.shape[0]):
+        d = np.inf
+        for i in range(boxes.shape[0]):
+            v = seg_box_distance_nb(p0[s, 0], p0[s, 1], p1[s, 0], p1[s, 1],
+                              boxes[i, 0], boxes[i, 1], boxes[i, 2], boxes[i, 3])
+            if v < d:
+                d = v
+        out[s] = d
+    return out
+
+
+@njit(cache=True)
+def segments_free_nb(p0, p1, boxes, clearance):  # pragma: no cover - jitted
+    out = np.empty(p0.shape[0], dtype=np.bool_)
+    for s in range(p0.shape[0]):
+        out[s] = seg_free_nb(p0[s, 0], p0[s, 1], p1[s, 0], p1[s, 1], boxes, clearance)
+    return out
+
+
+@njit(cache=True)
+def seg_boxes_distance_nb(ax, ay, bx, by, boxes):  # pragma: no cover - jitted
+    """Distance from segment a->b to the nearest box (no culling)."""
+    d = np.inf
+    for i in range(boxes.shape[0]):
+        v = seg_box_distance_nb(ax, ay, bx, by, boxes[i, 0], boxes[i, 1], boxes[i, 2],
+                                boxes[i, 3])
+        if v < d:
+            d = v
+    return d

@@ -8,6 +8,8 @@ from disinfect_env.geometry import (
     path_is_valid,
     points_distance,
     polyline_distance,
+    seg_boxes_distance_nb,
+    seg_free_nb,
     segment_distances,
     segments_free,
 )
@@ -99,3 +101,18 @@ def test_path_validity_and_line_of_sight():
     # leaving the map hits the border walls
     assert not line_of_sight(g.boxes, (0.5, 0.5), (-0.5, 0.5))
     assert polyline_distance(ok, g.boxes) == 0.5
+
+
+def test_compiled_kernels_are_bit_identical_to_numpy():
+    rng = np.random.default_rng(7)
+    boxes = np.column_stack([rng.uniform(0, 10, (30, 2)), np.zeros((30, 2))])
+    boxes[:, 2:] = boxes[:, :2] + rng.uniform(0.1, 2, (30, 2))
+    # random segments plus half-integer ones that touch corners exactly
+    p0 = np.vstack([rng.uniform(-1, 11, (300, 2)), rng.integers(0, 20, (100, 2)) / 2])
+    p1 = np.vstack([rng.uniform(-1, 11, (300, 2)), rng.integers(0, 20, (100, 2)) / 2])
+    ref = segment_distances(p0, p1, boxes)
+    got = np.array([seg_boxes_distance_nb(a[0], a[1], b[0], b[1], boxes) for a, b in zip(p0, p1)])
+    assert np.array_equal(got, ref)
+    for c in (0.0, 0.3):
+        free = [seg_free_nb(a[0], a[1], b[0], b[1], boxes, c) for a, b in zip(p0, p1)]
+        assert np.array_equal(free, ref > c)

@@ -11,11 +11,15 @@ from agents import NoPathError, make_planner
 from agents.sampling import (
     MARGIN,
     _points_clear,
-    _seg_box,
     _segs_clear,
     shortcut_path,
 )
-from disinfect_env.geometry import path_is_valid, points_distance, segment_distances
+from disinfect_env.geometry import (
+    path_is_valid,
+    points_distance,
+    seg_box_distance_nb,
+    segment_distances,
+)
 from disinfect_env.maps import GridMap, builtin_maps
 from disinfect_env.metrics import path_clearance
 
@@ -40,7 +44,7 @@ def test_kernel_matches_geometry_distances():
                     rng.integers(0, 30, (2000, 2)) + 0.5,
                     rng.integers(0, 31, (1000, 2)).astype(float)])
     want = segment_distances(p0, p1, boxes)
-    got = np.array([min(_seg_box(*a, *b, *bx) for bx in boxes) for a, b in zip(p0[::10],
+    got = np.array([min(seg_box_distance_nb(*a, *b, *bx) for bx in boxes) for a, b in zip(p0[::10],
                                                                                p1[::10])])
     assert np.allclose(got, want[::10], atol=1e-12)
     for clearance in (0.0, 0.25, 0.5):
