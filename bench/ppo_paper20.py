@@ -52,7 +52,8 @@ def main() -> None:
     try:
         from experiments.plots import plot_learning_curve
 
-        png = plot_learning_curve(curve, os.path.join(a.out, "ppo_learning_curve.png"))
+        row = {"map": "paper20", "seed": a.seed, "learning_curve": curve}
+        png = plot_learning_curve([row], os.path.join(a.out, "ppo_learning_curve.png"))
         print(f"figure: {png}")
     except ImportError:
         pass
