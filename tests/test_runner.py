@@ -370,6 +370,10 @@ def test_ctrl_c_stops_running_jobs_instead_of_waiting_for_them(tmp_path):
          "test_runner:slow_job"],
         env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
         start_new_session=True,
+        # a shell without job control starts background commands with SIGINT ignored, and
+        # an ignored signal stays ignored across exec: give the CLI the default handling a
+        # terminal user has, whatever started the test run
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     try:
         deadline = time.monotonic() + 120
