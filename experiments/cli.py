@@ -241,6 +241,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(args.func(args))
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted", file=sys.stderr)
+        if argv is None:
+            # the console script: the rows written so far are on disk (atomically); leave
+            # now rather than let the interpreter's exit hooks wait on the stopped process
+            # pool's helper threads, which can block after an interrupt
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(130)
         return 130
     except Exception as e:
         if debug:
