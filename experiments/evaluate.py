@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import functools
 import os
+import sys
 import time
 from typing import Any
 
@@ -165,14 +166,13 @@ def run_job(job) -> dict[str, Any]:
 
 
 def _single_thread() -> None:
+    """One thread per job. torch is only touched if a job already imported it (ppo does,
+    and sets its own thread count): importing it for a planner job would cost a second."""
     for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
         os.environ.setdefault(var, "1")
-    try:
-        import torch
-
+    torch = sys.modules.get("torch")
+    if torch is not None:
         torch.set_num_threads(1)
-    except ImportError:  # torch is a dependency, but planners do not need it
-        pass
 
 
 def render_run(map_name: str, method: str, out: str, seed: int = 0, **params: Any) -> str:
