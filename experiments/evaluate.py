@@ -22,23 +22,7 @@ from agents.tracking import PathTracker, TrackerConfig
 from disinfect_env.maps import GridMap, get_map
 from disinfect_env.metrics import optimality_gap, path_length, trajectory_turns
 from experiments.config import default_execution
-
-METRICS = (
-    "success",
-    "plan_time_s",
-    "path_length",
-    "turns",
-    "optimal_length",
-    "optimality_gap",
-    "traj_length",
-    "traj_turns",
-    "travel_time_s",
-    "coverage",
-    "mean_dose",
-    "min_clearance",
-    "collisions",
-    "max_curvature",
-)
+from experiments.leaderboard import METRIC_COLUMNS
 
 
 def resolve_map(spec: Any) -> GridMap:
@@ -131,7 +115,7 @@ def run_job(job) -> dict[str, Any]:
         except NoPathError as e:
             env.close()
             return {
-                **{m: float("nan") for m in METRICS},
+                **{m: float("nan") for m in METRIC_COLUMNS},
                 "success": False,
                 "optimal_length": opt,
                 "collisions": 0,
