@@ -504,6 +504,9 @@ class DisinfectNavEnv(gym.Env):
     ``self.np_random``; with ``random_maps`` in {"blocks", "rooms", "maze"} each reset also
     draws a new map from ``self.np_random`` (unless ``options["map"]`` is given). A map
     without a start or goal gets a random one. The robot starts at rest with zero dose.
+    ``options["map"]`` (a GridMap or a map name) replaces the env's map for this and later
+    resets (like constructing the env on that map), while ``start``, ``goal`` and ``heading``
+    apply to one reset only; a later reset without them uses the (new) map's start and goal.
 
     ## Episode End
     Terminated when the robot centre is within ``goal_tolerance`` (world units) of the goal

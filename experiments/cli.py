@@ -71,6 +71,20 @@ def _params(items: Sequence[str] | None) -> dict[str, Any]:
 
 
 # ----------------------------------------------------------------------------- commands
+def _warm_up(method: str) -> None:
+    """Plan once on a tiny map so that the reported plan time leaves out the one-off numba
+    compilation / cache loading of a fresh process (the planner itself is not reused)."""
+    from agents import NoPathError, make_planner
+    from disinfect_env.maps import GridMap
+
+    tiny = GridMap.from_array([[0, 0, 0], [0, 1, 0], [0, 0, 0]], start=(0.5, 0.5),
+                              goal=(2.5, 2.5))
+    try:
+        make_planner(method, seed=0).plan(tiny)
+    except (NoPathError, ValueError):
+        pass
+
+
 def _cmd_plan(args: argparse.Namespace) -> int:
     from agents import make_planner, planner_names
     from disinfect_env.maps import get_map
@@ -83,6 +97,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     grid = get_map(args.map)
     start, goal = _point(args.start, "start"), _point(args.goal, "goal")
     planner = make_planner(args.method, seed=args.seed, **_params(args.param))
+    _warm_up(args.method)
     result = planner.plan(grid, start=start, goal=goal)
     if args.json:
         print(json.dumps(result.to_dict()))

@@ -18,6 +18,7 @@ import numpy as np
 
 from agents import NoPathError, make_planner
 from agents.evaluation import Episode, rollout
+from agents.grid_search import clear_visibility_cache
 from agents.tracking import PathTracker, TrackerConfig
 from disinfect_env.maps import GridMap, get_map
 from disinfect_env.metrics import optimality_gap, path_length, trajectory_turns
@@ -88,7 +89,6 @@ def run_job(job) -> dict[str, Any]:
     tracker_cfg = dict(env_cfg.pop("tracker", {}) or {})
     env = make_env(grid, env_cfg)
     clearance = float(env.unwrapped.clearance)
-    opt = optimal_length(grid, clearance)
     params = dict(job.params or {})
     execution = dict(job.execution)  # complete: Job fills in default_execution
     row: dict[str, Any] = {}
@@ -110,9 +110,13 @@ def run_job(job) -> dict[str, Any]:
         )
     else:
         planner = make_planner(job.method, seed=job.seed, clearance=clearance, **params)
+        # every job plans from a cold line-of-sight cache, so plan_time_s includes its build
+        # (whichever job a worker happened to run before)
+        clear_visibility_cache()
         try:
             res = planner.plan(grid)
         except NoPathError as e:
+            opt = optimal_length(grid, clearance)
             env.close()
             return {
                 **{m: float("nan") for m in METRIC_COLUMNS},
@@ -140,6 +144,7 @@ def run_job(job) -> dict[str, Any]:
         if isinstance(conv, list | tuple | np.ndarray):
             row["convergence"] = [float(v) for v in conv]
     row.update(_score_episode(ep))
+    opt = optimal_length(grid, clearance)
     row["optimal_length"] = opt
     row["optimality_gap"] = optimality_gap(row["path_length"], opt)
     row["trajectory"] = ep.trajectory[::2].tolist()

@@ -36,16 +36,6 @@ def one_line_error(capsys, code: int, *parts: str) -> str:
     return lines[0]
 
 
-def astar_available() -> bool:
-    from agents import planner_params
-
-    try:
-        planner_params("astar")
-    except ImportError:
-        return False
-    return True
-
-
 @pytest.mark.parametrize(
     "argv, parts",
     [
@@ -77,8 +67,6 @@ def test_bad_config_key_is_named(tmp_path, capsys):
 
 
 def test_planner_errors_exit_2(capsys):
-    if not astar_available():
-        pytest.skip("astar not importable yet")
     assert main(["plan", "--map", "paper20", "--method", "astar", "--param", "bogus=1"]) == 2
     one_line_error(capsys, 2, "bogus")
     # cell (row 2, col 2) of paper20 is an obstacle
@@ -88,8 +76,6 @@ def test_planner_errors_exit_2(capsys):
 
 
 def test_plan_prints_the_planners_numbers(tmp_path, capsys):
-    if not astar_available():
-        pytest.skip("astar not importable yet")
     assert main(["plan", "--map", "paper20", "--method", "astar", "--json"]) == 0
     res = json.loads(capsys.readouterr().out)
     wp = np.asarray(res["waypoints"])

@@ -261,10 +261,7 @@ def test_config_faults_are_named(over, match):
 def test_unknown_planner_parameter_names_key_and_lists_valid():
     from agents import planner_params
 
-    try:
-        valid = [k for k in planner_params("astar") if k != "seed"]
-    except ImportError:
-        pytest.skip("astar not importable yet")
+    valid = [k for k in planner_params("astar") if k != "seed"]
     with pytest.raises(ConfigError, match=r"\[params.astar\].*'bogus'.*valid: ") as e:
         config_from_dict(base(params={"astar": {"bogus": 1}}))
     assert all(k in str(e.value) for k in valid)
@@ -273,30 +270,22 @@ def test_unknown_planner_parameter_names_key_and_lists_valid():
 def test_bad_planner_parameter_value_is_a_config_error():
     from agents import planner_params
 
-    try:
-        planner_params("astar")
-    except ImportError:
-        pytest.skip("astar not importable yet")
+    assert "clearance" in planner_params("astar")
     with pytest.raises(ConfigError, match="clearance"):
         config_from_dict(base(params={"astar": {"clearance": -1.0}}))
 
 
 def test_unknown_ppo_parameter_lists_ppoconfig_fields():
-    ppo = pytest.importorskip("agents.ppo")
-    if not hasattr(ppo, "PPOConfig"):
-        pytest.skip("agents.ppo has no PPOConfig")
     with pytest.raises(ConfigError, match=r"\[params.ppo\].*'epochz'.*total_timesteps"):
         config_from_dict(base(methods=["ppo"], params={"ppo": {"epochz": 3}}))
 
 
 def test_unknown_env_key_is_named():
-    pytest.importorskip("disinfect_env.env")
     with pytest.raises(ConfigError, match=r"\[env\].*'gravity'"):
         config_from_dict(base(env={"gravity": 9.81}))
 
 
 def test_unknown_tracker_key_is_named():
-    pytest.importorskip("agents.tracking")
     with pytest.raises(ConfigError, match=r"\[env.tracker\].*'wobble'.*valid: kmax"):
         config_from_dict(base(env={"tracker": {"wobble": 1}}))
 

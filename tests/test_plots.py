@@ -108,7 +108,8 @@ def test_speed_plot_needs_matching_trajectory_and_speeds(tmp_path):
 
 
 def test_dose_plot_uses_dose_model_targets(tmp_path):
-    dis = pytest.importorskip("disinfect_env.disinfection")
+    import disinfect_env.disinfection as dis
+
     targets, target_dose = plots._dose_targets(PAPER20)
     model = dis.DoseModel(PAPER20)
     n = len(model.targets)
