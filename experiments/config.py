@@ -42,16 +42,13 @@ from __future__ import annotations
 import copy
 import datetime as _dt
 import hashlib
-import importlib
-import importlib.util
 import json
 import math
 import os
 import re
 import tomllib
-import warnings
 from collections.abc import Mapping
-from dataclasses import dataclass, field, fields, is_dataclass
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -663,60 +660,40 @@ def _validate_params(method: str, label: str, params: dict[str, Any]) -> None:
         raise ConfigError(f"{where}: {e}") from None
 
 
-def _validate_ppo(where: str, params: dict[str, Any]) -> None:
-    if importlib.util.find_spec("agents.ppo") is None:
-        warnings.warn(f"{where}: agents.ppo is absent, PPO parameters not validated",
-                      stacklevel=4)
-        return
-    try:
-        mod = importlib.import_module("agents.ppo")
-    except ImportError as e:
-        raise ConfigError(f"{where}: cannot check parameters, agents.ppo failed to import: {e}"
-                          ) from None
-    cfg = getattr(mod, "PPOConfig", None)
-    if cfg is None or not is_dataclass(cfg):
-        warnings.warn(f"{where}: agents.ppo has no PPOConfig dataclass, parameters not "
-                      "validated", stacklevel=4)
-        return
-    valid = [f.name for f in fields(cfg) if f.init]
+def _check_dataclass_kwargs(cls: type, params: Mapping[str, Any], where: str,
+                            what: str = "parameter", exclude: tuple[str, ...] = ()) -> None:
+    """ConfigError naming unknown keys (and listing the valid ones) or a rejected value."""
+    valid = [f.name for f in fields(cls) if f.init and f.name not in exclude]
     unknown = [k for k in params if k not in valid]
     if unknown:
         raise ConfigError(
-            f"{where}: unknown parameter(s) {', '.join(map(repr, unknown))}; valid: "
+            f"{where}: unknown {what}(s) {', '.join(map(repr, unknown))}; valid: "
             f"{', '.join(valid)}"
         )
     try:
-        cfg(**params)
+        cls(**params)
     except (TypeError, ValueError) as e:
         raise ConfigError(f"{where}: {e}") from None
+
+
+def _validate_ppo(where: str, params: dict[str, Any]) -> None:
+    from agents.ppo import PPOConfig
+
+    _check_dataclass_kwargs(PPOConfig, params, where)
 
 
 def _validate_env(env: dict[str, Any]) -> None:
     """``[env]`` goes through ``disinfect_env.env.env_kwargs_from_config``; its ``tracker``
     sub-table (how paths are executed, ``agents.tracking.TrackerConfig`` fields) is checked
     against TrackerConfig, except ``smooth``/``adaptive_speed``, which are per method."""
+    from disinfect_env.env import env_kwargs_from_config
+
     env = copy.deepcopy(env)
     tracker = env.pop("tracker", None)
     if tracker is not None:
         _validate_tracker(tracker)
-    if importlib.util.find_spec("disinfect_env.env") is None:
-        if env:
-            warnings.warn("[env]: disinfect_env.env is absent, env options not validated",
-                          stacklevel=4)
-        return
     try:
-        mod = importlib.import_module("disinfect_env.env")
-    except ImportError as e:
-        raise ConfigError(f"[env]: cannot check options, disinfect_env.env failed to import: {e}"
-                          ) from None
-    check = getattr(mod, "env_kwargs_from_config", None)
-    if check is None:
-        if env:
-            warnings.warn("[env]: disinfect_env.env has no env_kwargs_from_config, env options "
-                          "not validated", stacklevel=4)
-        return
-    try:
-        check(env)
+        env_kwargs_from_config(env)
     except (TypeError, ValueError, KeyError) as e:
         raise ConfigError(f"[env]: {e}") from None
 
@@ -730,19 +707,6 @@ def _validate_tracker(tracker: Any) -> None:
             f"[env.tracker]: {', '.join(per_method)} is set per method "
             f"({{method = ..., {per_method[0]} = true}} in methods), not in [env.tracker]"
         )
-    try:
-        from agents.tracking import TrackerConfig
-    except ImportError:
-        warnings.warn("[env.tracker]: agents.tracking is absent, not validated", stacklevel=5)
-        return
-    valid = [f.name for f in fields(TrackerConfig) if f.init and f.name not in EXECUTION_KEYS]
-    unknown = [k for k in tracker if k not in valid]
-    if unknown:
-        raise ConfigError(
-            f"[env.tracker]: unknown key(s) {', '.join(map(repr, unknown))}; valid: "
-            f"{', '.join(valid)}"
-        )
-    try:
-        TrackerConfig(**tracker)
-    except (TypeError, ValueError) as e:
-        raise ConfigError(f"[env.tracker]: {e}") from None
+    from agents.tracking import TrackerConfig
+
+    _check_dataclass_kwargs(TrackerConfig, tracker, "[env.tracker]", "key", EXECUTION_KEYS)
