@@ -270,3 +270,228 @@ def seg_boxes_distance_nb(ax, ay, bx, by, boxes):  # pragma: no cover - jitted
         if v < d:
             d = v
     return d
+
+
+# ----------------------------------------------------------------------------- spatial index
+#: extra outward slack of the bucket index (world units): it only ever adds candidate boxes
+_INDEX_SLACK = 1e-6
+
+
+class BoxIndex:
+    """A uniform bucket grid over boxes, for culled segment and ray queries on large maps.
+
+    Bucket (i, j) covers x in [ox + i s, ox + (i + 1) s], y in [oy + j s, oy + (j + 1) s]
+    (s = ``size``); it lists every box whose extent grown by ``margin`` (plus a 1e-6 slack)
+    meets it. A query visits every bucket that a closed segment touches (over-approximated
+    column by column, the same slack) and tests only the boxes listed there, with the very
+    kernels used without the index. Every box within ``margin`` of a segment is visited (a
+    point of the segment lies in its grown extent, and in a visited bucket), so for
+    clearance <= margin - CULL_EPS the indexed answers equal the unindexed ones bit for bit
+    (the skipped boxes are those the unindexed kernels find farther than the clearance; the
+    tests check it on random segments).
+
+    ``arrays`` = (boxes, ptr, items, params) is what the compiled kernels take; ``params`` =
+    [ox, oy, size, nx, ny, margin].
+    """
+
+    def __init__(self, boxes: np.ndarray, margin: float = 0.0, size: float = 4.0) -> None:
+        bx = np.ascontiguousarray(np.asarray(boxes, dtype=np.float64).reshape(-1, 4))
+        if not (math.isfinite(margin) and margin >= 0):
+            raise ValueError(f"margin must be finite and >= 0, got {margin!r}")
+        if not (math.isfinite(size) and size > 0):
+            raise ValueError(f"size must be finite and > 0, got {size!r}")
+        g = float(margin) + _INDEX_SLACK
+        if len(bx):
+            ox = float(bx[:, 0].min()) - g - 1.0
+            oy = float(bx[:, 1].min()) - g - 1.0
+            nx = int(math.ceil((float(bx[:, 2].max()) + g + 1.0 - ox) / size))
+            ny = int(math.ceil((float(bx[:, 3].max()) + g + 1.0 - oy) / size))
+        else:
+            ox = oy = 0.0
+            nx = ny = 1
+        i0 = np.clip(np.floor((bx[:, 0] - g - ox) / size).astype(np.int64), 0, nx - 1)
+        i1 = np.clip(np.floor((bx[:, 2] + g - ox) / size).astype(np.int64), 0, nx - 1)
+        j0 = np.clip(np.floor((bx[:, 1] - g - oy) / size).astype(np.int64), 0, ny - 1)
+        j1 = np.clip(np.floor((bx[:, 3] + g - oy) / size).astype(np.int64), 0, ny - 1)
+        counts = (i1 - i0 + 1) * (j1 - j0 + 1)
+        owner = np.repeat(np.arange(len(bx)), counts)
+        # bucket ids of each box's rectangle of buckets, box by box
+        start = np.repeat(np.cumsum(counts) - counts, counts)
+        k = np.arange(int(counts.sum())) - start
+        w = np.repeat(i1 - i0 + 1, counts)
+        bi = np.repeat(i0, counts) + k % w
+        bj = np.repeat(j0, counts) + k // w
+        bucket = bj * nx + bi
+        order = np.argsort(bucket, kind="stable")  # box order kept within a bucket
+        self.items = np.ascontiguousarray(owner[order], dtype=np.int64)
+        self.ptr = np.zeros(nx * ny + 1, dtype=np.int64)
+        np.cumsum(np.bincount(bucket, minlength=nx * ny), out=self.ptr[1:])
+        self.boxes = bx
+        self.margin = float(margin)
+        self.params = np.array([ox, oy, float(size), nx, ny, float(margin)], dtype=np.float64)
+        for a in (self.items, self.ptr, self.params):
+            a.setflags(write=False)
+
+    @property
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        return (self.boxes, self.ptr, self.items, self.params)
+
+    def segment_free(self, a, b, clearance: float = 0.0) -> bool:
+        """Indexed twin of :func:`seg_free_nb` (clearance <= margin)."""
+        if clearance > self.margin:
+            raise ValueError(f"clearance {clearance} exceeds the index margin {self.margin}")
+        return bool(seg_free_idx_nb(float(a[0]), float(a[1]), float(b[0]), float(b[1]),
+                                    self.boxes, self.ptr, self.items, self.params,
+                                    float(clearance)))
+
+
+@njit(cache=True)
+def seg_free_idx_nb(ax, ay, bx, by, boxes, ptr, items, params, clearance):
+    # pragma: no cover - jitted
+    """True iff segment a->b is farther than ``clearance`` from every box (BoxIndex arrays).
+
+    Same decisions as :func:`seg_free_nb` for clearance <= the index margin (see BoxIndex).
+    """
+    ox = params[0]
+    oy = params[1]
+    s = params[2]
+    nx = int(params[3])
+    ny = int(params[4])
+    eps = _INDEX_SLACK
+    lox = min(ax, bx)
+    hix = max(ax, bx)
+    loy = min(ay, by)
+    hiy = max(ay, by)
+    m = clearance + CULL_EPS
+    i0 = max(int(math.floor((lox - eps - ox) / s)), 0)
+    i1 = min(int(math.floor((hix + eps - ox) / s)), nx - 1)
+    dx = bx - ax
+    dy = by - ay
+    for i in range(i0, i1 + 1):
+        xa = max(lox, ox + i * s)
+        xb = min(hix, ox + (i + 1) * s)
+        if dx != 0.0:
+            ya = ay + (xa - ax) * (dy / dx)
+            yb = ay + (xb - ax) * (dy / dx)
+            y0 = max(min(ya, yb) - eps, loy - eps)
+            y1 = min(max(ya, yb) + eps, hiy + eps)
+        else:
+            y0 = loy - eps
+            y1 = hiy + eps
+        j0 = max(int(math.floor((y0 - oy) / s)), 0)
+        j1 = min(int(math.floor((y1 - oy) / s)), ny - 1)
+        for j in range(j0, j1 + 1):
+            q = j * nx + i
+            for p in range(ptr[q], ptr[q + 1]):
+                b = items[p]
+                x0 = boxes[b, 0]
+                y0b = boxes[b, 1]
+                x1 = boxes[b, 2]
+                y1b = boxes[b, 3]
+                if x0 - hix > m or lox - x1 > m or y0b - hiy > m or loy - y1b > m:
+                    continue
+                if seg_box_distance_nb(ax, ay, bx, by, x0, y0b, x1, y1b) <= clearance:
+                    return False
+    return True
+
+
+@njit(cache=True)
+def seg_blocker_idx_nb(ax, ay, bx, by, boxes, ptr, items, params, clearance):
+    # pragma: no cover - jitted
+    """Index of a box within ``clearance`` of segment a->b, or -1 if it is free (the same
+    verdict as :func:`seg_free_idx_nb`)."""
+    ox = params[0]
+    oy = params[1]
+    s = params[2]
+    nx = int(params[3])
+    ny = int(params[4])
+    eps = _INDEX_SLACK
+    lox = min(ax, bx)
+    hix = max(ax, bx)
+    loy = min(ay, by)
+    hiy = max(ay, by)
+    m = clearance + CULL_EPS
+    i0 = max(int(math.floor((lox - eps - ox) / s)), 0)
+    i1 = min(int(math.floor((hix + eps - ox) / s)), nx - 1)
+    dx = bx - ax
+    dy = by - ay
+    for i in range(i0, i1 + 1):
+        xa = max(lox, ox + i * s)
+        xb = min(hix, ox + (i + 1) * s)
+        if dx != 0.0:
+            ya = ay + (xa - ax) * (dy / dx)
+            yb = ay + (xb - ax) * (dy / dx)
+            y0 = max(min(ya, yb) - eps, loy - eps)
+            y1 = min(max(ya, yb) + eps, hiy + eps)
+        else:
+            y0 = loy - eps
+            y1 = hiy + eps
+        j0 = max(int(math.floor((y0 - oy) / s)), 0)
+        j1 = min(int(math.floor((y1 - oy) / s)), ny - 1)
+        for j in range(j0, j1 + 1):
+            q = j * nx + i
+            for p in range(ptr[q], ptr[q + 1]):
+                b = items[p]
+                x0 = boxes[b, 0]
+                y0b = boxes[b, 1]
+                x1 = boxes[b, 2]
+                y1b = boxes[b, 3]
+                if x0 - hix > m or lox - x1 > m or y0b - hiy > m or loy - y1b > m:
+                    continue
+                if seg_box_distance_nb(ax, ay, bx, by, x0, y0b, x1, y1b) <= clearance:
+                    return b
+    return -1
+
+
+@njit(cache=True)
+def segments_free_idx_nb(p0, p1, boxes, ptr, items, params, clearance):
+    # pragma: no cover - jitted
+    out = np.empty(p0.shape[0], dtype=np.bool_)
+    for k in range(p0.shape[0]):
+        out[k] = seg_free_idx_nb(p0[k, 0], p0[k, 1], p1[k, 0], p1[k, 1], boxes, ptr, items,
+                                 params, clearance)
+    return out
+
+
+@njit(cache=True)
+def seg_boxes_distance_idx_nb(ax, ay, bx, by, boxes, ptr, items, params, cap):
+    # pragma: no cover - jitted
+    """min(cap, distance from segment a->b to the nearest box); exact whenever the true
+    distance is below ``cap`` <= the index margin (boxes farther than the margin are skipped)."""
+    ox = params[0]
+    oy = params[1]
+    s = params[2]
+    nx = int(params[3])
+    ny = int(params[4])
+    eps = _INDEX_SLACK
+    lox = min(ax, bx)
+    hix = max(ax, bx)
+    loy = min(ay, by)
+    hiy = max(ay, by)
+    i0 = max(int(math.floor((lox - eps - ox) / s)), 0)
+    i1 = min(int(math.floor((hix + eps - ox) / s)), nx - 1)
+    dx = bx - ax
+    dy = by - ay
+    d = cap
+    for i in range(i0, i1 + 1):
+        xa = max(lox, ox + i * s)
+        xb = min(hix, ox + (i + 1) * s)
+        if dx != 0.0:
+            ya = ay + (xa - ax) * (dy / dx)
+            yb = ay + (xb - ax) * (dy / dx)
+            y0 = max(min(ya, yb) - eps, loy - eps)
+            y1 = min(max(ya, yb) + eps, hiy + eps)
+        else:
+            y0 = loy - eps
+            y1 = hiy + eps
+        j0 = max(int(math.floor((y0 - oy) / s)), 0)
+        j1 = min(int(math.floor((y1 - oy) / s)), ny - 1)
+        for j in range(j0, j1 + 1):
+            q = j * nx + i
+            for p in range(ptr[q], ptr[q + 1]):
+                b = items[p]
+                v = seg_box_distance_nb(ax, ay, bx, by, boxes[b, 0], boxes[b, 1], boxes[b, 2],
+                                        boxes[b, 3])
+                if v < d:
+                    d = v
+    return d

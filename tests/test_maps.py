@@ -195,7 +195,7 @@ def test_unknown_map_name():
 # ------------------------------------------------------------------ built-ins and helpers
 def test_builtins():
     maps = builtin_maps()
-    assert set(maps) == {"paper20", "rooms30"}
+    assert set(maps) == {"paper20", "rooms30", "ward200"}
     p = maps["paper20"]
     assert p.shape == (20, 20) and p.start == (0.5, 0.5) and p.goal == (19.5, 19.5)
     assert p.is_reachable()
