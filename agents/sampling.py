@@ -5,8 +5,8 @@ the map border included) and join them by straight segments that are collision-f
 the DESIGN.md geometry rule, so their paths are not tied to cell centres (``grid_based`` is
 False; their optimality gap may dip slightly below 0).
 
-Collision tests run in a small numba kernel that repeats the closed-slab / corner-distance
-computation of :mod:`disinfect_env.geometry` and is conservative by ``1e-9`` world units (a
+Collision tests run in the numba kernel of :mod:`disinfect_env.geometry` (the closed-slab /
+corner-distance computation of its reference), conservative by ``1e-9`` world units (a
 segment is accepted only if its distance to every box exceeds ``clearance + 1e-9``), so
 whatever it accepts the exact test accepts too.
 
@@ -33,20 +33,33 @@ then rewires every node of that ball through it when that is shorter (costs prop
 subtree). Nodes within ``goal_radius`` (default ``step``) of the goal that see it are goal
 candidates; the path is the tree path to the best candidate plus the exact segment to the
 goal. The run does not stop at the first solution: it always spends ``max_iter`` iterations
-improving (default: ``max(3000, 8 * free cells)``). The loop runs in numba (the random
-samples are drawn beforehand from the planner's Generator, so runs are bit-reproducible).
+improving (default :func:`default_iterations`: 8 per free cell on small maps, 2 per free
+cell beyond, at least 3000). The loop runs in numba (the random samples are drawn
+beforehand from the planner's Generator, so runs are bit-reproducible). Nearest neighbour
+and the rewiring ball come from a bucket grid of the tree's nodes (bucket side = ``step``,
+at least the ball radius) with the tie-breaking of a linear scan, so the tree is the one a
+brute-force scan builds.
 
 Budgets, failure and post-processing
 ------------------------------------
-A query with no path (``grid.is_reachable`` is False: exact for clearance < 0.5) raises
-:class:`~agents.base.NoPathError` at once. Otherwise the budget grows until a path is found:
-PRM doubles its sample count up to ``max_rounds`` times; RRT*, still without a path after its
-budget, doubles the number of iterations up to ``max_extensions`` times (stopping at the end
-of the extension in which the goal was first reached). If PRM still fails on a query that is
-reachable (clearance < 0.5), its roadmap is densified once with the usable free cell centres,
-each joined to its 8 neighbours (a completeness fallback; ``info["fallback"]``); for
-clearance < 0.5 that lattice is connected exactly as ``grid.components`` says. A
-NoPathError is then raised only if even that fails (or the budget is spent at clearance >= 0.5).
+A query that :func:`provably_unreachable` rules out (exact 4-connectivity for
+clearance < 0.5; for larger clearances an 8-connectivity test over the cells that can hold
+a point farther than the clearance from every obstacle, a proof of unreachability when it
+fails) raises :class:`~agents.base.NoPathError` at once. Both planners also take a
+wall-clock budget ``time_limit_s`` (default 60 s, None = none), checked between RRT*'s
+chunks of iterations and PRM's rounds while no path has been found; when it is spent they
+raise NoPathError saying so (a found path is never cut short, so results stay
+deterministic). Collision tests use a bucket index over the boxes
+(:class:`~disinfect_env.geometry.BoxIndex`), with the same verdicts as the full scan.
+
+Otherwise the budget grows until a path is found: PRM doubles its sample count up to
+``max_rounds`` times; RRT*, still without a path after its budget, doubles the number of
+iterations up to ``max_extensions`` times (stopping at the end of the extension in which the
+goal was first reached). If PRM still fails on a query that is reachable (clearance < 0.5),
+its roadmap is densified once with the usable free cell centres, each joined to its 8
+neighbours (a completeness fallback; ``info["fallback"]``); for clearance < 0.5 that lattice
+is connected exactly as ``grid.components`` says. A NoPathError is then raised only if even
+that fails (or the budget is spent at clearance >= 0.5).
 
 Paths are returned raw (as the paper reports them); ``shortcut=True`` post-processes them
 with greedy line-of-sight shortcutting (from each kept point jump to the farthest later point
@@ -56,19 +69,21 @@ it sees).
 from __future__ import annotations
 
 import math
+import time
 from typing import Any
 
 import numpy as np
 from numba import njit
+from scipy import ndimage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
 from agents.base import BasePlanner, NoPathError, register
-from disinfect_env.geometry import seg_free_nb
+from disinfect_env.geometry import BoxIndex, seg_free_idx_nb
 from disinfect_env.maps import GridMap, Point
 
-__all__ = ["PRMPlanner", "RRTStarPlanner", "shortcut_path"]
+__all__ = ["PRMPlanner", "RRTStarPlanner", "provably_unreachable", "shortcut_path"]
 
 MARGIN = 1e-9  # conservative margin of the numba collision kernel (world units)
 
@@ -82,26 +97,39 @@ def _point_box(px: float, py: float, x0: float, y0: float, x1: float, y1: float)
 
 
 @njit(cache=True)
-def _seg_clear(ax: float, ay: float, bx: float, by: float, boxes: np.ndarray,
-               thr: float) -> bool:  # pragma: no cover - jitted
-    """True iff segment a-b is farther than ``thr`` from every box (geometry's kernel)."""
-    return seg_free_nb(ax, ay, bx, by, boxes, thr)
+def _seg_clear(ax: float, ay: float, bx: float, by: float, idx, thr: float) -> bool:
+    # pragma: no cover - jitted
+    """True iff segment a-b is farther than ``thr`` from every box (geometry's kernel, culled
+    by the bucket index ``idx`` = BoxIndex.arrays: the same verdicts)."""
+    return seg_free_idx_nb(ax, ay, bx, by, idx[0], idx[1], idx[2], idx[3], thr)
 
 
 @njit(cache=True)
-def _segs_clear(p0: np.ndarray, p1: np.ndarray, boxes: np.ndarray, thr: float) -> np.ndarray:
+def _segs_clear(p0: np.ndarray, p1: np.ndarray, idx, thr: float) -> np.ndarray:
     out = np.empty(p0.shape[0], dtype=np.bool_)
     for i in range(p0.shape[0]):
-        out[i] = _seg_clear(p0[i, 0], p0[i, 1], p1[i, 0], p1[i, 1], boxes, thr)
+        out[i] = _seg_clear(p0[i, 0], p0[i, 1], p1[i, 0], p1[i, 1], idx, thr)
     return out
 
 
 @njit(cache=True)
-def _points_clear(p: np.ndarray, boxes: np.ndarray, thr: float) -> np.ndarray:
+def _points_clear(p: np.ndarray, idx, thr: float) -> np.ndarray:
+    """Point farther than ``thr`` from every box; only the boxes listed in the point's bucket
+    can be within the index margin (>= thr) of it."""
+    boxes, ptr, items, params = idx
+    ox = params[0]
+    oy = params[1]
+    s = params[2]
+    nx = int(params[3])
+    ny = int(params[4])
     out = np.empty(p.shape[0], dtype=np.bool_)
     for i in range(p.shape[0]):
+        bi = min(max(int(math.floor((p[i, 0] - ox) / s)), 0), nx - 1)
+        bj = min(max(int(math.floor((p[i, 1] - oy) / s)), 0), ny - 1)
+        q = bj * nx + bi
         ok = True
-        for j in range(boxes.shape[0]):
+        for e in range(ptr[q], ptr[q + 1]):
+            j = items[e]
             if _point_box(p[i, 0], p[i, 1], boxes[j, 0], boxes[j, 1], boxes[j, 2],
                           boxes[j, 3]) <= thr:
                 ok = False
@@ -110,13 +138,90 @@ def _points_clear(p: np.ndarray, boxes: np.ndarray, thr: float) -> np.ndarray:
     return out
 
 
+@njit(cache=True, inline="always")
+def _bucket(x, y, cs, nbx, nby):
+    bi = min(max(int(math.floor(x / cs)), 0), nbx - 1)
+    bj = min(max(int(math.floor(y / cs)), 0), nby - 1)
+    return bi, bj
+
+
 @njit(cache=True)
-def _rrt_extend(nodes, parent, cost, child_head, child_next, n, samples, boxes, thr, step,
-                gamma, gx, gy, goal_r, cand, n_cand, dgoal, curve, near, stack):
+def _nearest(nodes, head, nxt, cs, nbx, nby, xr, yr):  # pragma: no cover - jitted
+    """(index, squared distance) of the node nearest to (xr, yr): the smallest index among
+    the nearest, as a linear scan in index order finds it. Rings of buckets around the
+    sample's bucket; after ring k every unseen node is at least (k - 1e-6) cs away."""
+    bi, bj = _bucket(xr, yr, cs, nbx, nby)
+    best = -1
+    bd = np.inf
+    kmax = max(nbx, nby)
+    for k in range(kmax + 1):
+        for j in range(bj - k, bj + k + 1):
+            if j < 0 or j >= nby:
+                continue
+            step = 1 if (j == bj - k or j == bj + k) else 2 * k
+            if step == 0:
+                step = 1
+            i = bi - k
+            while i <= bi + k:
+                if 0 <= i < nbx:
+                    u = head[j * nbx + i]
+                    while u != -1:
+                        dx = nodes[u, 0] - xr
+                        dy = nodes[u, 1] - yr
+                        d2 = dx * dx + dy * dy
+                        if d2 < bd or (d2 == bd and u < best):
+                            bd = d2
+                            best = u
+                        u = nxt[u]
+                i += step
+        lim = (k - 1e-6) * cs
+        if best >= 0 and lim > 0.0 and bd < lim * lim:
+            break
+    return best, bd
+
+
+@njit(cache=True)
+def _near(nodes, head, nxt, cs, nbx, nby, xn, yn, r2, near):  # pragma: no cover - jitted
+    """Nodes within squared distance r2 of (xn, yn) into near[:count], ascending index."""
+    r = math.sqrt(r2)
+    i0, j0 = _bucket(xn - r, yn - r, cs, nbx, nby)
+    i1, j1 = _bucket(xn + r, yn + r, cs, nbx, nby)
+    i0 = max(i0 - 1, 0)
+    j0 = max(j0 - 1, 0)
+    i1 = min(i1 + 1, nbx - 1)
+    j1 = min(j1 + 1, nby - 1)
+    nn = 0
+    for j in range(j0, j1 + 1):
+        for i in range(i0, i1 + 1):
+            u = head[j * nbx + i]
+            while u != -1:
+                dx = nodes[u, 0] - xn
+                dy = nodes[u, 1] - yn
+                if dx * dx + dy * dy <= r2:
+                    near[nn] = u
+                    nn += 1
+                u = nxt[u]
+    # insertion sort: the linear scan visited them in index order
+    for a in range(1, nn):
+        v = near[a]
+        b = a - 1
+        while b >= 0 and near[b] > v:
+            near[b + 1] = near[b]
+            b -= 1
+        near[b + 1] = v
+    return nn
+
+
+@njit(cache=True)
+def _rrt_extend(nodes, parent, cost, child_head, child_next, n, samples, idx, thr, step,
+                gamma, gx, gy, goal_r, cand, n_cand, dgoal, curve, near, stack, head, nxt,
+                cs, nbx, nby):
     """Run one RRT* iteration per row of ``samples``; returns (n, n_cand).
 
     Arrays are preallocated for ``n + len(samples)`` nodes; ``curve[s]`` receives the best
-    goal cost after iteration s (inf before the first solution).
+    goal cost after iteration s (inf before the first solution). Nearest neighbour and the
+    rewiring ball come from the bucket grid (head, nxt; bucket side cs >= the ball radius),
+    with the tie-breaking of a linear scan, so the tree equals the brute-force one.
     """
     best = np.inf
     for c in range(n_cand):
@@ -126,15 +231,7 @@ def _rrt_extend(nodes, parent, cost, child_head, child_next, n, samples, boxes, 
     for s in range(samples.shape[0]):
         xr = samples[s, 0]
         yr = samples[s, 1]
-        inear = 0
-        bd = np.inf
-        for i in range(n):
-            ddx = nodes[i, 0] - xr
-            ddy = nodes[i, 1] - yr
-            d2 = ddx * ddx + ddy * ddy
-            if d2 < bd:
-                bd = d2
-                inear = i
+        inear, bd = _nearest(nodes, head, nxt, cs, nbx, nby, xr, yr)
         dist = math.sqrt(bd)
         if dist == 0.0:
             curve[s] = best
@@ -145,19 +242,13 @@ def _rrt_extend(nodes, parent, cost, child_head, child_next, n, samples, boxes, 
         else:
             xn = xr
             yn = yr
-        if not _seg_clear(nodes[inear, 0], nodes[inear, 1], xn, yn, boxes, thr):
+        if not _seg_clear(nodes[inear, 0], nodes[inear, 1], xn, yn, idx, thr):
             curve[s] = best
             continue
         m = n + 1
         r = min(gamma * math.sqrt(math.log(m) / m), step)
         r2 = r * r
-        nn = 0
-        for i in range(n):
-            ddx = nodes[i, 0] - xn
-            ddy = nodes[i, 1] - yn
-            if ddx * ddx + ddy * ddy <= r2:
-                near[nn] = i
-                nn += 1
+        nn = _near(nodes, head, nxt, cs, nbx, nby, xn, yn, r2, near)
         # choose parent
         p = inear
         cmin = cost[inear] + math.hypot(xn - nodes[inear, 0], yn - nodes[inear, 1])
@@ -166,7 +257,7 @@ def _rrt_extend(nodes, parent, cost, child_head, child_next, n, samples, boxes, 
             if j == inear:
                 continue
             cj = cost[j] + math.hypot(xn - nodes[j, 0], yn - nodes[j, 1])
-            if cj < cmin and _seg_clear(nodes[j, 0], nodes[j, 1], xn, yn, boxes, thr):
+            if cj < cmin and _seg_clear(nodes[j, 0], nodes[j, 1], xn, yn, idx, thr):
                 p = j
                 cmin = cj
         new = n
@@ -177,6 +268,9 @@ def _rrt_extend(nodes, parent, cost, child_head, child_next, n, samples, boxes, 
         child_head[new] = -1
         child_next[new] = child_head[p]
         child_head[p] = new
+        bi, bj = _bucket(xn, yn, cs, nbx, nby)
+        nxt[new] = head[bj * nbx + bi]
+        head[bj * nbx + bi] = new
         n += 1
         # rewire
         for k in range(nn):
@@ -184,7 +278,7 @@ def _rrt_extend(nodes, parent, cost, child_head, child_next, n, samples, boxes, 
             if j == p:
                 continue
             cj = cmin + math.hypot(xn - nodes[j, 0], yn - nodes[j, 1])
-            if cj < cost[j] and _seg_clear(xn, yn, nodes[j, 0], nodes[j, 1], boxes, thr):
+            if cj < cost[j] and _seg_clear(xn, yn, nodes[j, 0], nodes[j, 1], idx, thr):
                 old = parent[j]
                 # unlink j from its old parent's children
                 prev = -1
@@ -217,7 +311,7 @@ def _rrt_extend(nodes, parent, cost, child_head, child_next, n, samples, boxes, 
                         top += 1
                         c = child_next[c]
         dg = math.hypot(gx - xn, gy - yn)
-        if dg <= goal_r and _seg_clear(xn, yn, gx, gy, boxes, thr):
+        if dg <= goal_r and _seg_clear(xn, yn, gx, gy, idx, thr):
             cand[n_cand] = new
             dgoal[new] = dg
             n_cand += 1
@@ -247,18 +341,27 @@ def _check_pos(name: str, value: object, allow_none: bool = False) -> float | No
     return float(value)
 
 
-def _sample_free(rng: np.random.Generator, m: int, W: int, H: int, boxes: np.ndarray,
-                 thr: float) -> np.ndarray:
+def _sample_free(rng: np.random.Generator, m: int, W: int, H: int, idx, thr: float
+                 ) -> np.ndarray:
     """``m`` uniform points of the free space (distance > thr to every box), rejection."""
     out = []
     have = 0
     scale = np.array([W, H], dtype=float)
+    tries = 0
     while have < m:
         cand = rng.random((max(2 * (m - have), 64), 2)) * scale
-        ok = cand[_points_clear(cand, boxes, thr)]
+        ok = cand[_points_clear(cand, idx, thr)]
         out.append(ok)
         have += len(ok)
+        tries += 1
+        if tries > 10_000 and have == 0:  # pragma: no cover - validate_query rules it out
+            raise NoPathError("no free point to sample at this clearance")
     return np.vstack(out)[:m] if out else np.empty((0, 2))
+
+
+def _index(grid: GridMap, thr: float) -> tuple:
+    """Bucket index of the map's boxes with a margin covering ``thr`` (BoxIndex.arrays)."""
+    return BoxIndex(grid.boxes, margin=thr + 1e-6).arrays
 
 
 _WARM = False
@@ -269,17 +372,20 @@ def _warmup() -> None:
     global _WARM
     if _WARM:
         return
-    boxes = np.array([[1.0, 1.0, 2.0, 2.0]])
+    idx = BoxIndex(np.array([[1.0, 1.0, 2.0, 2.0]]), margin=MARGIN + 1e-6).arrays
     p = np.array([[0.5, 0.5], [2.5, 0.5]])
-    _segs_clear(p[:1], p[1:], boxes, MARGIN)
-    _points_clear(p, boxes, MARGIN)
+    _segs_clear(p[:1], p[1:], idx, MARGIN)
+    _points_clear(p, idx, MARGIN)
     z = np.zeros(4)
     i = np.full(4, -1, dtype=np.int64)
     nodes = np.zeros((4, 2))
     nodes[0] = (0.5, 0.5)
-    _rrt_extend(nodes, i.copy(), z.copy(), i.copy(), i.copy(), 1, p.copy(), boxes, MARGIN, 1.0,
+    head = np.full(4, -1, dtype=np.int64)
+    head[0] = 0
+    _rrt_extend(nodes, i.copy(), z.copy(), i.copy(), i.copy(), 1, p.copy(), idx, MARGIN, 1.0,
                 1.0, 2.5, 0.5, 1.0, np.zeros(4, dtype=np.int64), 0, z.copy(), np.empty(2),
-                np.empty(4, dtype=np.int64), np.empty(4, dtype=np.int64))
+                np.empty(4, dtype=np.int64), np.empty(4, dtype=np.int64), head, i.copy(), 2.0,
+                2, 2)
     _WARM = True
 
 
@@ -291,18 +397,30 @@ def shortcut_path(points: np.ndarray, boxes: np.ndarray, clearance: float = 0.0)
     """Greedy line-of-sight shortcutting: from each kept point, jump to the farthest later
     point it sees (conservative numba test). The result is valid if the input is."""
     pts = np.asarray(points, dtype=float).reshape(-1, 2)
-    bx = np.array(boxes, dtype=float)
     thr = clearance + MARGIN
+    idx = BoxIndex(boxes, margin=thr + 1e-6).arrays
     out = [pts[0]]
     i = 0
     last = len(pts) - 1
     while i < last:
         j = last
-        while j > i + 1 and not _seg_clear(pts[i, 0], pts[i, 1], pts[j, 0], pts[j, 1], bx, thr):
+        while j > i + 1 and not _seg_clear(pts[i, 0], pts[i, 1], pts[j, 0], pts[j, 1], idx,
+                                           thr):
             j -= 1
         out.append(pts[j])
         i = j
     return np.array(out)
+
+
+def _unique_rows(e: np.ndarray) -> np.ndarray:
+    """np.unique(e, axis=0) for (E, 2) non-negative int pairs, via one int64 key per row
+    (same lexicographic order, much faster)."""
+    e = np.asarray(e, dtype=np.int64).reshape(-1, 2)
+    if len(e) == 0:
+        return e
+    base = int(e.max()) + 1
+    key = np.unique(e[:, 0] * base + e[:, 1])
+    return np.column_stack([key // base, key % base])
 
 
 def _dedupe(pts: np.ndarray) -> np.ndarray:
@@ -312,9 +430,56 @@ def _dedupe(pts: np.ndarray) -> np.ndarray:
     return out if len(out) >= 2 else np.vstack([pts[0], pts[-1]])
 
 
+def provably_unreachable(grid: GridMap, start: Point, goal: Point, clearance: float) -> bool:
+    """True only if no path from start to goal keeps a distance > ``clearance`` from every
+    obstacle square (border included); False means "maybe reachable".
+
+    clearance < 0.5: the 4-connected components of the free cells are exact
+    (:meth:`GridMap.components`). Otherwise: let D(cell) be the distance from the cell's
+    centre to the nearest obstacle cell's centre (border cells included). The farthest
+    point of a cell from an obstacle square at integer offset (a, b) is a corner at distance
+    hypot(a, b), so no point of a cell with D <= clearance is farther than the clearance
+    from every obstacle: a valid path only crosses cells with D > clearance, from one to the
+    next through a shared edge or corner. Different 8-connected components of those cells
+    for the start's and the goal's cells therefore prove that no path exists.
+    """
+    if clearance < 0.5:
+        return not grid.is_reachable(start, goal)
+    padded = np.pad(grid.occupancy == 0, 1, constant_values=False)
+    dist = ndimage.distance_transform_edt(padded)[1:-1, 1:-1]
+    lab, _ = ndimage.label(dist > clearance, structure=np.ones((3, 3), dtype=bool))
+    a = lab[grid.cell_of(start)]
+    b = lab[grid.cell_of(goal)]
+    return bool(a == 0 or b == 0 or a != b)
+
+
 def _unreachable(grid: GridMap, start: Point, goal: Point, clearance: float, name: str) -> None:
-    if clearance < 0.5 and not grid.is_reachable(start, goal):
-        raise NoPathError(f"{name}: the goal is not reachable from the start")
+    if provably_unreachable(grid, start, goal, clearance):
+        raise NoPathError(f"{name}: the goal is not reachable from the start at clearance "
+                          f"{clearance:g}")
+
+
+def default_iterations(n_free: int) -> int:
+    """RRT*'s default iteration budget for a map with ``n_free`` free cells:
+    max(3000, min(8 n_free, 16000 + 2 n_free)): 8 per free cell on small maps (as before),
+    2 per free cell beyond 2667 cells, where a tree that dense costs more in rewiring than it
+    gains in length."""
+    return max(3000, min(8 * n_free, 16000 + 2 * n_free))
+
+
+class _Clock:
+    """Wall-clock budget; raises NoPathError naming the planner once it is spent."""
+
+    def __init__(self, name: str, limit: float | None) -> None:
+        self.name = name
+        self.limit = limit
+        self.t0 = time.perf_counter()
+
+    def check(self, what: str) -> None:
+        if self.limit is not None and time.perf_counter() - self.t0 > self.limit:
+            raise NoPathError(
+                f"{self.name}: time budget of {self.limit:g} s spent without a path ({what})"
+            )
 
 
 # --------------------------------------------------------------------------- PRM
@@ -335,6 +500,7 @@ class PRMPlanner(BasePlanner):
         radius: float = 3.0,
         shortcut: bool = False,
         max_rounds: int = 4,
+        time_limit_s: float | None = 60.0,
     ) -> None:
         super().__init__(seed=seed, clearance=clearance)
         self.n_samples = None if n_samples is None else _check_int("n_samples", n_samples, 1)
@@ -345,6 +511,7 @@ class PRMPlanner(BasePlanner):
         self.radius = _check_pos("radius", radius)
         self.shortcut = bool(shortcut)
         self.max_rounds = _check_int("max_rounds", max_rounds, 0)
+        self.time_limit_s = _check_pos("time_limit_s", time_limit_s, allow_none=True)
         _warmup()
 
     def _candidate_edges(self, pts: np.ndarray) -> np.ndarray:
@@ -362,7 +529,7 @@ class PRMPlanner(BasePlanner):
         e = np.column_stack([np.minimum(i, j), np.maximum(i, j)])
         e = np.vstack([e, [[0, 1]]])
         e = e[e[:, 0] != e[:, 1]]
-        return np.unique(e, axis=0)
+        return _unique_rows(e)
 
     @staticmethod
     def _lattice_edges(grid: GridMap, offset: int, usable: np.ndarray) -> tuple[np.ndarray,
@@ -384,10 +551,10 @@ class PRMPlanner(BasePlanner):
         centres = np.column_stack([cells[:, 1] + 0.5, cells[:, 0] + 0.5]).astype(float)
         return centres, np.vstack(edges)
 
-    def _query(self, pts: np.ndarray, edges: np.ndarray, boxes: np.ndarray, thr: float):
-        edges = np.unique(np.sort(edges, axis=1), axis=0)  # coo_matrix would sum duplicates
+    def _query(self, pts: np.ndarray, edges: np.ndarray, idx, thr: float):
+        edges = _unique_rows(np.sort(edges, axis=1))  # coo_matrix would sum duplicates
         edges = edges[edges[:, 0] != edges[:, 1]]
-        ok = _segs_clear(pts[edges[:, 0]], pts[edges[:, 1]], boxes, thr)
+        ok = _segs_clear(pts[edges[:, 0]], pts[edges[:, 1]], idx, thr)
         e = edges[ok]
         w = np.hypot(*(pts[e[:, 1]] - pts[e[:, 0]]).T)
         w = np.maximum(w, 1e-12)  # csgraph drops explicit zeros
@@ -404,9 +571,10 @@ class PRMPlanner(BasePlanner):
     def _plan(
         self, grid: GridMap, start: Point, goal: Point, rng: np.random.Generator
     ) -> tuple[np.ndarray, dict[str, Any]]:
+        clock = _Clock(self.name, self.time_limit_s)
         _unreachable(grid, start, goal, self.clearance, self.name)
-        boxes = np.array(grid.boxes, dtype=float)  # writable: one numba signature
         thr = self.clearance + MARGIN
+        idx = _index(grid, thr)
         W, H = grid.width, grid.height
         ends = np.array([start, goal], dtype=float)
         samples = np.empty((0, 2))
@@ -417,12 +585,13 @@ class PRMPlanner(BasePlanner):
         rounds = 0
         while rounds <= self.max_rounds:
             rounds += 1
-            samples = np.vstack([samples, _sample_free(rng, target - len(samples), W, H, boxes,
+            samples = np.vstack([samples, _sample_free(rng, target - len(samples), W, H, idx,
                                                        thr)])
             pts = np.vstack([ends, samples])
-            path, n_edges = self._query(pts, self._candidate_edges(pts), boxes, thr)
+            path, n_edges = self._query(pts, self._candidate_edges(pts), idx, thr)
             if path is not None:
                 break
+            clock.check(f"round {rounds}, {len(samples)} samples")
             target *= 2
         if path is None and self.clearance < 0.5:
             fallback = True
@@ -438,7 +607,7 @@ class PRMPlanner(BasePlanner):
                 near_ends.append(np.column_stack([np.full(len(js), e), js]))
             pts = np.vstack([pts, centres])
             edges = np.vstack([self._candidate_edges(pts), lattice, *near_ends])
-            path, n_edges = self._query(pts, edges, boxes, thr)
+            path, n_edges = self._query(pts, edges, idx, thr)
         if path is None:
             raise NoPathError(
                 f"{self.name}: no path in a roadmap of {len(samples)} samples "
@@ -452,11 +621,15 @@ class PRMPlanner(BasePlanner):
             "roadmap_length": float(np.hypot(*np.diff(path, axis=0).T).sum()),
         }
         if self.shortcut:
-            path = shortcut_path(path, boxes, self.clearance)
+            path = shortcut_path(path, grid.boxes, self.clearance)
         return _dedupe(path), info
 
 
 # --------------------------------------------------------------------------- RRT*
+#: RRT* iterations per compiled call: the wall-clock budget and Ctrl-C act between chunks
+_CHUNK = 4096
+
+
 @register("rrt*")
 class RRTStarPlanner(BasePlanner):
     """RRT* with goal bias, choose-parent and rewiring in a shrinking ball."""
@@ -475,6 +648,7 @@ class RRTStarPlanner(BasePlanner):
         goal_radius: float | None = None,
         shortcut: bool = False,
         max_extensions: int = 6,
+        time_limit_s: float | None = 60.0,
     ) -> None:
         super().__init__(seed=seed, clearance=clearance)
         self.max_iter = None if max_iter is None else _check_int("max_iter", max_iter, 1)
@@ -488,19 +662,30 @@ class RRTStarPlanner(BasePlanner):
         self.goal_radius = _check_pos("goal_radius", goal_radius, allow_none=True)
         self.shortcut = bool(shortcut)
         self.max_extensions = _check_int("max_extensions", max_extensions, 0)
+        self.time_limit_s = _check_pos("time_limit_s", time_limit_s, allow_none=True)
         _warmup()
 
     def _plan(
         self, grid: GridMap, start: Point, goal: Point, rng: np.random.Generator
     ) -> tuple[np.ndarray, dict[str, Any]]:
+        clock = _Clock(self.name, self.time_limit_s)
         _unreachable(grid, start, goal, self.clearance, self.name)
-        boxes = np.array(grid.boxes, dtype=float)  # writable: one numba signature
         thr = self.clearance + MARGIN
+        idx = _index(grid, thr)
         W, H = grid.width, grid.height
         gamma = (1.1 * math.sqrt(3.0 * _free_area(grid) / math.pi)
                  if self.gamma is None else self.gamma)
         goal_r = self.step if self.goal_radius is None else self.goal_radius
         gx, gy = float(goal[0]), float(goal[1])
+        # bucket grid of the tree's nodes, buckets no smaller than the rewiring ball (<= step)
+        cs = max(self.step, 1e-9)
+        nbx = int(math.floor(W / cs)) + 1
+        nby = int(math.floor(H / cs)) + 1
+        if nbx * nby > 4 * W * H + 16:  # tiny steps: coarser buckets (correct at any size)
+            cs = math.sqrt(W * H / (4.0 * W * H + 16)) * max(W, H)
+            nbx = int(math.floor(W / cs)) + 1
+            nby = int(math.floor(H / cs)) + 1
+        head = np.full(nbx * nby, -1, dtype=np.int64)
         cap = 1
         nodes = np.zeros((cap, 2))
         nodes[0] = start
@@ -508,11 +693,15 @@ class RRTStarPlanner(BasePlanner):
         cost = np.zeros(cap)
         child_head = np.full(cap, -1, dtype=np.int64)
         child_next = np.full(cap, -1, dtype=np.int64)
+        nxt = np.full(cap, -1, dtype=np.int64)
+        bi = min(max(int(math.floor(start[0] / cs)), 0), nbx - 1)
+        bj = min(max(int(math.floor(start[1] / cs)), 0), nby - 1)
+        head[bj * nbx + bi] = 0
         cand = np.zeros(cap, dtype=np.int64)
         dgoal = np.zeros(cap)
         n, n_cand = 1, 0
         if math.hypot(gx - start[0], gy - start[1]) <= goal_r and _seg_clear(
-            start[0], start[1], gx, gy, boxes, thr
+            start[0], start[1], gx, gy, idx, thr
         ):
             cand[0] = 0
             dgoal[0] = math.hypot(gx - start[0], gy - start[1])
@@ -520,27 +709,32 @@ class RRTStarPlanner(BasePlanner):
         curves = []
         done = 0
         n_free = int((grid.occupancy == 0).sum())
-        budget = self.max_iter if self.max_iter is not None else max(3000, 8 * n_free)
+        budget = self.max_iter if self.max_iter is not None else default_iterations(n_free)
         extensions = 0
         while True:
             m = budget - done
             flags = rng.random(m) < self.goal_bias
-            samples = _sample_free(rng, m, W, H, boxes, thr)
+            samples = _sample_free(rng, m, W, H, idx, thr)
             samples[flags] = (gx, gy)
             grow = n + m - len(nodes)
             if grow > 0:
                 nodes = np.vstack([nodes, np.zeros((grow, 2))])
-                parent, cost, child_head, child_next, cand, dgoal = (
+                parent, cost, child_head, child_next, cand, dgoal, nxt = (
                     np.concatenate([a, np.full(grow, f, dtype=a.dtype)])
                     for a, f in ((parent, -1), (cost, 0), (child_head, -1), (child_next, -1),
-                                 (cand, 0), (dgoal, 0))
+                                 (cand, 0), (dgoal, 0), (nxt, -1))
                 )
             curve = np.empty(m)
             near = np.empty(len(nodes), dtype=np.int64)
             stack = np.empty(len(nodes), dtype=np.int64)
-            n, n_cand = _rrt_extend(nodes, parent, cost, child_head, child_next, n, samples,
-                                    boxes, thr, self.step, gamma, gx, gy, goal_r, cand, n_cand,
-                                    dgoal, curve, near, stack)
+            for c0 in range(0, m, _CHUNK):
+                c1 = min(c0 + _CHUNK, m)
+                n, n_cand = _rrt_extend(nodes, parent, cost, child_head, child_next, n,
+                                        samples[c0:c1], idx, thr, self.step, gamma, gx, gy,
+                                        goal_r, cand, n_cand, dgoal, curve[c0:c1], near, stack,
+                                        head, nxt, cs, nbx, nby)
+                if n_cand == 0:
+                    clock.check(f"{done + c1} iterations, {n} nodes")
             curves.append(curve)
             done = budget
             if n_cand > 0 or extensions >= self.max_extensions:
@@ -552,13 +746,13 @@ class RRTStarPlanner(BasePlanner):
             raise NoPathError(
                 f"{self.name}: goal not reached in {done} iterations ({n} nodes)"
             )
-        cs = cand[:n_cand]
-        totals = cost[cs] + dgoal[cs]
-        b = int(cs[int(np.argmin(totals))])
-        idx = [b]
-        while parent[idx[-1]] >= 0:
-            idx.append(int(parent[idx[-1]]))
-        path = np.vstack([nodes[idx[::-1]], [gx, gy]])
+        cs_ = cand[:n_cand]
+        totals = cost[cs_] + dgoal[cs_]
+        b = int(cs_[int(np.argmin(totals))])
+        path_idx = [b]
+        while parent[path_idx[-1]] >= 0:
+            path_idx.append(int(parent[path_idx[-1]]))
+        path = np.vstack([nodes[path_idx[::-1]], [gx, gy]])
         found = np.isfinite(curve)
         first = int(np.argmax(found))
         info: dict[str, Any] = {
@@ -570,5 +764,5 @@ class RRTStarPlanner(BasePlanner):
             "tree_cost": float(totals.min()),
         }
         if self.shortcut:
-            path = shortcut_path(path, boxes, self.clearance)
+            path = shortcut_path(path, grid.boxes, self.clearance)
         return _dedupe(path), info
