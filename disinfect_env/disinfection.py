@@ -89,11 +89,13 @@ import hashlib
 import math
 from collections import OrderedDict
 from dataclasses import dataclass
+from enum import IntEnum
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
-from disinfect_env.geometry import segment_distances
+from disinfect_env.geometry import BoxIndex, segment_distances
 from disinfect_env.maps import GridMap, merge_rectangles
 
 __all__ = [
@@ -136,18 +138,34 @@ class UVConfig:
             100 J/m^2 = 10 mJ/cm^2, about 3 log for SARS-CoV-2 (D90 ~ 3.7 mJ/cm^2 at 254 nm).
         min_distance_m: floor of the lamp-target distance in E = P cos / (4 pi d^2), m (> 0),
             which removes the singularity at d = 0.
+        range_m: the lamp's useful range, m (> 0; default inf = no cut-off): targets farther
+            than this from the lamp get no dose from it. The dose lost is at most
+            P / (4 pi range_m^2) J/m^2 per second of exposure per target (the irradiance
+            bound at that distance, cos <= 1), so after t seconds every target's dose is
+            within P t / (4 pi range_m^2) of the uncut model's (and never above it). A
+            finite range lets the model consider only the targets near the lamp, which is
+            what makes large maps fast.
     """
 
     enabled: bool = True
     power_w: float = 150.0
     target_dose: float = 100.0
     min_distance_m: float = 0.05
+    range_m: float = math.inf
 
     def __post_init__(self) -> None:
         _check_bool("UVConfig.enabled", self.enabled)
         _check_positive("UVConfig.power_w", self.power_w)
         _check_positive("UVConfig.target_dose", self.target_dose)
         _check_positive("UVConfig.min_distance_m", self.min_distance_m)
+        if not (isinstance(self.range_m, int | float | np.integer | np.floating)
+                and not isinstance(self.range_m, bool) and self.range_m > 0):
+            raise ValueError(f"UVConfig.range_m must be a number > 0 (inf: no cut-off), "
+                             f"got {self.range_m!r}")
+
+    def dose_error_bound(self, seconds: float) -> float:
+        """Largest dose (J/m^2) the cut-off can remove from a target in ``seconds``."""
+        return float(self.power_w) * seconds / (4.0 * math.pi * float(self.range_m) ** 2)
 
 
 @dataclass(frozen=True)
@@ -199,11 +217,51 @@ def edge_targets(occupancy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndar
 
 
 # ============================================================================ numba kernels
-# params vector of the kernels
-_P_CELL, _P_COEF, _P_DMIN, _P_UV_TARGET, _P_SPRAY_R, _P_SPRAY_RATE, _P_SPRAY_TARGET = range(7)
-_P_UV_ON, _P_SPRAY_ON, _P_SPRAY_LOS = range(7, 10)
-_DONE = -1  # kernel return codes; a value >= 0 is the index of a position whose cell is unbuilt
-_NOT_FINITE = -2
+class KernelStatus(IntEnum):
+    """Return codes of :func:`_accumulate_kernel` (a value >= 0 is instead the index of the
+    first position whose cell has no lists yet)."""
+
+    DONE = -1
+    NOT_FINITE = -2
+
+
+class DoseParams(NamedTuple):
+    """The scalar inputs of the dose kernels, by name (SI units unless said)."""
+
+    cell_size: float  # metres per world unit
+    coef: float  # P / (4 pi), W
+    dmin_m: float  # floor of the lamp-target distance, m
+    uv_target: float  # target dose, J/m^2
+    spray_r_m: float  # spray reach, m
+    spray_rate: float  # deposit per second
+    spray_target: float  # target deposit
+    uv_on: bool
+    spray_on: bool
+    spray_los: bool
+    range_m: float  # UV cut-off distance, m (inf: none)
+
+
+class DoseGeometry(NamedTuple):
+    """The occupancy-dependent arrays of the kernels."""
+
+    tgt: np.ndarray  # (T, 4) midpoint x, y, normal x, y
+    own: np.ndarray  # (T, 3) own box, row, col
+    boxes: np.ndarray  # (B, 4) GridMap.boxes
+    occ: np.ndarray  # (H, W) int8 occupancy
+
+
+class CellLists(NamedTuple):
+    """Per-cell occluder candidates (see :class:`_Geometry`): ``slot[r * W + c]`` (-1: not
+    built), ``act[act_rng[s, 0]:act_rng[s, 1]]`` the active targets of slot s and, for the
+    active entry a, ``pool[aptr[a]:aptr[a + 1]]`` its candidate boxes."""
+
+    slot: np.ndarray
+    aptr: np.ndarray
+    pool: np.ndarray
+    act_rng: np.ndarray
+    act: np.ndarray
+
+
 _SWEEP = 0  # slot of lamps outside the map and of cells without candidate lists
 _SWEEP_EPS = 1e-6  # outward margin of the sweep's (superset) row ranges, world units
 
@@ -298,7 +356,7 @@ def _blocked_sweep(lx, ly, mx, my, ux, uy, own_r, own_c, occ, boxes):
 
 
 @njit(cache=True, fastmath=False)
-def _build_cell(x0, y0, tgt, own, boxes, out_ptr, out_idx, out_act):
+def _build_cell(x0, y0, geo, reach, bidx, out_ptr, out_idx, out_act, stamp):
     """Occluder candidates of every target for lamps in the closed cell F = [x0, x0+1] x
     [y0, y0+1].
 
@@ -307,10 +365,24 @@ def _build_cell(x0, y0, tgt, own, boxes, out_ptr, out_idx, out_act):
     the open half-plane in front of the target (there the segment lives, but for M, which the
     box does not contain), its bounding box misses the hull's, or a line through M and a
     corner of F has F on one closed side and the box strictly on the other. Targets whose face
-    F lies wholly behind get no candidates (they are never lit from F); the others are listed
-    in ``out_act``. All quantities are small dyadic numbers, so these tests are exact.
-    Returns the numbers of candidates and of active targets written.
+    F lies wholly behind get no candidates (they are never lit from F), nor do targets farther
+    than ``reach`` (world units) from F; the others are listed in ``out_act``, and entry a
+    gets the candidates out_idx[out_ptr[a]:out_ptr[a + 1]]. The boxes are gathered from the
+    bucket index ``bidx`` over the hull's bounding box (every box meeting it is listed in a
+    bucket it overlaps; ``stamp`` removes repeats). All quantities are small dyadic
+    numbers, so these tests are exact. Returns the numbers of candidates and of active
+    targets written.
     """
+    tgt = geo.tgt
+    own = geo.own
+    boxes = geo.boxes
+    ox = bidx[3][0]
+    oy = bidx[3][1]
+    bs = bidx[3][2]
+    nbx = int(bidx[3][3])
+    nby = int(bidx[3][4])
+    bptr = bidx[1]
+    bitems = bidx[2]
     n = 0
     n_act = 0
     out_ptr[0] = 0
@@ -318,183 +390,187 @@ def _build_cell(x0, y0, tgt, own, boxes, out_ptr, out_idx, out_act):
     y1 = y0 + 1.0
     fx = (x0, x1, x0, x1)
     fy = (y0, y0, y1, y1)
+    reach2 = reach * reach
     for t in range(tgt.shape[0]):
         mx = tgt[t, 0]
         my = tgt[t, 1]
         nx = tgt[t, 2]
         ny = tgt[t, 3]
+        gx = max(max(x0 - mx, mx - x1), 0.0)
+        gy = max(max(y0 - my, my - y1), 0.0)
+        if gx * gx + gy * gy > reach2:
+            continue
         front = False
         for i in range(4):
             if (fx[i] - mx) * nx + (fy[i] - my) * ny > 0.0:
                 front = True
-        if front:
-            out_act[n_act] = t
-            n_act += 1
-            level = mx * nx + my * ny
-            hx0 = min(x0, mx)
-            hx1 = max(x1, mx)
-            hy0 = min(y0, my)
-            hy1 = max(y1, my)
-            for b in range(boxes.shape[0]):
-                if b == own[t, 0]:
-                    continue
-                bx0 = boxes[b, 0]
-                by0 = boxes[b, 1]
-                bx1 = boxes[b, 2]
-                by1 = boxes[b, 3]
-                # max over the box of x . n for an axis-aligned n
-                reach = (bx1 if nx > 0 else -bx0 if nx < 0 else 0.0) * abs(nx) + (
-                    by1 if ny > 0 else -by0 if ny < 0 else 0.0
-                ) * abs(ny)
-                if not reach > level:
-                    continue
-                if bx0 > hx1 or bx1 < hx0 or by0 > hy1 or by1 < hy0:
-                    continue
-                bx = (bx0, bx1, bx0, bx1)
-                by = (by0, by0, by1, by1)
-                separated = False
-                for i in range(4):
-                    dx = fx[i] - mx
-                    dy = fy[i] - my
-                    f_min = math.inf
-                    f_max = -math.inf
-                    b_min = math.inf
-                    b_max = -math.inf
-                    for q in range(4):
-                        sf = dx * (fy[q] - my) - dy * (fx[q] - mx)
-                        sb = dx * (by[q] - my) - dy * (bx[q] - mx)
-                        f_min = min(f_min, sf)
-                        f_max = max(f_max, sf)
-                        b_min = min(b_min, sb)
-                        b_max = max(b_max, sb)
-                    if (f_min >= 0.0 and b_max < 0.0) or (f_max <= 0.0 and b_min > 0.0):
-                        separated = True
-                        break
-                if not separated:
-                    out_idx[n] = b
-                    n += 1
-        out_ptr[t + 1] = n
+        if not front:
+            continue
+        out_act[n_act] = t
+        level = mx * nx + my * ny
+        hx0 = min(x0, mx)
+        hx1 = max(x1, mx)
+        hy0 = min(y0, my)
+        hy1 = max(y1, my)
+        i0 = min(max(int(math.floor((hx0 - ox) / bs)), 0), nbx - 1)
+        i1 = min(max(int(math.floor((hx1 - ox) / bs)), 0), nbx - 1)
+        j0 = min(max(int(math.floor((hy0 - oy) / bs)), 0), nby - 1)
+        j1 = min(max(int(math.floor((hy1 - oy) / bs)), 0), nby - 1)
+        mark = n_act + 1
+        for bj in range(j0, j1 + 1):
+            for bi in range(i0, i1 + 1):
+                q = bj * nbx + bi
+                for e in range(bptr[q], bptr[q + 1]):
+                    b = bitems[e]
+                    if stamp[b] == mark or b == own[t, 0]:
+                        continue
+                    stamp[b] = mark
+                    bx0 = boxes[b, 0]
+                    by0 = boxes[b, 1]
+                    bx1 = boxes[b, 2]
+                    by1 = boxes[b, 3]
+                    # max over the box of x . n for an axis-aligned n
+                    reach_n = (bx1 if nx > 0 else -bx0 if nx < 0 else 0.0) * abs(nx) + (
+                        by1 if ny > 0 else -by0 if ny < 0 else 0.0
+                    ) * abs(ny)
+                    if not reach_n > level:
+                        continue
+                    if bx0 > hx1 or bx1 < hx0 or by0 > hy1 or by1 < hy0:
+                        continue
+                    bx = (bx0, bx1, bx0, bx1)
+                    by = (by0, by0, by1, by1)
+                    separated = False
+                    for i in range(4):
+                        dx = fx[i] - mx
+                        dy = fy[i] - my
+                        f_min = math.inf
+                        f_max = -math.inf
+                        b_min = math.inf
+                        b_max = -math.inf
+                        for k in range(4):
+                            sf = dx * (fy[k] - my) - dy * (fx[k] - mx)
+                            sb = dx * (by[k] - my) - dy * (bx[k] - mx)
+                            f_min = min(f_min, sf)
+                            f_max = max(f_max, sf)
+                            b_min = min(b_min, sb)
+                            b_max = max(b_max, sb)
+                        if (f_min >= 0.0 and b_max < 0.0) or (f_max <= 0.0 and b_min > 0.0):
+                            separated = True
+                            break
+                    if not separated:
+                        if n >= out_idx.shape[0]:
+                            return -1, n_act  # buffer full: the caller grows it and retries
+                        out_idx[n] = b
+                        n += 1
+        n_act += 1
+        out_ptr[n_act] = n
+        # the stamp of the next target differs (mark = n_act + 1), no reset needed
     return n, n_act
 
 
 @njit(cache=True, fastmath=False)
-def _irradiance_kernel(lx, ly, tgt, own, boxes, occ, slot, cptrs, pool, act_rng, act, params,
-                       out, vis):
-    """out[t] = E at target t from a lamp at (lx, ly), vis[t] = visibility; False if the lamp's
-    cell has not been visited yet (nothing written)."""
-    s = _cell_slot(lx, ly, slot, occ.shape[1], occ.shape[0])
+def _visible(lx, ly, t, ux, uy, a, s, geo, lists):
+    """Visibility of target t (active entry a of slot s) from the lamp (lx, ly)."""
+    tgt = geo.tgt
+    if s == _SWEEP:
+        return not _blocked_sweep(lx, ly, tgt[t, 0], tgt[t, 1], ux, uy, geo.own[t, 1],
+                                  geo.own[t, 2], geo.occ, geo.boxes)
+    return not _blocked_lists(lx, ly, tgt[t, 0], tgt[t, 1], ux, uy, lists.aptr[a],
+                              lists.aptr[a + 1], lists.pool, geo.boxes)
+
+
+@njit(cache=True, fastmath=False)
+def _irradiance_kernel(lx, ly, geo, lists, prm, out, vis):
+    """out[t] = E at target t from a lamp at (lx, ly), vis[t] = visibility (within the
+    cut-off); False if the lamp's cell has not been visited yet (nothing written)."""
+    s = _cell_slot(lx, ly, lists.slot, geo.occ.shape[1], geo.occ.shape[0])
     if s < 0:
         return False
-    cell_size = params[_P_CELL]
-    coef = params[_P_COEF]
-    dmin_m = params[_P_DMIN]
+    tgt = geo.tgt
     out[:] = 0.0
     vis[:] = False
-    for i in range(act_rng[s, 0], act_rng[s, 1]):
-        t = act[i]
+    for a in range(lists.act_rng[s, 0], lists.act_rng[s, 1]):
+        t = lists.act[a]
         ux = lx - tgt[t, 0]
         uy = ly - tgt[t, 1]
         proj = ux * tgt[t, 2] + uy * tgt[t, 3]
         if not proj > 0.0:
             continue
-        if s == _SWEEP:
-            blocked = _blocked_sweep(
-                lx, ly, tgt[t, 0], tgt[t, 1], ux, uy, own[t, 1], own[t, 2], occ, boxes
-            )
-        else:
-            blocked = _blocked_lists(
-                lx, ly, tgt[t, 0], tgt[t, 1], ux, uy, cptrs[s, t], cptrs[s, t + 1], pool, boxes
-            )
-        if not blocked:
+        dist = math.sqrt(ux * ux + uy * uy)
+        if dist * prm.cell_size > prm.range_m:
+            continue
+        if _visible(lx, ly, t, ux, uy, a, s, geo, lists):
             vis[t] = True
-            dist = math.sqrt(ux * ux + uy * uy)
-            d_m = max(dist * cell_size, dmin_m)
-            out[t] = coef * (proj / dist) / (d_m * d_m)
+            d_m = max(dist * prm.cell_size, prm.dmin_m)
+            out[t] = prm.coef * (proj / dist) / (d_m * d_m)
     return True
 
 
 @njit(cache=True, fastmath=False)
-def _accumulate_kernel(pos, k0, dt, tgt, own, boxes, occ, slot, cptrs, pool, act_rng, act,
-                       params, acc, stats):
+def _accumulate_kernel(pos, k0, dt, geo, lists, prm, acc, stats):
     """Add E(L_k) dt to acc[0] (and the spray deposit to acc[1]) for L_k = pos[k], k >= k0.
 
-    Returns _DONE, _NOT_FINITE (checked when k0 == 0, before any change), or the index k of
-    the first position whose cell has not been visited yet (positions before it are done;
-    prepare the cell and call again from k). Only the cell's active targets (in front of some
-    point of it) are visited, unless spray without line of sight needs them all (act[:T] is
-    0..T-1). When done, ``stats`` receives [number of UV-covered targets, number of sprayed
-    targets, sum of doses].
+    Returns KernelStatus.DONE, KernelStatus.NOT_FINITE (checked when k0 == 0, before any
+    change), or the index k of the first position whose cell has not been visited yet
+    (positions before it are done; prepare the cell and call again from k). Only the cell's
+    active targets are visited (in front of some point of it and within the list reach);
+    spray without line of sight has its own pass over every target. When done, ``stats``
+    receives [number of UV-covered targets, number of sprayed targets, sum of doses].
     """
     k_n = pos.shape[0]
     if k0 == 0:
         for k in range(k_n):
             if not (math.isfinite(pos[k, 0]) and math.isfinite(pos[k, 1])):
-                return _NOT_FINITE
-    cell_size = params[_P_CELL]
-    coef = params[_P_COEF]
-    dmin_m = params[_P_DMIN]
-    spray_r_m = params[_P_SPRAY_R]
-    spray_amount = params[_P_SPRAY_RATE] * dt
-    uv_on = params[_P_UV_ON] != 0.0
-    spray_on = params[_P_SPRAY_ON] != 0.0
-    spray_los = params[_P_SPRAY_LOS] != 0.0
+                return KernelStatus.NOT_FINITE
+    tgt = geo.tgt
+    cell_size = prm.cell_size
+    spray_amount = prm.spray_rate * dt
+    uv_on = prm.uv_on
+    spray_on = prm.spray_on
+    spray_los = prm.spray_los
     n_t = tgt.shape[0]
-    all_targets = spray_on and not spray_los
     for k in range(k0, k_n):
         lx = pos[k, 0]
         ly = pos[k, 1]
-        s = _cell_slot(lx, ly, slot, occ.shape[1], occ.shape[0])
+        s = _cell_slot(lx, ly, lists.slot, geo.occ.shape[1], geo.occ.shape[0])
         if s < 0:
             return k
-        a0 = 0 if all_targets else act_rng[s, 0]
-        a1 = n_t if all_targets else act_rng[s, 1]
-        for i in range(a0, a1):
-            t = act[i]
+        for a in range(lists.act_rng[s, 0], lists.act_rng[s, 1]):
+            t = lists.act[a]
             ux = lx - tgt[t, 0]
             uy = ly - tgt[t, 1]
             proj = ux * tgt[t, 2] + uy * tgt[t, 3]
-            want_uv = uv_on and proj > 0.0
-            in_spray = False
-            dist = 0.0
-            if spray_on:
-                dist = math.sqrt(ux * ux + uy * uy)
-                in_spray = dist * cell_size <= spray_r_m
-            need_los = want_uv or (in_spray and spray_los and proj > 0.0)
-            if not (need_los or in_spray):
+            dist = math.sqrt(ux * ux + uy * uy)
+            want_uv = uv_on and proj > 0.0 and dist * cell_size <= prm.range_m
+            in_spray = spray_on and spray_los and proj > 0.0 and dist * cell_size <= prm.spray_r_m
+            if not (want_uv or in_spray):
                 continue
-            visible = False
-            if need_los:
-                if s == _SWEEP:
-                    visible = not _blocked_sweep(
-                        lx, ly, tgt[t, 0], tgt[t, 1], ux, uy, own[t, 1], own[t, 2], occ, boxes
-                    )
-                else:
-                    visible = not _blocked_lists(
-                        lx, ly, tgt[t, 0], tgt[t, 1], ux, uy, cptrs[s, t], cptrs[s, t + 1],
-                        pool, boxes,
-                    )
-            if want_uv and visible:
-                if not spray_on:
-                    dist = math.sqrt(ux * ux + uy * uy)
-                d_m = max(dist * cell_size, dmin_m)
-                acc[0, t] += coef * (proj / dist) / (d_m * d_m) * dt
-            if in_spray and (visible or not spray_los):
+            if not _visible(lx, ly, t, ux, uy, a, s, geo, lists):
+                continue
+            if want_uv:
+                d_m = max(dist * cell_size, prm.dmin_m)
+                acc[0, t] += prm.coef * (proj / dist) / (d_m * d_m) * dt
+            if in_spray:
                 acc[1, t] += spray_amount
+        if spray_on and not spray_los:
+            for t in range(n_t):
+                ux = lx - tgt[t, 0]
+                uy = ly - tgt[t, 1]
+                if math.sqrt(ux * ux + uy * uy) * cell_size <= prm.spray_r_m:
+                    acc[1, t] += spray_amount
     n_uv = 0
     n_sp = 0
     total = 0.0
-    uv_target = params[_P_UV_TARGET]
-    spray_target = params[_P_SPRAY_TARGET]
     for t in range(n_t):
         total += acc[0, t]
-        if acc[0, t] >= uv_target:
+        if acc[0, t] >= prm.uv_target:
             n_uv += 1
-        if acc[1, t] >= spray_target:
+        if acc[1, t] >= prm.spray_target:
             n_sp += 1
     stats[0] = n_uv
     stats[1] = n_sp
     stats[2] = total
-    return _DONE
+    return KernelStatus.DONE
 
 
 # ============================================================================ model
@@ -540,7 +616,12 @@ class DoseModel:
         self.cell_size = float(grid.cell_size)
         self._coef = float(uv.power_w) / (4.0 * math.pi)
 
-        self._geo = _geometry(grid)
+        # the lists must reach every target the kernels may light or spray (world units)
+        reach_m = float(uv.range_m)
+        if spray.enabled and spray.line_of_sight:
+            reach_m = max(reach_m, float(spray.radius_m))
+        self._reach = reach_m / self.cell_size
+        self._geo = _geometry(grid, self._reach)
         geo = self._geo
         mid, nrm, cells = geo.mid, geo.nrm, geo.cells
         n = len(mid)
@@ -548,20 +629,18 @@ class DoseModel:
         self.targets = _readonly(mid)
         self.normals = _readonly(nrm)
         self.cells = _readonly(cells)
-        self._params = np.array(
-            [
-                self.cell_size,
-                self._coef,
-                uv.min_distance_m,
-                uv.target_dose,
-                spray.radius_m,
-                spray.rate,
-                spray.target_deposit,
-                float(bool(uv.enabled)),
-                float(bool(spray.enabled)),
-                float(bool(spray.line_of_sight)),
-            ],
-            dtype=np.float64,
+        self._params = DoseParams(
+            cell_size=self.cell_size,
+            coef=self._coef,
+            dmin_m=float(uv.min_distance_m),
+            uv_target=float(uv.target_dose),
+            spray_r_m=float(spray.radius_m),
+            spray_rate=float(spray.rate),
+            spray_target=float(spray.target_deposit),
+            uv_on=bool(uv.enabled),
+            spray_on=bool(spray.enabled),
+            spray_los=bool(spray.line_of_sight),
+            range_m=float(uv.range_m),
         )
         self._acc = np.zeros((2, n))
         self.dose = _readonly_view(self._acc[0])
@@ -636,17 +715,18 @@ class DoseModel:
         out = np.empty(self.n_targets)
         vis = np.empty(self.n_targets, dtype=np.bool_)
         geo = self._geo
-        while not _irradiance_kernel(
-            lx, ly, geo.tgt, geo.own, geo.boxes, geo.occ, *geo.state, self._params, out, vis
-        ):
+        while not _irradiance_kernel(lx, ly, geo.geo, geo.state, self._params, out, vis):
             geo.prepare(lx, ly)
         return out, vis
 
     def visible(self, position) -> np.ndarray:
-        """(T,) bool: target in front of a lamp at ``position`` and not occluded (module doc)."""
+        """(T,) bool: target in front of a lamp at ``position``, not occluded (module doc) and
+        within ``uv.range_m``."""
         lx, ly = _as_position(position)
         if self.backend == "numpy":
-            return self._visible_ref(lx, ly)
+            vis = self._visible_ref(lx, ly)
+            d = np.hypot(lx - self._tgt[:, 0], ly - self._tgt[:, 1]) * self.cell_size
+            return vis & (d <= self.uv.range_m)
         return self._kernel_irradiance(lx, ly)[1]
 
     def irradiance(self, position) -> np.ndarray:
@@ -681,13 +761,11 @@ class DoseModel:
         geo = self._geo
         k = 0
         while True:
-            k = _accumulate_kernel(
-                pos, k, float(dt), geo.tgt, geo.own, geo.boxes, geo.occ, *geo.state,
-                self._params, self._acc, self._stats,
-            )
-            if k == _DONE:
+            k = _accumulate_kernel(pos, k, float(dt), geo.geo, geo.state, self._params,
+                                   self._acc, self._stats)
+            if k == KernelStatus.DONE:
                 return
-            if k == _NOT_FINITE:
+            if k == KernelStatus.NOT_FINITE:
                 raise ValueError("positions must be finite")
             geo.prepare(pos[k, 0], pos[k, 1])  # first visit of this cell (once per map)
 
@@ -714,6 +792,7 @@ class DoseModel:
         proj = ux * self._tgt[:, 2] + uy * self._tgt[:, 3]
         vis = self._visible_ref(lx, ly)
         dist = np.sqrt(ux * ux + uy * uy)
+        vis &= dist * self.cell_size <= self.uv.range_m
         with np.errstate(divide="ignore", invalid="ignore"):
             d_m = np.maximum(dist * self.cell_size, self.uv.min_distance_m)
             e = self._coef * (proj / dist) / (d_m * d_m)
@@ -738,33 +817,35 @@ class DoseModel:
         self._stats[1] = np.count_nonzero(deposit >= self.spray.target_deposit)
         self._stats[2] = float(np.sum(dose))
 
-
 class _Geometry:
-    """Occupancy-dependent precomputation shared by the DoseModels of one map (cached).
+    """Occupancy-dependent precomputation shared by the DoseModels of one map and list reach
+    (cached).
 
     ``tgt`` (T, 4) targets, ``own`` (T, 3) [own box, row, col], and per-cell occluder candidate
     lists, built on a lamp's first visit to each cell (:meth:`prepare`): ``slot[r * W + c]``
-    is a row of ``cptrs`` (S, T + 1), CSR offsets into ``pool`` (box indices), and
-    ``act[act_rng[s, 0]:act_rng[s, 1]]`` are the targets in front of some point of the cell.
-    Slot 0 (_SWEEP) means "no lists: column sweep over the occupancy grid, all targets"; it
-    serves lamps outside the map, cells visited once the lists would exceed MEMORY_BYTES, and
-    maps where building one cell's lists (T x B box tests) would exceed MAX_BUILD.
+    is a slot s; ``act[act_rng[s, 0]:act_rng[s, 1]]`` are the targets in front of some point
+    of the cell and within ``reach`` (world units) of it, and active entry a has the
+    candidate boxes ``pool[aptr[a]:aptr[a + 1]]``. Slot 0 (_SWEEP) means "no lists: column
+    sweep over the occupancy grid, all targets"; it serves lamps outside the map, cells
+    visited once the lists would exceed MEMORY_BYTES, and (without a cut-off) maps where
+    building one cell's lists (T x B box tests) would exceed MAX_BUILD.
 
-    The kernels take ``state`` = (slot, cptrs, pool, act_rng, act), republished as a whole
-    after each change (slot copy-on-write; rows and entries are only ever appended), so a
-    call always sees a consistent snapshot.
+    The kernels take ``lists`` (a :class:`CellLists`), republished as a whole after each
+    change (slot copy-on-write; entries are only ever appended), so a call always sees a
+    consistent snapshot.
     """
 
     MEMORY_BYTES = 1 << 25
     MAX_BUILD = 2_000_000
 
-    def __init__(self, grid: GridMap) -> None:
+    def __init__(self, grid: GridMap, reach: float = math.inf) -> None:
         self.mid, self.nrm, self.cells = edge_targets(grid.occupancy)
         n_t = len(self.mid)
         self.tgt = np.ascontiguousarray(np.hstack([self.mid, self.nrm]), dtype=np.float64)
         self.boxes = np.ascontiguousarray(grid.boxes, dtype=np.float64)
         self.occ = np.ascontiguousarray(grid.occupancy, dtype=np.int8)
         self.width, self.height = grid.width, grid.height
+        self.reach = float(reach)
         rects = merge_rectangles(grid.occupancy)
         if len(rects) != len(self.boxes) - 4 or not np.array_equal(rects, self.boxes[:-4]):
             raise RuntimeError("GridMap.boxes does not start with merge_rectangles(occupancy)")
@@ -773,32 +854,36 @@ class _Geometry:
             cell_box[y0:y1, x0:x1] = i
         own_box = cell_box[self.cells[:, 0], self.cells[:, 1]]
         self.own = np.ascontiguousarray(np.column_stack([own_box, self.cells]), dtype=np.int64)
+        self.geo = DoseGeometry(self.tgt, self.own, self.boxes, self.occ)
+        self.index = BoxIndex(self.boxes, margin=0.0, size=4.0).arrays
         self.slot = np.full(self.width * self.height, -1, dtype=np.int32)
-        self.cptrs = np.zeros((8, n_t + 1), dtype=np.int32)
         self.act_rng = np.zeros((8, 2), dtype=np.int32)
+        self.aptr = np.zeros(64, dtype=np.int32)
         self.pool = np.zeros(64, dtype=np.int32)
         self.act = np.zeros(max(64, 4 * n_t), dtype=np.int32)
         self.n_slots = self.n_pool = self.n_act = 0
-        self.lists = n_t * len(self.boxes) <= self.MAX_BUILD
-        self._idx = np.empty(n_t * len(self.boxes) if self.lists else 0, dtype=np.int32)
+        self.lists = math.isfinite(self.reach) or n_t * len(self.boxes) <= self.MAX_BUILD
+        self._idx = np.empty(64, dtype=np.int32)
         self._ptr = np.empty(n_t + 1, dtype=np.int32)
         self._act = np.empty(n_t, dtype=np.int32)
+        self._stamp = np.zeros(len(self.boxes), dtype=np.int64)
         self._add(np.zeros(n_t + 1, np.int32), self._idx[:0], np.arange(n_t))  # slot 0: sweep
         self._publish()
 
     def _publish(self) -> None:
-        self.state = (self.slot, self.cptrs, self.pool, self.act_rng, self.act)
+        self.state = CellLists(self.slot, self.aptr, self.pool, self.act_rng, self.act)
 
     def _bytes(self) -> int:
-        return 4 * (self.n_slots * self.cptrs.shape[1] + self.n_pool + self.n_act)
+        return 4 * (2 * self.n_act + self.n_pool + 2 * self.n_slots)
 
     def _add(self, ptr: np.ndarray, idx: np.ndarray, act: np.ndarray) -> int:
-        if self.n_slots == len(self.cptrs):
-            self.cptrs = np.concatenate([self.cptrs, np.zeros_like(self.cptrs)])
+        if self.n_slots == len(self.act_rng):
             self.act_rng = np.concatenate([self.act_rng, np.zeros_like(self.act_rng)])
+        self.aptr = _append(self.aptr, self.n_act, ptr[: len(act)] + self.n_pool)
+        self.aptr = _append(self.aptr, self.n_act + len(act), ptr[len(act):len(act) + 1]
+                            + self.n_pool)
         self.pool = _append(self.pool, self.n_pool, idx)
         self.act = _append(self.act, self.n_act, act)
-        self.cptrs[self.n_slots] = ptr + self.n_pool
         self.act_rng[self.n_slots] = (self.n_act, self.n_act + len(act))
         self.n_pool += len(idx)
         self.n_act += len(act)
@@ -814,12 +899,15 @@ class _Geometry:
             return
         slot = _SWEEP
         if self.lists:
-            n, n_act = _build_cell(
-                float(c), float(r), self.tgt, self.own, self.boxes, self._ptr, self._idx,
-                self._act,
-            )
-            if self._bytes() + 4 * (len(self._ptr) + n + n_act) <= self.MEMORY_BYTES:
-                slot = self._add(self._ptr, self._idx[:n], self._act[:n_act])
+            while True:
+                self._stamp[:] = 0
+                n, n_act = _build_cell(float(c), float(r), self.geo, self.reach, self.index,
+                                       self._ptr, self._idx, self._act, self._stamp)
+                if n >= 0:
+                    break
+                self._idx = np.empty(2 * len(self._idx), dtype=np.int32)  # full: retry bigger
+            if self._bytes() + 4 * (2 * n_act + n + 2) <= self.MEMORY_BYTES:
+                slot = self._add(self._ptr[: n_act + 1], self._idx[:n], self._act[:n_act])
         new_slot = self.slot.copy()
         new_slot[r * w + c] = slot
         self.slot = new_slot
@@ -837,16 +925,17 @@ def _append(buf: np.ndarray, n: int, values: np.ndarray) -> np.ndarray:
     return buf
 
 
-_GEOMETRY_CACHE: OrderedDict[str, _Geometry] = OrderedDict()
+_GEOMETRY_CACHE: OrderedDict[tuple, _Geometry] = OrderedDict()
 _GEOMETRY_CACHE_SIZE = 32
 
 
-def _geometry(grid: GridMap) -> _Geometry:
+def _geometry(grid: GridMap, reach: float = math.inf) -> _Geometry:
     occ = grid.occupancy
-    key = f"{occ.shape}:" + hashlib.sha256(np.ascontiguousarray(occ).tobytes()).hexdigest()
+    key = (f"{occ.shape}:" + hashlib.sha256(np.ascontiguousarray(occ).tobytes()).hexdigest(),
+           float(reach))
     geo = _GEOMETRY_CACHE.get(key)
     if geo is None:
-        geo = _Geometry(grid)
+        geo = _Geometry(grid, reach)
         _GEOMETRY_CACHE[key] = geo
         while len(_GEOMETRY_CACHE) > _GEOMETRY_CACHE_SIZE:
             _GEOMETRY_CACHE.popitem(last=False)

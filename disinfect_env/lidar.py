@@ -14,7 +14,9 @@ Williams et al. 2005, "An efficient and robust ray-box intersection algorithm"):
     t_in = max(t_x[0], t_y[0]),   t_out = min(t_x[1], t_y[1]),
     hit iff t_in <= t_out and t_out >= 0, at distance max(t_in, 0)
 
-(closed boxes: a ray grazing a corner or running along a face hits it). The boxes are
+(closed boxes: a ray grazing a corner or running along a face hits it). On maps with many
+boxes a bucket grid (:class:`~disinfect_env.geometry.BoxIndex`) limits the tests to the
+boxes along each ray, with the same per-box arithmetic, hence the same readings. The boxes are
 ``GridMap.boxes``: merged obstacle rectangles plus the border walls, the same shapes the pymunk
 world holds, so pymunk's ``Space.segment_query_first`` is the ground truth
 (:func:`pymunk_ranges`, used by the tests and the benchmark).
@@ -33,9 +35,15 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import overload
+
+from disinfect_env.geometry import BoxIndex
 
 __all__ = ["LidarConfig", "Lidar", "cast_rays", "pymunk_ranges", "ray_offsets", "scan_kernel"]
+
+#: maps with more boxes than this get the bucket index (below it a plain scan is as fast)
+INDEX_MIN_BOXES = 64
 
 
 @dataclass(frozen=True)
@@ -120,20 +128,123 @@ def _first_hit(px, py, dx, dy, boxes, max_range):  # pragma: no cover - jitted
 
 
 @njit(cache=True, fastmath=False)
+def _box_hit(px, py, dx, dy, ix, iy, boxes, b):  # pragma: no cover - jitted
+    """Slab entry distance of the ray into box b (inf if it misses): _first_hit's body."""
+    if dx != 0.0:
+        t1 = (boxes[b, 0] - px) * ix
+        t2 = (boxes[b, 2] - px) * ix
+        if t1 > t2:
+            t1, t2 = t2, t1
+    elif boxes[b, 0] <= px and px <= boxes[b, 2]:
+        t1 = -math.inf
+        t2 = math.inf
+    else:
+        return math.inf
+    if dy != 0.0:
+        s1 = (boxes[b, 1] - py) * iy
+        s2 = (boxes[b, 3] - py) * iy
+        if s1 > s2:
+            s1, s2 = s2, s1
+    elif boxes[b, 1] <= py and py <= boxes[b, 3]:
+        s1 = -math.inf
+        s2 = math.inf
+    else:
+        return math.inf
+    t_in = t1 if t1 > s1 else s1
+    t_out = t2 if t2 < s2 else s2
+    if t_out >= 0.0 and t_in <= t_out:
+        return t_in if t_in > 0.0 else 0.0
+    return math.inf
+
+
+@njit(cache=True, fastmath=False)
+def _first_hit_idx(px, py, dx, dy, boxes, ptr, items, params, max_range):
+    # pragma: no cover - jitted
+    """_first_hit over the boxes of a BoxIndex: the buckets the ray crosses, column by
+    column in the ray's direction, until the best hit lies before the next column. Every
+    box holding a point of the ray is listed in that point's bucket, so the minimum is the
+    same as over all boxes (same per-box arithmetic)."""
+    ox = params[0]
+    oy = params[1]
+    s = params[2]
+    nx = int(params[3])
+    ny = int(params[4])
+    eps = 1e-6
+    best = max_range
+    ix = 1.0 / dx if dx != 0.0 else math.inf
+    iy = 1.0 / dy if dy != 0.0 else math.inf
+    xe = px + max_range * dx
+    i_start = min(max(int(math.floor((px - ox) / s)), 0), nx - 1)
+    i_end = min(max(int(math.floor((xe - ox) / s)), 0), nx - 1)
+    step = 1 if i_end >= i_start else -1
+    i = i_start
+    while True:
+        if dx > 0.0:
+            ta = max((ox + i * s - px) * ix, 0.0)
+            tb = min((ox + (i + 1) * s - px) * ix, best)
+        elif dx < 0.0:
+            ta = max((ox + (i + 1) * s - px) * ix, 0.0)
+            tb = min((ox + i * s - px) * ix, best)
+        else:
+            ta = 0.0
+            tb = best
+        if ta > best + eps:
+            break
+        ya = py + ta * dy
+        yb = py + tb * dy
+        y0 = min(ya, yb) - eps
+        y1 = max(ya, yb) + eps
+        j0 = max(int(math.floor((y0 - oy) / s)), 0)
+        j1 = min(int(math.floor((y1 - oy) / s)), ny - 1)
+        for j in range(j0, j1 + 1):
+            q = j * nx + i
+            for p in range(ptr[q], ptr[q + 1]):
+                t = _box_hit(px, py, dx, dy, ix, iy, boxes, items[p])
+                if t < best:
+                    best = t
+        if i == i_end or best < tb - eps:
+            break
+        i += step
+    return best
+
+
+def _hit_any(px, py, dx, dy, boxes, max_range):  # pragma: no cover - replaced by numba
+    raise NotImplementedError
+
+
+@overload(_hit_any, jit_options={"cache": True})
+def _hit_any_impl(px, py, dx, dy, boxes, max_range):
+    """First hit against a (B, 4) box array (full scan) or BoxIndex.arrays (culled)."""
+    if isinstance(boxes, types.Array):
+        def plain(px, py, dx, dy, boxes, max_range):  # pragma: no cover - jitted
+            return _first_hit(px, py, dx, dy, boxes, max_range)
+        return plain
+    if isinstance(boxes, types.BaseTuple):
+        def culled(px, py, dx, dy, boxes, max_range):  # pragma: no cover - jitted
+            return _first_hit_idx(px, py, dx, dy, boxes[0], boxes[1], boxes[2], boxes[3],
+                                  max_range)
+        return culled
+    return None
+
+
+@njit(cache=True, fastmath=False)
 def _cast(px, py, heading, offsets, boxes, max_range, out):  # pragma: no cover - jitted
     for i in range(offsets.shape[0]):
         a = heading + offsets[i]
-        out[i] = _first_hit(px, py, math.cos(a), math.sin(a), boxes, max_range)
+        out[i] = _hit_any(px, py, math.cos(a), math.sin(a), boxes, max_range)
 
 
 @njit(cache=True, fastmath=False)
 def scan_kernel(px, py, heading, offsets, boxes, max_range, noise, sigma, out):
     # pragma: no cover - jitted
-    """Normalised readings into out[:N] (noise[i] standard normal, used iff sigma > 0)."""
+    """Normalised readings into out[:N] (noise[i] standard normal, used iff sigma > 0).
+
+    ``boxes`` is a (B, 4) array (every box tested) or a BoxIndex's ``arrays`` tuple
+    (:attr:`Lidar.scan_boxes`: only the boxes along each ray; the same readings)."""
     inv = 1.0 / max_range
     for i in range(offsets.shape[0]):
         a = heading + offsets[i]
-        r = _first_hit(px, py, math.cos(a), math.sin(a), boxes, max_range)
+        r = _hit_any(px, py, math.cos(a), math.sin(a), boxes, max_range)
         if sigma > 0.0:
             r = min(max(r + sigma * noise[i], 0.0), max_range)
         out[i] = r * inv
@@ -147,9 +258,13 @@ def cast_rays(
     max_range: float,
     out: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Exact ranges (float64, world units, capped at max_range) of rays at heading + offsets."""
+    """Exact ranges (float64, world units, capped at max_range) of rays at heading + offsets.
+
+    ``boxes``: a (B, 4) array (full scan) or a BoxIndex's ``arrays`` (culled, same result).
+    """
     offsets = np.ascontiguousarray(offsets, dtype=np.float64)
-    boxes = np.ascontiguousarray(boxes, dtype=np.float64).reshape(-1, 4)
+    if not isinstance(boxes, tuple):
+        boxes = np.ascontiguousarray(boxes, dtype=np.float64).reshape(-1, 4)
     if out is None:
         out = np.empty(len(offsets))
     _cast(float(position[0]), float(position[1]), float(heading), offsets, boxes,
@@ -200,10 +315,21 @@ class Lidar:
         self.max_range = float(config.max_range_m) / self.cell_size  # world units
         self.noise_std = float(config.noise_std_m) / self.cell_size  # world units
         self._noise = np.zeros(self.n_rays)
+        # spatial culling on large maps: buckets about half the range wide (at least 2 cells)
+        self.index = None
+        if len(self.boxes) > INDEX_MIN_BOXES:
+            size = min(max(2.0, 0.5 * self.max_range), 16.0)
+            self.index = BoxIndex(self.boxes, margin=0.0, size=size)
+
+    @property
+    def scan_boxes(self):
+        """What the compiled kernels take for this lidar: the box array, or on maps with more
+        than INDEX_MIN_BOXES boxes the bucket index's arrays (same readings, fewer tests)."""
+        return self.boxes if self.index is None else self.index.arrays
 
     def ranges(self, position: tuple[float, float], heading: float) -> np.ndarray:
         """Noise-free ranges, float64 world units (capped at max_range)."""
-        return cast_rays(position, heading, self.offsets, self.boxes, self.max_range)
+        return cast_rays(position, heading, self.offsets, self.scan_boxes, self.max_range)
 
     def scan(
         self,
@@ -220,8 +346,8 @@ class Lidar:
         if out is None:
             out = np.empty(self.n_rays, dtype=np.float32)
         noise = self.draw_noise(rng)
-        scan_kernel(position[0], position[1], heading, self.offsets, self.boxes, self.max_range,
-                    noise, self.noise_std, out)
+        scan_kernel(position[0], position[1], heading, self.offsets, self.scan_boxes,
+                    self.max_range, noise, self.noise_std, out)
         return out
 
     def draw_noise(self, rng: np.random.Generator | None) -> np.ndarray:
