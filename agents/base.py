@@ -97,6 +97,11 @@ class BasePlanner:
     def __init__(self, *, seed: int | None = None, clearance: float = 0.0) -> None:
         if seed is not None and (not isinstance(seed, int | np.integer) or seed < 0):
             raise ValueError(f"seed must be a non-negative int or None, got {seed!r}")
+        if isinstance(clearance, bool) or not isinstance(
+            clearance, int | float | np.integer | np.floating
+        ):
+            raise TypeError(f"clearance must be a number, got {type(clearance).__name__} "
+                            f"{clearance!r}")
         if not (np.isfinite(clearance) and clearance >= 0):
             raise ValueError(f"clearance must be >= 0, got {clearance}")
         self.seed = None if seed is None else int(seed)
@@ -110,6 +115,9 @@ class BasePlanner:
     def plan(
         self, grid: GridMap, start: Point | None = None, goal: Point | None = None
     ) -> PlanResult:
+        if not isinstance(grid, GridMap):
+            hint = " (wrap it with GridMap.from_array)" if isinstance(grid, np.ndarray) else ""
+            raise TypeError(f"grid must be a GridMap, got {type(grid).__name__}{hint}")
         start, goal = grid.validate_query(start, goal, self.clearance)
         rng = np.random.default_rng(self.seed)
         t0 = time.perf_counter()

@@ -846,8 +846,8 @@ class DisinfectNavEnv(gym.Env):
         rc = self.robot_config
         omega = self.world.omega if self._n else 0.0
         _fill_obs(self._x, self._y, self._h, self.goal[0], self.goal[1], self._inv_diag,
-                  speed / rc.v_max, omega / rc.omega_max, lid.offsets, lid.scan_boxes, lid.max_range,
-                  lid.draw_noise(self.np_random), lid.noise_std, obs)
+                  speed / rc.v_max, omega / rc.omega_max, lid.offsets, lid.scan_boxes,
+                  lid.max_range, lid.draw_noise(self.np_random), lid.noise_std, obs)
         return obs
 
     def _info(

@@ -32,6 +32,7 @@ from importlib import resources
 from pathlib import Path
 
 import numpy as np
+from numba import njit
 from scipy import ndimage
 
 Point = tuple[float, float]
@@ -426,27 +427,46 @@ def merge_rectangles(occupancy: np.ndarray) -> np.ndarray:
 
     Greedy: horizontal runs per row, extended upwards while the next row has the same run.
     """
-    occ = np.asarray(occupancy) == 1
+    occ = np.ascontiguousarray(np.asarray(occupancy) == 1)
+    out = np.empty((int(occ.sum()), 4), dtype=np.float64)
+    n = _merge_rectangles_nb(occ, out)
+    return out[:n].copy()
+
+
+@njit(cache=True)
+def _merge_rectangles_nb(occ, out):  # pragma: no cover - jitted
     h, w = occ.shape
-    used = np.zeros_like(occ)
-    rects = []
+    used = np.zeros((h, w), dtype=np.bool_)
+    n = 0
     for r in range(h):
-        row = occ[r] & ~used[r]
         c = 0
         while c < w:
-            if not row[c]:
+            if not (occ[r, c] and not used[r, c]):
                 c += 1
                 continue
             c1 = c
-            while c1 < w and row[c1]:
+            while c1 < w and occ[r, c1] and not used[r, c1]:
                 c1 += 1
             r1 = r + 1
-            while r1 < h and occ[r1, c:c1].all() and not used[r1, c:c1].any():
+            while r1 < h:
+                ok = True
+                for cc in range(c, c1):
+                    if not occ[r1, cc] or used[r1, cc]:
+                        ok = False
+                        break
+                if not ok:
+                    break
                 r1 += 1
-            used[r:r1, c:c1] = True
-            rects.append((float(c), float(r), float(c1), float(r1)))
+            for rr in range(r, r1):
+                for cc in range(c, c1):
+                    used[rr, cc] = True
+            out[n, 0] = c
+            out[n, 1] = r
+            out[n, 2] = c1
+            out[n, 3] = r1
+            n += 1
             c = c1
-    return np.array(rects, dtype=float).reshape(-1, 4)
+    return n
 
 
 # --------------------------------------------------------------------------- parsing
@@ -809,7 +829,7 @@ def save_ros_map(grid: GridMap, yaml_path: str | os.PathLike, image: str | None 
     yp = Path(yaml_path)
     image = image or yp.with_suffix(".pgm").name
     pix = np.where(grid.occupancy == 1, 0, 254).astype(np.uint8)
-    Image.fromarray(pix, mode="L").save(yp.parent / image)
+    Image.fromarray(pix).save(yp.parent / image)
     ox, oy, yaw = grid.origin if grid.origin is not None else (0.0, 0.0, 0.0)
     yp.write_text(
         f"image: {image}\nresolution: {grid.cell_size!r}\norigin: [{ox!r}, {oy!r}, {yaw!r}]\n"

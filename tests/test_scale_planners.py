@@ -1,0 +1,176 @@
+"""Planners at scale against ground truth: the banded lazy A* optimum equals the all-pairs
+reference optimum, the CSR grid search equals a plain heapq Dijkstra, the dense Dijkstra
+kernel equals scipy, the box index equals the full scan, and the sampling planners' budgets
+and early unreachability answers."""
+
+from __future__ import annotations
+
+import heapq
+import math
+
+import numpy as np
+import pytest
+from scipy.sparse.csgraph import dijkstra as csgraph_dijkstra
+
+from agents import NoPathError, make_planner
+from agents.grid_search import (
+    GridGraph,
+    dense_dijkstra,
+    grid_search,
+    optimal_path,
+    optimal_path_all_pairs,
+)
+from agents.sampling import default_iterations, provably_unreachable
+from disinfect_env.geometry import BoxIndex, segments_free_idx_nb, segments_free_nb
+from disinfect_env.maps import GridMap, builtin_maps, random_blocks
+
+
+def quality_maps() -> dict[str, GridMap]:
+    """The 22 maps of bench/planner_quality.py (built-ins paper20, rooms30 + 20 blocks)."""
+    maps = {k: builtin_maps()[k] for k in ("paper20", "rooms30")}
+    for k in range(20):
+        maps[f"blocks20-{k}"] = random_blocks(20, 20, density=0.25, rng=np.random.default_rng(k))
+    return maps
+
+
+@pytest.mark.parametrize("clearance", [0.0, 0.4])
+def test_optimal_equals_all_pairs_reference_on_the_quality_maps(clearance):
+    for name, g in quality_maps().items():
+        try:
+            ref = optimal_path_all_pairs(g, g.start, g.goal, clearance)[1]
+        except NoPathError:
+            with pytest.raises(NoPathError):
+                optimal_path(g, g.start, g.goal, clearance)
+            continue
+        pts, length = optimal_path(g, g.start, g.goal, clearance)
+        assert length == pytest.approx(ref, rel=1e-12, abs=1e-12), name
+        assert np.hypot(*np.diff(pts, axis=0).T).sum() == pytest.approx(ref, rel=1e-9)
+
+
+def test_optimal_equals_reference_on_50_random_40x40_maps():
+    rng = np.random.default_rng(7)
+    done = 0
+    for k in range(50):
+        g = random_blocks(40, 40, density=float(rng.uniform(0.15, 0.35)),
+                          rng=np.random.default_rng(1000 + k), max_block=int(rng.integers(2, 7)))
+        c = float(rng.choice([0.0, 0.3]))
+        ref = optimal_path_all_pairs(g, g.start, g.goal, c)[1] if not provably_unreachable(
+            g, g.start, g.goal, c) else None
+        if ref is None:
+            continue
+        r = make_planner("optimal", clearance=c).plan(g)
+        assert r.length == pytest.approx(ref, rel=1e-9), k
+        done += 1
+    assert done >= 45
+
+
+def _heapq_dijkstra(graph: GridGraph) -> float:
+    dist = {graph.s: 0.0}
+    heap = [(0.0, graph.s)]
+    while heap:
+        d, u = heapq.heappop(heap)
+        if d > dist[u]:
+            continue
+        if u == graph.t:
+            return d
+        for v, w in graph.neighbors(u):
+            if d + w < dist.get(v, math.inf):
+                dist[v] = d + w
+                heapq.heappush(heap, (d + w, v))
+    return math.inf
+
+
+def test_csr_grid_search_equals_plain_dijkstra_and_astar():
+    for k in range(10):
+        g = random_blocks(30, 30, density=0.3, rng=np.random.default_rng(k))
+        graph = GridGraph(g, g.start, g.goal, 0.0)
+        ref = _heapq_dijkstra(graph)
+        assert grid_search(graph)[0] == pytest.approx(ref, rel=1e-12)
+        a = make_planner("astar").plan(g).info["graph_length"]
+        assert a == pytest.approx(ref, rel=1e-12)
+
+
+def test_dense_dijkstra_kernel_equals_scipy():
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        n = int(rng.integers(2, 30))
+        w = np.where(rng.random((n, n)) < 0.3, rng.random((n, n)) + 0.01, np.inf)
+        np.fill_diagonal(w, np.inf)
+        dist = np.empty(n)
+        par = np.empty(n, dtype=np.int64)
+        done = np.empty(n, dtype=np.bool_)
+        dense_dijkstra(w, 0, -1, -1, dist, par, done)
+        ref = csgraph_dijkstra(np.where(np.isfinite(w), w, 0.0), directed=True, indices=0)
+        assert np.allclose(dist, ref, rtol=1e-12)
+        for v in range(1, n):  # the parents realise the distances
+            if np.isfinite(dist[v]):
+                assert dist[v] == pytest.approx(dist[par[v]] + w[par[v], v])
+        dense_dijkstra(w, 0, -1, 1, dist, par, done)  # node 1 removed
+        assert math.isinf(dist[1])
+
+
+@pytest.mark.parametrize("clearance", [0.0, 0.25, 1.3])
+def test_box_index_equals_full_scan(clearance):
+    g = random_blocks(64, 64, density=0.3, rng=np.random.default_rng(1))
+    boxes = np.ascontiguousarray(g.boxes)
+    idx = BoxIndex(boxes, margin=clearance + 1e-6, size=3.0)
+    rng = np.random.default_rng(2)
+    a = np.vstack([rng.random((3000, 2)) * 64, np.floor(rng.random((3000, 2)) * 64) + 0.5,
+                   np.floor(rng.random((1000, 2)) * 65)])
+    b = np.vstack([a[:3000] + rng.normal(0, 8, (3000, 2)),
+                   np.floor(rng.random((3000, 2)) * 64) + 0.5,
+                   np.floor(rng.random((1000, 2)) * 65)])
+    full = segments_free_nb(a, b, boxes, clearance)
+    assert np.array_equal(segments_free_idx_nb(a, b, *idx.arrays, clearance), full)
+    assert full.sum() >= 20 and (~full).sum() >= 20  # both verdicts occur
+
+
+# ------------------------------------------------------------------ sampling budgets
+def narrow_door_map() -> GridMap:
+    occ = np.zeros((100, 100), dtype=int)
+    occ[50, :] = 1
+    occ[50, 40:42] = 0  # the only door: 2 cells wide
+    return GridMap.from_array(occ, start=(10.5, 10.5), goal=(90.5, 90.5))
+
+
+@pytest.mark.parametrize("method", ["prm", "rrt*"])
+def test_door_too_narrow_at_the_clearance_is_a_fast_nopath(method):
+    g = narrow_door_map()
+    # "not reachable" is the early proof, before any sampling (the issue measured hours)
+    with pytest.raises(NoPathError, match="not reachable"):
+        make_planner(method, seed=0, clearance=1.2, time_limit_s=None).plan(g)
+    assert not provably_unreachable(g, g.start, g.goal, 0.9)  # 2 cells pass at 0.9 < 1
+    r = make_planner("optimal", clearance=0.9).plan(g)  # and a path does exist there
+    assert r.length > 0
+
+
+def test_provably_unreachable_never_claims_a_reachable_query():
+    for k in range(30):
+        g = random_blocks(25, 25, density=0.2, rng=np.random.default_rng(k))
+        for c in (0.5, 0.8, 1.2):
+            if provably_unreachable(g, g.start, g.goal, c):
+                with pytest.raises(NoPathError):
+                    optimal_path(g, g.start, g.goal, c)
+
+
+@pytest.mark.parametrize("method", ["prm", "rrt*"])
+def test_wall_clock_budget_gives_a_clear_nopath(method):
+    occ = np.zeros((60, 60), dtype=int)
+    occ[30, :] = 1
+    occ[30, 5] = 0  # a one-cell door: reachable, hard to sample through
+    g = GridMap.from_array(occ, start=(0.5, 0.5), goal=(59.5, 59.5))
+    kw = {"max_iter": 50, "max_extensions": 30} if method == "rrt*" else {"n_samples": 3,
+                                                                           "max_rounds": 40}
+    # a budget spent at the first check: the answer is a NoPathError that says so
+    planner = make_planner(method, seed=0, clearance=0.45, time_limit_s=1e-9, **kw)
+    with pytest.raises(NoPathError, match="time budget of 1e-09 s spent"):
+        planner.plan(g)
+    with pytest.raises(ValueError, match="time_limit_s"):
+        make_planner(method, time_limit_s=-1.0)
+
+
+def test_rrt_budget_grows_with_free_area():
+    assert default_iterations(100) == 3000
+    assert default_iterations(750) == 6000  # rooms30-sized: as before (8 per free cell)
+    assert default_iterations(46000) == 16000 + 92000
+    assert default_iterations(46000) > default_iterations(12000)
