@@ -488,3 +488,54 @@ def test_model_argument_validation():
         DoseModel(g, SprayConfig())  # type: ignore[arg-type]
     with pytest.raises(ValueError):
         DoseModel(g, backend="cuda")
+
+
+# ------------------------------------------------------------------ cut-off and named inputs
+def _trajectory(grid: GridMap, n: int, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    free = grid.free_centers()
+    return free[rng.integers(len(free), size=n)] + rng.uniform(-0.45, 0.45, (n, 2))
+
+
+@pytest.mark.parametrize("range_m", [2.5, 6.0])
+def test_cutoff_dose_within_its_stated_bound(range_m):
+    from disinfect_env.maps import random_blocks
+
+    for grid in (builtin_maps()["rooms30"], random_blocks(48, 48, rng=np.random.default_rng(5))):
+        pos = _trajectory(grid, 300, 1)
+        dt = 0.05
+        cut = DoseModel(grid, UVConfig(range_m=range_m))
+        full = DoseModel(grid, UVConfig())
+        cut.accumulate(pos, dt)
+        full.accumulate(pos, dt)
+        lost = full.dose - cut.dose
+        bound = UVConfig(range_m=range_m).dose_error_bound(dt * len(pos))
+        assert lost.min() >= 0.0 and lost.max() <= bound
+        assert lost.max() > 0.0  # the cut-off does remove something on these maps
+        # within the range nothing changes: the targets near every lamp position agree
+        d = np.hypot(*(cut.targets[:, None, :] - pos[None, :, :]).transpose(2, 0, 1))
+        near_only = (d <= range_m).all(axis=1)
+        assert np.array_equal(cut.dose[near_only], full.dose[near_only])
+
+
+def test_cutoff_kernel_equals_numpy_reference():
+    grid = builtin_maps()["rooms30"]
+    pos = _trajectory(grid, 40, 2)
+    uv = UVConfig(range_m=4.0)
+    fast = DoseModel(grid, uv)
+    ref = DoseModel(grid, uv, backend="numpy")
+    fast.accumulate(pos, 0.1)
+    ref.accumulate(pos, 0.1)
+    assert np.allclose(fast.dose, ref.dose, rtol=1e-12, atol=1e-12)
+    for p in pos[:10]:
+        assert np.array_equal(fast.visible(p), ref.visible(p))
+
+
+def test_bad_range_and_named_kernel_inputs():
+    with pytest.raises(ValueError, match="range_m"):
+        UVConfig(range_m=0.0)
+    with pytest.raises(ValueError, match="range_m"):
+        UVConfig(range_m="far")
+    m = DoseModel(builtin_maps()["paper20"], UVConfig(range_m=7.0))
+    assert m._params.range_m == 7.0 and m._params.uv_on is True
+    assert int(dis.KernelStatus.DONE) == -1 and int(dis.KernelStatus.NOT_FINITE) == -2

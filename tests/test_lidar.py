@@ -140,3 +140,53 @@ def test_noise_is_seeded_and_clipped():
 def test_config_validation(kw):
     with pytest.raises(ValueError):
         LidarConfig(**kw)
+
+
+# ------------------------------------------------------------------ spatial culling (large maps)
+def _big_map():
+    from disinfect_env.maps import random_blocks, rooms
+
+    return [random_blocks(128, 128, density=0.25, rng=np.random.default_rng(0)),
+            rooms(96, 96, rng=np.random.default_rng(1), room=16, door=3)]
+
+
+@pytest.mark.parametrize("max_range", [3.0, 20.0, 500.0])
+def test_culled_lidar_equals_the_full_scan_bit_for_bit(max_range):
+    for grid in _big_map():
+        lid = Lidar(LidarConfig(n_rays=48, max_range_m=max_range), grid.boxes)
+        assert lid.index is not None and isinstance(lid.scan_boxes, tuple)
+        rng = np.random.default_rng(3)
+        centres = grid.free_centers()
+        hits = 0
+        for k in range(400):
+            p = centres[rng.integers(len(centres))] + rng.uniform(-0.5, 0.5, 2)
+            if k % 4 == 0:
+                p = np.floor(p) + rng.choice([0.0, 0.5])  # rays along grid lines and corners
+            h = float(rng.choice([0.0, math.pi / 2, math.pi / 4, rng.uniform(-4, 4)]))
+            full = cast_rays(p, h, lid.offsets, lid.boxes, lid.max_range)
+            assert np.array_equal(lid.ranges(p, h), full)
+            out = lid.scan(p, h)
+            assert np.array_equal(out, (full / lid.max_range).astype(np.float32))
+            hits += int((full < lid.max_range).sum())
+        assert hits > 1000
+
+
+def test_culled_lidar_matches_pymunk_on_a_large_map():
+    grid = _big_map()[0]
+    w = world_for(grid)
+    lid = Lidar(LidarConfig(n_rays=32, max_range_m=10.0), grid.boxes)
+    assert lid.index is not None
+    rng = np.random.default_rng(4)
+    centres = grid.free_centers()
+    worst = 0.0
+    for _ in range(150):
+        p = centres[rng.integers(len(centres))] + rng.uniform(-0.5, 0.5, 2)
+        h = rng.uniform(-math.pi, math.pi)
+        ref = pymunk_ranges(w.space, p, h, lid.offsets, lid.max_range, w.obstacle_query_filter)
+        worst = max(worst, float(np.abs(lid.ranges(p, h) - ref).max()))
+    assert worst <= 1e-5
+
+
+def test_small_maps_keep_the_plain_scan():
+    lid = Lidar(LidarConfig(), builtin_maps()["paper20"].boxes)
+    assert lid.index is None and lid.scan_boxes is lid.boxes
