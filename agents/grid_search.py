@@ -43,8 +43,18 @@ Planners
     either through the open interior of a shared edge (the two cells are 4-adjacent and free)
     or through a corner point, which lies in all four closed squares around it, so all four
     are free and 4-connected. Hence a collision-free segment never joins two components; a
-    larger clearance only removes free space. No other pruning is done: the dense Dijkstra
-    costs O(K^2) for K nodes, well under the cost of the visibility matrix itself.
+    larger clearance only removes free space. The search itself (:func:`optimal_path`) is an
+    A* over that graph restricted to a band of nodes that can lie on an optimal path, with
+    edges tested lazily (no K x K matrix; the exactness argument is in its docstring). The
+    first version's dense Dijkstra over the all-pairs matrix is kept as
+    :func:`optimal_path_all_pairs`, the reference the tests compare with on small maps.
+
+Speed
+-----
+Dijkstra and A* run in one numba kernel over CSR arrays (:func:`csr_search`, a binary heap
+with the (f, g, node) order of the first version's heapq, so the same paths); segment tests
+go through a bucket index over the boxes (:func:`box_index`, same verdicts as the full scan).
+:func:`dense_dijkstra` is the dense-matrix kernel shared with other modules.
 
 Line of sight between centres (:class:`VisibilityCache`)
 --------------------------------------------------------
@@ -53,7 +63,7 @@ The all-pairs line-of-sight matrix between free cell centres is computed once pe
 segment's bounding box exceeds ``clearance + 1e-9`` cannot be within ``clearance`` of the
 segment) and kept in a small LRU cache. The key is the occupancy alone (shape + bytes) and the
 clearance, not ``GridMap.content_hash()``, because the matrix does not depend on start, goal or
-cell size; new queries on the same map reuse it. ``optimal`` and ``csa`` share it.
+cell size; new queries on the same map reuse it. ``csa`` and the reference optimum use it.
 """
 
 from __future__ import annotations

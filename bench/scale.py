@@ -1,0 +1,260 @@
+"""Scale benchmark: every planner and the env on generated maps of 64 to 512 cells a side.
+
+For each map (``blocks``: ``random_blocks(n, n, density=0.25, max_block=max(4, n // 16))``,
+``rooms``: ``rooms(n, n, room=max(10, n // 6), door=max(2, n // 40))``, seed 0, the
+generator's own far-apart start/goal pair, clearance 0):
+
+* every registered planner (``agents.planner_names()``) with its default parameters, seed 0,
+  each in a forked child process (the parent has loaded the compiled kernels, so the child
+  pays no compilation) with a wall-clock cap: time of ``plan()`` as the planner reports it,
+  the child's peak resident memory (``ru_maxrss``) minus its resident memory when it starts
+  (the memory the planner adds to a warmed-up process), and the
+  outcome (ok / NoPathError / timeout / error). A planner that hit the cap on a map kind is
+  not run on the larger maps of that kind (``skip``);
+* the reference for grid search: scipy ``csgraph.dijkstra`` from the start cell on the same
+  8-connected graph (no corner cutting), graph build from the occupancy included, against
+  the ``dijkstra`` and ``astar`` planners (graph build with segment tests, search and path
+  extraction included); the ratio is printed and the lengths are checked to agree;
+* the env (``DisinfectNav-v0``, default config, no render): the first reset on the map
+  (inflation, distance field, lidar index, dose geometry) and steps/s of random actions
+  (resets included), with the exact dose model (``uv.range_m`` = inf, the default) and with
+  the documented 10 m cut-off; paper20 (default config) is the reference row.
+
+Run: ``python bench/scale.py`` (about 10 min on 2 shared cores; ``--quick``: 64 and 128
+only, shorter caps; ``--sizes 64 256``; ``--cap 30``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import pickle
+import resource
+import select
+import signal
+import time
+
+import gymnasium as gym
+import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra as cs_dijkstra
+
+import disinfect_env  # noqa: F401  (registers the env ids)
+from agents import NoPathError, make_planner, planner_names
+from disinfect_env.maps import GridMap, random_blocks, rooms
+
+SQRT2 = math.sqrt(2.0)
+
+
+def make_map(kind: str, n: int) -> GridMap:
+    rng = np.random.default_rng(0)
+    if kind == "blocks":
+        return random_blocks(n, n, density=0.25, rng=rng, max_block=max(4, n // 16))
+    return rooms(n, n, rng=rng, room=max(10, n // 6), door=max(2, n // 40))
+
+
+def rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def current_rss_mb() -> float:
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+
+
+def run_capped(fn, cap: float) -> dict:
+    """fn() in a forked child with a wall-clock cap; its dict result plus peak RSS."""
+    r, w = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # child
+        os.close(r)
+        base = current_rss_mb()
+        try:
+            out = fn()
+        except NoPathError as e:
+            out = {"status": "NoPath", "note": str(e)[:60]}
+        except Exception as e:  # noqa: BLE001 - reported, not hidden
+            out = {"status": "error", "note": f"{type(e).__name__}: {str(e)[:50]}"}
+        out["peak_mb"] = rss_mb() - base
+        with os.fdopen(w, "wb") as f:
+            pickle.dump(out, f)
+        os._exit(0)
+    os.close(w)
+    t0 = time.perf_counter()
+    chunks = []
+    while True:
+        left = cap - (time.perf_counter() - t0)
+        ready, _, _ = select.select([r], [], [], max(left, 0.0))
+        if not ready:
+            os.kill(pid, signal.SIGKILL)
+            os.waitpid(pid, 0)
+            os.close(r)
+            return {"status": "timeout", "time_s": cap, "peak_mb": math.nan}
+        data = os.read(r, 1 << 16)
+        if not data:
+            break
+        chunks.append(data)
+    os.close(r)
+    os.waitpid(pid, 0)
+    return pickle.loads(b"".join(chunks))
+
+
+def plan_job(name: str, grid: GridMap):
+    def fn():
+        res = make_planner(name, seed=0).plan(grid)
+        return {"status": "ok", "time_s": res.plan_time_s, "length": res.length}
+
+    return fn
+
+
+def scipy_grid_dijkstra(grid: GridMap) -> tuple[float, float]:
+    """(seconds, start->goal length) of csgraph.dijkstra on the 8-connected free-cell graph
+    without corner cutting, build from the occupancy included (clearance 0: every such move
+    is collision-free, so this is the planners' graph)."""
+    t0 = time.perf_counter()
+    free = grid.occupancy == 0
+    h, w = grid.shape
+    idx = np.full(grid.shape, -1, dtype=np.int64)
+    rc = np.argwhere(free)
+    idx[rc[:, 0], rc[:, 1]] = np.arange(len(rc))
+    us, vs, ws = [], [], []
+    for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
+        r2, c2 = rc[:, 0] + dr, rc[:, 1] + dc
+        ok = (r2 >= 0) & (r2 < h) & (c2 >= 0) & (c2 < w)
+        ok[ok] &= free[r2[ok], c2[ok]]
+        if dr and dc:
+            ok[ok] &= free[r2[ok], rc[ok, 1]] & free[rc[ok, 0], c2[ok]]
+        us.append(idx[rc[ok, 0], rc[ok, 1]])
+        vs.append(idx[r2[ok], c2[ok]])
+        ws.append(np.full(int(ok.sum()), SQRT2 if dr and dc else 1.0))
+    u, v, wt = np.concatenate(us), np.concatenate(vs), np.concatenate(ws)
+    g = csr_matrix((wt, (u, v)), shape=(len(rc), len(rc)))
+    s = idx[grid.cell_of(grid.start)]
+    t = idx[grid.cell_of(grid.goal)]
+    dist = cs_dijkstra(g, directed=False, indices=int(s))
+    return time.perf_counter() - t0, float(dist[t])
+
+
+def best_of(fn, repeats: int = 3) -> tuple[float, object]:
+    best, out = math.inf, None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t0)
+    return best, out
+
+
+def env_job(grid: GridMap | str, uv: dict | None, seconds: float):
+    def fn():
+        kw = {} if uv is None else {"uv": uv}
+        env = gym.make("DisinfectNav-v0", **kw).unwrapped
+        env.reset(seed=0)  # paper20 (already warm in the parent)
+        t0 = time.perf_counter()
+        if isinstance(grid, GridMap):
+            env.reset(seed=0, options={"map": grid})
+        else:
+            env.reset(seed=0)
+        t_reset = time.perf_counter() - t0
+        rng = np.random.default_rng(0)
+        acts = rng.uniform(-1.0, 1.0, (4096, 2)).astype(np.float32)
+        for a in acts[:200]:  # warm-up: first visits of cells build dose lists
+            _, _, te, tr, _ = env.step(a)
+            if te or tr:
+                env.reset()
+        n = 0
+        t0 = time.perf_counter()
+        while time.perf_counter() - t0 < seconds:
+            _, _, te, tr, _ = env.step(acts[n % len(acts)])
+            n += 1
+            if te or tr:
+                env.reset()
+        return {"status": "ok", "time_s": t_reset, "steps_s": n / (time.perf_counter() - t0)}
+
+    return fn
+
+
+def warm_up() -> None:
+    g = make_map("blocks", 64)  # more than 64 boxes: the culled lidar path compiles too
+    for name in planner_names():
+        try:
+            make_planner(name, seed=0).plan(g)
+        except Exception:  # noqa: BLE001 - warm-up only
+            pass
+    env = gym.make("DisinfectNav-v0").unwrapped
+    env.reset(seed=0)
+    for _ in range(50):
+        env.step(np.zeros(2, dtype=np.float32))
+    env.reset(seed=0, options={"map": g})
+    for _ in range(20):
+        env.step(np.zeros(2, dtype=np.float32))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--sizes", type=int, nargs="*", default=None)
+    ap.add_argument("--cap", type=float, default=None, help="per-planner cap, s")
+    args = ap.parse_args()
+    sizes = args.sizes or ([64, 128] if args.quick else [64, 128, 256, 512])
+    cap = args.cap or (8.0 if args.quick else 15.0)
+    env_seconds = 1.0 if args.quick else 2.0
+    t_all = time.perf_counter()
+    warm_up()
+    names = planner_names()
+    print(f"warmed-up process: {current_rss_mb():.0f} MB resident")
+    print(f"planners: {', '.join(names)}; cap {cap:g} s per run; clearance 0; seed 0\n")
+    timed_out: dict[str, set] = {"blocks": set(), "rooms": set()}
+    print(f"{'map':<12}{'free':>7}  {'planner':<11}{'status':<9}{'time_s':>9}{'peak_MB':>9}"
+          f"{'length':>10}")
+    ref_rows = []
+    env_rows = []
+    for n in sizes:
+        for kind in ("blocks", "rooms"):
+            grid = make_map(kind, n)
+            label = f"{kind}{n}"
+            free = int((grid.occupancy == 0).sum())
+            for name in names:
+                if name in timed_out[kind]:
+                    print(f"{label:<12}{free:>7}  {name:<11}{'skip':<9}{'':>9}{'':>9}{'':>10}")
+                    continue
+                out = run_capped(plan_job(name, grid), cap)
+                if out["status"] == "timeout":
+                    timed_out[kind].add(name)
+                ln = out.get("length", math.nan)
+                print(f"{label:<12}{free:>7}  {name:<11}{out['status']:<9}"
+                      f"{out.get('time_s', math.nan):>9.3f}{out.get('peak_mb', math.nan):>9.1f}"
+                      f"{ln:>10.2f}" + (f"  {out['note']}" if "note" in out else ""))
+            t_sp, len_sp = best_of(lambda g=grid: scipy_grid_dijkstra(g))
+            len_sp = len_sp[1]
+            t_d, rd = best_of(lambda g=grid: make_planner("dijkstra").plan(g))
+            t_a, ra = best_of(lambda g=grid: make_planner("astar").plan(g))
+            link = math.hypot(0.0, 0.0)  # start and goal are cell centres here
+            ref_rows.append((label, t_sp, t_d, t_a, len_sp + link, rd.info["graph_length"],
+                             ra.info["graph_length"]))
+            env_rows.append((label, run_capped(env_job(grid, None, env_seconds), 60.0),
+                             run_capped(env_job(grid, {"range_m": 10.0}, env_seconds), 60.0)))
+    print("\ngrid search against scipy csgraph.dijkstra (same graph, build included, best of 3)")
+    print(f"{'map':<12}{'scipy_s':>9}{'dijkstra_s':>11}{'ratio':>7}{'astar_s':>9}{'ratio':>7}"
+          f"  lengths agree")
+    for label, t_sp, t_d, t_a, l_sp, l_d, l_a in ref_rows:
+        agree = abs(l_sp - l_d) < 1e-9 * max(1.0, l_sp) and abs(l_sp - l_a) < 1e-9 * max(1, l_sp)
+        print(f"{label:<12}{t_sp:>9.4f}{t_d:>11.4f}{t_d / t_sp:>7.2f}{t_a:>9.4f}{t_a / t_sp:>7.2f}"
+              f"  {agree}")
+    ref = run_capped(env_job("paper20", None, env_seconds), 60.0)
+    print("\nenv DisinfectNav-v0: first reset on the map and steps/s (random actions)")
+    print(f"{'map':<12}{'reset_s':>9}{'steps/s':>10}{'vs paper20':>11}"
+          f"{'reset_s(10m)':>13}{'steps/s(10m)':>13}{'vs paper20':>11}")
+    print(f"{'paper20':<12}{ref['time_s']:>9.3f}{ref['steps_s']:>10.0f}{1.0:>11.2f}")
+    for label, exact, cut in env_rows:
+        def col(o):
+            if o.get("status") != "ok":
+                return f"{o.get('status'):>9}{'':>10}{'':>11}"
+            return f"{o['time_s']:>9.3f}{o['steps_s']:>10.0f}{o['steps_s'] / ref['steps_s']:>11.2f}"
+        c2 = col(cut)
+        print(f"{label:<12}{col(exact)}{c2[:9]:>13}{c2[9:19]:>13}{c2[19:]:>11}")
+    print(f"\ntotal {time.perf_counter() - t_all:.0f} s")
+
+
+if __name__ == "__main__":
+    main()
