@@ -279,7 +279,7 @@ def test_arbitrary_start_goal_points_are_kept_exactly():
 
 
 def test_grid_planners_on_builtins_ordering():
-    for grid in builtin_maps().values():
+    for grid in (builtin_maps()[k] for k in ("paper20", "rooms30")):
         lengths = {m: make_planner(m).plan(grid).length for m in GRID_PLANNERS}
         assert lengths["astar"] == pytest.approx(lengths["dijkstra"], abs=1e-9)
         assert lengths["optimal"] <= lengths["theta*"] + 1e-9

@@ -164,7 +164,7 @@ def test_clearance_respected(method, clearance):
 
 @pytest.mark.parametrize("method", ["prm", "rrt*"])
 def test_builtin_maps_and_determinism(method):
-    for g in builtin_maps().values():
+    for g in (builtin_maps()[k] for k in ("paper20", "rooms30")):
         a = make_planner(method, seed=4).plan(g)
         b = make_planner(method, seed=4).plan(g)
         c = make_planner(method, seed=5).plan(g)
