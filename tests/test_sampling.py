@@ -15,6 +15,7 @@ from agents.sampling import (
     shortcut_path,
 )
 from disinfect_env.geometry import (
+    BoxIndex,
     path_is_valid,
     points_distance,
     seg_box_distance_nb,
@@ -48,12 +49,14 @@ def test_kernel_matches_geometry_distances():
                                                                                p1[::10])])
     assert np.allclose(got, want[::10], atol=1e-12)
     for clearance in (0.0, 0.25, 0.5):
-        ok = _segs_clear(p0, p1, boxes, clearance + MARGIN)
+        idx = BoxIndex(boxes, margin=clearance + MARGIN + 1e-6).arrays  # as the planners do
+        ok = _segs_clear(p0, p1, idx, clearance + MARGIN)
         exact = want > clearance
         assert not np.any(ok & ~exact)  # conservative: never accepts a colliding segment
         assert np.array_equal(ok, want > clearance + MARGIN)
     pts = rng.uniform(-0.5, 30.5, (5000, 2))
-    assert np.array_equal(_points_clear(pts, boxes, 0.3 + MARGIN),
+    idx = BoxIndex(boxes, margin=0.3 + MARGIN + 1e-6).arrays
+    assert np.array_equal(_points_clear(pts, idx, 0.3 + MARGIN),
                           points_distance(pts, boxes) > 0.3 + MARGIN)
 
 
