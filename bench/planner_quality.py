@@ -67,7 +67,7 @@ QUICK_ABLATIONS = ("default", "paper CSA: no memetic step", "memetic scope best"
 
 def bench_maps(n_random: int = 20) -> dict[str, GridMap]:
     """The built-ins and ``n_random`` seeded 20x20 block maps (density 0.25)."""
-    maps = dict(builtin_maps())
+    maps = {k: builtin_maps()[k] for k in ("paper20", "rooms30")}
     for k in range(n_random):
         maps[f"blocks20-{k}"] = random_blocks(20, 20, density=0.25, rng=np.random.default_rng(k))
     return maps

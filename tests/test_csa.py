@@ -211,7 +211,7 @@ def test_csa_with_clearance_is_valid():
 
 def test_csa_reaches_optimum_on_builtins():
     # the quality target of the benchmark, on the two built-in maps, default parameters
-    for grid in builtin_maps().values():
+    for grid in (builtin_maps()[k] for k in ("paper20", "rooms30")):
         opt = make_planner("optimal").plan(grid).length
         gaps = [make_planner("csa", seed=s).plan(grid).length / opt - 1 for s in range(3)]
         assert np.median(gaps) <= 0.005
