@@ -135,6 +135,8 @@ class BasePlanner:
 # name -> module defining it (imported on first use, so `import agents` stays light)
 _MODULES: dict[str, str] = {
     "csa": "agents.csa",
+    "csa-memetic": "agents.csa",
+    "pso-dls": "agents.pso",
     "pso": "agents.pso",
     "nli-pso": "agents.pso",
     "sa-pso": "agents.pso",

@@ -71,7 +71,9 @@ the final best; 0 on success).
 
 from __future__ import annotations
 
+import inspect
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -81,7 +83,8 @@ from agents.base import BasePlanner, NoPathError, register
 from disinfect_env.geometry import points_distance, segment_distances
 from disinfect_env.maps import GridMap, Point
 
-__all__ = ["PSOPlanner", "NLIPSOPlanner", "SAPSOPlanner"]
+__all__ = ["AnnealedRoulette", "ConstantInertia", "GlobalBest", "NLIPSOPlanner",
+           "NonlinearInertia", "PSODLSPlanner", "PSOPlanner", "SAPSOPlanner", "SwarmPlanner"]
 
 _DENSE_CACHE_MAX = 3000  # nodes; above this the segment cache is a dict
 
@@ -239,56 +242,176 @@ class _Problem:
         return length + penalty * c.sum(axis=1), (c > 0).sum(axis=1)
 
 
-class _SwarmPlanner(BasePlanner):
-    """Shared PSO machinery; subclasses define the inertia schedule and social attractor."""
+# =========================================================================== strategies
+@dataclass(frozen=True)
+class ConstantInertia:
+    """w(t) = w (basic PSO, SA-PSO)."""
+
+    w: float = 0.729
+
+    def __post_init__(self) -> None:
+        _check_float("w", self.w, 0.0, 1.0, hi_open=True)
+
+    def __call__(self, t: int, iterations: int) -> float:
+        return self.w
+
+
+@dataclass(frozen=True)
+class NonlinearInertia:
+    """w(t) = w_min + (w_max - w_min) (1 - t / T)^exponent (Chatterjee & Siarry 2006)."""
+
+    w_max: float = 0.9
+    w_min: float = 0.4
+    exponent: float = 1.2
+
+    def __post_init__(self) -> None:
+        _check_float("w_max", self.w_max, 0.0, 1.0, hi_open=True)
+        _check_float("w_min", self.w_min, 0.0, self.w_max)
+        _check_float("exponent", self.exponent, 0.0, lo_open=True)
+
+    def __call__(self, t: int, iterations: int) -> float:
+        return self.w_min + (self.w_max - self.w_min) * (1.0 - t / iterations) ** self.exponent
+
+
+class GlobalBest:
+    """The social attractor is the global best (basic PSO)."""
+
+    def start(self, f_g0: float) -> GlobalBest:
+        """A per-run chooser (stateless here)."""
+        return self
+
+    def __call__(self, pbest: np.ndarray, pf: np.ndarray, gbest: np.ndarray, gf: float,
+                 rng: np.random.Generator) -> np.ndarray:
+        return gbest
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, GlobalBest)
+
+    def __hash__(self) -> int:
+        return hash(GlobalBest)
+
+    def __repr__(self) -> str:
+        return "GlobalBest()"
+
+
+@dataclass(frozen=True)
+class AnnealedRoulette:
+    """SA-PSO's attractor: one personal best drawn per iteration by roulette with Boltzmann
+    weights exp(-(f(p_j) - f(g)) / T_t), T_0 = t0 or f(g_0) / ln 5, T_{t+1} = cooling T_t."""
+
+    t0: float | None = None
+    cooling: float = 0.95
+
+    def __post_init__(self) -> None:
+        if self.t0 is not None:
+            _check_float("t0", self.t0, 0.0, lo_open=True)
+        _check_float("cooling", self.cooling, 0.0, 1.0, lo_open=True, hi_open=True)
+
+    def start(self, f_g0: float) -> _Annealing:
+        temp = self.t0 if self.t0 is not None else max(f_g0, 1e-12) / math.log(5.0)
+        return _Annealing(temp, self.cooling)
+
+
+class _Annealing:
+    """The running state of :class:`AnnealedRoulette` (one per swarm run)."""
+
+    def __init__(self, temp: float, cooling: float) -> None:
+        self.temp = temp
+        self.cooling = cooling
+
+    def __call__(self, pbest: np.ndarray, pf: np.ndarray, gbest: np.ndarray, gf: float,
+                 rng: np.random.Generator) -> np.ndarray:
+        with np.errstate(over="ignore", under="ignore", invalid="ignore"):
+            weight = np.exp(-(pf - gf) / self.temp)  # in (0, 1], 1 at the global best
+        weight = np.nan_to_num(weight, nan=0.0)  # inf - inf (no feasible particle yet)
+        cum = np.cumsum(weight)
+        if not cum[-1] > 0:
+            j = 0
+        else:
+            j = int(np.searchsorted(cum, rng.random() * cum[-1], side="right"))
+        self.temp *= self.cooling
+        return pbest[min(j, len(pbest) - 1)]
+
+
+# =========================================================================== encodings
+class _DLSProblem:
+    """pso-dls: CSA's encoding (D waypoints snapped to free centres of the start's component)
+    and CSA's Dijkstra local-search fitness (agents.csa), inf when no path uses them."""
+
+    def __init__(self, grid: GridMap, start: Point, goal: Point, clearance: float) -> None:
+        from agents.csa import _Problem as CSAProblem
+
+        self.inner = CSAProblem(grid, start, goal, clearance)
+        self.W, self.H = grid.width, grid.height
+
+    def evaluate(self, x: np.ndarray, penalty: float) -> tuple[np.ndarray, np.ndarray]:
+        idx = self.inner.snap(x.reshape(len(x), -1, 2))
+        f = self.inner.evaluate(idx)
+        return f, (~np.isfinite(f)).astype(np.int64)
+
+
+# =========================================================================== the swarm
+_COMMON: dict[str, Any] = {
+    "n_particles": 50, "n_waypoints": 4, "iterations": 200, "c1": 1.49445, "c2": 1.49445,
+    "v_max_frac": 0.2, "penalty": None, "restarts": 3, "growth": 1.5, "init_line_frac": 0.2,
+    "init_sigma": 0.05, "max_evaluations": None,
+}
+_ENCODINGS = ("penalty", "dls")
+
+
+class SwarmPlanner(BasePlanner):
+    """One particle swarm; the variants differ by their ``inertia`` schedule (a callable
+    ``(t, T) -> w``), their social ``attractor`` (an object with ``start(f_g0)`` returning a
+    per-run chooser ``(pbest, pf, gbest, gf, rng) -> attractor``) and their ``encoding``
+    ("penalty": the module docstring's penalty fitness; "dls": CSA's encoding and Dijkstra
+    local search). The registered planners build these from their own keyword parameters.
+
+    ``max_evaluations`` (None: no cap) caps the fitness evaluations (particles scored): a
+    run needs N for its initial swarm and N per iteration, so a run does
+    ``min(iterations, (left - N) // N)`` iterations, and a restart happens only if at least
+    N evaluations are left; hence ``info["evaluations"] <= max_evaluations``. The final
+    re-scoring of the best particle (to count its collisions) is not counted: its fitness is
+    already known.
+    """
 
     grid_based = True
 
-    def _init_common(
-        self,
-        n_particles: int,
-        n_waypoints: int,
-        iterations: int,
-        c1: float,
-        c2: float,
-        v_max_frac: float,
-        penalty: float | None,
-        restarts: int,
-        growth: float,
-        init_line_frac: float,
-        init_sigma: float,
-    ) -> None:
-        self.n_particles = _check_int("n_particles", n_particles, 2)
-        self.n_waypoints = _check_int("n_waypoints", n_waypoints, 1)
-        self.iterations = _check_int("iterations", iterations, 1)
-        self.c1 = _check_float("c1", c1, 0.0)
-        self.c2 = _check_float("c2", c2, 0.0)
-        self.v_max_frac = _check_float("v_max_frac", v_max_frac, 0.0, 1.0, lo_open=True)
-        self.penalty = None if penalty is None else _check_float(
-            "penalty", penalty, 0.0, lo_open=True
-        )
-        self.restarts = _check_int("restarts", restarts, 0)
-        self.growth = _check_float("growth", growth, 1.0)
-        self.init_line_frac = _check_float("init_line_frac", init_line_frac, 0.0, 1.0)
-        self.init_sigma = _check_float("init_sigma", init_sigma, 0.0)
+    def __init__(self, *, seed: int | None = None, clearance: float = 0.0,
+                 inertia: Any = None, attractor: Any = None, encoding: str = "penalty",
+                 **common: Any) -> None:
+        super().__init__(seed=seed, clearance=clearance)
+        unknown = set(common) - set(_COMMON)
+        if unknown:
+            raise TypeError(f"unknown swarm parameter(s) {sorted(unknown)}")
+        p = {**_COMMON, **common}
+        self.n_particles = _check_int("n_particles", p["n_particles"], 2)
+        self.n_waypoints = _check_int("n_waypoints", p["n_waypoints"], 1)
+        self.iterations = _check_int("iterations", p["iterations"], 1)
+        self.c1 = _check_float("c1", p["c1"], 0.0)
+        self.c2 = _check_float("c2", p["c2"], 0.0)
+        self.v_max_frac = _check_float("v_max_frac", p["v_max_frac"], 0.0, 1.0, lo_open=True)
+        self.penalty = None if p["penalty"] is None else _check_float(
+            "penalty", p["penalty"], 0.0, lo_open=True)
+        self.restarts = _check_int("restarts", p["restarts"], 0)
+        self.growth = _check_float("growth", p["growth"], 1.0)
+        self.init_line_frac = _check_float("init_line_frac", p["init_line_frac"], 0.0, 1.0)
+        self.init_sigma = _check_float("init_sigma", p["init_sigma"], 0.0)
+        self.max_evaluations = None if p["max_evaluations"] is None else _check_int(
+            "max_evaluations", p["max_evaluations"], self.n_particles)
+        if encoding not in _ENCODINGS:
+            raise ValueError(f"encoding must be one of {_ENCODINGS}, got {encoding!r}")
+        self.encoding = encoding
+        self.inertia = ConstantInertia() if inertia is None else inertia
+        self.attractor = GlobalBest() if attractor is None else attractor
 
-    # hooks --------------------------------------------------------------------------
-    def _inertia(self, t: int) -> float:
-        raise NotImplementedError
-
-    def _attractor(
-        self, pbest: np.ndarray, pf: np.ndarray, gbest: np.ndarray, gf: float,
-        rng: np.random.Generator,
-    ) -> np.ndarray:
-        """The social attractor of this iteration (the global best for plain PSO)."""
-        return gbest
-
-    def _reset_schedule(self, f_g0: float) -> None:
-        """Called once per run after the initial swarm is evaluated."""
-
-    def _initial(self, prob: _Problem, start: Point, goal: Point, N: int, D: int,
+    # ---------------------------------------------------------------------------------
+    def _initial(self, prob: Any, start: Point, goal: Point, N: int, D: int,
                  rng: np.random.Generator) -> np.ndarray:
-        """(N, 2 D) initial positions (see the module docstring)."""
+        """(N, 2 D) initial positions (see the module docstring; "dls": random free centres
+        of the start's component, as CSA's random nests)."""
+        if self.encoding == "dls":
+            comp = prob.inner.comp_idx
+            return prob.inner.coords(comp[rng.integers(len(comp), size=(N, D))]).reshape(N, 2 * D)
         size = np.array([prob.W, prob.H], dtype=float)
         s = np.asarray(start, float)
         axis = np.asarray(goal, float) - s
@@ -302,12 +425,11 @@ class _SwarmPlanner(BasePlanner):
         order = np.argsort((x - s) @ axis, axis=1, kind="stable")
         return np.take_along_axis(x, order[..., None], axis=1).reshape(N, 2 * D)
 
-    # core ---------------------------------------------------------------------------
     def _run(
-        self, prob: _Problem, start: Point, goal: Point, D: int, penalty: float,
-        rng: np.random.Generator,
+        self, prob: Any, start: Point, goal: Point, D: int, penalty: float,
+        rng: np.random.Generator, iterations: int,
     ) -> tuple[np.ndarray, float, int, list[float], int]:
-        N, T = self.n_particles, self.iterations
+        N, T = self.n_particles, iterations
         span = np.tile([float(prob.W), float(prob.H)], D)
         v_max = self.v_max_frac * span
         x = self._initial(prob, start, goal, N, D, rng)
@@ -317,11 +439,11 @@ class _SwarmPlanner(BasePlanner):
         pbest, pf = x.copy(), f.copy()
         g = int(np.argmin(f))
         gbest, gf = x[g].copy(), float(f[g])
-        self._reset_schedule(gf)
+        choose = self.attractor.start(gf)
         curve = [gf]
         for t in range(T):
-            w = self._inertia(t)
-            social = self._attractor(pbest, pf, gbest, gf, rng)
+            w = self.inertia(t, self.iterations)
+            social = choose(pbest, pf, gbest, gf, rng)
             r1 = rng.random((N, 2 * D))
             r2 = rng.random((N, 2 * D))
             v = w * v + self.c1 * r1 * (pbest - x) + self.c2 * r2 * (social - x)
@@ -348,35 +470,52 @@ class _SwarmPlanner(BasePlanner):
     ) -> tuple[np.ndarray, dict[str, Any]]:
         if start == goal:
             return np.array([start, goal], dtype=float), {
-                "convergence": [], "n_evals": 0, "runs": 0, "n_waypoints": 0,
-                "best_fitness": 0.0, "collisions": 0,
+                "convergence": [], "evaluations": 0, "n_evals": 0, "runs": 0,
+                "n_waypoints": 0, "best_fitness": 0.0, "collisions": 0,
             }
         if self.clearance < 0.5 and not grid.is_reachable(start, goal):
             raise NoPathError(f"{self.name}: the goal is not reachable from the start")
-        prob = _Problem(grid, start, goal, self.clearance)
+        if self.encoding == "dls":
+            prob: Any = _DLSProblem(grid, start, goal, self.clearance)
+            D = _dls_waypoints(self.n_waypoints, len(prob.inner.comp_idx))
+        else:
+            prob = _Problem(grid, start, goal, self.clearance)
+            D = self.n_waypoints
         penalty = float(grid.width + grid.height) if self.penalty is None else self.penalty
-        D = self.n_waypoints
+        budget = math.inf if self.max_evaluations is None else self.max_evaluations
+        N = self.n_particles
         n_evals = 0
-        for run in range(self.restarts + 1):
-            gbest, gf, hits, curve, ne = self._run(prob, start, goal, D, penalty, rng)
+        run = 0
+        for run in range(self.restarts + 1):  # noqa: B007 - `run` is reported in info
+            left = budget - n_evals
+            iters = int(min(self.iterations, (left - N) // N))
+            gbest, gf, hits, curve, ne = self._run(prob, start, goal, D, penalty, rng, iters)
             n_evals += ne
-            if hits == 0:
+            if hits == 0 or budget - n_evals < N:
                 break
             if run < self.restarts:
                 D = math.ceil(self.growth * D)
         info = {
             "convergence": curve,
-            "n_evals": n_evals,
+            "evaluations": int(n_evals),
+            "n_evals": int(n_evals),
             "runs": run + 1,
             "n_waypoints": D,
             "best_fitness": gf,
             "collisions": hits,
+            "encoding": self.encoding,
         }
         if hits:
+            what = ("no particle's waypoints admit a path" if self.encoding == "dls" else
+                    f"best path still has {hits} colliding segment(s)")
             raise NoPathError(
-                f"{self.name}: best path still has {hits} colliding segment(s) after "
-                f"{run + 1} run(s) (PSO found no collision-free path)"
+                f"{self.name}: {what} after {run + 1} run(s), {n_evals} evaluations "
+                f"(PSO found no collision-free path)"
             )
+        if self.encoding == "dls":
+            idx = prob.inner.snap(gbest.reshape(-1, 2))
+            _, pts = prob.inner.path_points(idx)
+            return pts, info
         seq = prob.sequences(gbest[None, :])[0]
         pts = prob.nodes[seq]
         keep = np.ones(len(pts), dtype=bool)
@@ -387,117 +526,65 @@ class _SwarmPlanner(BasePlanner):
         return pts, info
 
 
-@register("pso")
-class PSOPlanner(_SwarmPlanner):
-    """Basic PSO with constant inertia (Clerc-Kennedy constriction-equivalent constants)."""
+def _dls_waypoints(n_waypoints: int, free_cells: int) -> int:
+    """pso-dls uses CSA's waypoint rule (agents.csa.CSAConfig.waypoints_for, growth 0.5)."""
+    from agents.csa import CSAConfig
 
-    def __init__(
-        self,
-        *,
-        seed: int | None = None,
-        clearance: float = 0.0,
-        n_particles: int = 50,
-        n_waypoints: int = 4,
-        iterations: int = 200,
-        w: float = 0.729,
-        c1: float = 1.49445,
-        c2: float = 1.49445,
-        v_max_frac: float = 0.2,
-        penalty: float | None = None,
-        restarts: int = 3,
-        growth: float = 1.5,
-        init_line_frac: float = 0.2,
-        init_sigma: float = 0.05,
-    ) -> None:
-        super().__init__(seed=seed, clearance=clearance)
-        self._init_common(n_particles, n_waypoints, iterations, c1, c2, v_max_frac, penalty,
-                          restarts, growth, init_line_frac, init_sigma)
-        self.w = _check_float("w", w, 0.0, 1.0, hi_open=True)
-
-    def _inertia(self, t: int) -> float:
-        return self.w
+    return CSAConfig(n_waypoints=n_waypoints).waypoints_for(free_cells)
 
 
-@register("nli-pso")
-class NLIPSOPlanner(_SwarmPlanner):
-    """PSO with a nonlinearly decreasing inertia weight (Chatterjee & Siarry 2006)."""
+# =========================================================================== registered
+def _variant(name: str, cls_name: str, extra: dict[str, Any], build: Any,
+             defaults: dict[str, Any] | None = None, encoding: str = "penalty",
+             doc: str = "") -> type[SwarmPlanner]:
+    """Register a swarm variant: its keyword parameters are the common ones (with this
+    variant's ``defaults``) plus ``extra`` (name -> default), which ``build(**extra)`` turns
+    into the (inertia, attractor) pair."""
+    common = {**_COMMON, **(defaults or {})}
 
-    def __init__(
-        self,
-        *,
-        seed: int | None = None,
-        clearance: float = 0.0,
-        n_particles: int = 50,
-        n_waypoints: int = 4,
-        iterations: int = 200,
-        w_max: float = 0.9,
-        w_min: float = 0.4,
-        exponent: float = 1.2,
-        c1: float = 1.49445,
-        c2: float = 1.49445,
-        v_max_frac: float = 0.2,
-        penalty: float | None = None,
-        restarts: int = 3,
-        growth: float = 1.5,
-        init_line_frac: float = 0.2,
-        init_sigma: float = 0.05,
-    ) -> None:
-        super().__init__(seed=seed, clearance=clearance)
-        self._init_common(n_particles, n_waypoints, iterations, c1, c2, v_max_frac, penalty,
-                          restarts, growth, init_line_frac, init_sigma)
-        self.w_max = _check_float("w_max", w_max, 0.0, 1.0, hi_open=True)
-        self.w_min = _check_float("w_min", w_min, 0.0, self.w_max)
-        self.exponent = _check_float("exponent", exponent, 0.0, lo_open=True)
+    def __init__(self, *, seed: int | None = None, clearance: float = 0.0, **kw: Any) -> None:
+        own = {k: kw.pop(k) for k in list(kw) if k in extra}
+        unknown = set(kw) - set(common)
+        if unknown:
+            raise TypeError(f"{name} got unknown parameter(s) {sorted(unknown)}")
+        own = {**extra, **own}
+        inertia, attractor = build(**own)
+        SwarmPlanner.__init__(self, seed=seed, clearance=clearance, inertia=inertia,
+                              attractor=attractor, encoding=encoding, **{**common, **kw})
+        for k, v in own.items():
+            setattr(self, k, v)
 
-    def _inertia(self, t: int) -> float:
-        return self.w_min + (self.w_max - self.w_min) * (1.0 - t / self.iterations) ** self.exponent
+    kwonly = inspect.Parameter.KEYWORD_ONLY
+    params = [inspect.Parameter("self", inspect.Parameter.POSITIONAL_OR_KEYWORD),
+              inspect.Parameter("seed", kwonly, default=None),
+              inspect.Parameter("clearance", kwonly, default=0.0)]
+    params += [inspect.Parameter(k, kwonly, default=v) for k, v in {**common, **extra}.items()]
+    __init__.__signature__ = inspect.Signature(params)  # type: ignore[attr-defined]
+    cls = type(cls_name, (SwarmPlanner,),
+               {"__init__": __init__, "__doc__": doc, "__module__": __name__})
+    return register(name)(cls)
 
 
-@register("sa-pso")
-class SAPSOPlanner(_SwarmPlanner):
-    """PSO whose social attractor is drawn from the personal bests by annealed roulette."""
-
-    def __init__(
-        self,
-        *,
-        seed: int | None = None,
-        clearance: float = 0.0,
-        n_particles: int = 50,
-        n_waypoints: int = 4,
-        iterations: int = 200,
-        w: float = 0.729,
-        c1: float = 1.49445,
-        c2: float = 1.49445,
-        t0: float | None = None,
-        cooling: float = 0.95,
-        v_max_frac: float = 0.2,
-        penalty: float | None = None,
-        restarts: int = 3,
-        growth: float = 1.5,
-        init_line_frac: float = 0.2,
-        init_sigma: float = 0.05,
-    ) -> None:
-        super().__init__(seed=seed, clearance=clearance)
-        self._init_common(n_particles, n_waypoints, iterations, c1, c2, v_max_frac, penalty,
-                          restarts, growth, init_line_frac, init_sigma)
-        self.w = _check_float("w", w, 0.0, 1.0, hi_open=True)
-        self.t0 = None if t0 is None else _check_float("t0", t0, 0.0, lo_open=True)
-        self.cooling = _check_float("cooling", cooling, 0.0, 1.0, lo_open=True, hi_open=True)
-        self._temp = 1.0
-
-    def _inertia(self, t: int) -> float:
-        return self.w
-
-    def _reset_schedule(self, f_g0: float) -> None:
-        self._temp = self.t0 if self.t0 is not None else max(f_g0, 1e-12) / math.log(5.0)
-
-    def _attractor(
-        self, pbest: np.ndarray, pf: np.ndarray, gbest: np.ndarray, gf: float,
-        rng: np.random.Generator,
-    ) -> np.ndarray:
-        with np.errstate(over="ignore", under="ignore"):
-            weight = np.exp(-(pf - gf) / self._temp)  # in (0, 1], 1 at the global best
-        cum = np.cumsum(weight)
-        j = int(np.searchsorted(cum, rng.random() * cum[-1], side="right"))
-        self._temp *= self.cooling
-        return pbest[min(j, len(pbest) - 1)]
+PSOPlanner = _variant(
+    "pso", "PSOPlanner", {"w": 0.729}, lambda w: (ConstantInertia(w), GlobalBest()),
+    doc="Basic PSO with constant inertia (Clerc-Kennedy constriction-equivalent constants).")
+NLIPSOPlanner = _variant(
+    "nli-pso", "NLIPSOPlanner", {"w_max": 0.9, "w_min": 0.4, "exponent": 1.2},
+    lambda w_max, w_min, exponent: (NonlinearInertia(w_max, w_min, exponent), GlobalBest()),
+    doc="PSO with a nonlinearly decreasing inertia weight (Chatterjee & Siarry 2006).")
+SAPSOPlanner = _variant(
+    "sa-pso", "SAPSOPlanner", {"w": 0.729, "t0": None, "cooling": 0.95},
+    lambda w, t0, cooling: (ConstantInertia(w), AnnealedRoulette(t0, cooling)),
+    doc="PSO whose social attractor is drawn from the personal bests by annealed roulette.")
+PSODLSPlanner = _variant(
+    "pso-dls", "PSODLSPlanner", {"w": 0.729}, lambda w: (ConstantInertia(w), GlobalBest()),
+    defaults={"n_particles": 20, "n_waypoints": 32, "iterations": 150, "restarts": 2},
+    encoding="dls",
+    doc="""Basic PSO over CSA's waypoint encoding with CSA's Dijkstra local-search fitness
+    (the fair control for ``csa``): a particle is D continuous waypoints snapped to free
+    centres of the start's component (D from CSA's rule, agents.csa), its fitness the
+    shortest path through any subset of them (inf if none), so no penalty is needed.
+    Initial particles are random free centres (CSA's random nests); constant inertia 0.729,
+    c1 = c2 = 1.49445. A run whose best has no path restarts with ``growth`` times the
+    waypoints (``restarts`` times). Defaults: 20 particles x 150 iterations, about the
+    evaluations of ``csa``'s default (3000); n_waypoints = 32 as csa (bench/tune_csa.py).""")
