@@ -141,7 +141,7 @@ _ABANDON = ("replace", "greedy")
 _SCOPES = ("best", "all")
 _TILE = 4.0  # tile side of the box index, in cells
 _BRUTE_MAX = 96  # with at most this many boxes a segment is tested against all of them
-_CACHE_MAX = 1 << 22  # slots of the line-of-sight hash table (per query)
+_CACHE_MAX = 1 << 23  # slots of the line-of-sight hash table (per query)
 _DENSE_MAX = 8192  # up to this many free centres the line-of-sight cache is two K x K bit planes
 _REF_CELLS = 400  # free cells at which D = n_waypoints (a 20x20 map)
 _TUNE_BUDGET = 3000  # evaluations per plan in bench/tune_csa.py
@@ -201,6 +201,7 @@ class Scene(NamedTuple):
     row: np.ndarray  # (K,) int64 cell row of each centre
     col: np.ndarray  # (K,) int64 cell column
     cell_index: np.ndarray  # (H, W) int64 global index of each free cell, -1 for obstacles
+    occ: np.ndarray  # (H, W) int8 occupancy (1 = obstacle)
     comp: np.ndarray  # (K,) int64 4-connected component label
     scomp: int  # the start's component label
     boxes: np.ndarray  # (B, 4) obstacle boxes [x0, y0, x1, y1] (border walls included)
@@ -241,22 +242,57 @@ def _tile_of(v, tile, n):  # pragma: no cover - numba
 @njit(cache=True)
 def _seg_free(ax, ay, bx, by, sc):  # pragma: no cover - numba
     """seg_free_nb(a, b, boxes, clearance), over the boxes of the tiles the segment crosses
+    when there are more than _BRUTE_MAX boxes (see _seg_free_k)."""
+    return _seg_free_k(ax, ay, bx, by, sc.boxes, sc.clearance, sc.occ, sc.tile, sc.ntx,
+                       sc.nty, sc.tile_ptr, sc.tile_box, sc.stamp, sc.counter)
+
+
+@njit(cache=True)
+def _quick_blocked(ax, ay, bx, by, occ):  # pragma: no cover - numba
+    """True if a sample point of segment a-b (every half cell, from a) lies strictly inside
+    an obstacle cell by a margin far above rounding: the segment then has distance 0 to an
+    obstacle, so the exact test would say blocked too. False means "not decided"."""
+    dx = bx - ax
+    dy = by - ay
+    steps = int(math.ceil(2.0 * math.sqrt(dx * dx + dy * dy)))
+    if steps < 2:
+        return False
+    h, w = occ.shape
+    sx = dx / steps
+    sy = dy / steps
+    for q in range(1, steps):
+        x = ax + q * sx
+        y = ay + q * sy
+        c = int(math.floor(x))
+        r = int(math.floor(y))
+        if 0 <= r < h and 0 <= c < w and occ[r, c] == 1:
+            fx = x - c
+            fy = y - r
+            if 1e-6 < fx < 1.0 - 1e-6 and 1e-6 < fy < 1.0 - 1e-6:
+                return True
+    return False
+
+
+@njit(cache=True)
+def _seg_free_k(ax, ay, bx, by, boxes, cl, occ, tile, ntx, nty, tile_ptr, tile_box, stamp,
+                counter):  # pragma: no cover - numba
+    """seg_free_nb(a, b, boxes, clearance), over the boxes of the tiles the segment crosses
     when there are more than _BRUTE_MAX boxes."""
-    cl = sc.clearance
     m = cl + CULL_EPS
     lox = min(ax, bx)
     hix = max(ax, bx)
     loy = min(ay, by)
     hiy = max(ay, by)
-    sc.counter[2] += 1
-    if sc.boxes.shape[0] <= _BRUTE_MAX:
-        return seg_free_nb(ax, ay, bx, by, sc.boxes, cl)
-    sc.counter[0] += 1
-    mark = sc.counter[0]
-    tile = sc.tile
+    counter[2] += 1
+    if _quick_blocked(ax, ay, bx, by, occ):
+        return False
     dx = bx - ax
-    i0 = _tile_of(lox, tile, sc.ntx)
-    i1 = _tile_of(hix, tile, sc.ntx)
+    if boxes.shape[0] <= _BRUTE_MAX:
+        return seg_free_nb(ax, ay, bx, by, boxes, cl)
+    counter[0] += 1
+    mark = counter[0]
+    i0 = _tile_of(lox, tile, ntx)
+    i1 = _tile_of(hix, tile, ntx)
     for i in range(i0, i1 + 1):
         if dx == 0.0:
             ya = loy
@@ -270,19 +306,19 @@ def _seg_free(ax, ay, bx, by, sc):  # pragma: no cover - numba
                 ya, yb = yb, ya
             ya = max(ya, loy) - 1e-7
             yb = min(yb, hiy) + 1e-7
-        j0 = _tile_of(ya, tile, sc.nty)
-        j1 = _tile_of(yb, tile, sc.nty)
+        j0 = _tile_of(ya, tile, nty)
+        j1 = _tile_of(yb, tile, nty)
         for j in range(j0, j1 + 1):
-            t = j * sc.ntx + i
-            for p in range(sc.tile_ptr[t], sc.tile_ptr[t + 1]):
-                k = sc.tile_box[p]
-                if sc.stamp[k] == mark:
+            t = j * ntx + i
+            for p in range(tile_ptr[t], tile_ptr[t + 1]):
+                k = tile_box[p]
+                if stamp[k] == mark:
                     continue
-                sc.stamp[k] = mark
-                x0 = sc.boxes[k, 0]
-                y0 = sc.boxes[k, 1]
-                x1 = sc.boxes[k, 2]
-                y1 = sc.boxes[k, 3]
+                stamp[k] = mark
+                x0 = boxes[k, 0]
+                y0 = boxes[k, 1]
+                x1 = boxes[k, 2]
+                y1 = boxes[k, 3]
                 if x0 - hix > m or lox - x1 > m or y0 - hiy > m or loy - y1 > m:
                     continue
                 if seg_box_distance_nb(ax, ay, bx, by, x0, y0, x1, y1) <= cl:
@@ -297,7 +333,10 @@ def _seg_free(ax, ay, bx, by, sc):  # pragma: no cover - numba
 def _hash_slot(key, keys):  # pragma: no cover - numba
     """Slot of ``key`` in the open-addressing table, or of the empty slot where it goes."""
     mask = keys.shape[0] - 1
-    h = ((key * 2654435761) ^ (key >> 15)) & mask
+    # Fibonacci hashing: the high bits of key * 2^64 / phi (the low bits of a product depend
+    # on the low bits of the key only, which clusters the keys a * K + b)
+    x = np.uint64(key) * np.uint64(0x9E3779B97F4A7C15)
+    h = np.int64(x >> np.uint64(40)) & mask
     while keys[h] != key and keys[h] != -1:
         h = (h + 1) & mask
     return h
@@ -343,14 +382,19 @@ def _local_state(i, j, idx, st, los_s, los_t, comp, known, free, keys,
 @njit(cache=True)
 def _los_pair(a, b, sc):  # pragma: no cover - numba
     """Line of sight between centres a and b (tested as segment min -> max), cached."""
+    if a > b:
+        a, b = b, a
+    if sc.comp[a] != sc.comp[b]:
+        return False
+    k = sc.cx.shape[0]
+    hashed = sc.known.shape[0] != k
+    if hashed and _quick_blocked(sc.cx[a], sc.cy[a], sc.cx[b], sc.cy[b], sc.occ):
+        return False  # decided without the (large, cache-unfriendly) hash table
     v = _pair_state(a, b, sc.comp, sc.known, sc.free, sc.keys, sc.vals)
     if v >= 0:
         return v == 1
-    if a > b:
-        a, b = b, a
     ok = _seg_free(sc.cx[a], sc.cy[a], sc.cx[b], sc.cy[b], sc)
-    k = sc.cx.shape[0]
-    if sc.known.shape[0] == k:
+    if not hashed:
         for x, y in ((a, b), (b, a)):
             w = y >> 6
             m = np.uint64(1) << np.uint64(y & 63)
@@ -442,7 +486,7 @@ def _shortest(idx, sc, dist, prev, done, px, py, hx):  # pragma: no cover - numb
         done[i] = False
     dist[0] = 0.0
     st, los_s, los_t = sc.st, sc.los_s, sc.los_t
-    comp, known, free, keys, vals = sc.comp, sc.known, sc.free, sc.keys, sc.vals
+    comp, known, free = sc.comp, sc.known, sc.free
     nk = comp.shape[0]
     bits = known.shape[0] == nk
     while True:
@@ -481,7 +525,7 @@ def _shortest(idx, sc, dist, prev, done, px, py, hx):  # pragma: no cover - numb
                         else:
                             ok = 1 if free[a, b >> 6] & m else 0
                     else:
-                        ok = _hash_get(min(a, b) * nk + max(a, b), keys, vals)
+                        ok = -1  # hash mode: _los_pair rejects cheaply before the table
                 if ok == 1 or (ok < 0 and _node_los(u, v, idx, sc)):
                     dist[v] = w
                     prev[v] = u
@@ -646,7 +690,7 @@ def _through(cands, count, excl, idx, sc, ds, dt, px, py, out):  # pragma: no co
     S -> c and a c -> T part, and a shortest walk is a path. (One call per batch: a call per
     candidate that passes the Scene costs more than the candidate.)"""
     n = idx.shape[0] + 2
-    comp, known, free, keys, vals = sc.comp, sc.known, sc.free, sc.keys, sc.vals
+    comp, known, free = sc.comp, sc.known, sc.free
     los_s, los_t = sc.los_s, sc.los_t
     nk = comp.shape[0]
     bits = known.shape[0] == nk
@@ -675,7 +719,7 @@ def _through(cands, count, excl, idx, sc, ds, dt, px, py, out):  # pragma: no co
                         else:
                             q = 1 if free[e, c >> 6] & m else 0
                     else:
-                        q = _hash_get(min(e, c) * nk + max(e, c), keys, vals)
+                        q = -1
                     ok = q == 1 or (q < 0 and _los_pair(e, c, sc))
                 if ok:
                     a = val
@@ -701,7 +745,7 @@ def _through(cands, count, excl, idx, sc, ds, dt, px, py, out):  # pragma: no co
                         else:
                             q = 1 if free[e, c >> 6] & m else 0
                     else:
-                        q = _hash_get(min(e, c) * nk + max(e, c), keys, vals)
+                        q = -1
                     ok = q == 1 or (q < 0 and _los_pair(e, c, sc))
                 if ok:
                     b = val
@@ -988,7 +1032,8 @@ class _Problem:
             cy=np.ascontiguousarray(rc[:, 0] + 0.5, dtype=float),
             row=np.ascontiguousarray(rc[:, 0], dtype=np.int64),
             col=np.ascontiguousarray(rc[:, 1], dtype=np.int64),
-            cell_index=cell_index, comp=comp, scomp=scomp, boxes=self.boxes,
+            cell_index=cell_index, occ=np.ascontiguousarray(grid.occupancy, dtype=np.int8),
+            comp=comp, scomp=scomp, boxes=self.boxes,
             clearance=self.clearance, tile=_TILE, ntx=ntx, nty=nty, tile_ptr=ptr,
             tile_box=tb, stamp=np.zeros(len(self.boxes), dtype=np.int64),
             counter=np.zeros(3, dtype=np.int64),

@@ -1,5 +1,6 @@
-"""Cuckoo search planner (agents/csa.py): Levy flight, Eq. 8, Algorithm 1's invariants,
-the Dijkstra local search and the memetic step, checked against ground truth."""
+"""Cuckoo search planners (agents/csa.py: ``csa`` as published, ``csa-memetic``): Levy
+flight, Eq. 8, Algorithm 1's invariants, the Dijkstra local search, the on-demand line of
+sight, the evaluation budget and the memetic step, checked against ground truth."""
 
 from __future__ import annotations
 
@@ -11,12 +12,14 @@ import numpy as np
 import pytest
 from scipy.stats import levy_stable
 
+import agents.csa as csa_mod
 from agents import NoPathError, make_planner
 from agents.csa import (
     CSAConfig,
     _candidate_lengths,
     _memetic,
     _Problem,
+    _seg_free,
     discovery,
     levy_steps,
     mantegna_sigma,
@@ -91,11 +94,12 @@ MAPS = {
 
 
 @pytest.mark.parametrize("name", list(MAPS))
-@pytest.mark.parametrize("params", [{}, {"memetic_radius": 0, "init": "random"},
-                                    {"feedback": "none", "abandon": "greedy"}])
-def test_best_fitness_monotone_and_path_valid(name, params):
+@pytest.mark.parametrize(("method", "params"), [
+    ("csa", {}), ("csa-memetic", {}), ("csa-memetic", {"seed_nest": False}),
+    ("csa", {"feedback": "none", "abandon": "greedy"})])
+def test_best_fitness_monotone_and_path_valid(name, method, params):
     grid = MAPS[name]
-    r = make_planner("csa", seed=1, **params).plan(grid)
+    r = make_planner(method, seed=1, **params).plan(grid)
     hist = np.array(r.info["best_fitness"])
     assert len(hist) == r.info["iterations"] + 1
     assert np.all(np.diff(hist) <= 0)
@@ -109,7 +113,7 @@ def test_best_fitness_monotone_and_path_valid(name, params):
 
 def test_dijkstra_nest_is_at_least_as_good_as_dijkstra():
     for grid in MAPS.values():
-        r = make_planner("csa", seed=0, **SMALL).plan(grid)
+        r = make_planner("csa-memetic", seed=0, **SMALL).plan(grid)
         dij = make_planner("dijkstra").plan(grid).length
         assert r.info["init_fitness"] <= dij + 1e-9
         assert r.info["best_fitness"][0] <= r.info["init_fitness"]
@@ -117,7 +121,7 @@ def test_dijkstra_nest_is_at_least_as_good_as_dijkstra():
 
 def test_same_seed_same_path_different_seeds_differ():
     grid = MAPS["blocks"]
-    params = {"init": "random", "memetic_radius": 0, "max_iter": 30}
+    params = {"max_iter": 30}
     a = make_planner("csa", seed=5, **params).plan(grid)
     b = make_planner("csa", seed=5, **params).plan(grid)
     assert np.array_equal(a.waypoints, b.waypoints)
@@ -127,17 +131,18 @@ def test_same_seed_same_path_different_seeds_differ():
     assert len(runs) > 1  # the seed is used
 
 
-def test_same_seed_bit_identical_across_processes():
+@pytest.mark.parametrize(("method", "params"), [("csa", {}), ("csa-memetic", {"max_iter": 10})])
+def test_same_seed_bit_identical_across_processes(method, params):
     code = (
         "import numpy as np;from agents import make_planner;"
         "from disinfect_env.maps import builtin_maps;"
-        "r=make_planner('csa',seed=3).plan(builtin_maps()['rooms30']);"
-        "print(r.waypoints.tobytes().hex(), r.info['n_evals'])"
+        f"r=make_planner({method!r},seed=3,**{params!r}).plan(builtin_maps()['rooms30']);"
+        "print(r.waypoints.tobytes().hex(), r.info['evaluations'])"
     )
     out = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           check=True).stdout for _ in range(2)]
-    here = make_planner("csa", seed=3).plan(builtin_maps()["rooms30"])
-    assert out[0] == out[1] == f"{here.waypoints.tobytes().hex()} {here.info['n_evals']}\n"
+    here = make_planner(method, seed=3, **params).plan(builtin_maps()["rooms30"])
+    assert out[0] == out[1] == f"{here.waypoints.tobytes().hex()} {here.info['evaluations']}\n"
 
 
 # ---------------------------------------------------------------- local search and memetic
@@ -158,26 +163,61 @@ def brute_force_fitness(prob: _Problem, idx: np.ndarray, grid: GridMap) -> float
 def test_fitness_equals_brute_force_local_search():
     rng = np.random.default_rng(4)
     grid = random_blocks(12, 12, density=0.3, rng=np.random.default_rng(4))
-    prob = _Problem(grid, grid.start, grid.goal, 0.0, 1)
+    prob = _Problem(grid, grid.start, grid.goal, 0.0)
     nests = prob.comp_idx[rng.integers(len(prob.comp_idx), size=(40, 10))]
     fit = prob.evaluate(nests)
     truth = [brute_force_fitness(prob, nest, grid) for nest in nests]
     assert np.isfinite(fit).sum() >= 10 and np.isinf(fit).sum() >= 10
     assert len(np.unique(fit[np.isfinite(fit)])) >= 10
     assert np.allclose(fit, truth, rtol=1e-12, atol=0)  # inf == inf included
+    assert np.array_equal(prob.evaluate(nests), fit)  # from the warm caches: the same
+
+
+def test_fitness_with_the_hash_cache_equals_brute_force(monkeypatch):
+    # the large-map cache (open addressing instead of bit planes), forced on a small map
+    monkeypatch.setattr(csa_mod, "_DENSE_MAX", 0)
+    rng = np.random.default_rng(5)
+    grid = random_blocks(14, 14, density=0.3, rng=np.random.default_rng(5))
+    prob = _Problem(grid, grid.start, grid.goal, 0.0)
+    assert prob.sc.known.shape == (1, 1)
+    nests = prob.comp_idx[rng.integers(len(prob.comp_idx), size=(40, 12))]
+    truth = [brute_force_fitness(prob, nest, grid) for nest in nests]
+    for _ in range(2):  # cold, then from the table
+        assert np.allclose(prob.evaluate(nests), truth, rtol=1e-12, atol=0)
+
+
+@pytest.mark.parametrize("clearance", [0.0, 0.3])
+def test_on_demand_line_of_sight_equals_the_geometry_rule(clearance):
+    # > _BRUTE_MAX boxes, so the tiled box index is used; random segments between points
+    # anywhere (centres, cell corners, arbitrary) against disinfect_env.geometry
+    grid = random_blocks(60, 60, density=0.3, rng=np.random.default_rng(1))
+    assert len(grid.boxes) > csa_mod._BRUTE_MAX
+    prob = _Problem(grid, grid.start, grid.goal, clearance)
+    rng = np.random.default_rng(2)
+    centres = grid.free_centers()
+    a = np.vstack([centres[rng.integers(len(centres), size=1500)],
+                   rng.integers(0, 61, size=(500, 2)).astype(float),
+                   rng.uniform(0, 60, size=(1000, 2))])
+    d = rng.uniform(0, 12, size=(len(a), 1)) * rng.normal(size=(len(a), 2))
+    b = np.clip(a + d, 0.0, 60.0)
+    b[::3] = centres[rng.integers(len(centres), size=len(b[::3]))]  # some long ones
+    got = np.array([_seg_free(p[0], p[1], q[0], q[1], prob.sc) for p, q in zip(a, b)])
+    truth = segments_free(a, b, grid.boxes, clearance)
+    assert 0.1 < truth.mean() < 0.9
+    assert np.array_equal(got, truth)
 
 
 def test_memetic_candidate_scores_equal_full_evaluation():
     rng = np.random.default_rng(0)
     for k in range(10):
         grid = random_blocks(15, 15, 0.25, np.random.default_rng(k))
-        prob = _Problem(grid, grid.start, grid.goal, 0.0, 1)
+        prob = _Problem(grid, grid.start, grid.goal, 0.0)
         for _ in range(10):
             d = int(rng.integers(2, 30))
             idx = prob.comp_idx[rng.integers(len(prob.comp_idx), size=d)]
             slot = int(rng.integers(d))
             cands = prob.comp_idx[rng.integers(len(prob.comp_idx), size=30)]
-            fast = _candidate_lengths(idx, slot, cands, *prob.args)
+            fast = _candidate_lengths(idx, slot, cands, prob.sc)
             nests = np.repeat(idx[None], len(cands), 0)
             nests[:, slot] = cands
             full = prob.evaluate(nests)
@@ -192,29 +232,100 @@ def test_memetic_never_worsens_and_reaches_optimum_on_open_map():
     occ = np.zeros((7, 7), dtype=int)
     occ[2:5, 2:5] = 1
     grid = GridMap.from_array(occ, start=(0.5, 3.5), goal=(6.5, 3.5))
-    prob = _Problem(grid, grid.start, grid.goal, 0.0, 3)
-    idx = np.array([prob.vis.cell_index[6, 0], prob.vis.cell_index[6, 6]])  # (0.5,6.5) (6.5,6.5)
+    prob = _Problem(grid, grid.start, grid.goal, 0.0)
+    idx = np.array([prob.cell_index[6, 0], prob.cell_index[6, 6]])  # (0.5,6.5) (6.5,6.5)
     before = prob.evaluate(idx[None])[0]
-    length, evals, moves = _memetic(idx, prob.nbr, 100, True, *prob.args)
+    length, evals, moves = _memetic(idx, prob.sc, 3, 100, True, 10**9)
     assert length < before and moves >= 1 and evals > moves
     assert length == pytest.approx(4 + 2 * math.sqrt(5), abs=1e-12)
     assert prob.evaluate(idx[None])[0] == length  # the nest was changed in place
 
 
-def test_csa_with_clearance_is_valid():
+@pytest.mark.parametrize("method", ["csa", "csa-memetic"])
+def test_csa_with_clearance_is_valid(method):
     grid = builtin_maps()["paper20"]
-    r = make_planner("csa", seed=0, clearance=0.3, **SMALL).plan(grid)
+    r = make_planner(method, seed=0, clearance=0.3, **SMALL).plan(grid)
     assert path_is_valid(r.waypoints, grid.boxes, grid.start, grid.goal, 0.3)
     opt = make_planner("optimal", clearance=0.3).plan(grid).length
     assert r.length >= opt - 1e-9
 
 
-def test_csa_reaches_optimum_on_builtins():
+def test_csa_memetic_reaches_optimum_on_builtins():
     # the quality target of the benchmark, on the two built-in maps, default parameters
     for grid in builtin_maps().values():
         opt = make_planner("optimal").plan(grid).length
-        gaps = [make_planner("csa", seed=s).plan(grid).length / opt - 1 for s in range(3)]
+        gaps = [make_planner("csa-memetic", seed=s).plan(grid).length / opt - 1
+                for s in range(3)]
         assert np.median(gaps) <= 0.005
+
+
+# ---------------------------------------------------------------- the two registered planners
+def test_registered_csa_has_no_memetic_step_and_no_seeded_nest():
+    grid = MAPS["blocks"]
+    p = make_planner("csa", seed=0)
+    assert p.params()["memetic"] is False and p.params()["seed_nest"] is False
+    r = p.plan(grid)
+    assert r.info["memetic"] is False and r.info["seed_nest"] is False
+    assert r.info["memetic_evals"] == 0 and r.info["memetic_moves"] == 0
+    assert r.info["init_fitness"] is None
+    m = make_planner("csa-memetic", seed=0)
+    assert m.params()["memetic"] is True and m.params()["seed_nest"] is True
+    rm = m.plan(grid)
+    assert rm.info["memetic_evals"] > 0 and rm.info["init_fitness"] is not None
+
+
+def test_random_nests_differ_from_the_seeded_run():
+    # same seed, same parameters, only the Dijkstra-seeded nest differs: the runs differ, and
+    # the seeded one starts at the seeded nest's fitness (at most dijkstra's length)
+    for name in ("paper20", "rooms30"):
+        grid = MAPS[name]
+        plain = make_planner("csa", seed=4).plan(grid)
+        seeded = make_planner("csa", seed=4, seed_nest=True).plan(grid)
+        assert plain.info["best_fitness"] != seeded.info["best_fitness"]
+        assert seeded.info["best_fitness"][0] <= seeded.info["init_fitness"]
+        dij = make_planner("dijkstra").plan(grid).length
+        assert seeded.info["best_fitness"][0] <= dij + 1e-9
+        assert plain.info["best_fitness"][0] > seeded.info["best_fitness"][0]
+
+
+@pytest.mark.parametrize("name", ["paper20", "blocks"])
+def test_evaluations_are_counted_exactly(name):
+    # no memetic step: N initial nests, N Levy eggs per iteration, plus the discovered nests
+    r = make_planner("csa", seed=2, n_nests=12, max_iter=25).plan(MAPS[name])
+    i = r.info
+    assert isinstance(i["evaluations"], int)
+    assert i["evaluations"] == 12 * (i["iterations"] + 1) + i["discovered"]
+    # the memetic variant adds its candidate scorings, counted apart too
+    m = make_planner("csa-memetic", seed=2, n_nests=12, max_iter=10).plan(MAPS[name]).info
+    assert m["evaluations"] == 12 * (m["iterations"] + 1) + m["discovered"] + m["memetic_evals"]
+
+
+@pytest.mark.parametrize("budget", [12, 13, 100, 777, 2000])
+def test_budget_is_respected(budget):
+    grid = MAPS["rooms30"]
+    r = make_planner("csa", seed=0, n_nests=12, max_iter=10**6, max_evaluations=budget)
+    info = r.plan(grid).info
+    assert info["evaluations"] == budget  # csa cuts its last batch to fit: exactly the budget
+    m = make_planner("csa-memetic", seed=0, n_nests=12, max_iter=10**6,
+                     max_evaluations=max(budget, 12)).plan(grid).info
+    assert m["evaluations"] <= budget
+    assert m["evaluations"] >= budget - (7 * 7 - 1) - 1  # at most one slot's candidates short
+
+
+def test_budget_below_the_population_is_an_error():
+    with pytest.raises(ValueError, match="max_evaluations"):
+        make_planner("csa", n_nests=10, max_evaluations=9)
+
+
+def test_waypoints_grow_with_the_map():
+    cfg = CSAConfig(n_waypoints=32)
+    assert cfg.waypoints_for(400) == 32 and cfg.waypoints_for(100) == 32
+    assert cfg.waypoints_for(1600) == 64 and cfg.waypoints_for(6400) == 128
+    assert CSAConfig(n_waypoints=32, waypoint_growth=0.0).waypoints_for(10**5) == 32
+    big = random_blocks(60, 60, density=0.1, rng=np.random.default_rng(0))
+    r = make_planner("csa", seed=0, max_iter=3).plan(big)
+    free = int((big.components() == big.components()[big.cell_of(big.start)]).sum())
+    assert r.info["n_waypoints"] == CSAConfig().waypoints_for(free) > CSAConfig().n_waypoints
 
 
 def test_start_equal_goal():
@@ -223,26 +334,29 @@ def test_start_equal_goal():
     assert r.length == 0.0
 
 
-def test_unreachable_raises():
+@pytest.mark.parametrize("method", ["csa", "csa-memetic"])
+def test_unreachable_raises(method):
     occ = np.zeros((5, 5), dtype=int)
     occ[2, :] = 1
     grid = GridMap.from_array(occ)
     with pytest.raises(NoPathError):
-        make_planner("csa", seed=0).plan(grid, (0.5, 0.5), (4.5, 4.5))
+        make_planner(method, seed=0).plan(grid, (0.5, 0.5), (4.5, 4.5))
 
 
 # ---------------------------------------------------------------- config validation
 @pytest.mark.parametrize("bad", [
     {"n_nests": 1}, {"n_waypoints": 0}, {"max_iter": 0}, {"pa": 1.5}, {"pa": -0.1},
-    {"alpha0": -1.0}, {"alpha0": float("nan")}, {"mu": 2.0}, {"mu": 0.0}, {"init": "greedy"},
-    {"feedback": "x"}, {"abandon": "x"}, {"memetic_scope": "x"}, {"memetic_radius": -1},
-    {"memetic_insert": 1}, {"patience": 0}, {"n_nests": 2.5},
+    {"alpha0": -1.0}, {"alpha0": float("nan")}, {"mu": 2.0}, {"mu": 0.0}, {"memetic": 1},
+    {"feedback": "x"}, {"abandon": "x"}, {"memetic_scope": "x"}, {"memetic_radius": 0},
+    {"memetic_insert": 1}, {"patience": 0}, {"n_nests": 2.5}, {"seed_nest": "yes"},
+    {"max_evaluations": 2.0}, {"waypoint_growth": 1.5},
 ])
 def test_config_rejects_bad_values(bad):
     with pytest.raises(ValueError):
         CSAConfig(**bad)
-    with pytest.raises(ValueError):
-        make_planner("csa", **bad)
+    for method in ("csa", "csa-memetic"):
+        with pytest.raises(ValueError):
+            make_planner(method, **bad)
 
 
 def test_unknown_parameter_is_type_error_and_params_round_trip():
