@@ -104,13 +104,20 @@ more waypoints).
 Defaults and how they were chosen
 ---------------------------------
 Both planners were tuned by ``bench/tune_csa.py`` on *generated* maps only (seeded
-``random_blocks`` and ``rooms`` maps, 20x20 and 30x30, never the built-in paper20/rooms30),
-by a grid over (n_nests, n_waypoints, pa) at a fixed budget of ``_TUNE_BUDGET`` fitness
-evaluations, ranking by the mean over maps of the median gap to ``optimal`` (3 seeds), then
-by failures; ``max_iter`` is set so that the tuned (N, pa) spends about that budget
-(N + N * (1 + pa) * max_iter evaluations for csa). The table the script prints is in the
-README / the report; the chosen rows are the class defaults below. ``alpha0 = 0.01`` (the
-paper), ``mu = 1.5`` (the paper) and ``abandon = "replace"`` were not tuned.
+``random_blocks`` 20x20 and 30x30 and ``rooms`` 30x30 maps, seeds disjoint from the
+benchmarks', never the built-in paper20/rooms30), by a grid over (n_nests, n_waypoints) at a
+fixed budget of ``_TUNE_BUDGET`` fitness evaluations, ranking by failures, then by the mean
+over maps of the median gap to ``optimal``; the class docstrings give the grids and the
+chosen rows. ``max_iter`` of ``csa`` is set so that its default spends about that budget
+(N + N (1 + pa) max_iter evaluations); ``csa-memetic`` keeps the budget as its cap.
+``alpha0 = 0.01`` (the paper), ``mu = 1.5`` (the paper), ``pa = 0.25`` (Yang & Deb),
+``abandon = "replace"``, ``feedback = "snap"`` and the memetic radius 3 were not tuned.
+
+On large maps a plain CSA needs many waypoints before a random nest holds any path at all
+(the chance that D random centres form a chain of mutually visible points falls with the
+map's area over the area one point sees), and an evaluation costs O(D^2): this is why the
+paper's algorithm is slow on 256x256 cluttered maps (bench/csa_faithful.py --large).
+``csa-memetic`` does not depend on it: its seeded nest is feasible from the start.
 
 ``result.info``: ``evaluations`` (int, fitness evaluations; ``n_evals`` is the same number),
 ``memetic``, ``seed_nest`` (the configuration), ``best_fitness`` (list: index 0 after
@@ -919,9 +926,9 @@ class CSAConfig:
     """Parameters of the cuckoo search (the module docstring explains each one). The
     defaults here are those of the registered ``csa``."""
 
-    n_nests: int = 15
-    n_waypoints: int = 32
-    max_iter: int = 160
+    n_nests: int = 10
+    n_waypoints: int = 48
+    max_iter: int = 240
     pa: float = 0.25
     alpha0: float = 0.01
     mu: float = 1.5
@@ -1294,9 +1301,12 @@ def _signature(defaults: dict[str, Any]):
 class CSAPlanner(_CuckooPlanner):
     """The paper's CSA (Algorithm 1 as published): random nests only, no memetic step.
 
-    Defaults (``bench/tune_csa.py``, generated maps, budget ``_TUNE_BUDGET`` evaluations):
-    15 nests, D = 32 waypoints (growing with the map), pa = 0.25, 160 iterations (about
-    that budget). See the module docstring for the tuning procedure.
+    Defaults from ``bench/tune_csa.py --quick`` (6 generated maps x 2 seeds, budget
+    ``_TUNE_BUDGET`` = 3000 evaluations, grid n_nests in {10, 15, 25} x D in {24, 32, 48},
+    pa = 0.25): 10 nests and D = 48 waypoints ranked first (lowest mean gap, no failure;
+    larger D was better throughout, smaller N too, at this budget). max_iter = 240 spends
+    about that budget (10 + 10 * 1.25 * 240). D grows with the map (module docstring).
+    pa = 0.25 (Yang & Deb) was not varied in the quick grid.
     """
 
     _DEFAULTS = {"memetic": False, "seed_nest": False}
@@ -1306,13 +1316,16 @@ class CSAPlanner(_CuckooPlanner):
 class CSAMemeticPlanner(_CuckooPlanner):
     """CSA + a Dijkstra-seeded nest + the memetic waypoint-move step (not in the paper).
 
-    Defaults (``bench/tune_csa.py``, generated maps, same budget as ``csa``): 20 nests,
-    D = 48 waypoints (growing with the map), pa = 0.25, 60 iterations, memetic radius 3 over
-    all nests. See the module docstring for the tuning procedure.
+    Defaults from ``bench/tune_csa.py --quick`` (same maps and budget as ``csa``, grid
+    n_nests in {10, 20} x D in {32, 48}): every configuration reached the exact optimum on
+    every tuning map, so the fastest, 10 nests and D = 32, is the default, with the tuning
+    budget as its cap (``max_evaluations = 3000``: the memetic step otherwise spends 10^5
+    and more candidate scorings per plan) and at most 60 iterations. Memetic radius 3 over
+    all nests, as before (not varied). D grows with the map (module docstring).
     """
 
-    _DEFAULTS = {"memetic": True, "seed_nest": True, "n_nests": 20, "n_waypoints": 48,
-                 "max_iter": 60}
+    _DEFAULTS = {"memetic": True, "seed_nest": True, "n_nests": 10, "n_waypoints": 32,
+                 "max_iter": 60, "max_evaluations": _TUNE_BUDGET}
 
 
 for _cls in (CSAPlanner, CSAMemeticPlanner):

@@ -442,7 +442,7 @@ class SwarmPlanner(BasePlanner):
         choose = self.attractor.start(gf)
         curve = [gf]
         for t in range(T):
-            w = self.inertia(t, self.iterations)
+            w = self.inertia(t, T)  # the schedule spans this run (T < iterations on a budget)
             social = choose(pbest, pf, gbest, gf, rng)
             r1 = rng.random((N, 2 * D))
             r2 = rng.random((N, 2 * D))
@@ -578,7 +578,7 @@ SAPSOPlanner = _variant(
     doc="PSO whose social attractor is drawn from the personal bests by annealed roulette.")
 PSODLSPlanner = _variant(
     "pso-dls", "PSODLSPlanner", {"w": 0.729}, lambda w: (ConstantInertia(w), GlobalBest()),
-    defaults={"n_particles": 20, "n_waypoints": 32, "iterations": 150, "restarts": 2},
+    defaults={"n_particles": 20, "n_waypoints": 48, "iterations": 150, "restarts": 2},
     encoding="dls",
     doc="""Basic PSO over CSA's waypoint encoding with CSA's Dijkstra local-search fitness
     (the fair control for ``csa``): a particle is D continuous waypoints snapped to free
@@ -587,4 +587,4 @@ PSODLSPlanner = _variant(
     Initial particles are random free centres (CSA's random nests); constant inertia 0.729,
     c1 = c2 = 1.49445. A run whose best has no path restarts with ``growth`` times the
     waypoints (``restarts`` times). Defaults: 20 particles x 150 iterations, about the
-    evaluations of ``csa``'s default (3000); n_waypoints = 32 as csa (bench/tune_csa.py).""")
+    evaluations of ``csa``'s default (3000); n_waypoints = 48 as csa (bench/tune_csa.py).""")

@@ -20,8 +20,8 @@ import numpy as np
 from agents import NoPathError, make_planner
 from disinfect_env.maps import builtin_maps
 
-METHODS = ["csa", "pso", "nli-pso", "sa-pso", "prm", "rrt*", "astar", "theta*", "dijkstra",
-           "q-learning", "optimal"]
+METHODS = ["csa", "csa-memetic", "pso-dls", "pso", "nli-pso", "sa-pso", "prm", "rrt*", "astar",
+           "theta*", "dijkstra", "q-learning", "optimal"]
 PAPER = {
     "paper20": {"csa": (27.6709, 5), "sa-pso": (28.7831, 9), "nli-pso": (30.3623, 10),
                 "pso": (32.0153, 13)},

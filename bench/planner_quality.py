@@ -1,4 +1,5 @@
-"""Planning quality of the cuckoo search (``csa``) against the exact optimum.
+"""Planning quality of the cuckoo search (``csa-memetic``, or ``--method csa``) against the
+exact optimum.
 
 Maps: the built-ins (paper20, rooms30) and 20 seeded random 20x20 block maps
 (``random_blocks(20, 20, density=0.25, rng=np.random.default_rng(k))``, k = 0..19).
@@ -41,14 +42,14 @@ SEEDS = (0, 1, 2, 3, 4)
 # one ablation per open choice (name, csa keyword overrides)
 ABLATIONS: list[tuple[str, dict[str, Any]]] = [
     ("default", {}),
-    ("paper CSA: no memetic step", {"memetic_radius": 0}),
-    ("paper CSA, init random", {"memetic_radius": 0, "init": "random"}),
+    ("no memetic step", {"memetic": False}),
+    ("paper CSA (= csa's settings aside)", {"memetic": False, "seed_nest": False}),
     ("memetic scope best", {"memetic_scope": "best"}),
     ("memetic scope best, alpha0 = 1", {"memetic_scope": "best", "alpha0": 1.0}),
     ("memetic radius 1", {"memetic_radius": 1}),
     ("memetic radius 2", {"memetic_radius": 2}),
     ("memetic with insert moves", {"memetic_insert": True}),
-    ("init random (no Dijkstra nest)", {"init": "random"}),
+    ("init random (no Dijkstra nest)", {"seed_nest": False}),
     ("feedback none (Baldwinian)", {"feedback": "none"}),
     ("abandon greedy (Yang & Deb code)", {"abandon": "greedy"}),
     ("no discovery (pa = 0)", {"pa": 0.0}),
@@ -61,7 +62,7 @@ ABLATIONS: list[tuple[str, dict[str, Any]]] = [
     ("T_max = 10", {"max_iter": 10}),
     ("T_max = 200", {"max_iter": 200}),
 ]
-QUICK_ABLATIONS = ("default", "paper CSA: no memetic step", "memetic scope best",
+QUICK_ABLATIONS = ("default", "no memetic step", "memetic scope best",
                    "init random (no Dijkstra nest)", "D = 24")
 
 
@@ -86,8 +87,8 @@ def hard_maps(n: int = 6) -> dict[str, GridMap]:
 def warm_up() -> None:
     """Compile / load the numba kernels on a tiny map so no timing includes the JIT."""
     g = random_blocks(6, 6, density=0.2, rng=np.random.default_rng(0))
-    for m in ("optimal", "dijkstra", "astar", "theta*", "csa"):
-        make_planner(m, seed=0, **({"max_iter": 2} if m == "csa" else {})).plan(g)
+    for m in ("optimal", "dijkstra", "astar", "theta*", "csa", "csa-memetic"):
+        make_planner(m, seed=0, **({"max_iter": 2} if m.startswith("csa") else {})).plan(g)
     clear_visibility_cache()
 
 
@@ -141,6 +142,8 @@ def summarise(rows: list[dict[str, Any]], variant: str, column: str) -> dict[str
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer maps, seeds and ablations")
+    ap.add_argument("--method", default="csa-memetic", choices=["csa", "csa-memetic"],
+                    help="the cuckoo search of the main table and the ablations")
     ap.add_argument("--no-ablations", action="store_true")
     ap.add_argument("--extra", default=None, help="module:function adding columns per plan")
     ap.add_argument("--no-execution", action="store_true",
@@ -157,13 +160,14 @@ def main(argv: list[str] | None = None) -> None:
     t0 = time.perf_counter()
     warm_up()
 
-    variants = [("csa", "csa", {})] + [(m, m, {}) for m in ("dijkstra", "astar", "theta*")]
+    cs = args.method
+    variants = [("csa", cs, {})] + [(m, m, {}) for m in ("dijkstra", "astar", "theta*")]
     rows = plan_rows(maps, variants, seeds, extra=extra, cold_first="csa")
     gaps = summarise(rows, "csa", "gap")
     times = summarise(rows, "csa", "plan_time_s")
     base = {m: summarise(rows, m, "gap") for m in ("dijkstra", "theta*")}
 
-    print(f"csa vs optimal, {len(seeds)} seeds per map (gap = length / optimum - 1, in %)")
+    print(f"{cs} vs optimal, {len(seeds)} seeds per map (gap = length / optimum - 1, in %)")
     hdr = (f"{'map':<12} {'optimum':>8} {'gap med':>8} {'gap max':>8} {'t med s':>8} "
            f"{'t max s':>8} {'dijkstra':>9} {'theta*':>8}")
     print(hdr)
@@ -188,7 +192,7 @@ def main(argv: list[str] | None = None) -> None:
         abl = [a for a in ABLATIONS if not args.quick or a[0] in QUICK_ABLATIONS]
         hard = hard_maps(2 if args.quick else 6)
         aseeds = seeds[:3]
-        labelled = [(lab, "csa", kw) for lab, kw in abl]
+        labelled = [(lab, cs, kw) for lab, kw in abl]
         rows_main = plan_rows(maps, labelled, aseeds)
         rows_hard = plan_rows(hard, labelled, aseeds)
         print(f"\nablations: one open choice changed from the default, {len(aseeds)} seeds; "

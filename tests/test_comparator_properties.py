@@ -27,13 +27,16 @@ BUDGETS = {
     "pso": {"n_particles": 20, "iterations": 50},
     "nli-pso": {"n_particles": 20, "iterations": 50},
     "sa-pso": {"n_particles": 20, "iterations": 50},
+    "pso-dls": {"n_particles": 10, "iterations": 40},
     "prm": {"n_samples": 100},
     "rrt*": {"max_iter": 300},
     "q-learning": {"episodes": 200},
 }
 PSO_FAMILY = ("pso", "nli-pso", "sa-pso")
-COMPLETE = ("prm", "rrt*", "q-learning")  # must find every reachable query
-GRID_BASED = (*PSO_FAMILY, "q-learning")
+# must find every reachable query (pso-dls: a restart grows its waypoints, and its random
+# nests of csa's size see each other on maps this small)
+COMPLETE = ("prm", "rrt*", "q-learning", "pso-dls")
+GRID_BASED = (*PSO_FAMILY, "pso-dls", "q-learning")
 # Measured with these budgets on these 200 maps (154 reachable queries): pso fails on 14,
 # nli-pso and sa-pso on 13 (8-9 %): narrow passages where several waypoints must each land on
 # one exact cell. PSO is not complete; these are honest search failures, not bugs.

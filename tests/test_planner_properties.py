@@ -1,4 +1,4 @@
-"""Property test of the grid planners and csa over 240 random block maps.
+"""Property test of the grid planners, csa and csa-memetic over 240 random block maps.
 
 Ground truth: ``GridMap.is_reachable`` (4-connected free components) says whether any valid
 path exists at clearance 0, and the exact optimum is checked against a brute-force
@@ -19,7 +19,11 @@ from disinfect_env.maps import GridMap, random_blocks
 
 N_MAPS = 240
 CSA_SMALL = {"n_nests": 6, "max_iter": 6, "n_waypoints": 12, "memetic_radius": 1}
-METHODS = ("optimal", "dijkstra", "astar", "theta*", "csa")
+PLAIN_SMALL = {"n_nests": 6, "max_iter": 10, "n_waypoints": 16}
+METHODS = ("optimal", "dijkstra", "astar", "theta*", "csa", "csa-memetic")
+# must find a path exactly on the reachable queries (csa from random nests need not: it may
+# fail honestly, but never returns a path on an unreachable query nor beats the optimum)
+COMPLETE = ("optimal", "csa-memetic", "dijkstra", "astar", "theta*")
 
 
 def random_point(rng: np.random.Generator, h: int, w: int) -> tuple[float, float]:
@@ -52,7 +56,7 @@ def brute_force(grid: GridMap, clearance: float = 0.0) -> float:
 def plan_all(grid: GridMap, clearance: float = 0.0) -> dict[str, float | None]:
     out: dict[str, float | None] = {}
     for m in METHODS:
-        params = CSA_SMALL if m == "csa" else {}
+        params = {"csa": PLAIN_SMALL, "csa-memetic": CSA_SMALL}.get(m, {})
         try:
             r = make_planner(m, seed=0, clearance=clearance, **params).plan(grid)
         except NoPathError:
@@ -66,23 +70,29 @@ def plan_all(grid: GridMap, clearance: float = 0.0) -> dict[str, float | None]:
 
 def test_random_maps_clearance_zero():
     reachable_count = 0
+    csa_found = 0
     for k in range(N_MAPS):
         grid = make_case(k)
         reachable = grid.is_reachable()
         reachable_count += reachable
         got = plan_all(grid)
-        for m in ("optimal", "csa", "dijkstra", "astar", "theta*"):
+        for m in COMPLETE:
             assert (got[m] is not None) == reachable, (k, m)
         if not reachable:
+            assert got["csa"] is None, k
             continue
+        csa_found += got["csa"] is not None
         opt = got["optimal"]
-        for m in ("csa", "dijkstra", "astar", "theta*"):
+        for m in ("csa", "csa-memetic", "dijkstra", "astar", "theta*"):
+            if m == "csa" and got[m] is None:
+                continue
             assert got[m] >= opt - 1e-9, (k, m)
         assert got["astar"] == pytest.approx(got["dijkstra"], abs=1e-9), k
         if k % 4 == 0:
             assert opt == pytest.approx(brute_force(grid), rel=1e-12), k
     # the generator gives both kinds of queries
     assert 0.2 * N_MAPS < reachable_count < 0.95 * N_MAPS
+    assert csa_found >= 0.8 * reachable_count  # plain csa fails rarely even at this budget
 
 
 def test_random_maps_with_clearance():
@@ -101,10 +111,10 @@ def test_random_maps_with_clearance():
             assert all(v is None for v in got.values()), k  # nobody beats "impossible"
             continue
         assert got["optimal"] == pytest.approx(truth, rel=1e-12), k
-        for m in ("csa", "dijkstra", "astar", "theta*"):
+        for m in ("csa", "csa-memetic", "dijkstra", "astar", "theta*"):
             assert got[m] is None or got[m] >= got["optimal"] - 1e-9, (k, m)
         if got["dijkstra"] is not None:
-            assert got["csa"] is not None, k  # the Dijkstra nest is feasible
+            assert got["csa-memetic"] is not None, k  # the Dijkstra nest is feasible
             assert got["astar"] == pytest.approx(got["dijkstra"], abs=1e-9), k
         done += 1
     assert done >= 10

@@ -1,16 +1,29 @@
-"""PSO, NLI-PSO and SA-PSO planners (agents.pso) against analytic cases and the exact rule."""
+"""PSO, NLI-PSO, SA-PSO and PSO-DLS planners (agents.pso) against analytic cases, the exact
+rule and CSA's local search."""
 
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
 
 from agents import NoPathError, make_planner
-from agents.pso import NLIPSOPlanner, SAPSOPlanner, _penetration, _Problem
+from agents.csa import _Problem as CSAProblem
+from agents.pso import (
+    AnnealedRoulette,
+    ConstantInertia,
+    GlobalBest,
+    NLIPSOPlanner,
+    SAPSOPlanner,
+    SwarmPlanner,
+    _penetration,
+    _Problem,
+)
 from disinfect_env.geometry import path_is_valid, segment_distances
-from disinfect_env.maps import GridMap, builtin_maps, maze
+from disinfect_env.maps import GridMap, builtin_maps, maze, random_blocks
 from disinfect_env.metrics import path_clearance
 
 VARIANTS = ["pso", "nli-pso", "sa-pso"]
@@ -49,6 +62,42 @@ def test_convergence_curve_and_eval_count():
     assert r.info["collisions"] == 0
     assert r.length == pytest.approx(r.info["best_fitness"])  # no penalty left
     assert r.info["n_evals"] == 12 * 31 * r.info["runs"]
+    assert r.info["evaluations"] == r.info["n_evals"] and isinstance(r.info["evaluations"], int)
+
+
+@pytest.mark.parametrize("method", [*VARIANTS, "pso-dls"])
+@pytest.mark.parametrize("budget", [50, 51, 99, 777, 3000])
+def test_budget_is_respected(method, budget):
+    # a run needs N + N per iteration; restarts only while N evaluations are left
+    g = builtin_maps()["rooms30"]
+    p = make_planner(method, seed=0, n_particles=10, iterations=10**6, max_evaluations=budget)
+    try:
+        info = p.plan(g).info
+    except NoPathError:
+        return  # a failure at a tiny budget is honest; the count is checked below
+    assert info["evaluations"] <= budget
+    assert info["evaluations"] > budget - 10
+    assert info["evaluations"] % 10 == 0
+
+
+def test_budget_below_the_swarm_is_an_error():
+    with pytest.raises(ValueError, match="max_evaluations"):
+        make_planner("pso-dls", n_particles=10, max_evaluations=9)
+
+
+def test_variants_are_one_class_with_strategies():
+    kinds = {m: make_planner(m) for m in (*VARIANTS, "pso-dls")}
+    assert all(type(p).__mro__[1] is SwarmPlanner for p in kinds.values())
+    assert kinds["pso"].inertia == ConstantInertia(0.729)
+    assert kinds["pso"].attractor == GlobalBest()
+    assert kinds["nli-pso"].inertia(0, 10) == pytest.approx(0.9)
+    assert kinds["sa-pso"].attractor == AnnealedRoulette(None, 0.95)
+    assert kinds["pso-dls"].encoding == "dls" and kinds["pso"].encoding == "penalty"
+    # the strategy objects are usable directly with the one class
+    p = SwarmPlanner(seed=1, inertia=ConstantInertia(0.5), attractor=GlobalBest(),
+                     n_particles=8, iterations=20)
+    r = p.plan(EMPTY, (0.5, 0.5), (9.5, 9.5))
+    assert r.info["evaluations"] == 8 * 21
 
 
 # ------------------------------------------------------------------ fitness ingredients
@@ -106,7 +155,7 @@ def test_segment_cache_matches_geometry():
 # ------------------------------------------------------------------ variant schedules
 def test_nli_inertia_schedule():
     p = NLIPSOPlanner(iterations=100, w_max=0.9, w_min=0.4, exponent=1.2)
-    w = np.array([p._inertia(t) for t in range(100)])
+    w = np.array([p.inertia(t, 100) for t in range(100)])
     assert w[0] == pytest.approx(0.9)
     assert np.all(np.diff(w) < 0)
     assert w[-1] > 0.4
@@ -119,24 +168,22 @@ def test_sa_attractor_roulette():
     pbest = np.arange(5, dtype=float)[:, None] * np.ones((1, 4))
     pf = np.array([3.0, 1.0, 2.0, 5.0, 4.0])
     rng = np.random.default_rng(0)
-    p._reset_schedule(1.0)
-    assert p._temp == 1e-3
+    choose = p.attractor.start(1.0)
+    assert choose.temp == 1e-3
     # cold: always the best personal best
-    assert all(np.array_equal(p._attractor(pbest, pf, pbest[1], 1.0, rng), pbest[1])
+    assert all(np.array_equal(choose(pbest, pf, pbest[1], 1.0, rng), pbest[1])
                for _ in range(20))
-    assert p._temp == pytest.approx(1e-3 * 0.5**20)
+    assert choose.temp == pytest.approx(1e-3 * 0.5**20)
     # hot: close to uniform over the personal bests
     hot = SAPSOPlanner(t0=1e9)
     picks = []
     for _ in range(2000):
-        hot._reset_schedule(1.0)
-        picks.append(int(hot._attractor(pbest, pf, pbest[1], 1.0, rng)[0]))
+        picks.append(int(hot.attractor.start(1.0)(pbest, pf, pbest[1], 1.0, rng)[0]))
     counts = np.bincount(picks, minlength=5)
     assert counts.min() > 300
     # default T0 = f(g0) / ln 5
     d = SAPSOPlanner()
-    d._reset_schedule(30.0)
-    assert d._temp == pytest.approx(30.0 / math.log(5.0))
+    assert d.attractor.start(30.0).temp == pytest.approx(30.0 / math.log(5.0))
 
 
 # ------------------------------------------------------------------ failures and clearance
@@ -178,7 +225,7 @@ def test_clearance_respected(method):
 
 def test_same_seed_same_path_and_parameters():
     g = builtin_maps()["rooms30"]
-    for method in VARIANTS:
+    for method in (*VARIANTS, "pso-dls"):
         a = make_planner(method, seed=5, iterations=40).plan(g)
         b = make_planner(method, seed=5, iterations=40).plan(g)
         c = make_planner(method, seed=6, iterations=40).plan(g)
@@ -213,3 +260,51 @@ def test_params_roundtrip():
     params = p.params()
     assert params["n_particles"] == 7 and params["cooling"] == 0.9 and params["seed"] == 2
     assert params["n_waypoints"] == 4
+
+
+# ------------------------------------------------------------------ pso-dls
+def test_pso_dls_fitness_is_csa_local_search():
+    g = random_blocks(14, 14, density=0.3, rng=np.random.default_rng(3))
+    p = make_planner("pso-dls", seed=0, n_particles=10, iterations=30)
+    r = p.plan(g)
+    prob = CSAProblem(g, g.start, g.goal, 0.0)
+    assert r.length >= make_planner("optimal").plan(g).length - 1e-9
+    assert r.length == pytest.approx(r.info["best_fitness"], abs=1e-9)
+    # csa's fitness of the returned interior points (a subset of the best particle's
+    # snapped waypoints, holding its shortest path) is the returned length
+    inner = r.waypoints[1:-1]
+    idx = prob.cell_index[np.floor(inner[:, 1]).astype(int), np.floor(inner[:, 0]).astype(int)]
+    assert len(idx) >= 1 and np.all(idx >= 0)
+    assert prob.evaluate(idx[None])[0] == pytest.approx(r.length, rel=1e-12)
+
+
+def test_pso_dls_valid_on_reachable_and_nopath_exactly_on_unreachable():
+    reach = 0
+    for k in range(40):
+        rng = np.random.default_rng(500 + k)
+        h, w = (int(v) for v in rng.integers(8, 16, size=2))
+        start = (int(rng.integers(w)) + 0.5, int(rng.integers(h)) + 0.5)
+        goal = (int(rng.integers(w)) + 0.5, int(rng.integers(h)) + 0.5)
+        g = random_blocks(h, w, float(rng.uniform(0.1, 0.45)), rng=rng, start=start, goal=goal)
+        p = make_planner("pso-dls", seed=k, n_particles=10, iterations=40)
+        if g.is_reachable():
+            reach += 1
+            r = p.plan(g)
+            assert path_is_valid(r.waypoints, g.boxes, g.start, g.goal), k
+            assert r.length >= make_planner("optimal").plan(g).length - 1e-9, k
+        else:
+            with pytest.raises(NoPathError):
+                p.plan(g)
+    assert 10 < reach < 40
+
+
+def test_pso_dls_bit_identical_across_processes():
+    code = (
+        "from agents import make_planner;from disinfect_env.maps import builtin_maps;"
+        "r=make_planner('pso-dls',seed=3,iterations=40).plan(builtin_maps()['rooms30']);"
+        "print(r.waypoints.tobytes().hex(), r.info['evaluations'])"
+    )
+    out = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          check=True).stdout for _ in range(2)]
+    here = make_planner("pso-dls", seed=3, iterations=40).plan(builtin_maps()["rooms30"])
+    assert out[0] == out[1] == f"{here.waypoints.tobytes().hex()} {here.info['evaluations']}\n"
