@@ -61,9 +61,19 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--methods", nargs="+", default=list(METHODS))
     ap.add_argument("--large", action="store_true", help="also time 256x256 maps")
     ap.add_argument("--large-methods", nargs="+", default=["csa", "csa-memetic"])
+    ap.add_argument("--large-only", action="store_true", help="only the 256x256 timing")
     args = ap.parse_args(argv)
     t_start = time.perf_counter()
     warm_up()
+    if not args.large_only:
+        equal_budgets(args)
+    if args.large or args.large_only:
+        large_timing(args.large_methods)
+    print(f"\ntotal bench time {time.perf_counter() - t_start:.1f} s")
+
+
+def equal_budgets(args: argparse.Namespace) -> None:
+    """The main table: every planner at max_evaluations = args.budget."""
     maps = faithful_maps()
     res: dict[str, dict[str, list]] = {m: {"gap": [], "fail": [], "ev": [], "t": [],
                                            "map_gaps": {}} for m in args.methods}
@@ -104,22 +114,24 @@ def main(argv: list[str] | None = None) -> None:
               f"{100 * statistics.median(mm) if mm else float('nan'):11.3f} "
               f"{fr:9.3f} {statistics.median(d['ev']) if d['ev'] else 0:9.0f} "
               f"{statistics.median(d['t']):8.3f} {max(d['t']):8.3f}")
-    if args.large:
-        print("\n256x256 generated maps, default settings of each planner, seed 0")
-        large = {"blocks256": random_blocks(256, 256, rng=np.random.default_rng(0)),
-                 "rooms256": rooms(256, 256, rng=np.random.default_rng(0))}
-        for m in args.large_methods:
-            for name, grid in large.items():
-                t0 = time.perf_counter()
-                try:
-                    r = make_planner(m, seed=0).plan(grid)
-                    print(f"{m:<12} {name:<10} plan time {r.plan_time_s:7.2f} s  length "
-                          f"{r.length:8.2f}  D {r.info['n_waypoints']:4d}  evaluations "
-                          f"{r.info['evaluations']}")
-                except NoPathError:
-                    print(f"{m:<12} {name:<10} NoPathError after "
-                          f"{time.perf_counter() - t0:.2f} s")
-    print(f"\ntotal bench time {time.perf_counter() - t_start:.1f} s")
+
+
+def large_timing(methods: list[str]) -> None:
+    """Plan time of each planner at its defaults on two 256x256 generated maps."""
+    print("\n256x256 generated maps, default settings of each planner, seed 0")
+    large = {"blocks256": random_blocks(256, 256, rng=np.random.default_rng(0)),
+             "rooms256": rooms(256, 256, rng=np.random.default_rng(0))}
+    for m in methods:
+        for name, grid in large.items():
+            t0 = time.perf_counter()
+            try:
+                r = make_planner(m, seed=0).plan(grid)
+                print(f"{m:<12} {name:<10} plan time {r.plan_time_s:7.2f} s  length "
+                      f"{r.length:8.2f}  D {r.info['n_waypoints']:4d}  evaluations "
+                      f"{r.info['evaluations']}", flush=True)
+            except NoPathError:
+                print(f"{m:<12} {name:<10} NoPathError after "
+                      f"{time.perf_counter() - t0:.2f} s", flush=True)
 
 
 if __name__ == "__main__":

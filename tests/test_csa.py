@@ -296,7 +296,8 @@ def test_evaluations_are_counted_exactly(name):
     assert isinstance(i["evaluations"], int)
     assert i["evaluations"] == 12 * (i["iterations"] + 1) + i["discovered"]
     # the memetic variant adds its candidate scorings, counted apart too
-    m = make_planner("csa-memetic", seed=2, n_nests=12, max_iter=10).plan(MAPS[name]).info
+    m = make_planner("csa-memetic", seed=2, n_nests=12, max_iter=10,
+                     max_evaluations=None).plan(MAPS[name]).info
     assert m["evaluations"] == 12 * (m["iterations"] + 1) + m["discovered"] + m["memetic_evals"]
 
 
