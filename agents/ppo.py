@@ -1,20 +1,36 @@
 """PPO (Schulman et al. 2017, "Proximal Policy Optimization Algorithms") on DisinfectNav-v0.
 
-A thin, reproducible training wrapper around stable-baselines3's PPO: vectorised envs
-(``DummyVecEnv``: the env is cheap, so one process steps them all), one torch thread,
-TensorBoard logs when a log directory is given, checkpoint save/load, and a learning curve
-measured by periodic deterministic evaluation episodes. Seeding: ``set_random_seed(seed)``,
-the model's ``seed`` and the vec env's per-env seeds, so a seed fixes the result.
+A reproducible training wrapper around stable-baselines3's PPO that trains ONE generalist
+policy on randomly generated maps and uses it on every map (the train/test protocol):
 
-The trained model is itself a Policy (SB3 ``predict``), evaluated by the same loop as every
-other agent (:func:`agents.evaluation.rollout`).
+* **Train** on ``random_maps`` draws (``PPOConfig.train_maps``, the generators of
+  :mod:`disinfect_env.maps`, one generator per vector env in turn) with random start/goal
+  pairs and the geodesic observation (``geodesic_observation=True``: the way round walls).
+  Observations and rewards are normalised by SB3's ``VecNormalize``; the observation
+  statistics are frozen into the saved policy (``obs_norm.json``), so the loaded policy takes
+  raw env observations.
+* **Test** on tasks it never saw: held-out seeds of each generator
+  (``env.reset(seed=TEST_SEED_BASE + k)``; training envs are seeded from ``seed + i`` and
+  draw their maps from that stream, never re-seeded), and the built-in maps with random
+  start/goal pairs (``bench/ppo_generalise.py``).
+
+Seeding: ``set_random_seed(seed)``, the model's ``seed`` and the vec env's per-env seeds, so
+a seed fixes the result. The policy is a Policy (SB3 ``predict``), evaluated by the same loop
+as every other agent (:func:`agents.evaluation.rollout`).
+
+Files of a saved policy (a directory, or beside ``ppo.zip``): ``ppo.zip`` (SB3; a pickle
+inside: load trusted files only), ``obs_norm.json`` (the VecNormalize observation mean,
+variance and clip), ``env_kwargs.json`` (the env options the policy expects, observation
+options included: build the evaluation env with them), ``curve.json`` (learning curve).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
+import hashlib
+import json
 import os
+import time
 from dataclasses import dataclass
 from typing import Any
 
@@ -22,23 +38,38 @@ import numpy as np
 
 from disinfect_env.maps import GridMap
 
+#: env.reset(seed=TEST_SEED_BASE + k) draws held-out test task k.
+TEST_SEED_BASE = 1_000_000
+#: the env options every ppo policy is trained and evaluated with (observation layout)
+POLICY_ENV_KWARGS = {"geodesic_observation": True}
+#: keys of a job's [env] table that describe the task, not the robot/sensor (not used for
+#: training, which draws its own tasks)
+_TASK_KEYS = ("map_name", "random_maps", "random_start_goal", "max_episode_steps",
+              "time_limit_s", "horizon_factor", "minimal_info", "discrete", "turns_every",
+              "render_px_per_cell", "geodesic_observation", "tracker")
+
 
 @dataclass(frozen=True)
 class PPOConfig:
-    """Training settings. Defaults were chosen for paper20 (see bench/ppo_paper20.py).
+    """Training settings (SB3 names for the PPO hyper-parameters).
 
     Attributes:
         total_timesteps: environment steps to train for.
         n_envs: parallel envs in the DummyVecEnv.
         n_steps, batch_size, n_epochs, learning_rate, gamma, gae_lambda, clip_range,
-            ent_coef: PPO hyper-parameters (SB3 names).
+            ent_coef: PPO hyper-parameters.
         net_arch: hidden layer sizes of the policy and value networks.
-        random_start_goal: train on random reachable start/goal pairs (generalisation).
-        max_episode_steps: training episode length (None: ``2 (H + W) cell_size / (v_max
-            control_dt)`` steps, time to drive twice the map's half-perimeter at v_max —
-            a quarter of the env's default, which leaves room for slow disinfection runs).
+        train_maps: generators to train on (``blocks``, ``rooms``, ``maze``), env i uses
+            ``train_maps[i % len]``; empty: train on the given map only (``train_ppo(grid)``).
+        random_start_goal: random start/goal pairs when training on one given map.
+        max_episode_steps: training episode length (None: the env's map-sized default).
+        normalize: VecNormalize observations and rewards.
+        seed: training seed of the generalist (``policy_for_job`` trains one policy per
+            configuration, whatever the job's seed).
         eval_every: timesteps between learning-curve evaluations (0: only at the end).
-        eval_episodes: episodes per evaluation.
+        eval_episodes: held-out tasks per generator per evaluation.
+        time_budget_s: stop training after this many wall-clock seconds (None: no limit).
+        pretrained: load this ``ppo.zip`` instead of training (``policy_for_job``).
         tensorboard_log: directory for TensorBoard logs (None: no logging).
         checkpoint: file to save the trained model to (None: not saved).
     """
@@ -53,11 +84,16 @@ class PPOConfig:
     gae_lambda: float = 0.95
     clip_range: float = 0.2
     ent_coef: float = 0.0
-    net_arch: tuple[int, ...] = (64, 64)
-    random_start_goal: bool = False
-    max_episode_steps: int | None = None
+    net_arch: tuple[int, ...] = (128, 128)
+    train_maps: tuple[str, ...] = ("blocks", "rooms")
+    random_start_goal: bool = True
+    max_episode_steps: int | None = 1500
+    normalize: bool = True
+    seed: int = 0
     eval_every: int = 25_000
     eval_episodes: int = 5
+    time_budget_s: float | None = None
+    pretrained: str | None = None
     tensorboard_log: str | None = None
     checkpoint: str | None = None
 
@@ -67,16 +103,42 @@ class PPOConfig:
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v < 1:
                 raise ValueError(f"PPOConfig.{name} must be a positive int, got {v!r}")
-        if not isinstance(self.eval_every, int) or self.eval_every < 0:
-            raise ValueError(f"PPOConfig.eval_every must be an int >= 0, got {self.eval_every!r}")
+        for name in ("eval_every", "seed"):
+            v = getattr(self, name)
+            if not isinstance(v, int) or isinstance(v, bool) or v < 0:
+                raise ValueError(f"PPOConfig.{name} must be an int >= 0, got {v!r}")
         for name in ("learning_rate", "clip_range"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"PPOConfig.{name} must be > 0")
-        if not (0 < self.gamma <= 1 and 0 < self.gae_lambda <= 1):
-            raise ValueError("gamma and gae_lambda must be in (0, 1]")
-        if self.ent_coef < 0:
-            raise ValueError("ent_coef must be >= 0")
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not v > 0:
+                raise ValueError(f"PPOConfig.{name} must be a number > 0, got {v!r}")
+        for name in ("gamma", "gae_lambda"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not 0 < v <= 1:
+                raise ValueError(f"PPOConfig.{name} (gamma and gae_lambda) must be in (0, 1], "
+                                 f"got {v!r}")
+        if isinstance(self.ent_coef, bool) or not isinstance(self.ent_coef, int | float) \
+                or self.ent_coef < 0:
+            raise ValueError(f"PPOConfig.ent_coef must be a number >= 0, got {self.ent_coef!r}")
+        m = self.max_episode_steps
+        if m is not None and (isinstance(m, bool) or not isinstance(m, int) or m < 1):
+            raise ValueError(f"PPOConfig.max_episode_steps must be a positive int or None, "
+                             f"got {m!r}")
+        t = self.time_budget_s
+        if t is not None and (isinstance(t, bool) or not isinstance(t, int | float) or t <= 0):
+            raise ValueError(f"PPOConfig.time_budget_s must be > 0 or None, got {t!r}")
+        if isinstance(self.train_maps, str):
+            raise ValueError("PPOConfig.train_maps must be a list of generator names")
+        from disinfect_env.maps import GENERATORS
+
+        for k in self.train_maps:
+            if k not in GENERATORS:
+                raise ValueError(f"PPOConfig.train_maps: unknown generator {k!r} (known: "
+                                 f"{', '.join(GENERATORS)})")
+        for name in ("normalize", "random_start_goal"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"PPOConfig.{name} must be a bool")
         object.__setattr__(self, "net_arch", tuple(int(n) for n in self.net_arch))
+        object.__setattr__(self, "train_maps", tuple(self.train_maps))
 
 
 def ppo_config(**params: Any) -> PPOConfig:
@@ -91,67 +153,186 @@ def ppo_config(**params: Any) -> PPOConfig:
     return PPOConfig(**params)
 
 
-def _train_horizon(grid: GridMap, env_kwargs: dict, cfg: PPOConfig) -> int:
-    if cfg.max_episode_steps is not None:
-        return cfg.max_episode_steps
-    from disinfect_env.world import RobotConfig, WorldConfig, config_from
+# ----------------------------------------------------------------------------- policy
+class NormalizedPolicy:
+    """An SB3 model plus frozen observation normalisation: ``predict`` takes raw env obs."""
 
-    rc = config_from(RobotConfig, env_kwargs.get("robot"), "robot")
-    wc = config_from(WorldConfig, env_kwargs.get("world"), "world")
-    span = 2.0 * (grid.width + grid.height) * grid.cell_size
-    return int(math.ceil(span / (rc.v_max * wc.control_dt) - 1e-9))
+    def __init__(self, model, obs_mean: np.ndarray | None = None,
+                 obs_var: np.ndarray | None = None, clip_obs: float = 10.0,
+                 epsilon: float = 1e-8, env_kwargs: dict | None = None) -> None:
+        self.model = model
+        self.obs_mean = None if obs_mean is None else np.asarray(obs_mean, dtype=np.float64)
+        self.obs_var = None if obs_var is None else np.asarray(obs_var, dtype=np.float64)
+        self.clip_obs = float(clip_obs)
+        self.epsilon = float(epsilon)
+        self.env_kwargs = dict(env_kwargs or {})
+
+    def normalize(self, obs: np.ndarray) -> np.ndarray:
+        obs = np.asarray(obs, dtype=np.float64)
+        if self.obs_mean is None:
+            return obs.astype(np.float32)
+        z = (obs - self.obs_mean) / np.sqrt(self.obs_var + self.epsilon)
+        return np.clip(z, -self.clip_obs, self.clip_obs).astype(np.float32)
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        return self.model.predict(self.normalize(observation), state=state,
+                                  episode_start=episode_start, deterministic=deterministic)
+
+    def save(self, path: str) -> None:
+        """Save to ``path`` (``.../ppo.zip``) with obs_norm.json and env_kwargs.json beside it."""
+        d = os.path.dirname(os.path.abspath(path))
+        os.makedirs(d, exist_ok=True)
+        self.model.save(path)
+        norm = None if self.obs_mean is None else {
+            "mean": self.obs_mean.tolist(), "var": self.obs_var.tolist(),
+            "clip_obs": self.clip_obs, "epsilon": self.epsilon}
+        _write_json(os.path.join(d, "obs_norm.json"), norm)
+        _write_json(os.path.join(d, "env_kwargs.json"), self.env_kwargs)
 
 
-def _env_factory(grid: GridMap, env_config: dict, cfg: PPOConfig, rank: int):
+def _write_json(path: str, obj: Any) -> None:
+    tmp = f"{path}.tmp{os.getpid()}"
+    with open(tmp, "w") as f:
+        json.dump(obj, f, indent=1)
+    os.replace(tmp, path)
+
+
+def load_ppo(path: str, algo: str = "ppo") -> NormalizedPolicy:
+    """Load a saved policy (``ppo.zip``, or its directory): a Policy with SB3's ``predict``
+    that takes raw observations of an env built with ``policy.env_kwargs`` (env_kwargs.json).
+
+    The zip holds pickled objects: load trusted files only.
+    """
+    if os.path.isdir(path):
+        path = os.path.join(path, "ppo.zip" if algo == "ppo" else f"{algo}.zip")
+    if not os.path.exists(path):
+        raise FileNotFoundError(f"no saved policy at {path}")
+    if algo == "ppo":
+        from stable_baselines3 import PPO as cls
+    else:
+        from stable_baselines3 import DQN as cls
+    model = cls.load(path, device="cpu")
+    d = os.path.dirname(os.path.abspath(path))
+    norm, kw = None, {}
+    if os.path.exists(os.path.join(d, "obs_norm.json")):
+        with open(os.path.join(d, "obs_norm.json")) as f:
+            norm = json.load(f)
+    if os.path.exists(os.path.join(d, "env_kwargs.json")):
+        with open(os.path.join(d, "env_kwargs.json")) as f:
+            kw = json.load(f)
+    if norm is None:
+        return NormalizedPolicy(model, env_kwargs=kw)
+    return NormalizedPolicy(model, norm["mean"], norm["var"], norm["clip_obs"],
+                            norm["epsilon"], env_kwargs=kw)
+
+
+# ----------------------------------------------------------------------------- training
+def robot_env_kwargs(env_config: dict | None) -> dict:
+    """The part of a job's ``[env]`` table that shapes the robot and its sensors (kept for
+    training and evaluation); task keys (map, horizon, info) are dropped."""
+    return {k: v for k, v in dict(env_config or {}).items() if k not in _TASK_KEYS}
+
+
+def _env_factory(grid: GridMap | None, env_config: dict, cfg: PPOConfig, rank: int,
+                 discrete: bool = False):
     def make():
-        from disinfect_env.env import DisinfectNavEnv, env_kwargs_from_config
-
-        kw = env_kwargs_from_config(dict(env_config))
-        kw.setdefault("random_start_goal", cfg.random_start_goal)
-        kw["max_episode_steps"] = _train_horizon(grid, kw, cfg)
         from stable_baselines3.common.monitor import Monitor
 
-        return Monitor(DisinfectNavEnv(grid=grid, **kw))
+        from disinfect_env.env import DisinfectNavEnv, env_kwargs_from_config
+
+        kw = env_kwargs_from_config(robot_env_kwargs(env_config))
+        kw.update(POLICY_ENV_KWARGS, minimal_info=True, discrete=discrete)
+        if cfg.max_episode_steps is not None:
+            kw["max_episode_steps"] = cfg.max_episode_steps
+        if grid is None:
+            kw.update(random_maps=cfg.train_maps[rank % len(cfg.train_maps)],
+                      random_start_goal=True)
+            return Monitor(DisinfectNavEnv(**kw), info_keywords=("is_success",))
+        kw["random_start_goal"] = cfg.random_start_goal
+        return Monitor(DisinfectNavEnv(grid=grid, **kw), info_keywords=("is_success",))
 
     return make
 
 
-def evaluate_policy_success(model, grid: GridMap, env_config: dict, episodes: int,
-                            seed: int) -> tuple[float, float]:
-    """(success rate, mean return) of deterministic episodes, through the shared loop."""
+def evaluate_tasks(policy, tasks: list[tuple[dict, dict]], env_config: dict | None = None,
+                   env_kwargs: dict | None = None,
+                   max_episode_steps: int | None = None) -> dict[str, float]:
+    """Success rate, mean collisions, mean return and mean steps of deterministic episodes.
+
+    ``tasks``: (env options, reset kwargs) pairs; envs are built once per distinct options.
+    ``max_episode_steps``: None keeps each env's own (map-sized) horizon.
+    """
     from agents.evaluation import rollout
     from disinfect_env.env import DisinfectNavEnv, env_kwargs_from_config
 
-    env = DisinfectNavEnv(grid=grid, **env_kwargs_from_config(dict(env_config)))
-    succ, ret = [], []
-    for k in range(episodes):
-        ep = rollout(env, model, seed=seed + k)
+    base = env_kwargs_from_config(robot_env_kwargs(env_config))
+    base.update(env_kwargs if env_kwargs is not None else POLICY_ENV_KWARGS)
+    if max_episode_steps is not None:
+        base["max_episode_steps"] = max_episode_steps
+    envs: dict[str, Any] = {}
+    succ, coll, ret, steps = [], [], [], []
+    for opts, reset in tasks:
+        key = json.dumps({k: (v.content_hash() if isinstance(v, GridMap) else v)
+                          for k, v in opts.items()}, sort_keys=True)
+        if key not in envs:
+            envs[key] = DisinfectNavEnv(**{**base, **opts})
+        ep = rollout(envs[key], policy, **reset)
         succ.append(ep.success)
+        coll.append(int(ep.info["collisions"]))
         ret.append(ep.total_reward)
-    env.close()
-    return float(np.mean(succ)), float(np.mean(ret))
+        steps.append(ep.steps)
+    for e in envs.values():
+        e.close()
+    return {"success_rate": float(np.mean(succ)), "collisions": float(np.mean(coll)),
+            "mean_return": float(np.mean(ret)), "mean_steps": float(np.mean(steps)),
+            "n": len(tasks)}
+
+
+def heldout_tasks(kind: str, n: int, offset: int = 0) -> list[tuple[dict, dict]]:
+    """n held-out tasks of a generator: reset seeds TEST_SEED_BASE + offset + k."""
+    return [({"random_maps": kind, "random_start_goal": True},
+             {"seed": TEST_SEED_BASE + offset + k}) for k in range(n)]
+
+
+def builtin_tasks(name: str, n: int, offset: int = 0) -> list[tuple[dict, dict]]:
+    """n random start/goal tasks on a built-in map (reset seeds TEST_SEED_BASE + offset + k)."""
+    return [({"map_name": name, "random_start_goal": True},
+             {"seed": TEST_SEED_BASE + offset + k}) for k in range(n)]
 
 
 def train_ppo(
-    grid: GridMap,
+    grid: GridMap | None = None,
     env_config: dict | None = None,
-    seed: int = 0,
+    seed: int | None = None,
     progress: bool = False,
+    log=None,
     **params: Any,
 ):
-    """Train PPO on ``grid``; returns (model, learning_curve dict)."""
+    """Train PPO; returns (policy, learning_curve dict).
+
+    ``grid=None`` (and non-empty ``train_maps``): the generalist on random maps; else on the
+    given map. ``seed`` overrides ``PPOConfig.seed``. The policy is a :class:`NormalizedPolicy`.
+    ``log``: a callable receiving one line of text per learning-curve point.
+    """
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.utils import set_random_seed
-    from stable_baselines3.common.vec_env import DummyVecEnv
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
     cfg = ppo_config(**params)
+    if seed is not None:
+        cfg = dataclasses.replace(cfg, seed=int(seed))
+    seed = cfg.seed
     env_config = dict(env_config or {})
+    if grid is None and not cfg.train_maps:
+        raise ValueError("train_ppo needs a grid or PPOConfig.train_maps")
     torch.set_num_threads(1)
     set_random_seed(seed)
     venv = DummyVecEnv([_env_factory(grid, env_config, cfg, i) for i in range(cfg.n_envs)])
     venv.seed(seed)
+    if cfg.normalize:
+        venv = VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=cfg.gamma)
     model = PPO(
         "MlpPolicy",
         venv,
@@ -169,15 +350,37 @@ def train_ppo(
         device="cpu",
         verbose=0,
     )
-    curve: dict[str, list] = {"timesteps": [], "success_rate": [], "mean_return": []}
-    eval_seed = 10_000 + seed
+    env_kwargs = {**robot_env_kwargs_json(env_config), **POLICY_ENV_KWARGS}
+
+    def frozen() -> NormalizedPolicy:
+        if cfg.normalize:
+            rms = venv.obs_rms
+            return NormalizedPolicy(model, rms.mean.copy(), rms.var.copy(), venv.clip_obs,
+                                    venv.epsilon, env_kwargs=env_kwargs)
+        return NormalizedPolicy(model, env_kwargs=env_kwargs)
+
+    if grid is None:
+        eval_tasks = [t for k in cfg.train_maps for t in heldout_tasks(k, cfg.eval_episodes,
+                                                                        offset=500_000)]
+    else:
+        eval_tasks = [({"grid": grid, "random_start_goal": cfg.random_start_goal},
+                       {"seed": 10_000 + seed + k}) for k in range(cfg.eval_episodes)]
+    curve: dict[str, list] = {"timesteps": [], "success_rate": [], "mean_return": [],
+                              "collisions": [], "wall_s": []}
+    t0 = time.perf_counter()
 
     def record() -> None:
-        rate, ret = evaluate_policy_success(model, grid, env_config, cfg.eval_episodes,
-                                            eval_seed)
+        r = evaluate_tasks(frozen(), eval_tasks, env_config,
+                           max_episode_steps=cfg.max_episode_steps)
         curve["timesteps"].append(int(model.num_timesteps))
-        curve["success_rate"].append(rate)
-        curve["mean_return"].append(ret)
+        curve["success_rate"].append(r["success_rate"])
+        curve["mean_return"].append(r["mean_return"])
+        curve["collisions"].append(r["collisions"])
+        curve["wall_s"].append(round(time.perf_counter() - t0, 1))
+        if log is not None:
+            log(f"{model.num_timesteps:>8d} steps {curve['wall_s'][-1]:7.0f} s: success "
+                f"{r['success_rate']:.2f} collisions {r['collisions']:.2f} return "
+                f"{r['mean_return']:.1f}")
 
     class _Curve(BaseCallback):
         def __init__(self) -> None:
@@ -188,20 +391,106 @@ def train_ppo(
             if cfg.eval_every and self.num_timesteps >= self._next:
                 record()
                 self._next += cfg.eval_every
+            if cfg.time_budget_s is not None and time.perf_counter() - t0 > cfg.time_budget_s:
+                return False
             return True
 
     model.learn(total_timesteps=cfg.total_timesteps, callback=_Curve(), progress_bar=progress)
     if not curve["timesteps"] or curve["timesteps"][-1] != model.num_timesteps:
         record()
+    policy = frozen()
     if cfg.checkpoint:
-        os.makedirs(os.path.dirname(os.path.abspath(cfg.checkpoint)), exist_ok=True)
-        model.save(cfg.checkpoint)
+        policy.save(cfg.checkpoint)
+        _write_json(os.path.join(os.path.dirname(os.path.abspath(cfg.checkpoint)),
+                                 "curve.json"), curve)
     venv.close()
-    return model, curve
+    return policy, curve
 
 
-def load_ppo(path: str):
-    """Load a checkpoint saved by :func:`train_ppo` (a Policy with SB3's predict)."""
-    from stable_baselines3 import PPO
+def robot_env_kwargs_json(env_config: dict | None) -> dict:
+    """robot_env_kwargs as plain JSON data (config dataclasses become dicts)."""
+    out = {}
+    for k, v in robot_env_kwargs(env_config).items():
+        out[k] = dataclasses.asdict(v) if dataclasses.is_dataclass(v) else v
+    return out
 
-    return PPO.load(path, device="cpu")
+
+def evaluate_policy_success(model, grid: GridMap, env_config: dict, episodes: int,
+                            seed: int) -> tuple[float, float]:
+    """(success rate, mean return) of deterministic episodes from the map's own query."""
+    env_kwargs = getattr(model, "env_kwargs", None)
+    tasks = [({"grid": grid}, {"seed": seed + k}) for k in range(episodes)]
+    r = evaluate_tasks(model, tasks, env_config, env_kwargs)
+    return r["success_rate"], r["mean_return"]
+
+
+# ----------------------------------------------------------------------------- jobs
+def _cache_key(cfg: PPOConfig, env_config: dict | None) -> str:
+    d = dataclasses.asdict(cfg)
+    for k in ("eval_every", "eval_episodes", "tensorboard_log", "checkpoint"):
+        d.pop(k)
+    blob = json.dumps({"ppo": d, "env": robot_env_kwargs_json(env_config),
+                       "obs": POLICY_ENV_KWARGS}, sort_keys=True, default=str)
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+_MEMORY: dict[str, tuple[NormalizedPolicy, dict]] = {}
+
+
+def policy_for_job(*, grid: GridMap, env_config: dict, seed: int, params: dict,
+                   artifacts_dir: str | None) -> tuple[NormalizedPolicy, dict]:
+    """The leaderboard's ppo for a job: one generalist per (params, robot env config).
+
+    Trained on random maps (never on ``grid``) once and cached under
+    ``artifacts_dir/ppo-<hash>/`` behind a file lock, so parallel ppo jobs train it once;
+    later jobs load it (``train_time_s`` 0.0). ``params.pretrained`` loads a saved policy
+    instead. ``seed`` (the job's) does not change the policy: the evaluation episode's seed
+    is the job's. Returns (policy, {"train_time_s", "learning_curve", "env_kwargs"}).
+    """
+    del grid, seed  # the generalist never sees the job's map; the job seeds its episode
+    cfg = ppo_config(**dict(params or {}))
+    if cfg.pretrained:
+        pol = load_ppo(cfg.pretrained)
+        curve_path = os.path.join(os.path.dirname(os.path.abspath(cfg.pretrained)),
+                                  "curve.json")
+        curve = None
+        if os.path.exists(curve_path):
+            with open(curve_path) as f:
+                curve = json.load(f)
+        return pol, {"train_time_s": 0.0, "learning_curve": curve,
+                     "env_kwargs": dict(pol.env_kwargs)}
+    key = _cache_key(cfg, env_config)
+    params = {k: v for k, v in dataclasses.asdict(cfg).items()
+              if k not in ("checkpoint", "pretrained")}
+    if artifacts_dir is None:
+        if key not in _MEMORY:
+            t0 = time.perf_counter()
+            pol, curve = train_ppo(None, env_config, **params)
+            _MEMORY[key] = (pol, {"train_time_s": time.perf_counter() - t0,
+                                  "learning_curve": curve})
+            return pol, {**_MEMORY[key][1], "env_kwargs": dict(pol.env_kwargs)}
+        pol, meta = _MEMORY[key]
+        return pol, {"train_time_s": 0.0, "learning_curve": meta["learning_curve"],
+                     "env_kwargs": dict(pol.env_kwargs)}
+    import fcntl
+
+    d = os.path.join(artifacts_dir, f"ppo-{key}")
+    os.makedirs(artifacts_dir, exist_ok=True)
+    zpath = os.path.join(d, "ppo.zip")
+    with open(os.path.join(artifacts_dir, f"ppo-{key}.lock"), "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            if os.path.exists(os.path.join(d, "done.json")):
+                pol = load_ppo(zpath)
+                with open(os.path.join(d, "curve.json")) as f:
+                    curve = json.load(f)
+                return pol, {"train_time_s": 0.0, "learning_curve": curve,
+                             "env_kwargs": dict(pol.env_kwargs)}
+            t0 = time.perf_counter()
+            pol, curve = train_ppo(None, env_config, **{**params, "checkpoint": zpath})
+            train_s = time.perf_counter() - t0
+            _write_json(os.path.join(d, "done.json"), {"train_time_s": train_s, "key": key})
+            return pol, {"train_time_s": train_s, "learning_curve": curve,
+                         "env_kwargs": dict(pol.env_kwargs)}
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)

@@ -2,12 +2,15 @@
 Gymnasium environments. Importing the package registers the environments:
 
 * ``DisinfectNav-v0``: continuous (v, omega) actions in [-1, 1]^2.
-* ``DisinfectNavDiscrete-v0``: a small discrete action set.
+* ``DisinfectNavDiscrete-v0``: a small discrete action set (with ``reverse``).
 
-Both are also reachable as ``gymnasium.make("disinfect_env:DisinfectNav-v0")``.
+Both are also reachable as ``gymnasium.make("disinfect_env:DisinfectNav-v0")``. The env
+truncates its own episodes at a map-sized horizon that ``env.spec.max_episode_steps``
+reports; ``gymnasium.make(id, max_episode_steps=N)`` changes it to N in either direction
+(the ``TimeLimitSync`` wrapper registered with each id passes N to the env).
 """
 
-from gymnasium.envs.registration import register, registry
+from gymnasium.envs.registration import WrapperSpec, register, registry
 
 __version__ = "0.1.0"
 
@@ -15,6 +18,7 @@ _ENVS = {
     "DisinfectNav-v0": {"discrete": False},
     "DisinfectNavDiscrete-v0": {"discrete": True},
 }
+_SYNC = WrapperSpec("TimeLimitSync", "disinfect_env.env:TimeLimitSync", {})
 
 for _id, _kwargs in _ENVS.items():
     if _id not in registry:
@@ -23,6 +27,7 @@ for _id, _kwargs in _ENVS.items():
             entry_point="disinfect_env.env:DisinfectNavEnv",
             max_episode_steps=None,
             kwargs=_kwargs,
+            additional_wrappers=(_SYNC,),
         )
 
 __all__ = ["__version__"]

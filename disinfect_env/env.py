@@ -5,28 +5,37 @@ The robot is the pymunk unicycle disc of :mod:`disinfect_env.world`, it senses w
 paper it follows is Pu et al., "A Nature-Inspired Algorithm to Adaptively Safe Navigation of a
 Covid-19 Disinfection Robot" (``paper/cuckoo-search-disinfection-robot.md``).
 
-Reward (every term is reported in ``info`` under ``reward_<term>``)::
+Reward (every term is reported in ``info`` under ``reward_<term>``; weights in
+:class:`RewardConfig`, lengths in metres, times in seconds)::
 
     r = w_p (D(s) - gamma D(s'))          progress: potential-based shaping with Phi = -w_p D
-                                          (Ng, Harada & Russell 1999), D = geodesic distance
+                                          (Ng, Harada & Russell 1999), D = geodesic distance, m
       + w_c (coverage(s') - coverage(s))  coverage gain
-      - w_x [step collided]               collision
-      - w_t                               time
+      - w_x [a new contact began]         collision (a pymunk contact episode starts)
+      - w_k dt [in contact]               contact: a small cost per second spent touching
+      - w_t dt                            time, per second
       + w_g [goal reached]                goal bonus
 
-``D`` is the geodesic distance to the goal, world units: an 8-connected Dijkstra over the free
-cell centres from the goal cell (unit and sqrt(2) edges; a diagonal move needs both side cells
-free: no corner cutting), plus the goal's offset from its cell centre, interpolated bilinearly
-at the robot position over the (up to four) surrounding reachable centres with the weights
+``D`` is the geodesic distance to the goal: an 8-connected Dijkstra over the free cell centres
+from the goal cell (unit and sqrt(2) edges; a diagonal move needs both side cells free: no
+corner cutting), plus the goal's offset from its cell centre, interpolated bilinearly at the
+robot position over the (up to four) surrounding reachable centres with the weights
 renormalised. Fields are cached per (map content hash, goal).
+
+Every constructor option is declared once, in :class:`EnvOptions` (type, default, validation,
+documentation); the constructor, :func:`env_kwargs_from_config` and the Arguments table of
+:class:`DisinfectNavEnv`'s docstring are derived from it.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import inspect
 import math
 from collections import OrderedDict
-from dataclasses import dataclass, fields
-from typing import Any
+from collections.abc import Callable
+from dataclasses import dataclass, field, fields
+from typing import Any, NamedTuple
 
 import gymnasium as gym
 import numpy as np
@@ -40,18 +49,24 @@ from disinfect_env.geometry import seg_boxes_distance_nb
 from disinfect_env.lidar import Lidar, LidarConfig, scan_kernel
 from disinfect_env.maps import GENERATORS, GridMap, get_map, random_query
 from disinfect_env.metrics import TRAJ_RDP_TOL, TRAJ_TURN_DEG
-from disinfect_env.world import RobotConfig, World, WorldConfig, config_from
+from disinfect_env.world import RobotConfig, World, WorldConfig, check_step_size, config_from
 
 __all__ = [
     "DisinfectNavEnv",
+    "EnvOptions",
     "RewardConfig",
+    "StepEvent",
     "OBSERVATION_NAMES",
     "INFO_KEYS",
+    "MINIMAL_INFO_KEYS",
+    "REWARD_TERMS",
     "DISCRETE_ACTIONS",
     "DISCRETE_ACTION_NAMES",
+    "GOAL_DISTANCE_SCALE_M",
     "observation_names",
     "env_kwargs_from_config",
     "geodesic_distance_field",
+    "TimeLimitSync",
 ]
 
 #: (v / v_max, omega / omega_max) of the discrete actions, in action-index order.
@@ -64,6 +79,7 @@ DISCRETE_ACTIONS = np.array(
         [0.0, 1.0],
         [0.0, -1.0],
         [0.0, 0.0],
+        [-0.5, 0.0],
     ]
 )
 DISCRETE_ACTION_NAMES = (
@@ -74,20 +90,32 @@ DISCRETE_ACTION_NAMES = (
     "turn_left",
     "turn_right",
     "stop",
+    "reverse",
 )
 
+#: Distances in the observation are metres divided by this constant (the same value means the
+#: same distance on every map), clipped to [0, GOAL_DISTANCE_CAP].
+GOAL_DISTANCE_SCALE_M = 20.0
+GOAL_DISTANCE_CAP = 5.0
+
 _TAIL_NAMES = ("goal_distance", "goal_bearing_sin", "goal_bearing_cos", "speed_v", "speed_omega")
+_GEODESIC_NAMES = ("geodesic_distance", "geodesic_dir_sin", "geodesic_dir_cos")
 
 
-def observation_names(n_rays: int = 32) -> list[str]:
-    """Names of the observation entries, in order, for a lidar with ``n_rays`` rays."""
-    return [f"lidar_{i:02d}" for i in range(n_rays)] + list(_TAIL_NAMES)
+def observation_names(n_rays: int = 32, geodesic: bool = False) -> list[str]:
+    """Names of the observation entries, in order, for a lidar with ``n_rays`` rays (and the
+    three geodesic entries of ``geodesic_observation=True``)."""
+    names = [f"lidar_{i:02d}" for i in range(n_rays)] + list(_TAIL_NAMES)
+    return names + list(_GEODESIC_NAMES) if geodesic else names
 
 
 #: Observation entry names for the default 32-ray lidar (see :class:`DisinfectNavEnv`).
 OBSERVATION_NAMES = observation_names(32)
 
-#: Keys present in every ``info`` dict (reset and step).
+#: The reward terms, in the order they are summed; ``info`` holds ``reward_<term>``.
+REWARD_TERMS = ("progress", "coverage", "collision", "contact", "time", "goal")
+
+#: Keys present in every full ``info`` dict (reset and step).
 INFO_KEYS = (
     "success",
     "is_success",
@@ -102,58 +130,43 @@ INFO_KEYS = (
     "pose",
     "geodesic_distance",
     "goal_distance",
-    "reward_progress",
-    "reward_coverage",
-    "reward_collision",
-    "reward_time",
-    "reward_goal",
+    *(f"reward_{t}" for t in REWARD_TERMS),
 )
+
+#: The per-step info of ``minimal_info=True`` (the full dict comes on the episode's last step).
+MINIMAL_INFO_KEYS = ("success", "is_success", "cost")
 
 RANDOM_MAP_KINDS = tuple(GENERATORS)
 _TURN_RAD = float(np.deg2rad(TRAJ_TURN_DEG))
 _OPTION_KEYS = ("map", "start", "goal", "heading")
 
 
-# ============================================================================ config
-@dataclass(frozen=True)
-class RewardConfig:
-    """Reward weights (all >= 0; penalties are subtracted). See the module docstring.
-
-    Attributes:
-        progress: w_p, reward per world unit of geodesic distance gained.
-        coverage: w_c, reward per unit of coverage fraction gained (full coverage = w_c).
-        collision: w_x, penalty on a step that collides (a new pymunk contact or touching).
-        time: w_t, penalty per control step.
-        goal: w_g, bonus on the step that reaches the goal.
-        discount: gamma of the shaping term in (0, 1]; 1 gives w_p (D(s) - D(s')).
-    """
-
-    progress: float = 1.0
-    coverage: float = 10.0
-    collision: float = 1.0
-    time: float = 0.01
-    goal: float = 10.0
-    discount: float = 1.0
-
-    def __post_init__(self) -> None:
-        for f in fields(self):
-            v = getattr(self, f.name)
-            if isinstance(v, bool) or not isinstance(v, int | float | np.integer | np.floating):
-                raise ValueError(f"RewardConfig.{f.name} must be a number, got {v!r}")
-            if not math.isfinite(v) or v < 0:
-                raise ValueError(f"RewardConfig.{f.name} must be finite and >= 0, got {v!r}")
-        if not 0.0 < self.discount <= 1.0:
-            raise ValueError(f"RewardConfig.discount must be in (0, 1], got {self.discount}")
+# ============================================================================ checks
+def _is_real(v: object) -> bool:
+    return not isinstance(v, bool | np.bool_) and isinstance(v, int | float | np.integer
+                                                              | np.floating)
 
 
-_CONFIG_KWARGS: dict[str, type] = {
-    "world": WorldConfig,
-    "robot": RobotConfig,
-    "lidar": LidarConfig,
-    "uv": UVConfig,
-    "spray": SprayConfig,
-    "reward": RewardConfig,
-}
+def _as_real(name: str, v: object) -> float:
+    """A real number (not a bool, string, complex or None), as float; ValueError naming it."""
+    if not _is_real(v):
+        raise ValueError(f"{name} must be a real number, got {v!r} ({type(v).__name__})")
+    return float(v)
+
+
+def _as_xy(name: str, v: object, allow_heading: bool = False) -> tuple[float, ...]:
+    """(x, y) (or (x, y, heading)) of finite reals; ValueError naming the argument."""
+    if isinstance(v, str | bytes) or not hasattr(v, "__len__"):
+        raise ValueError(f"{name} must be a pair of numbers (x, y), got {v!r}")
+    arr = np.asarray(v, dtype=object).reshape(-1)
+    sizes = (2, 3) if allow_heading else (2,)
+    if arr.size not in sizes or not all(_is_real(a) for a in arr):
+        what = "(x, y) or (x, y, heading)" if allow_heading else "(x, y)"
+        raise ValueError(f"{name} must be {what} of real numbers, got {v!r}")
+    out = tuple(float(a) for a in arr)
+    if not all(math.isfinite(a) for a in out):
+        raise ValueError(f"{name} must be finite, got {v!r}")
+    return out
 
 
 def _check_bool(name: str, v: object) -> bool:
@@ -162,82 +175,225 @@ def _check_bool(name: str, v: object) -> bool:
     return bool(v)
 
 
-def _check_scalar_kwargs(kw: dict[str, Any]) -> dict[str, Any]:
-    """Validate the non-dataclass env kwargs (shared by the env and env_kwargs_from_config)."""
-    out = dict(kw)
-    if "map_name" in out and not isinstance(out["map_name"], str):
-        raise ValueError(f"map_name must be a string, got {out['map_name']!r}")
-    for k in ("discrete", "terminate_on_collision", "random_start_goal"):
-        if k in out:
-            out[k] = _check_bool(k, out[k])
-    if out.get("max_episode_steps") is not None:
-        m = out["max_episode_steps"]
-        if isinstance(m, bool) or not isinstance(m, int | np.integer) or m < 1:
-            raise ValueError(f"max_episode_steps must be a positive int or None, got {m!r}")
-        out["max_episode_steps"] = int(m)
-    if "goal_tolerance" in out:
-        g = out["goal_tolerance"]
-        if isinstance(g, bool) or not isinstance(g, int | float | np.integer | np.floating):
-            raise ValueError(f"goal_tolerance must be a number, got {g!r}")
-        if not (math.isfinite(g) and g > 0):
-            raise ValueError(f"goal_tolerance must be finite and > 0, got {g!r}")
-        out["goal_tolerance"] = float(g)
-    if out.get("random_maps") is not None and out["random_maps"] not in RANDOM_MAP_KINDS:
-        raise ValueError(
-            f"random_maps must be None or one of {RANDOM_MAP_KINDS}, got {out['random_maps']!r}"
-        )
-    if "turns_every" in out:
-        t = out["turns_every"]
-        if isinstance(t, bool) or not isinstance(t, int | np.integer) or t < 1:
-            raise ValueError(f"turns_every must be a positive int, got {t!r}")
-        out["turns_every"] = int(t)
-    if "render_px_per_cell" in out:
-        p = out["render_px_per_cell"]
-        if isinstance(p, bool) or not isinstance(p, int | np.integer) or not 1 <= p <= 200:
-            raise ValueError(f"render_px_per_cell must be an int in [1, 200], got {p!r}")
-    return out
+def _check_pos_int(name: str, v: object, lo: int = 1, hi: int | None = None) -> int:
+    if isinstance(v, bool | np.bool_) or not isinstance(v, int | np.integer):
+        raise ValueError(f"{name} must be an int, got {v!r} ({type(v).__name__})")
+    if v < lo or (hi is not None and v > hi):
+        rng = f"in [{lo}, {hi}]" if hi is not None else f">= {lo}"
+        raise ValueError(f"{name} must be {rng}, got {v!r}")
+    return int(v)
 
 
-_CONFIGURABLE = (
-    "map_name",
-    "discrete",
-    "world",
-    "robot",
-    "lidar",
-    "uv",
-    "spray",
-    "reward",
-    "max_episode_steps",
-    "goal_tolerance",
-    "terminate_on_collision",
-    "random_start_goal",
-    "random_maps",
-    "turns_every",
-    "render_px_per_cell",
-)
+def _check_pos_float(name: str, v: object) -> float:
+    f = _as_real(name, v)
+    if not (math.isfinite(f) and f > 0):
+        raise ValueError(f"{name} must be finite and > 0, got {v!r}")
+    return f
+
+
+def _optional(check: Callable[[str, object], Any]) -> Callable[[str, object], Any]:
+    def inner(name: str, v: object):
+        return None if v is None else check(name, v)
+
+    return inner
+
+
+def _check_map_name(name: str, v: object) -> str:
+    if not isinstance(v, str):
+        raise ValueError(f"{name} must be a string (a built-in map name or a file), got {v!r}")
+    return v
+
+
+def _check_random_maps(name: str, v: object):
+    if v is not None and (not isinstance(v, str) or v not in RANDOM_MAP_KINDS):
+        raise ValueError(f"{name} must be None or one of {RANDOM_MAP_KINDS}, got {v!r}")
+    return v
+
+
+# ============================================================================ config
+@dataclass(frozen=True)
+class RewardConfig:
+    """Reward weights (all >= 0; penalties are subtracted). See the module docstring.
+
+    The scale: reaching the goal is worth ``goal`` plus ``progress`` per metre of geodesic
+    distance covered (potential-based, so it sums to ``progress * (D(start) - D(end))`` over an
+    episode whatever the route); the penalties are per second (time, contact) or per event
+    (collision), so they do not depend on ``control_dt``. With the defaults, following the
+    optimal path on paper20 earns about +40 while standing still until the default horizon
+    costs ``time * horizon_s`` (about -23): the goal dominates.
+
+    Attributes:
+        progress: w_p, reward per metre of geodesic distance gained.
+        coverage: w_c, reward per unit of coverage fraction gained (full coverage = w_c).
+        collision: w_x, penalty when a new contact begins (a pymunk contact episode).
+        contact: w_k, penalty per second spent touching an obstacle.
+        time: w_t, penalty per second of simulated time.
+        goal: w_g, bonus on the step that reaches the goal.
+        discount: gamma of the shaping term in (0, 1]; 1 gives w_p (D(s) - D(s')).
+    """
+
+    progress: float = 1.0
+    coverage: float = 10.0
+    collision: float = 2.0
+    contact: float = 1.0
+    time: float = 0.1
+    goal: float = 20.0
+    discount: float = 1.0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = _as_real(f"RewardConfig.{f.name}", getattr(self, f.name))
+            if not math.isfinite(v) or v < 0:
+                raise ValueError(f"RewardConfig.{f.name} must be finite and >= 0, got {v!r}")
+        if not 0.0 < self.discount <= 1.0:
+            raise ValueError(f"RewardConfig.discount must be in (0, 1], got {self.discount}")
+
+
+def _config_check(cls: type) -> Callable[[str, object], Any]:
+    def inner(name: str, v: object):
+        return config_from(cls, v, name)
+
+    return inner
+
+
+def _opt(default: Any, doc: str, check: Callable[[str, object], Any], kind: str):
+    return field(default=default, metadata={"doc": doc, "check": check, "kind": kind})
+
+
+@dataclass(frozen=True)
+class EnvOptions:
+    """The env's constructor options, declared once (validated in ``__post_init__``).
+
+    ``DisinfectNavEnv(**kw)`` builds one of these from its keyword arguments (an unknown
+    keyword is a TypeError naming it); :func:`env_kwargs_from_config` validates a TOML ``[env]``
+    table with it; the Arguments table of the env's docstring is generated from the ``doc``
+    metadata. The six config options take a config dataclass, a dict of its field overrides
+    or None (defaults) and hold the frozen dataclass after validation.
+    """
+
+    map_name: str = _opt("paper20", "built-in map name or map file (ignored if ``grid`` is "
+                         "given)", _check_map_name, "str")
+    discrete: bool = _opt(False, "discrete actions (``DISCRETE_ACTIONS``) instead of the Box",
+                          _check_bool, "bool")
+    world: WorldConfig = _opt(None, "WorldConfig: physics_dt, control_dt, solver",
+                              _config_check(WorldConfig), "WorldConfig | dict")
+    robot: RobotConfig = _opt(None, "RobotConfig: radius, speed and acceleration limits",
+                              _config_check(RobotConfig), "RobotConfig | dict")
+    lidar: LidarConfig = _opt(None, "LidarConfig: rays, range, noise",
+                              _config_check(LidarConfig), "LidarConfig | dict")
+    uv: UVConfig = _opt(None, "UVConfig: the lamp and the target dose",
+                        _config_check(UVConfig), "UVConfig | dict")
+    spray: SprayConfig = _opt(None, "SprayConfig: the optional spray model",
+                              _config_check(SprayConfig), "SprayConfig | dict")
+    reward: RewardConfig = _opt(None, "RewardConfig: reward weights (see Rewards)",
+                                _config_check(RewardConfig), "RewardConfig | dict")
+    max_episode_steps: int | None = _opt(
+        None, "episode length in control steps (None: ``time_limit_s`` or the map-sized "
+        "default, see Episode End)", _optional(_check_pos_int), "int | None")
+    time_limit_s: float | None = _opt(
+        None, "episode length in simulated seconds, rounded up to whole control steps (an "
+        "alternative to ``max_episode_steps``; not both)", _optional(_check_pos_float),
+        "float | None")
+    horizon_factor: float = _opt(
+        4.0, "the default horizon in multiples of the time the start-goal geodesic path takes "
+        "at v_max (see Episode End)", _check_pos_float, "float")
+    goal_tolerance: float = _opt(0.5, "goal reached when the robot centre is this close, "
+                                 "world units", _check_pos_float, "float")
+    terminate_on_collision: bool = _opt(False, "end the episode on the first contact",
+                                        _check_bool, "bool")
+    random_start_goal: bool = _opt(False, "draw a reachable start/goal pair on every reset",
+                                   _check_bool, "bool")
+    random_maps: str | None = _opt(None, "draw a new map on every reset from a generator: "
+                                   "``blocks``, ``rooms`` or ``maze`` (None: fixed map)",
+                                   _check_random_maps, "str | None")
+    geodesic_observation: bool = _opt(
+        False, "append ``geodesic_distance`` and the direction of the geodesic descent "
+        "(the way round walls) to the observation", _check_bool, "bool")
+    minimal_info: bool = _opt(
+        False, "per-step info holds only ``MINIMAL_INFO_KEYS``; the full info comes on the "
+        "terminal or truncated step (fast vector envs)", _check_bool, "bool")
+    turns_every: int = _opt(50, "recompute ``info['turns']`` every this many steps (exact "
+                            "on the last step)", _check_pos_int, "int")
+    render_px_per_cell: int = _opt(20, "pixels per cell of ``rgb_array`` frames, 1..200",
+                                   lambda n, v: _check_pos_int(n, v, 1, 200), "int")
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            object.__setattr__(self, f.name, f.metadata["check"](f.name, getattr(self, f.name)))
+        if self.max_episode_steps is not None and self.time_limit_s is not None:
+            raise ValueError("give max_episode_steps or time_limit_s, not both")
+        check_step_size(self.world, self.robot)
+
+    @classmethod
+    def names(cls) -> tuple[str, ...]:
+        return tuple(f.name for f in fields(cls))
+
+    @classmethod
+    def from_kwargs(cls, kw: dict[str, Any], where: str = "DisinfectNavEnv") -> EnvOptions:
+        """EnvOptions from keyword arguments; an unknown one is a TypeError naming it."""
+        names = cls.names()
+        for k in kw:
+            if k not in names:
+                raise TypeError(f"{where} got an unknown option {k!r} (known: "
+                                f"{', '.join(names)})")
+        return cls(**kw)
+
+    @classmethod
+    def doc_table(cls) -> str:
+        """The reST table of the options (name, type, default, meaning)."""
+        rows = []
+        for f in fields(cls):
+            d = "None" if f.default is None else repr(f.default)
+            rows.append((f"``{f.name}``", f.metadata["kind"], d, f.metadata["doc"]))
+        w = [max(len(r[i]) for r in rows + [("option", "type", "default", "")]) for i in
+             range(3)]
+        rule = "    " + "  ".join("=" * n for n in w) + "  " + "=" * 40
+        head = ("option", "type", "default")
+        lines = [rule, "    " + "  ".join(h.ljust(n) for h, n in zip(head, w)) + "  meaning",
+                 rule]
+        for r in rows:
+            lines.append("    " + "  ".join(c.ljust(n) for c, n in zip(r[:3], w)) + "  " + r[3])
+        lines.append(rule)
+        return "\n".join(lines)
+
+
+_CONFIGURABLE = EnvOptions.names()
 
 
 def env_kwargs_from_config(d: dict) -> dict:
     """Validate an experiment config's ``[env]`` table and return env keyword arguments.
 
-    Keys: ``map_name, discrete, world, robot, lidar, uv, spray, reward, max_episode_steps,
-    goal_tolerance, terminate_on_collision, random_start_goal, random_maps, turns_every,
-    render_px_per_cell``; the six config tables are dicts of dataclass-field overrides and come
-    back as the frozen dataclasses. An unknown key (top level or in a table) raises ValueError
-    naming it.
+    Keys are the fields of :class:`EnvOptions`; the six config tables are dicts of
+    dataclass-field overrides and come back as the frozen dataclasses. Only the keys given come
+    back. An unknown key (top level or in a table) or a bad value raises ValueError naming it.
     """
     if not isinstance(d, dict):
         raise ValueError(f"the [env] table must be a dict, got {type(d).__name__}")
     for k in d:
         if k not in _CONFIGURABLE:
             raise ValueError(f"unknown key {k!r} in [env] (known: {', '.join(_CONFIGURABLE)})")
-    out: dict[str, Any] = {}
+    label = {f.name: f for f in fields(EnvOptions)}
+    out = {}
     for k, v in d.items():
-        if k in _CONFIG_KWARGS:
-            out[k] = config_from(_CONFIG_KWARGS[k], v, f"[env.{k}]")
-        else:
-            out[k] = v
-    return _check_scalar_kwargs(out)
+        name = f"[env.{k}]" if label[k].metadata["kind"].endswith("| dict") else k
+        out[k] = label[k].metadata["check"](name, v)
+    EnvOptions(**out)  # the cross-field checks (horizon, step size)
+    return out
+
+
+class StepEvent(NamedTuple):
+    """What happened in one control step: the input of the reward and termination hooks
+    (:meth:`DisinfectNavEnv.reward_terms`, :meth:`DisinfectNavEnv.is_terminated`)."""
+
+    dt: float  # control step, s
+    new_contact: bool  # a pymunk contact episode began in this step
+    touching: bool  # in contact at the end of the step
+    geodesic_before: float  # geodesic distance to the goal, m
+    geodesic_after: float
+    coverage_before: float
+    coverage_after: float
+    goal_distance: float  # Euclidean, world units, after the step
+    success: bool  # within goal_tolerance of the goal after the step
 
 
 # ============================================================================ kernels
@@ -356,10 +512,13 @@ def _trajectory_turns(p, rdp_tol, min_turn, keep, stack):  # pragma: no cover - 
     return turns
 
 
+
+
 @njit(cache=True, fastmath=False)
-def _fill_obs(x, y, h, gx, gy, inv_diag, speed_n, omega_n, offsets, boxes, max_range, noise,
+def _fill_obs(x, y, h, gx, gy, dist_scale, speed_n, omega_n, offsets, boxes, max_range, noise,
               sigma, out):  # pragma: no cover - jitted
-    """The observation vector (see DisinfectNavEnv's Observation Space) into out."""
+    """The first N + 5 observation entries (see DisinfectNavEnv's Observation Space) into out;
+    ``dist_scale`` converts world units to the observation's distance unit."""
     n = offsets.shape[0]
     scan_kernel(x, y, h, offsets, boxes, max_range, noise, sigma, out)
     dx = gx - x
@@ -373,11 +532,44 @@ def _fill_obs(x, y, h, gx, gy, inv_diag, speed_n, omega_n, offsets, boxes, max_r
     else:
         cb = 1.0
         sb = 0.0
-    out[n] = min(d * inv_diag, 1.0)
+    out[n] = min(d * dist_scale, 5.0)
     out[n + 1] = min(max(sb, -1.0), 1.0)
     out[n + 2] = min(max(cb, -1.0), 1.0)
     out[n + 3] = min(max(speed_n, -1.0), 1.0)
     out[n + 4] = min(max(omega_n, -1.0), 1.0)
+
+
+@njit(cache=True, fastmath=False)
+def _geodesic_descent(field, x, y, eps):  # pragma: no cover - jitted
+    """Unit vector of -grad D at (x, y) by central differences of the interpolated field
+    (one-sided where a side has no reachable centre); (0, 0) where it is undefined."""
+    f0 = _interp_field(field, x, y)
+    if f0 < 0.0:
+        return 0.0, 0.0
+    fxp = _interp_field(field, x + eps, y)
+    fxm = _interp_field(field, x - eps, y)
+    fyp = _interp_field(field, x, y + eps)
+    fym = _interp_field(field, x, y - eps)
+    if fxp >= 0.0 and fxm >= 0.0:
+        gx = (fxp - fxm) / (2.0 * eps)
+    elif fxp >= 0.0:
+        gx = (fxp - f0) / eps
+    elif fxm >= 0.0:
+        gx = (f0 - fxm) / eps
+    else:
+        gx = 0.0
+    if fyp >= 0.0 and fym >= 0.0:
+        gy = (fyp - fym) / (2.0 * eps)
+    elif fyp >= 0.0:
+        gy = (fyp - f0) / eps
+    elif fym >= 0.0:
+        gy = (f0 - fym) / eps
+    else:
+        gy = 0.0
+    norm = math.hypot(gx, gy)
+    if norm < 1e-9:
+        return 0.0, 0.0
+    return -gx / norm, -gy / norm
 
 
 def geodesic_distance_field(occupancy: np.ndarray, goal: tuple[float, float]) -> np.ndarray:
@@ -445,6 +637,23 @@ def _wrap_angle(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
+
+
+def _generator_span_m(kind: str) -> float:
+    """Height + width (m) of the maps a generator draws with its default size."""
+    p = inspect.signature(GENERATORS[kind]).parameters
+    cell = p["cell_size"].default if "cell_size" in p else 1.0
+    return (p["height"].default + p["width"].default) * float(cell)
+
+
+class _Bundle(NamedTuple):
+    grid: GridMap
+    lidar: Lidar
+    dose_model: DoseModel
+    nav_grid: GridMap
+    boxes: np.ndarray
+
+
 # ============================================================================ env
 class DisinfectNavEnv(gym.Env):
     """Navigate a UV-C disinfection robot to a goal on a grid map, disinfecting on the way.
@@ -462,39 +671,54 @@ class DisinfectNavEnv(gym.Env):
     ``DisinfectNav-v0``: ``Box(-1, 1, (2,), float32)``; ``a[0]`` maps to the speed
     ``v = a[0] v_max`` (``RobotConfig.reverse=False``: ``v = (a[0] + 1) / 2 v_max``) and ``a[1]``
     to the turn rate ``omega = a[1] omega_max`` (counter-clockwise positive). Values outside
-    [-1, 1] are clipped; NaN, inf or a wrong shape raise ValueError. The acceleration limits of
-    RobotConfig then apply per control step.
+    [-1, 1] are clipped; NaN, inf, complex numbers or a wrong shape raise ValueError. The
+    acceleration limits of RobotConfig then apply per control step.
 
-    ``DisinfectNavDiscrete-v0``: ``Discrete(7)``, rows of ``DISCRETE_ACTIONS`` as
-    (v / v_max, omega / omega_max): 0 forward (1, 0), 1 slow forward (0.3, 0), 2 forward-left
-    (0.5, 0.5), 3 forward-right (0.5, -0.5), 4 turn left (0, 1), 5 turn right (0, -1),
-    6 stop (0, 0). An index outside 0..6, a non-integer or NaN raises ValueError.
+    ``DisinfectNavDiscrete-v0``: ``Discrete(8)``, rows of ``DISCRETE_ACTIONS`` as
+    (v / v_max, omega / omega_max), names in ``DISCRETE_ACTION_NAMES``: 0 ``forward`` (1, 0),
+    1 ``slow_forward`` (0.3, 0), 2 ``forward_left`` (0.5, 0.5), 3 ``forward_right``
+    (0.5, -0.5), 4 ``turn_left`` (0, 1), 5 ``turn_right`` (0, -1), 6 ``stop`` (0, 0),
+    7 ``reverse`` (-0.5, 0) (with ``RobotConfig.reverse=False`` it stops instead). An index
+    outside 0..7, a non-integer or NaN raises ValueError.
 
     ## Observation Space
-    ``Box(low, high, (N + 5,), float32)`` with N = ``LidarConfig.n_rays`` (32 by default);
-    names in ``OBSERVATION_NAMES`` / :func:`observation_names`:
+    ``Box(low, high, (N + 5,), float32)`` with N = ``LidarConfig.n_rays`` (32 by default), or
+    ``(N + 8,)`` with ``geodesic_observation=True``; names in ``env.observation_names`` /
+    :func:`observation_names`. Distances are metres / ``GOAL_DISTANCE_SCALE_M`` (20 m), so a
+    value means the same distance on every map:
 
-    ====================  ===========  =========================================================
-    entry                 range        meaning
-    ====================  ===========  =========================================================
-    ``lidar_00..N-1``     [0, 1]       range / max_range of ray i from the robot centre (1 = no
-                                       hit within range); ray angles in
-                                       :func:`disinfect_env.lidar.ray_offsets` (360 deg: ray 0
-                                       points backwards, ray N/2 ahead, counter-clockwise)
-    ``goal_distance``     [0, 1]       Euclidean distance to the goal / map diagonal
-    ``goal_bearing_sin``  [-1, 1]      sin of the goal's bearing relative to the heading
-    ``goal_bearing_cos``  [-1, 1]      cos of that bearing (1 = goal straight ahead)
-    ``speed_v``           [-1, 1]      actual forward speed after contacts / v_max
-    ``speed_omega``       [-1, 1]      turn rate / omega_max
-    ====================  ===========  =========================================================
+    ======================  ===========  ======================================================
+    entry                   range        meaning
+    ======================  ===========  ======================================================
+    ``lidar_00..N-1``       [0, 1]       range / max_range of ray i from the robot centre (1 =
+                                         no hit within range); ray angles in
+                                         :func:`disinfect_env.lidar.ray_offsets` (360 deg: ray
+                                         0 points backwards, ray N/2 ahead, counter-clockwise)
+    ``goal_distance``       [0, 5]       Euclidean distance to the goal, m / 20, clipped at 5
+    ``goal_bearing_sin``    [-1, 1]      sin of the goal's bearing relative to the heading
+    ``goal_bearing_cos``    [-1, 1]      cos of that bearing (1 = goal straight ahead)
+    ``speed_v``             [-1, 1]      actual forward speed after contacts / v_max
+    ``speed_omega``         [-1, 1]      turn rate / omega_max
+    ``geodesic_distance``   [0, 5]       (option) geodesic distance to the goal round the
+                                         walls (module docstring), m / 20, clipped at 5
+    ``geodesic_dir_sin``    [-1, 1]      (option) sin of the direction of steepest geodesic
+                                         descent (the way round walls), relative to the heading
+    ``geodesic_dir_cos``    [-1, 1]      (option) its cos (1 = the way is straight ahead); at
+                                         the goal or where undefined, the goal's bearing
+    ======================  ===========  ======================================================
 
     ## Rewards
-    ``r = w_p (D(s) - gamma D(s')) + w_c (coverage' - coverage) - w_x [collided] - w_t
-    + w_g [goal reached]`` with D the geodesic distance to the goal (world units; module
-    docstring) and weights from :class:`RewardConfig` (defaults w_p = 1, w_c = 10, w_x = 1,
-    w_t = 0.01, w_g = 10, gamma = 1). Each term is in ``info`` as ``reward_progress``,
-    ``reward_coverage``, ``reward_collision`` (<= 0), ``reward_time`` (<= 0), ``reward_goal``;
-    they sum to the reward.
+    ``r = w_p (D(s) - gamma D(s')) + w_c (coverage' - coverage) - w_x [new contact]
+    - w_k dt [touching] - w_t dt + w_g [goal reached]`` with D the geodesic distance to the
+    goal in metres (module docstring), dt = ``control_dt`` in seconds and the weights of
+    :class:`RewardConfig` (defaults w_p = 1 per m, w_c = 10, w_x = 2 per new contact, w_k = 1 per
+    second touching, w_t = 0.1 per second, w_g = 20, gamma = 1). Each term is in ``info`` as
+    ``reward_progress``, ``reward_coverage``, ``reward_collision`` (<= 0), ``reward_contact``
+    (<= 0), ``reward_time`` (<= 0), ``reward_goal``; they sum to the reward. Scale: following
+    the optimal path on paper20 returns about +40, standing still about -23 (the time cost of
+    the default horizon), a uniformly random policy about -23 to -35 per episode (mostly the
+    time cost; tests/test_env.py measures the band). Subclasses change the reward by overriding
+    :meth:`reward_terms` and the episode end by overriding :meth:`is_terminated`.
 
     ## Starting State
     The map's start and goal (or ``reset(options=...)``'s ``start``, ``goal``, ``heading``;
@@ -505,113 +729,110 @@ class DisinfectNavEnv(gym.Env):
     draws a new map from ``self.np_random`` (unless ``options["map"]`` is given). A map
     without a start or goal gets a random one. The robot starts at rest with zero dose.
     ``options["map"]`` (a GridMap or a map name) replaces the env's map for this and later
-    resets (like constructing the env on that map), while ``start``, ``goal`` and ``heading``
-    apply to one reset only; a later reset without them uses the (new) map's start and goal.
+    resets, while ``start``, ``goal`` and ``heading`` apply to one reset only; a later reset
+    without them uses the (new) map's start and goal. A reset that raises (a bad option, an
+    unreachable goal) leaves the env exactly as it was, random generator included.
 
     ## Episode End
     Terminated when the robot centre is within ``goal_tolerance`` (world units) of the goal
-    (``info["success"]``), or on a collision if ``terminate_on_collision``. Truncated (inside
-    the env) after ``max_episode_steps`` control steps; the default is sized to the map,
-    ``ceil(8 (H + W) cell_size / (v_max control_dt))`` (6400 steps = 640 s on paper20): a
-    path of twice the map's half-perimeter driven at a quarter of v_max, so that a robot that
-    slows down to disinfect (adaptive speed) is not cut off. Learners usually want a shorter
-    horizon (``agents.ppo`` trains with the old ``2 (H + W)`` budget).
+    (``info["success"]``), or on a contact if ``terminate_on_collision``. Truncated (inside the
+    env) after ``env.max_episode_steps`` control steps, which ``env.spec.max_episode_steps``
+    reports; ``gymnasium.make(id, max_episode_steps=N)`` sets it to N, longer or shorter than
+    the default (the registered ``TimeLimitSync`` wrapper passes N to the env). The horizon
+    is fixed when the env is built: ``max_episode_steps``, else ``ceil(time_limit_s /
+    control_dt)``, else the default ``ceil(horizon_factor * L / (v_max * control_dt))`` with
+    ``horizon_factor = 4`` and L (m) the geodesic start-goal distance of the map's own query
+    (paper20: 2272 steps, 4x the 568 of the optimal path at v_max; rooms30: 2788), or, with
+    random start/goal, random maps or a map without a start or goal, half the map's height +
+    width (20x20 maps: 1600 steps). A map given by ``reset(options={"map": ...})`` keeps the
+    horizon. Executors that drive slowly (the adaptive executor crawls at 0.1-0.15 m/s near
+    walls) pass their own ``max_episode_steps`` or ``time_limit_s``. ``step()`` after the
+    episode ended (terminated or truncated) raises RuntimeError: call ``reset()``.
 
-    Step ``info`` (also returned by reset): ``success``/``is_success``; ``collisions`` (pymunk
-    contact episodes so far); ``coverage`` and ``mean_dose`` (J/m^2) of the dose model;
-    ``path_length`` (travelled, world units, the length of ``trajectory``); ``turns``
-    (``metrics.trajectory_turns`` of ``trajectory``, recomputed every ``turns_every`` control
-    steps and exactly on the terminal or truncated step, held in between); ``time_s``
-    (simulated); ``min_clearance`` (minimum distance so far from the robot-centre path, the
-    polyline ``trajectory``, to any obstacle square or wall, world units; the robot touches an
-    obstacle at ``radius = radius_m / cell_size``); ``cost`` (1.0 on a step that collides or
-    whose path segment comes within ``clearance = (radius_m + safety_margin_m) / cell_size``
-    of an obstacle, else 0.0); ``pose`` (x, y, heading in (-pi, pi]) float64; plus
-    ``geodesic_distance`` and ``goal_distance`` (world units) and the reward terms.
+    Step ``info`` (also returned by reset; with ``minimal_info=True`` only ``success``,
+    ``is_success`` and ``cost`` except on the terminal or truncated step, which carries the full
+    dict): ``success``/``is_success``; ``collisions`` (pymunk contact episodes so far);
+    ``coverage`` and ``mean_dose`` (J/m^2) of the dose model; ``path_length`` (travelled, world
+    units, the length of ``trajectory``); ``turns`` (``metrics.trajectory_turns`` of
+    ``trajectory``, recomputed every ``turns_every`` control steps and exactly on the terminal
+    or truncated step, held in between); ``time_s`` (simulated); ``min_clearance`` (minimum
+    distance so far from the robot-centre path, the polyline ``trajectory``, to any obstacle
+    square or wall, world units; the robot touches an obstacle at ``radius = radius_m /
+    cell_size``); ``cost`` (1.0 on a step that collides, touches or whose path segment comes
+    within ``clearance = (radius_m + safety_margin_m) / cell_size`` of an obstacle, else 0.0);
+    ``pose`` (x, y, heading in (-pi, pi]) float64; plus ``geodesic_distance`` and
+    ``goal_distance`` (world units) and the reward terms.
 
     ## Arguments
-    ``map_name="paper20"`` (built-in name or map file) or ``grid=GridMap``; ``discrete``;
-    ``render_mode`` (``"rgb_array"`` or ``"human"``); ``world``, ``robot``, ``lidar``, ``uv``,
-    ``spray``, ``reward`` (each a config dataclass or a dict of overrides; unknown keys raise
-    ValueError); ``max_episode_steps=None``; ``goal_tolerance=0.5`` (world units);
-    ``terminate_on_collision=False``; ``random_start_goal=False``; ``random_maps=None``;
-    ``turns_every=50``; ``render_px_per_cell=20``. :func:`env_kwargs_from_config` validates a
-    TOML ``[env]`` table.
+    ``DisinfectNavEnv(map_name=None, grid=None, render_mode=None, **options)``: ``grid`` (a
+    GridMap, instead of ``map_name``), ``render_mode`` (``"rgb_array"`` or ``"human"``) and the
+    options of :class:`EnvOptions` (an unknown option is a TypeError naming it; a bad value a
+    ValueError naming it). :func:`env_kwargs_from_config` validates a TOML ``[env]`` table.
+
+<<OPTIONS>>
 
     Attributes for planners and rendering (on ``env.unwrapped``): ``grid``, ``start``,
     ``goal``, ``world``, ``lidar``, ``dose_model``, ``clearance``, ``trajectory`` (control-step
     positions so far, world units, a read-only view), ``speeds`` (actual forward speed at each
-    of those, m/s), ``last_ranges`` (the latest lidar ranges, world units), ``distance_field``.
+    of those, m/s), ``last_ranges`` (the latest lidar ranges, world units), ``distance_field``,
+    ``max_episode_steps``, ``options`` (the EnvOptions).
 
     ## Version History
-    * v0: initial version.
+    * v0: initial version; the reward scale, the metre-based ``goal_distance``, the
+      ``reverse`` discrete action, ``minimal_info``, ``geodesic_observation`` and the honest
+      map-sized horizon came in the RL-usability revision.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 10}
+    #: names of the reward terms :meth:`reward_terms` returns (info keys ``reward_<name>``)
+    reward_term_names: tuple[str, ...] = REWARD_TERMS
 
     def __init__(
         self,
-        map_name: str = "paper20",
+        map_name: str | None = None,
         grid: GridMap | None = None,
-        discrete: bool = False,
         render_mode: str | None = None,
-        world: WorldConfig | dict | None = None,
-        robot: RobotConfig | dict | None = None,
-        lidar: LidarConfig | dict | None = None,
-        uv: UVConfig | dict | None = None,
-        spray: SprayConfig | dict | None = None,
-        reward: RewardConfig | dict | None = None,
-        max_episode_steps: int | None = None,
-        goal_tolerance: float = 0.5,
-        terminate_on_collision: bool = False,
-        random_start_goal: bool = False,
-        random_maps: str | None = None,
-        turns_every: int = 50,
-        render_px_per_cell: int = 20,
+        **options: Any,
     ) -> None:
-        kw = _check_scalar_kwargs(
-            dict(
-                map_name=map_name,
-                discrete=discrete,
-                max_episode_steps=max_episode_steps,
-                goal_tolerance=goal_tolerance,
-                terminate_on_collision=terminate_on_collision,
-                random_start_goal=random_start_goal,
-                random_maps=random_maps,
-                turns_every=turns_every,
-                render_px_per_cell=render_px_per_cell,
-            )
-        )
+        if map_name is not None:
+            options["map_name"] = map_name
+        opts = EnvOptions.from_kwargs(options, type(self).__name__)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode must be None or one of {self.metadata['render_modes']}, "
                 f"got {render_mode!r}"
             )
-        self.render_mode = render_mode
-        self.world_config: WorldConfig = config_from(WorldConfig, world, "world")
-        self.robot_config: RobotConfig = config_from(RobotConfig, robot, "robot")
-        self.lidar_config: LidarConfig = config_from(LidarConfig, lidar, "lidar")
-        self.uv_config: UVConfig = config_from(UVConfig, uv, "uv")
-        self.spray_config: SprayConfig = config_from(SprayConfig, spray, "spray")
-        self.reward_config: RewardConfig = config_from(RewardConfig, reward, "reward")
-        self.discrete = kw["discrete"]
-        self.goal_tolerance = kw["goal_tolerance"]
-        self.terminate_on_collision = kw["terminate_on_collision"]
-        self.random_start_goal = kw["random_start_goal"]
-        self.random_maps = kw["random_maps"]
-        self.turns_every = kw["turns_every"]
-        self.render_px_per_cell = int(render_px_per_cell)
-        self._max_steps_arg = kw["max_episode_steps"]
-
         if grid is not None and not isinstance(grid, GridMap):
             raise ValueError(f"grid must be a GridMap, got {type(grid).__name__}")
-        self._base_grid = grid if grid is not None else get_map(map_name)
+        self.options = opts
+        self.render_mode = render_mode
+        self.world_config: WorldConfig = opts.world
+        self.robot_config: RobotConfig = opts.robot
+        self.lidar_config: LidarConfig = opts.lidar
+        self.uv_config: UVConfig = opts.uv
+        self.spray_config: SprayConfig = opts.spray
+        self.reward_config: RewardConfig = opts.reward
+        self.discrete = opts.discrete
+        self.goal_tolerance = opts.goal_tolerance
+        self.terminate_on_collision = opts.terminate_on_collision
+        self.random_start_goal = opts.random_start_goal
+        self.random_maps = opts.random_maps
+        self.turns_every = opts.turns_every
+        self.render_px_per_cell = opts.render_px_per_cell
+        self.minimal_info = opts.minimal_info
+        self.geodesic_observation = opts.geodesic_observation
+        self._base_grid = grid if grid is not None else get_map(opts.map_name)
 
         n = self.lidar_config.n_rays
-        self.observation_names = observation_names(n)
-        low = np.concatenate([np.zeros(n), [0.0, -1.0, -1.0, -1.0, -1.0]]).astype(np.float32)
-        high = np.ones(n + 5, dtype=np.float32)
-        self.observation_space = spaces.Box(low, high, dtype=np.float32)
+        self.observation_names = observation_names(n, self.geodesic_observation)
+        cap = GOAL_DISTANCE_CAP
+        low = [0.0] * n + [0.0, -1.0, -1.0, -1.0, -1.0]
+        high = [1.0] * n + [cap, 1.0, 1.0, 1.0, 1.0]
+        if self.geodesic_observation:
+            low += [0.0, -1.0, -1.0]
+            high += [cap, 1.0, 1.0]
+        self.observation_space = spaces.Box(np.array(low, dtype=np.float32),
+                                            np.array(high, dtype=np.float32), dtype=np.float32)
         if self.discrete:
             self.action_space = spaces.Discrete(len(DISCRETE_ACTIONS))
         else:
@@ -619,48 +840,92 @@ class DisinfectNavEnv(gym.Env):
 
         self._substeps = self.world_config.substeps
         self._substep_pos = np.zeros((self._substeps, 2))
-        self._map_cache = _LRU(8)  # content hash -> (lidar, dose model, nav grid)
+        self._map_cache = _LRU(8)  # content hash -> _Bundle
         self._field_cache = _LRU(64)  # (nav hash, goal) -> distance field
         self._viewer = None
         self.world: World | None = None
+        self._over: str | None = None
+        self._n = 0
+        self._apply_bundle(self._bundle(self._base_grid))
         self._traj = np.zeros((0, 2))
         self._speeds = np.zeros(0)
-        self._set_grid(self._base_grid)
+        if opts.max_episode_steps is not None:
+            steps = opts.max_episode_steps
+        elif opts.time_limit_s is not None:
+            steps = int(math.ceil(opts.time_limit_s / self.world_config.control_dt - 1e-9))
+        else:
+            steps = self._default_horizon(opts.horizon_factor)
+        self.set_max_episode_steps(steps)
+
+    # ----------------------------------------------------------------- spec and horizon
+    @property
+    def spec(self):
+        """The EnvSpec (set by ``gymnasium.make``), its ``max_episode_steps`` the env's own."""
+        s = self.__dict__.get("_spec")
+        if s is not None and s.max_episode_steps != self.max_episode_steps:
+            s = dataclasses.replace(s, max_episode_steps=self.max_episode_steps)
+        return s
+
+    @spec.setter
+    def spec(self, value) -> None:
+        self.__dict__["_spec"] = value
+
+    def _default_horizon(self, factor: float) -> int:
+        grid = self._base_grid
+        if self.random_maps is not None:
+            span_m = 0.5 * _generator_span_m(self.random_maps)
+        else:
+            span_m = 0.5 * (grid.width + grid.height) * grid.cell_size
+        if self.random_maps is None and not self.random_start_goal and grid.start is not None \
+                and grid.goal is not None:
+            try:
+                start, goal = grid.validate_query(clearance=self.radius)
+                d = _interp_field(self._field(goal), start[0], start[1])
+                if d > 0.0:
+                    span_m = d * grid.cell_size
+            except ValueError:
+                pass  # reset will say what is wrong with the query
+        rc, wc = self.robot_config, self.world_config
+        return max(1, int(math.ceil(factor * span_m / (rc.v_max * wc.control_dt) - 1e-9)))
+
+    def set_max_episode_steps(self, steps: int) -> None:
+        """Set the horizon (control steps); takes effect for the episode running now too."""
+        steps = _check_pos_int("max_episode_steps", steps)
+        self.max_episode_steps = steps
+        m = steps + 1
+        keep = min(len(self._traj), m)
+        traj, speeds = np.zeros((m, 2)), np.zeros(m)
+        traj[:keep] = self._traj[:keep]
+        speeds[:keep] = self._speeds[:keep]
+        self._traj, self._speeds = traj, speeds
+        self._turn_keep = np.zeros(m, dtype=np.bool_)
+        self._turn_stack = np.zeros((m + 1, 2), dtype=np.int64)
 
     # ----------------------------------------------------------------- map handling
-    def _set_grid(self, grid: GridMap) -> None:
-        self.grid = grid
-        self.cell_size = float(grid.cell_size)
-        rc = self.robot_config
-        self.radius = float(rc.radius_m) / self.cell_size
-        self.clearance = rc.clearance_m / self.cell_size
-        key = grid.content_hash()
+    def _bundle(self, grid: GridMap) -> _Bundle:
+        """Lidar, dose model and navigation grid of a map (cached; does not change the env)."""
+        radius = float(self.robot_config.radius_m) / float(grid.cell_size)
 
         def make():
-            lid = Lidar(self.lidar_config, grid.boxes, self.cell_size)
+            lid = Lidar(self.lidar_config, grid.boxes, float(grid.cell_size))
             dose = DoseModel(grid, self.uv_config, self.spray_config)
-            nav = grid.inflate(self.radius) if self.radius >= 0.5 else grid
-            return lid, dose, nav
+            nav = grid.inflate(radius) if radius >= 0.5 else grid
+            boxes = np.ascontiguousarray(grid.boxes, dtype=np.float64)
+            return _Bundle(grid, lid, dose, nav, boxes)
 
-        self.lidar, self.dose_model, self._nav_grid = self._map_cache.get_or(key, make)
-        self._boxes = np.ascontiguousarray(grid.boxes, dtype=np.float64)
-        self._inv_diag = 1.0 / math.hypot(grid.width, grid.height)
-        if self._max_steps_arg is not None:
-            self.max_episode_steps = self._max_steps_arg
-        else:
-            span = 8.0 * (grid.width + grid.height) * self.cell_size
-            self.max_episode_steps = int(
-                math.ceil(span / (rc.v_max * self.world_config.control_dt) - 1e-9)
-            )
-        if len(self._traj) != self.max_episode_steps + 1:
-            m = self.max_episode_steps + 1
-            self._traj = np.zeros((m, 2))
-            self._speeds = np.zeros(m)
-            self._turn_keep = np.zeros(m, dtype=np.bool_)
-            self._turn_stack = np.zeros((m + 1, 2), dtype=np.int64)
+        b = self._map_cache.get_or(grid.content_hash(), make)
+        return b if b.grid is grid else b._replace(grid=grid)
 
-    def _field(self, goal: tuple[float, float]) -> np.ndarray:
-        nav = self._nav_grid
+    def _apply_bundle(self, b: _Bundle) -> None:
+        self.grid = b.grid
+        self.cell_size = float(b.grid.cell_size)
+        self.radius = float(self.robot_config.radius_m) / self.cell_size
+        self.clearance = self.robot_config.clearance_m / self.cell_size
+        self.lidar, self.dose_model, self._nav_grid = b.lidar, b.dose_model, b.nav_grid
+        self._boxes = b.boxes
+
+    def _field(self, goal: tuple[float, float], nav: GridMap | None = None) -> np.ndarray:
+        nav = self._nav_grid if nav is None else nav
         key = (nav.content_hash(), float(goal[0]), float(goal[1]))
         return self._field_cache.get_or(key, lambda: geodesic_distance_field(nav.occupancy, goal))
 
@@ -669,29 +934,46 @@ class DisinfectNavEnv(gym.Env):
         return self._last_geo if d < 0.0 else d
 
     # ----------------------------------------------------------------- reset
-    def reset(
-        self, *, seed: int | None = None, options: dict[str, Any] | None = None
-    ) -> tuple[np.ndarray, dict[str, Any]]:
-        super().reset(seed=seed)
-        opts = dict(options or {})
+    @staticmethod
+    def _check_reset_options(options: dict[str, Any] | None) -> dict[str, Any]:
+        if options is None:
+            return {}
+        if not isinstance(options, dict):
+            raise ValueError(f"options must be a dict or None, got {type(options).__name__}")
+        opts = dict(options)
         for k in opts:
             if k not in _OPTION_KEYS:
                 raise ValueError(f"unknown reset option {k!r} (known: {', '.join(_OPTION_KEYS)})")
-        rng = self.np_random
-        if opts.get("map") is not None:
-            self._set_grid(get_map(opts["map"]))
-        elif self.random_maps is not None:
-            self._set_grid(GENERATORS[self.random_maps](rng=rng))
-        grid = self.grid
+        if opts.get("start") is not None:
+            opts["start"] = _as_xy("start", opts["start"], allow_heading=True)
+        if opts.get("goal") is not None:
+            opts["goal"] = _as_xy("goal", opts["goal"])
+        if opts.get("heading") is not None:
+            h = _as_real("heading", opts["heading"])
+            if not math.isfinite(h):
+                raise ValueError(f"heading must be finite, got {opts['heading']!r}")
+            opts["heading"] = h
+        m = opts.get("map")
+        if m is not None and not isinstance(m, GridMap | str) and not hasattr(m, "__fspath__"):
+            raise ValueError(f"map must be a GridMap, a map name or a path, got {m!r}")
+        return opts
 
+    def _plan_episode(self, opts: dict[str, Any], rng: np.random.Generator) -> dict[str, Any]:
+        """Everything a reset sets, computed without changing the env (so a failure can't)."""
+        if opts.get("map") is not None:
+            bundle = self._bundle(get_map(opts["map"]))
+        elif self.random_maps is not None:
+            bundle = self._bundle(GENERATORS[self.random_maps](rng=rng))
+        else:
+            bundle = self._bundle(self.grid)
+        grid = bundle.grid
+        radius = float(self.robot_config.radius_m) / float(grid.cell_size)
         start = opts.get("start")
         heading = opts.get("heading")
-        if start is not None:
-            s = np.asarray(start, dtype=float).reshape(-1)
-            if s.shape == (3,):
-                if heading is None:
-                    heading = float(s[2])
-                start = (float(s[0]), float(s[1]))
+        if start is not None and len(start) == 3:
+            if heading is None:
+                heading = start[2]
+            start = start[:2]
         goal = opts.get("goal")
         need_random = (
             self.random_start_goal
@@ -699,37 +981,54 @@ class DisinfectNavEnv(gym.Env):
             or (goal is None and grid.goal is None)
         )
         if need_random and (start is None or goal is None):
-            rs, rg = random_query(self._nav_grid, rng)
+            rs, rg = random_query(bundle.nav_grid, rng)
             if heading is None and start is None:
                 heading = float(rng.uniform(-math.pi, math.pi))
             start = rs if start is None else start
             goal = rg if goal is None else goal
-        start = grid.start if start is None else start
-        goal = grid.goal if goal is None else goal
-        start, goal = grid.validate_query(start, goal, clearance=self.radius)
+        start, goal = grid.validate_query(start, goal, clearance=radius)
         if heading is None:
             heading = math.atan2(goal[1] - start[1], goal[0] - start[0])
-        heading = float(heading)
-        if not math.isfinite(heading):
-            raise ValueError(f"heading must be finite, got {heading!r}")
-        self.start, self.goal = start, goal
-        self.distance_field = self._field(goal)
-        d0 = _interp_field(self.distance_field, start[0], start[1])
-        own = self.distance_field[grid.cell_of(start)]
+        field = self._field(goal, bundle.nav_grid)
+        d0 = _interp_field(field, start[0], start[1])
+        own = field[grid.cell_of(start)]
         # the start's own cell must connect to the goal (on an inflated navigation grid, for a
         # robot wider than a cell, a reachable neighbouring centre is enough)
-        if d0 < 0.0 or (self._nav_grid is grid and not math.isfinite(own)):
+        if d0 < 0.0 or (bundle.nav_grid is grid and not math.isfinite(own)):
             raise ValueError(
                 f"goal ({goal[0]:g}, {goal[1]:g}) is not reachable from start "
-                f"({start[0]:g}, {start[1]:g}) for a robot of radius {self.radius:g}"
+                f"({start[0]:g}, {start[1]:g}) for a robot of radius {radius:g}"
             )
+        world = World(grid, start, float(heading), self.world_config, self.robot_config)
+        return dict(bundle=bundle, start=start, goal=goal, heading=float(heading), field=field,
+                    d0=float(d0), world=world)
 
-        self.world = World(grid, start, heading, self.world_config, self.robot_config)
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        opts = self._check_reset_options(options)
+        old_rng = self._np_random
+        old_seed = self._np_random_seed
+        old_state = old_rng.bit_generator.state if old_rng is not None else None
+        try:
+            super().reset(seed=seed)
+            plan = self._plan_episode(opts, self.np_random)
+        except BaseException:
+            self._np_random, self._np_random_seed = old_rng, old_seed
+            if old_rng is not None:
+                old_rng.bit_generator.state = old_state
+            raise
+        self._apply_bundle(plan["bundle"])
+        start, goal, heading = plan["start"], plan["goal"], plan["heading"]
+        self.start, self.goal = start, goal
+        self.distance_field = plan["field"]
+        self.world = plan["world"]
         self.dose_model.reset()
+        self._over = None
         self._n = 0
         self._traj[0] = start
         self._speeds[0] = 0.0
-        self._last_geo = d0
+        self._last_geo = plan["d0"]
         self._path_length = 0.0
         self._min_clearance = float(
             seg_boxes_distance_nb(start[0], start[1], start[0], start[1], self._boxes)
@@ -739,7 +1038,8 @@ class DisinfectNavEnv(gym.Env):
         self._success = False
         self._x, self._y, self._h = start[0], start[1], heading
         obs = self._observe()
-        info = self._info(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        info = self._minimal_info(0.0) if self.minimal_info else self._info(
+            dict.fromkeys(self.reward_term_names, 0.0), 0.0)
         if self.render_mode == "human":
             self.render()
         return obs, info
@@ -765,10 +1065,13 @@ class DisinfectNavEnv(gym.Env):
                 raise ValueError(f"discrete action {i} out of range 0..{len(DISCRETE_ACTIONS) - 1}")
             row = DISCRETE_ACTIONS[i]
             return float(row[0]), float(row[1])
-        try:
-            a = np.asarray(action, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise ValueError(f"action must be a pair of numbers, got {action!r}") from None
+        if isinstance(action, np.ndarray) and action.dtype.kind not in "biuf":
+            raise ValueError(f"action must be real numbers, got dtype {action.dtype}")
+        if not isinstance(action, np.ndarray):
+            seq = action if isinstance(action, list | tuple) else None
+            if seq is None or not all(_is_real(a) for a in seq):
+                raise ValueError(f"action must be a pair of real numbers, got {action!r}")
+        a = np.asarray(action, dtype=np.float64)
         if a.shape != (2,):
             raise ValueError(f"action must have shape (2,), got {a.shape}")
         a0 = float(a[0])
@@ -781,11 +1084,30 @@ class DisinfectNavEnv(gym.Env):
             a0 = 0.5 * (a0 + 1.0)
         return a0, a1
 
+    def reward_terms(self, ev: StepEvent) -> dict[str, float]:
+        """The reward terms of one step (they are summed; info holds ``reward_<name>``).
+
+        Override in a subclass to change the reward; keep ``reward_term_names`` in step.
+        """
+        cfg = self.reward_config
+        return {
+            "progress": cfg.progress * (ev.geodesic_before - cfg.discount * ev.geodesic_after),
+            "coverage": cfg.coverage * (ev.coverage_after - ev.coverage_before),
+            "collision": -cfg.collision if ev.new_contact else 0.0,
+            "contact": -cfg.contact * ev.dt if ev.touching else 0.0,
+            "time": -cfg.time * ev.dt,
+            "goal": cfg.goal if ev.success else 0.0,
+        }
+
+    def is_terminated(self, ev: StepEvent) -> bool:
+        """Whether the step ends the episode (goal, or a contact with terminate_on_collision)."""
+        return ev.success or (self.terminate_on_collision and (ev.new_contact or ev.touching))
+
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self.world is None:
             raise RuntimeError("call reset() before step()")
-        if self._n >= self.max_episode_steps:
-            raise RuntimeError("the episode is over (truncated); call reset()")
+        if self._over is not None:
+            raise RuntimeError(f"the episode is over ({self._over}); call reset()")
         vn, wn = self._parse_action(action)
         rc = self.robot_config
         world = self.world
@@ -810,60 +1132,73 @@ class DisinfectNavEnv(gym.Env):
         if seg < self._min_clearance:
             self._min_clearance = seg
 
-        cfg = self.reward_config
         geo = self._geodesic(x, y)
-        r_progress = cfg.progress * (self._last_geo - cfg.discount * geo)
-        self._last_geo = geo
         cov = self.dose_model.coverage
-        r_coverage = cfg.coverage * (cov - self._coverage)
-        self._coverage = cov
-        collided = world.contacts.collisions > c0 or world.contacts.touching > 0
-        r_collision = -cfg.collision if collided else 0.0
-        r_time = -cfg.time
+        new_contact = world.contacts.collisions > c0
+        touching = new_contact or world.contacts.touching > 0
         goal_d = math.hypot(self.goal[0] - x, self.goal[1] - y)
         success = goal_d <= self.goal_tolerance
-        r_goal = cfg.goal if success else 0.0
+        cs = self.cell_size
+        ev = StepEvent(world.control_dt, new_contact, touching, self._last_geo * cs, geo * cs,
+                       self._coverage, cov, goal_d, success)
+        self._last_geo = geo
+        self._coverage = cov
+        terms = self.reward_terms(ev)
         self._success = self._success or success
-        cost = 1.0 if (collided or seg <= self.clearance) else 0.0
-        terminated = success or (self.terminate_on_collision and collided)
+        cost = 1.0 if (touching or seg <= self.clearance) else 0.0
+        terminated = bool(self.is_terminated(ev))
         truncated = (not terminated) and n >= self.max_episode_steps
+        if terminated or truncated:
+            self._over = "terminated" if terminated else "truncated"
         if terminated or truncated or n % self.turns_every == 0:
             self._turns = int(
                 _trajectory_turns(self._traj[: n + 1], TRAJ_RDP_TOL, _TURN_RAD,
                                   self._turn_keep, self._turn_stack)
             )
-        reward = r_progress + r_coverage + r_collision + r_time + r_goal
+        reward = 0.0
+        for v in terms.values():
+            reward += v
         obs = self._observe(speed)
-        info = self._info(r_progress, r_coverage, r_collision, r_time, r_goal, cost, goal_d)
+        if self.minimal_info and not (terminated or truncated):
+            info = self._minimal_info(cost)
+        else:
+            info = self._info(terms, cost, goal_d)
         if self.render_mode == "human":
             self.render()
-        return obs, float(reward), bool(terminated), bool(truncated), info
+        return obs, float(reward), terminated, truncated, info
 
     # ----------------------------------------------------------------- observation / info
     def _observe(self, speed: float = 0.0) -> np.ndarray:
         lid = self.lidar
-        obs = np.empty(lid.n_rays + 5, dtype=np.float32)
+        n = lid.n_rays
+        obs = np.empty(len(self.observation_names), dtype=np.float32)
         rc = self.robot_config
         omega = self.world.omega if self._n else 0.0
-        _fill_obs(self._x, self._y, self._h, self.goal[0], self.goal[1], self._inv_diag,
+        scale = self.cell_size / GOAL_DISTANCE_SCALE_M
+        _fill_obs(self._x, self._y, self._h, self.goal[0], self.goal[1], scale,
                   speed / rc.v_max, omega / rc.omega_max, lid.offsets, lid.boxes, lid.max_range,
-                  lid.draw_noise(self.np_random), lid.noise_std, obs)
+                  lid.draw_noise(self.np_random), lid.noise_std, obs[: n + 5])
+        if self.geodesic_observation:
+            obs[n + 5] = min(self._last_geo * scale, GOAL_DISTANCE_CAP)
+            ux, uy = _geodesic_descent(self.distance_field, self._x, self._y, 0.25)
+            if ux == 0.0 and uy == 0.0:
+                obs[n + 6] = obs[n + 1]
+                obs[n + 7] = obs[n + 2]
+            else:
+                ch, sh = math.cos(self._h), math.sin(self._h)
+                obs[n + 6] = min(max(uy * ch - ux * sh, -1.0), 1.0)
+                obs[n + 7] = min(max(ux * ch + uy * sh, -1.0), 1.0)
         return obs
 
-    def _info(
-        self,
-        r_progress: float,
-        r_coverage: float,
-        r_collision: float,
-        r_time: float,
-        r_goal: float,
-        cost: float,
-        goal_d: float | None = None,
-    ) -> dict[str, Any]:
+    def _minimal_info(self, cost: float) -> dict[str, Any]:
+        return {"success": self._success, "is_success": self._success, "cost": cost}
+
+    def _info(self, terms: dict[str, float], cost: float,
+              goal_d: float | None = None) -> dict[str, Any]:
         if goal_d is None:
             goal_d = math.hypot(self.goal[0] - self._x, self.goal[1] - self._y)
         dm = self.dose_model
-        return {
+        info = {
             "success": self._success,
             "is_success": self._success,
             "collisions": self.world.contacts.collisions,
@@ -877,12 +1212,10 @@ class DisinfectNavEnv(gym.Env):
             "pose": np.array([self._x, self._y, _wrap_angle(self._h)]),
             "geodesic_distance": self._last_geo,
             "goal_distance": goal_d,
-            "reward_progress": r_progress,
-            "reward_coverage": r_coverage,
-            "reward_collision": r_collision,
-            "reward_time": r_time,
-            "reward_goal": r_goal,
         }
+        for k, v in terms.items():
+            info[f"reward_{k}"] = v
+        return info
 
     # ----------------------------------------------------------------- accessors
     @property
@@ -953,3 +1286,41 @@ class DisinfectNavEnv(gym.Env):
         state = self.__dict__.copy()
         state["_viewer"] = None
         return state
+
+
+def _options_signature() -> inspect.Signature:
+    params = [inspect.Parameter("self", inspect.Parameter.POSITIONAL_OR_KEYWORD)]
+    for name, default in (("map_name", None), ("grid", None), ("render_mode", None)):
+        params.append(inspect.Parameter(name, inspect.Parameter.POSITIONAL_OR_KEYWORD,
+                                        default=default))
+    for f in fields(EnvOptions):
+        if f.name == "map_name":
+            continue
+        params.append(inspect.Parameter(f.name, inspect.Parameter.KEYWORD_ONLY,
+                                        default=f.default))
+    return inspect.Signature(params)
+
+
+DisinfectNavEnv.__init__.__signature__ = _options_signature()
+if DisinfectNavEnv.__doc__:
+    DisinfectNavEnv.__doc__ = DisinfectNavEnv.__doc__.replace("<<OPTIONS>>",
+                                                              EnvOptions.doc_table())
+
+
+class TimeLimitSync(gym.Wrapper, gym.utils.RecordConstructorArgs):
+    """Make the env's own horizon equal to the ``TimeLimit`` below it (if any).
+
+    Registered as the ids' additional wrapper, so ``gymnasium.make(id, max_episode_steps=N)``
+    gives episodes of exactly N steps, longer or shorter than the env's default (without it
+    the env would still truncate at its own default).
+    """
+
+    def __init__(self, env: gym.Env) -> None:
+        gym.utils.RecordConstructorArgs.__init__(self)
+        gym.Wrapper.__init__(self, env)
+        e = env
+        while isinstance(e, gym.Wrapper):
+            if isinstance(e, gym.wrappers.TimeLimit):
+                env.unwrapped.set_max_episode_steps(int(e._max_episode_steps))
+                break
+            e = e.env

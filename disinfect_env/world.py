@@ -47,7 +47,15 @@ import pymunk
 
 from disinfect_env.maps import GridMap
 
-__all__ = ["WorldConfig", "RobotConfig", "World", "ROBOT_TYPE", "OBSTACLE_TYPE"]
+__all__ = [
+    "WorldConfig",
+    "RobotConfig",
+    "World",
+    "ROBOT_TYPE",
+    "OBSTACLE_TYPE",
+    "MAX_STEP_FRACTION",
+    "check_step_size",
+]
 
 ROBOT_TYPE = 1
 OBSTACLE_TYPE = 2
@@ -168,6 +176,29 @@ class RobotConfig:
         return float(self.radius_m) + float(self.safety_margin_m)
 
 
+#: The largest distance the robot may move in one physics step, as a fraction of its radius.
+#: pymunk detects contacts at the discrete positions only; a step longer than the radius can
+#: put the centre past a thin wall's midline (the solver then pushes it out on the far side)
+#: or jump the wall entirely. Half the radius keeps every penetration shallow.
+MAX_STEP_FRACTION = 0.5
+
+
+def check_step_size(world: WorldConfig, robot: RobotConfig) -> None:
+    """ValueError unless ``v_max * physics_dt <= MAX_STEP_FRACTION * radius_m`` (no tunnelling).
+
+    Both sides are metres, so the rule does not depend on the map's cell size.
+    """
+    step = float(robot.v_max) * float(world.physics_dt)
+    limit = MAX_STEP_FRACTION * float(robot.radius_m)
+    if step > limit:
+        raise ValueError(
+            f"RobotConfig.v_max * WorldConfig.physics_dt = {step:g} m per physics step exceeds "
+            f"the tunnelling limit MAX_STEP_FRACTION * radius_m = {limit:g} m (the robot could "
+            f"pass through thin walls); use physics_dt <= {limit / float(robot.v_max):g} s or "
+            f"v_max <= {limit / float(world.physics_dt):g} m/s"
+        )
+
+
 class _ContactLog:
     """Counters updated by pymunk's collision callbacks (pickled with the Space)."""
 
@@ -230,6 +261,7 @@ class World:
         self.grid = grid
         self.config = config_from(WorldConfig, world, "world")
         self.robot = config_from(RobotConfig, robot, "robot")
+        check_step_size(self.config, self.robot)
         self.cell_size = float(grid.cell_size)
         self.radius = float(self.robot.radius_m) / self.cell_size
         self.physics_dt = float(self.config.physics_dt)

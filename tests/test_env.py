@@ -15,6 +15,7 @@ import pytest
 import disinfect_env  # noqa: F401  (registers the ids)
 from disinfect_env.env import (
     _TURN_RAD,
+    DISCRETE_ACTION_NAMES,
     DISCRETE_ACTIONS,
     INFO_KEYS,
     OBSERVATION_NAMES,
@@ -62,7 +63,8 @@ def test_make_with_module_prefix_and_registration_kwargs():
     assert isinstance(env.action_space, gym.spaces.Box) and env.action_space.shape == (2,)
     d = gym.make("disinfect_env:DisinfectNavDiscrete-v0")
     assert d.action_space == gym.spaces.Discrete(len(DISCRETE_ACTIONS))
-    assert 5 <= len(DISCRETE_ACTIONS) <= 7
+    assert len(DISCRETE_ACTIONS) == len(DISCRETE_ACTION_NAMES) == 8
+    assert DISCRETE_ACTION_NAMES[7] == "reverse" and DISCRETE_ACTIONS[7][0] < 0
 
 
 def test_observation_layout_documented():
