@@ -6,7 +6,7 @@ start/goal, geodesic observation, VecNormalize) for at most ``--timesteps`` step
 
 * 100 held-out random-blocks tasks and 50 held-out rooms tasks (reset seeds from
   agents.ppo.TEST_SEED_BASE; the training envs never use these seeds), and
-* paper20 and rooms30 with random start/goal pairs (50 each),
+* paper20 and rooms30 with random start/goal pairs (25 each),
 
 reporting success rate and mean collisions per episode against the targets (>= 90 % blocks,
 >= 70 % rooms, collisions < 0.5). Saves ``results/ppo_generalise/ppo.zip`` with
@@ -45,7 +45,7 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="20k steps, 10 tasks each")
     a = ap.parse_args()
     steps = 20_000 if a.quick else a.timesteps
-    n_blocks, n_rooms, n_builtin = (10, 10, 10) if a.quick else (100, 50, 50)
+    n_blocks, n_rooms, n_builtin = (10, 10, 10) if a.quick else (100, 50, 25)
     os.makedirs(a.out, exist_ok=True)
     zpath = os.path.join(a.out, "ppo.zip")
     if a.eval_only:

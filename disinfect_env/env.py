@@ -134,7 +134,7 @@ INFO_KEYS = (
 )
 
 #: The per-step info of ``minimal_info=True`` (the full dict comes on the episode's last step).
-MINIMAL_INFO_KEYS = ("success", "is_success", "cost")
+MINIMAL_INFO_KEYS = ("is_success", "cost")
 
 RANDOM_MAP_KINDS = tuple(GENERATORS)
 _TURN_RAD = float(np.deg2rad(TRAJ_TURN_DEG))
@@ -749,9 +749,9 @@ class DisinfectNavEnv(gym.Env):
     walls) pass their own ``max_episode_steps`` or ``time_limit_s``. ``step()`` after the
     episode ended (terminated or truncated) raises RuntimeError: call ``reset()``.
 
-    Step ``info`` (also returned by reset; with ``minimal_info=True`` only ``success``,
-    ``is_success`` and ``cost`` except on the terminal or truncated step, which carries the full
-    dict): ``success``/``is_success``; ``collisions`` (pymunk contact episodes so far);
+    Step ``info`` (also returned by reset; with ``minimal_info=True`` only ``is_success`` and
+    ``cost``, ``MINIMAL_INFO_KEYS``, except on the terminal or truncated step, which carries the
+    full dict): ``success``/``is_success``; ``collisions`` (pymunk contact episodes so far);
     ``coverage`` and ``mean_dose`` (J/m^2) of the dose model; ``path_length`` (travelled, world
     units, the length of ``trajectory``); ``turns`` (``metrics.trajectory_turns`` of
     ``trajectory``, recomputed every ``turns_every`` control steps and exactly on the terminal
@@ -1191,7 +1191,7 @@ class DisinfectNavEnv(gym.Env):
         return obs
 
     def _minimal_info(self, cost: float) -> dict[str, Any]:
-        return {"success": self._success, "is_success": self._success, "cost": cost}
+        return {"is_success": self._success, "cost": cost}
 
     def _info(self, terms: dict[str, float], cost: float,
               goal_d: float | None = None) -> dict[str, Any]:
@@ -1290,7 +1290,8 @@ class DisinfectNavEnv(gym.Env):
 
 def _options_signature() -> inspect.Signature:
     params = [inspect.Parameter("self", inspect.Parameter.POSITIONAL_OR_KEYWORD)]
-    for name, default in (("map_name", None), ("grid", None), ("render_mode", None)):
+    for name, default in (("map_name", EnvOptions.map_name), ("grid", None),
+                          ("render_mode", None)):
         params.append(inspect.Parameter(name, inspect.Parameter.POSITIONAL_OR_KEYWORD,
                                         default=default))
     for f in fields(EnvOptions):

@@ -1,6 +1,7 @@
 """DisinfectNavEnv: API checkers, determinism, cloning, action validation, metrics, rewards."""
 
 import copy
+import dataclasses
 import math
 import pickle
 import subprocess
@@ -18,8 +19,11 @@ from disinfect_env.env import (
     DISCRETE_ACTION_NAMES,
     DISCRETE_ACTIONS,
     INFO_KEYS,
+    MINIMAL_INFO_KEYS,
     OBSERVATION_NAMES,
+    REWARD_TERMS,
     DisinfectNavEnv,
+    EnvOptions,
     RewardConfig,
     _trajectory_turns,
     env_kwargs_from_config,
@@ -179,7 +183,8 @@ def test_bad_continuous_actions_raise(bad):
         env.step(bad)
 
 
-@pytest.mark.parametrize("bad", [7, -1, 100, 1.5, np.nan, np.array([1, 2]), True, "x"])
+@pytest.mark.parametrize("bad", [8, -1, 100, 1.5, np.nan, np.array([1, 2]), True, "x", 1j,
+                                 2 + 0j])
 def test_bad_discrete_actions_raise(bad):
     env = DisinfectNavEnv(discrete=True)
     env.reset(seed=0)
@@ -241,8 +246,7 @@ def test_info_keys_and_metric_consistency():
     for k in range(1, 401):
         _, r, te, tr, info = env.step(rng.uniform(-0.3, 1.0, 2))
         assert set(INFO_KEYS) <= set(info)
-        terms = sum(info[f"reward_{t}"] for t in ("progress", "coverage", "collision", "time",
-                                                   "goal"))
+        terms = sum(info[f"reward_{t}"] for t in REWARD_TERMS)
         assert r == pytest.approx(terms, abs=1e-12)
         assert info["pose"].dtype == np.float64 and info["pose"].shape == (3,)
         assert -math.pi <= info["pose"][2] <= math.pi
@@ -309,19 +313,27 @@ def test_collision_counted_penalised_and_costed():
     grid = GridMap.from_array(occ, start=(2.5, 2.5), goal=(2.5, 4.5))
     env = DisinfectNavEnv(grid=grid, robot={"a_max": math.inf})
     env.reset(seed=0, options={"heading": 0.0})
-    costs, pens = [], []
+    costs, pens, contacts = [], [], []
     for _ in range(100):
         _, _, te, tr, info = env.step(np.array([1.0, 0.0]))
         costs.append(info["cost"])
         pens.append(info["reward_collision"])
+        contacts.append(info["reward_contact"])
     assert info["collisions"] == 1
     assert env.world.touching
     assert info["pose"][0] == pytest.approx(6.0 - 0.3, abs=2e-3)
-    assert pens[-1] == -RewardConfig().collision and costs[-1] == 1.0
+    # the collision penalty is paid once, on the step the contact begins; every step in
+    # contact after it pays the per-second contact cost
+    cfg = RewardConfig()
+    first_pen = pens.index(-cfg.collision)
+    assert pens.count(-cfg.collision) == 1 and costs[-1] == 1.0
+    assert all(p == 0.0 for p in pens[first_pen + 1:])
+    assert contacts[first_pen] == pytest.approx(-cfg.contact * 0.1)
+    assert all(c == pytest.approx(-cfg.contact * 0.1) for c in contacts[first_pen:])
+    assert all(c == 0.0 for c in contacts[:first_pen])
     assert info["min_clearance"] == pytest.approx(0.3, abs=0.013)
     # cost starts before contact: the safety distance 0.4 is crossed first
     first_cost = costs.index(1.0)
-    first_pen = pens.index(-1.0)
     assert first_cost < first_pen
     # terminate_on_collision ends the episode on contact
     env2 = DisinfectNavEnv(grid=grid, terminate_on_collision=True, robot={"a_max": math.inf})
@@ -346,16 +358,126 @@ def test_coverage_reward_sums_to_weighted_coverage():
     assert total == pytest.approx(3.0 * info["coverage"], abs=1e-9)
 
 
-def test_truncation_inside_env_and_default_length():
-    env = DisinfectNavEnv()
-    assert env.max_episode_steps == math.ceil(8 * 40 * 1.0 / (0.5 * 0.1))
+def test_truncation_inside_env_and_step_after_end_raises():
     env = DisinfectNavEnv(max_episode_steps=5)
     env.reset(seed=0)
     for k in range(5):
         _, _, te, tr, _ = env.step(np.zeros(2))
         assert tr == (k == 4) and not te
-    with pytest.raises(RuntimeError):
+    with pytest.raises(RuntimeError, match="truncated"):
         env.step(np.zeros(2))
+    # after termination too: the goal bonus is not paid again
+    env = DisinfectNavEnv(grid=open_grid(), robot={"a_max": math.inf})
+    env.reset(seed=0)
+    te = False
+    while not te:
+        _, r, te, tr, info = env.step(np.array([1.0, 0.0]))
+        assert not tr
+    assert info["success"] and info["reward_goal"] == RewardConfig().goal
+    with pytest.raises(RuntimeError, match="terminated"):
+        env.step(np.zeros(2))
+    env.reset(seed=0)  # a reset starts a new episode
+    env.step(np.zeros(2))
+
+
+# ----------------------------------------------------------------------------- horizon
+def test_default_horizon_sized_to_the_map():
+    # open map: the geodesic distance is the straight 9 cells; 4 x (9 m / 0.5 m/s) / 0.1 s
+    assert DisinfectNavEnv(grid=open_grid()).max_episode_steps == 720
+    assert DisinfectNavEnv(grid=open_grid(), horizon_factor=2.0).max_episode_steps == 360
+    # random queries: half of height + width (10 m) instead of the query's own distance
+    assert DisinfectNavEnv(grid=open_grid(), random_start_goal=True).max_episode_steps == 800
+    assert DisinfectNavEnv(random_maps="rooms").max_episode_steps == math.ceil(4 * 30 / 0.05)
+    # own limits, in steps or seconds
+    assert DisinfectNavEnv(max_episode_steps=77).max_episode_steps == 77
+    assert DisinfectNavEnv(time_limit_s=12.34).max_episode_steps == 124
+    assert DisinfectNavEnv(time_limit_s=12.3).max_episode_steps == 123
+    with pytest.raises(ValueError, match="not both"):
+        DisinfectNavEnv(max_episode_steps=10, time_limit_s=5.0)
+    # the built-in maps: a few times the optimal path's time at v_max
+    from agents import make_planner
+
+    for name in ("paper20", "rooms30"):
+        env = DisinfectNavEnv(map_name=name)
+        opt = make_planner("optimal", clearance=env.clearance).plan(env.grid).length
+        opt_steps = opt / (0.5 * 0.1)
+        assert 4 * opt_steps <= env.max_episode_steps <= 4.5 * opt_steps
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_spec_tells_the_truth_and_make_override_both_ways(env_id):
+    still = 6 if env_id.endswith("Discrete-v0") else np.zeros(2)
+    env = gym.make(env_id)
+    assert env.spec.max_episode_steps == env.unwrapped.max_episode_steps
+    assert gym.make(env_id, map_name="rooms30").spec.max_episode_steps == \
+        DisinfectNavEnv(map_name="rooms30").max_episode_steps
+    grid = open_grid()  # default horizon 720
+    for n in (30, 1000):  # shorter and longer than the default
+        env = gym.make(env_id, grid=grid, max_episode_steps=n)
+        assert env.spec.max_episode_steps == n and env.unwrapped.max_episode_steps == n
+        env.reset(seed=0)
+        for k in range(1, n + 1):
+            _, _, te, tr, _ = env.step(still)
+            assert not te and tr == (k == n)
+        assert env.unwrapped.trajectory.shape == (n + 1, 2)
+    env = gym.make(env_id, grid=grid)
+    assert env.spec.max_episode_steps == 720
+    # the spec recreates the same env
+    again = gym.make(gym.make(env_id, grid=grid, max_episode_steps=50).spec)
+    assert again.unwrapped.max_episode_steps == 50
+
+
+# ----------------------------------------------------------------------------- reward scale
+class _Still:
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        return np.zeros(2, dtype=np.float32), state
+
+
+class _Random:
+    def __init__(self, seed):
+        self.rng = np.random.default_rng(seed)
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        return self.rng.uniform(-1.0, 1.0, 2).astype(np.float32), state
+
+
+#: following optimal's path must beat standing still by at least this much (return units)
+REWARD_MARGIN = 50.0
+#: documented band of the mean return of uniformly random actions per episode (paper20)
+RANDOM_RETURN_BAND = (-300.0, -20.0)
+
+
+@pytest.mark.parametrize("name", ["paper20", "rooms30"])
+def test_reward_following_optimal_beats_standing_still(name):
+    from agents import make_planner
+    from agents.evaluation import rollout
+    from agents.tracking import PathTracker, TrackerConfig
+
+    env = DisinfectNavEnv(map_name=name)
+    res = make_planner("optimal", clearance=env.clearance).plan(env.grid)
+    tracker = PathTracker.for_env(env, res.waypoints, TrackerConfig(smooth=True,
+                                                                    adaptive_speed=False))
+    follow = rollout(env, tracker, seed=0)
+    still = rollout(env, _Still(), seed=0)
+    assert follow.success and not still.success and still.truncated
+    # standing still pays exactly the time cost of the horizon
+    horizon_s = env.max_episode_steps * 0.1
+    # (plus the dose it gathers where it stands)
+    cfg = RewardConfig()
+    assert still.total_reward == pytest.approx(
+        -cfg.time * horizon_s + cfg.coverage * still.info["coverage"], abs=1e-6)
+    assert follow.total_reward - still.total_reward >= REWARD_MARGIN
+    # the goal dominates: bonus plus progress outweigh every penalty of the run
+    assert follow.total_reward > 0.5 * (RewardConfig().goal + res.length)
+
+
+def test_random_policy_return_band():
+    from agents.evaluation import rollout
+
+    env = DisinfectNavEnv(map_name="paper20")
+    returns = [rollout(env, _Random(k), seed=k).total_reward for k in range(4)]
+    lo, hi = RANDOM_RETURN_BAND
+    assert lo <= float(np.mean(returns)) <= hi, returns
 
 
 # ----------------------------------------------------------------------------- reset options
@@ -550,3 +672,185 @@ def test_compiled_turns_equal_metrics_trajectory_turns():
             p = np.round(np.cumsum(rng.normal(size=(n, 2)) * 0.05, 0), 1)
         p = np.ascontiguousarray(p)
         assert _trajectory_turns(p, TRAJ_RDP_TOL, _TURN_RAD, keep, stack) == trajectory_turns(p)
+
+
+# ----------------------------------------------------------------------------- discrete reverse
+def test_discrete_reverse_drives_backwards_exactly():
+    i = DISCRETE_ACTION_NAMES.index("reverse")
+    env = DisinfectNavEnv(grid=open_grid(), discrete=True, robot={"a_max": math.inf})
+    env.reset(seed=0, options={"start": (6.5, 4.5, 0.0)})
+    for k in range(1, 21):
+        _, _, _, _, info = env.step(i)
+        # free motion is forward Euler: 0.5 v_max backwards, 0.025 m per 0.1 s step
+        assert info["pose"][0] == pytest.approx(6.5 - 0.025 * k, abs=1e-9)
+        assert info["pose"][1] == pytest.approx(4.5, abs=1e-12)
+    assert env.speeds[-1] == pytest.approx(-0.25, abs=1e-9)
+    # a robot that cannot reverse stops instead
+    env = DisinfectNavEnv(grid=open_grid(), discrete=True,
+                          robot={"a_max": math.inf, "reverse": False})
+    env.reset(seed=0, options={"start": (6.5, 4.5, 0.0)})
+    _, _, _, _, info = env.step(i)
+    assert tuple(info["pose"][:2]) == (6.5, 4.5)
+
+
+# ----------------------------------------------------------------------------- minimal info
+@pytest.mark.parametrize("discrete", [False, True])
+def test_minimal_info_per_step_and_full_info_at_episode_end(discrete):
+    kw = dict(map_name="paper20", discrete=discrete, max_episode_steps=120,
+              lidar={"noise_std_m": 0.02})
+    full = DisinfectNavEnv(**kw)
+    lean = DisinfectNavEnv(minimal_info=True, **kw)
+    o1, i1 = full.reset(seed=3)
+    o2, i2 = lean.reset(seed=3)
+    assert set(i2) == set(MINIMAL_INFO_KEYS)
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        a = full.action_space.sample() if not discrete else int(rng.integers(8))
+        if not discrete:
+            a = rng.uniform(-1, 1, 2)
+        o1, r1, te1, tr1, i1 = full.step(a)
+        o2, r2, te2, tr2, i2 = lean.step(a)
+        assert np.array_equal(o1, o2) and r1 == r2 and (te1, tr1) == (te2, tr2)
+        if te1 or tr1:
+            break
+        assert set(i2) == set(MINIMAL_INFO_KEYS)
+        assert all(i2[k] == i1[k] for k in MINIMAL_INFO_KEYS)
+    assert te1 or tr1
+    assert set(i2) == set(i1)  # the full dict at the episode end, unchanged
+    for k in i1:
+        assert np.array_equal(i1[k], i2[k]), k
+
+
+# ----------------------------------------------------------------------------- observations
+def test_goal_distance_is_metres_over_a_fixed_constant():
+    for cell in (1.0, 0.5):
+        env = DisinfectNavEnv(grid=open_grid(cell_size=cell))
+        obs, _ = env.reset(seed=0)
+        i = env.observation_names.index("goal_distance")
+        assert obs[i] == pytest.approx(9.0 * cell / 20.0, abs=1e-6)
+
+
+def test_geodesic_direction_points_round_the_wall():
+    occ = np.zeros((9, 12), dtype=np.int8)
+    occ[:7, 6] = 1  # a wall with a gap at the top (rows 7, 8)
+    grid = GridMap.from_array(occ, start=(3.5, 2.5), goal=(9.5, 2.5))
+    env = DisinfectNavEnv(grid=grid, geodesic_observation=True)
+    obs, _ = env.reset(seed=0, options={"heading": 0.0})
+    names = env.observation_names
+    assert names[-3:] == ["geodesic_distance", "geodesic_dir_sin", "geodesic_dir_cos"]
+    assert env.observation_space.shape == (len(names),) and env.observation_space.contains(obs)
+    v = dict(zip(names, obs))
+    assert v["goal_bearing_cos"] == pytest.approx(1.0)  # straight through the wall
+    assert v["geodesic_dir_sin"] > 0.7  # the way is up, to the gap
+    assert v["geodesic_distance"] * 20.0 == pytest.approx(env.distance_field[2, 3], abs=1e-5)
+    assert v["geodesic_distance"] > v["goal_distance"]
+    # in open space along a row the geodesic way is the straight one
+    env = DisinfectNavEnv(grid=open_grid(), geodesic_observation=True)
+    obs, _ = env.reset(seed=0, options={"heading": 0.0})
+    v = dict(zip(env.observation_names, obs))
+    assert v["geodesic_dir_cos"] == pytest.approx(1.0, abs=1e-6)
+    assert v["geodesic_dir_sin"] == pytest.approx(0.0, abs=1e-6)
+
+
+# ----------------------------------------------------------------------------- failed reset
+def test_failed_reset_leaves_the_env_exactly_as_it_was():
+    occ = np.zeros((5, 9), dtype=np.int8)
+    occ[:, 4] = 1
+    walled = GridMap.from_array(occ, start=(1.5, 1.5), goal=(2.5, 3.5))
+    env = DisinfectNavEnv(map_name="paper20", lidar={"noise_std_m": 0.02})
+    env.reset(seed=0)
+    for _ in range(10):
+        env.step(np.array([0.5, 0.2]))
+    twin = copy.deepcopy(env)
+    before = (env.grid, env.max_episode_steps, env.lidar, env.dose_model, env.start, env.goal)
+    bad = [
+        dict(seed=5, options={"map": walled, "goal": (7.5, 1.5)}),  # unreachable
+        dict(seed=6, options={"map": "rooms30", "start": (0.0, 0.0)}),  # in the wall
+        dict(options={"goal": (1e6, 1.0)}),
+        dict(options={"start": "1,1"}),
+        dict(options={"map": "no-such-map"}),
+    ]
+    for kw in bad:
+        with pytest.raises((ValueError, FileNotFoundError)):
+            env.reset(**kw)
+        assert (env.grid, env.max_episode_steps, env.lidar, env.dose_model, env.start,
+                env.goal) == before
+    # the episode, random generator included (lidar noise), goes on as if nothing happened
+    for _ in range(20):
+        a = np.array([0.7, -0.1])
+        o1, r1, te1, tr1, i1 = env.step(a)
+        o2, r2, te2, tr2, i2 = twin.step(a)
+        assert np.array_equal(o1, o2) and r1 == r2
+        assert np.array_equal(i1["pose"], i2["pose"])
+
+
+# ----------------------------------------------------------------------------- bad input
+@pytest.mark.parametrize("opts, name", [
+    ({"start": "1,1"}, "start"),
+    ({"start": None, "goal": "a"}, "goal"),
+    ({"heading": "north"}, "heading"),
+    ({"heading": 1j}, "heading"),
+    ({"start": [1 + 1j, 2]}, "start"),
+    ({"heading": float("nan")}, "heading"),
+])
+def test_bad_reset_options_name_the_argument(opts, name):
+    env = DisinfectNavEnv()
+    with pytest.raises(ValueError, match=name):
+        env.reset(seed=0, options=opts)
+
+
+@pytest.mark.parametrize("bad", [np.array([1 + 1j, 0]), [1j, 0], (0.5, "a"), None])
+def test_complex_and_non_numeric_actions_raise(bad):
+    env = DisinfectNavEnv()
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="action"):
+        env.step(bad)
+
+
+@pytest.mark.parametrize("name", ["goal_tolerance", "turns_every", "max_episode_steps",
+                                  "time_limit_s", "horizon_factor", "render_px_per_cell",
+                                  "discrete", "minimal_info", "geodesic_observation"])
+@pytest.mark.parametrize("value", ["1", "abc", None, 1j])
+def test_strings_or_none_for_numeric_kwargs_name_the_argument(name, value):
+    if value is None and name in ("max_episode_steps", "time_limit_s"):
+        return  # None is their documented default
+    with pytest.raises(ValueError, match=name):
+        DisinfectNavEnv(**{name: value})
+
+
+@pytest.mark.parametrize("table, key", [("robot", "v_max"), ("robot", "radius_m"),
+                                        ("world", "physics_dt"), ("lidar", "n_rays"),
+                                        ("reward", "goal"), ("reward", "contact")])
+@pytest.mark.parametrize("value", ["1", None])
+def test_bad_config_fields_name_the_field(table, key, value):
+    with pytest.raises(ValueError, match=key):
+        DisinfectNavEnv(**{table: {key: value}})
+
+
+def test_tunnelling_configurations_rejected():
+    with pytest.raises(ValueError, match="tunnelling limit"):
+        DisinfectNavEnv(robot={"v_max": 1000.0})
+    for dt in (2.0, 3.0, 4.0):
+        with pytest.raises(ValueError, match="physics_dt"):
+            DisinfectNavEnv(world={"physics_dt": dt, "control_dt": dt})
+    with pytest.raises(ValueError, match="tunnelling"):
+        env_kwargs_from_config({"robot": {"v_max": 1000.0}})
+
+
+# ----------------------------------------------------------------------------- options
+def test_every_option_declared_once_and_documented():
+    import inspect
+
+    names = EnvOptions.names()
+    sig = inspect.signature(DisinfectNavEnv.__init__)
+    for f in dataclasses.fields(EnvOptions):
+        assert f.metadata["doc"].strip(), f.name
+        assert f"``{f.name}``" in DisinfectNavEnv.__doc__, f.name
+        assert f.name in sig.parameters, f.name
+        assert sig.parameters[f.name].default == f.default
+    # the [env] table accepts exactly the options
+    assert env_kwargs_from_config({k: getattr(EnvOptions(), k) for k in names})
+    with pytest.raises(TypeError, match="'max_steps'"):
+        DisinfectNavEnv(max_steps=10)
+    with pytest.raises(ValueError, match="'max_steps'"):
+        env_kwargs_from_config({"max_steps": 10})

@@ -1,15 +1,27 @@
-"""PPO: train/predict smoke test with a tiny budget, determinism, checkpoints, bad params."""
+"""PPO and DQN: train/predict smoke tests with tiny budgets (training to a useful policy is
+bench/ppo_generalise.py's job), determinism, checkpoints, the job cache, bad params."""
+
+import json
+import threading
 
 import numpy as np
 import pytest
 
+import agents.ppo as ppo_mod
 from agents.evaluation import rollout
-from agents.ppo import PPOConfig, load_ppo, ppo_config, train_ppo
+from agents.ppo import (
+    POLICY_ENV_KWARGS,
+    PPOConfig,
+    load_ppo,
+    policy_for_job,
+    ppo_config,
+    train_ppo,
+)
 from disinfect_env.maps import GridMap
 from experiments.evaluate import make_env
 
 TINY = dict(total_timesteps=256, n_envs=2, n_steps=64, batch_size=64, n_epochs=1,
-            eval_every=0, eval_episodes=1, max_episode_steps=60)
+            eval_every=0, eval_episodes=1, max_episode_steps=60, net_arch=(16, 16))
 
 
 @pytest.fixture(scope="module")
@@ -19,24 +31,35 @@ def small_map():
     return GridMap.from_array(occ, start=(0.5, 0.5), goal=(5.5, 5.5))
 
 
-def params(model):
-    return np.concatenate([p.detach().numpy().ravel() for p in model.policy.parameters()])
+def params(policy):
+    return np.concatenate([p.detach().numpy().ravel() for p in policy.model.policy.parameters()])
 
 
 def test_train_predict_and_checkpoint(small_map, tmp_path):
     ckpt = tmp_path / "ppo.zip"
-    model, curve = train_ppo(small_map, seed=1, checkpoint=str(ckpt), **TINY)
-    assert curve["timesteps"] == [model.num_timesteps] and model.num_timesteps >= 256
+    policy, curve = train_ppo(small_map, seed=1, checkpoint=str(ckpt), **TINY)
+    n = policy.model.num_timesteps
+    assert curve["timesteps"] == [n] and n >= 256
     assert 0.0 <= curve["success_rate"][0] <= 1.0
-    env = make_env(small_map, {}, max_episode_steps=60)
-    ep = rollout(env, model, seed=0)
+    assert policy.env_kwargs == POLICY_ENV_KWARGS
+    env = make_env(small_map, {}, max_episode_steps=60, **policy.env_kwargs)
+    ep = rollout(env, policy, seed=0)
     assert ep.steps == 60 or ep.terminated
+    for f in ("ppo.zip", "env_kwargs.json", "obs_norm.json", "curve.json"):
+        assert (tmp_path / f).exists(), f
+    assert json.loads((tmp_path / "env_kwargs.json").read_text()) == POLICY_ENV_KWARGS
     loaded = load_ppo(str(ckpt))
+    assert loaded.env_kwargs == policy.env_kwargs
     obs, _ = env.reset(seed=0)
-    a1, _ = model.predict(obs, deterministic=True)
+    a1, _ = policy.predict(obs, deterministic=True)
     a2, _ = loaded.predict(obs, deterministic=True)
     assert np.array_equal(a1, a2)
     assert env.action_space.contains(a1.astype(np.float32))
+    # the frozen normalisation is the VecNormalize statistics: (obs - mean) / sqrt(var + eps)
+    z = policy.normalize(obs)
+    expect = np.clip((obs - policy.obs_mean) / np.sqrt(policy.obs_var + policy.epsilon),
+                     -policy.clip_obs, policy.clip_obs)
+    assert np.allclose(z, expect, atol=1e-6)
 
 
 def test_same_seed_same_model(small_map):
@@ -44,8 +67,68 @@ def test_same_seed_same_model(small_map):
     m2, c2 = train_ppo(small_map, seed=3, **TINY)
     m3, _ = train_ppo(small_map, seed=4, **TINY)
     assert np.array_equal(params(m1), params(m2))
-    assert c1 == c2
+    assert c1["success_rate"] == c2["success_rate"] and c1["timesteps"] == c2["timesteps"]
     assert not np.array_equal(params(m1), params(m3))
+
+
+def test_generalist_trains_on_random_maps_only():
+    made = []
+    orig = ppo_mod._env_factory
+
+    def spy(grid, env_config, cfg, rank, discrete=False):
+        made.append(grid)
+        return orig(grid, env_config, cfg, rank, discrete)
+
+    ppo_mod._env_factory = spy
+    try:
+        policy, curve = train_ppo(None, seed=0, **TINY)
+    finally:
+        ppo_mod._env_factory = orig
+    assert made == [None, None]  # both envs draw random maps
+    env = policy.model.get_env()
+    assert env is None or env.num_envs == 2
+    assert len(curve["timesteps"]) == 1
+
+
+def test_policy_for_job_trains_once_and_caches(small_map, tmp_path, monkeypatch):
+    calls = []
+    orig = ppo_mod.train_ppo
+
+    def counting(*a, **k):
+        calls.append(1)
+        return orig(*a, **k)
+
+    monkeypatch.setattr(ppo_mod, "train_ppo", counting)
+    out = []
+
+    def job(seed):
+        out.append(policy_for_job(grid=small_map, env_config={"map_name": "paper20"},
+                                  seed=seed, params=dict(TINY), artifacts_dir=str(tmp_path)))
+
+    threads = [threading.Thread(target=job, args=(s,)) for s in range(3)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert len(calls) == 1 and len(out) == 3
+    times = sorted(meta["train_time_s"] for _, meta in out)
+    assert times[0] == 0.0 and times[1] == 0.0 and times[2] > 0.0
+    for _, meta in out:
+        assert meta["env_kwargs"] == POLICY_ENV_KWARGS
+        assert meta["learning_curve"]["timesteps"]
+    env = make_env(small_map, {}, max_episode_steps=60, **out[0][1]["env_kwargs"])
+    obs, _ = env.reset(seed=0)
+    acts = [pol.predict(obs)[0] for pol, _ in out]
+    assert all(np.array_equal(acts[0], a) for a in acts)
+    # a different configuration is a different policy
+    policy_for_job(grid=small_map, env_config={}, seed=0, params={**TINY, "seed": 1},
+                   artifacts_dir=str(tmp_path))
+    assert len(calls) == 2
+    # a pretrained checkpoint is loaded, not trained
+    (d,) = [p for p in tmp_path.iterdir() if p.is_dir()][:1]
+    pol, meta = policy_for_job(grid=small_map, env_config={}, seed=0,
+                               params={"pretrained": str(d / "ppo.zip")}, artifacts_dir=None)
+    assert len(calls) == 2 and meta["train_time_s"] == 0.0
 
 
 def test_bad_parameters():
@@ -55,3 +138,29 @@ def test_bad_parameters():
         PPOConfig(total_timesteps=0)
     with pytest.raises(ValueError, match="gamma"):
         PPOConfig(gamma=1.5)
+    with pytest.raises(ValueError, match="train_maps"):
+        PPOConfig(train_maps=("caves",))
+    with pytest.raises(ValueError, match="learning_rate"):
+        PPOConfig(learning_rate="fast")
+    with pytest.raises(FileNotFoundError):
+        load_ppo("/nonexistent/ppo.zip")
+
+
+def test_dqn_smoke(tmp_path):
+    from agents.dqn import DQNConfig, dqn_config, load_dqn, train_dqn
+    from disinfect_env.env import DisinfectNavEnv
+
+    pol = train_dqn(seed=0, total_timesteps=300, learning_starts=100, buffer_size=1000,
+                    batch_size=32, target_update_interval=100, max_episode_steps=50,
+                    net_arch=(16, 16), checkpoint=str(tmp_path / "dqn.zip"))
+    env = DisinfectNavEnv(max_episode_steps=50, **pol.env_kwargs)
+    assert env.discrete
+    obs, _ = env.reset(seed=0)
+    a, _ = pol.predict(obs)
+    assert env.action_space.contains(int(a))
+    loaded = load_dqn(str(tmp_path))
+    assert int(loaded.predict(obs)[0]) == int(a)
+    with pytest.raises(TypeError, match="'nope'"):
+        dqn_config(nope=1)
+    with pytest.raises(ValueError, match="gamma"):
+        DQNConfig(gamma=2.0)

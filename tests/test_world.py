@@ -202,3 +202,38 @@ def test_rejects_non_finite_commands():
         w.step(math.nan, 0.0)
     with pytest.raises(ValueError):
         World(open_grid(), (math.inf, 5.0))
+
+
+def test_step_size_limit_rejects_tunnelling_configurations():
+    from disinfect_env.world import MAX_STEP_FRACTION, check_step_size
+
+    with pytest.raises(ValueError, match="tunnelling limit"):
+        World(wall_grid(), (2.5, 2.5), 0.0, robot=RobotConfig(v_max=1000.0))
+    for dt in (2.0, 3.0, 4.0):
+        with pytest.raises(ValueError, match=r"physics_dt <= 0\.3 s"):
+            check_step_size(WorldConfig(physics_dt=dt, control_dt=dt), RobotConfig())
+    # the limit itself is allowed
+    r = RobotConfig().radius_m
+    check_step_size(WorldConfig(physics_dt=0.025, control_dt=0.1),
+                    RobotConfig(v_max=MAX_STEP_FRACTION * r / 0.025))
+
+
+@pytest.mark.parametrize("heading_deg", [0, 15, 30, 45, 60, 75])
+def test_no_tunnelling_through_a_thin_wall_at_the_limit(heading_deg):
+    """At the largest allowed step (half the radius per physics step) the robot, driven at a
+    one-cell wall from any angle, never gets past it and sinks into it by less than half its
+    radius (pymunk ground truth)."""
+    from disinfect_env.world import MAX_STEP_FRACTION
+
+    occ = np.zeros((12, 12), dtype=np.int8)
+    occ[:, 6] = 1  # a one-cell wall x in [6, 7]
+    grid = GridMap.from_array(occ)
+    r = RobotConfig().radius_m
+    v = MAX_STEP_FRACTION * r / 0.025
+    robot = RobotConfig(v_max=v, a_max=math.inf, alpha_max=math.inf)
+    h = math.radians(heading_deg)
+    w = World(grid, (4.5, 2.0), h, robot=robot)
+    for _ in range(60):
+        w.step(v, 0.0)
+        assert w.position[0] <= 6.0 - 0.5 * r
+    assert w.collisions >= 1
