@@ -218,9 +218,9 @@ class RewardConfig:
     The scale: reaching the goal is worth ``goal`` plus ``progress`` per metre of geodesic
     distance covered (potential-based, so it sums to ``progress * (D(start) - D(end))`` over an
     episode whatever the route); the penalties are per second (time, contact) or per event
-    (collision), so they do not depend on ``control_dt``. With the defaults, following the
-    optimal path on paper20 earns about +40 while standing still until the default horizon
-    costs ``time * horizon_s`` (about -23): the goal dominates.
+    (collision), so they do not depend on ``control_dt``. With the defaults a run that reaches
+    the goal without contacts ends well above zero, and standing still until the default
+    horizon costs ``time * horizon_s`` (4x the time of the path at v_max): the goal dominates.
 
     Attributes:
         progress: w_p, reward per metre of geodesic distance gained.
@@ -714,11 +714,15 @@ class DisinfectNavEnv(gym.Env):
     :class:`RewardConfig` (defaults w_p = 1 per m, w_c = 10, w_x = 2 per new contact, w_k = 1 per
     second touching, w_t = 0.1 per second, w_g = 20, gamma = 1). Each term is in ``info`` as
     ``reward_progress``, ``reward_coverage``, ``reward_collision`` (<= 0), ``reward_contact``
-    (<= 0), ``reward_time`` (<= 0), ``reward_goal``; they sum to the reward. Scale: following
-    the optimal path on paper20 returns about +40, standing still about -23 (the time cost of
-    the default horizon), a uniformly random policy about -23 to -35 per episode (mostly the
-    time cost; tests/test_env.py measures the band). Subclasses change the reward by overriding
-    :meth:`reward_terms` and the episode end by overriding :meth:`is_terminated`.
+    (<= 0), ``reward_time`` (<= 0), ``reward_goal``; they sum to the reward. Scale: reaching
+    the goal earns w_g plus w_p per metre of the start's geodesic distance; standing still
+    until truncation costs w_t times the horizon in seconds (less the dose it gathers); a
+    uniformly random policy pays mostly the contact and time costs. tests/test_env.py checks
+    that following optimal's path beats standing still by ``REWARD_MARGIN`` on both built-in
+    maps and that the mean random-policy return on paper20 lies in ``RANDOM_RETURN_BAND``
+    (-300 to -20 per episode). Subclasses change the reward by overriding
+    :meth:`reward_terms` (and ``reward_term_names``) and the episode end by overriding
+    :meth:`is_terminated`; both receive a :class:`StepEvent`.
 
     ## Starting State
     The map's start and goal (or ``reset(options=...)``'s ``start``, ``goal``, ``heading``;
@@ -742,11 +746,13 @@ class DisinfectNavEnv(gym.Env):
     is fixed when the env is built: ``max_episode_steps``, else ``ceil(time_limit_s /
     control_dt)``, else the default ``ceil(horizon_factor * L / (v_max * control_dt))`` with
     ``horizon_factor = 4`` and L (m) the geodesic start-goal distance of the map's own query
-    (paper20: 2272 steps, 4x the 568 of the optimal path at v_max; rooms30: 2788), or, with
-    random start/goal, random maps or a map without a start or goal, half the map's height +
-    width (20x20 maps: 1600 steps). A map given by ``reset(options={"map": ...})`` keeps the
-    horizon. Executors that drive slowly (the adaptive executor crawls at 0.1-0.15 m/s near
-    walls) pass their own ``max_episode_steps`` or ``time_limit_s``. ``step()`` after the
+    (the 8-connected geodesic is at least the optimal path, so the default is at least four
+    times the optimal path's time at v_max), or, with random start/goal, random maps or a map
+    without a start or goal, half the map's height + width. A map given by
+    ``reset(options={"map": ...})`` keeps the horizon (``env.spec`` stays true); call
+    ``set_max_episode_steps(n)`` between episodes to change it. Executors that drive slowly
+    (the adaptive executor crawls at 0.1-0.15 m/s near walls) pass their own
+    ``max_episode_steps`` or ``time_limit_s``. ``step()`` after the
     episode ended (terminated or truncated) raises RuntimeError: call ``reset()``.
 
     Step ``info`` (also returned by reset; with ``minimal_info=True`` only ``is_success`` and

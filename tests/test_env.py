@@ -12,6 +12,8 @@ import warnings
 import gymnasium as gym
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 import disinfect_env  # noqa: F401  (registers the ids)
 from disinfect_env.env import (
@@ -854,3 +856,33 @@ def test_every_option_declared_once_and_documented():
         DisinfectNavEnv(max_steps=10)
     with pytest.raises(ValueError, match="'max_steps'"):
         env_kwargs_from_config({"max_steps": 10})
+
+
+# ----------------------------------------------------------------------------- fuzz
+_any_scalar = st.one_of(st.none(), st.booleans(), st.integers(-10**6, 10**6),
+                        st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=4),
+                        st.complex_numbers(allow_nan=False, allow_infinity=False))
+_any_value = st.one_of(_any_scalar, st.lists(_any_scalar, max_size=4),
+                       st.tuples(_any_scalar, _any_scalar))
+
+
+@pytest.fixture(scope="module")
+def fuzz_envs():
+    return DisinfectNavEnv(), DisinfectNavEnv(discrete=True)
+
+
+@settings(max_examples=60, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(action=_any_value, opts=st.dictionaries(st.sampled_from(["start", "goal", "heading"]),
+                                               _any_value, max_size=3))
+def test_fuzz_actions_and_reset_options(fuzz_envs, action, opts):
+    """Arbitrary actions and reset options: a step / reset, or a ValueError, nothing else."""
+    for env in fuzz_envs:
+        try:
+            env.reset(seed=0, options=opts)
+        except ValueError:
+            env.reset(seed=0)
+        try:
+            env.step(action)
+        except ValueError:
+            pass
