@@ -2,11 +2,13 @@
 
 * length: sum of Euclidean segment lengths (paper Eq. 2), world units.
 * turns of a plan: interior waypoints whose heading changes by more than 1e-6 rad.
-* turns of an executed trajectory: Ramer-Douglas-Peucker simplification at 0.1 cell
-  (Ramer 1972; Douglas & Peucker 1973), then vertices turning by more than 10 degrees.
+* turns of an executed trajectory: one turn per maximal stretch of heading change whose
+  total exceeds 10 degrees, so one smoothed corner counts once (see :func:`trajectory_turns`).
 * clearance: minimum distance from the path to any obstacle square (map border included).
 * curvature: numerically from a sampled curve, kappa = |x'y'' - y'x''| / |r'|^3.
 * optimality gap: length / optimum - 1.
+* dose sufficiency: mean over targets of min(H, H_target) / H_target, in [0, 1].
+* dose per second: mean dose / travel time.
 """
 
 from __future__ import annotations
@@ -18,6 +20,8 @@ from disinfect_env.geometry import polyline_distance
 PLAN_TURN_TOL = 1e-6
 TRAJ_RDP_TOL = 0.1
 TRAJ_TURN_DEG = 10.0
+TRAJ_RESAMPLE = 0.1  # arc-length step of the turn rule, world units
+TRAJ_KAPPA_MIN = 0.05  # heading change per unit length below which a trajectory runs straight
 
 
 def _pts(points: np.ndarray) -> np.ndarray:
@@ -86,14 +90,64 @@ def rdp(points: np.ndarray, tol: float = TRAJ_RDP_TOL) -> np.ndarray:
     return p[keep]
 
 
-def trajectory_turns(
-    points: np.ndarray, rdp_tol: float = TRAJ_RDP_TOL, angle_deg: float = TRAJ_TURN_DEG
-) -> int:
-    """Turns of an executed trajectory: RDP at ``rdp_tol`` then heading changes > angle_deg."""
+def resample(points: np.ndarray, step: float) -> np.ndarray:
+    """The polyline resampled at equal arc-length steps of (at most) ``step``, its corners
+    cut by linear interpolation, endpoints kept; repeated points dropped."""
+    p = _pts(points)
+    if len(p) < 2:
+        return p.copy()
+    seg = np.hypot(*np.diff(p, axis=0).T)
+    keep = np.concatenate([[True], seg > 1e-12])
+    p = p[keep]
+    if len(p) < 2:
+        return p[:1].copy()
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(p, axis=0).T))])
+    n = max(1, int(np.ceil(s[-1] / step)))
+    t = np.linspace(0.0, s[-1], n + 1)
+    return np.column_stack([np.interp(t, s, p[:, 0]), np.interp(t, s, p[:, 1])])
+
+
+def turn_stretches(
+    points: np.ndarray, step: float = TRAJ_RESAMPLE, kappa_min: float = TRAJ_KAPPA_MIN
+) -> list[float]:
+    """Total heading change (rad, signed) of each maximal stretch of turning along a path.
+
+    The path is resampled at arc-length ``step``; a sample turns when its heading changes
+    by more than ``kappa_min * step``; a stretch is a maximal run of consecutive turning
+    samples turning the same way (left or right)."""
+    q = resample(points, step)
+    if len(q) < 3:
+        return []
+    d = np.diff(q, axis=0)
+    h = np.arctan2(d[:, 1], d[:, 0])
+    dh = (np.diff(h) + np.pi) % (2 * np.pi) - np.pi
+    tol = kappa_min * step
+    out: list[float] = []
+    total = 0.0
+    sign = 0
+    for x in dh:
+        sx = 0 if abs(x) <= tol else (1 if x > 0 else -1)
+        if sx != sign:
+            if sign:
+                out.append(total)
+            total = 0.0
+        sign = sx
+        if sx:
+            total += float(x)
+    if sign:
+        out.append(total)
+    return out
+
+
+def trajectory_turns(points: np.ndarray, threshold_deg: float = TRAJ_TURN_DEG) -> int:
+    """Turns of an executed trajectory: one per maximal stretch of heading change (see
+    :func:`turn_stretches`) whose total exceeds ``threshold_deg``; a smoothed corner is one
+    stretch, so it counts once, as its polyline corner does."""
     p = _pts(points)
     if len(p) < 3:
         return 0
-    return int((heading_changes(rdp(p, rdp_tol)) > np.deg2rad(angle_deg)).sum())
+    lim = np.deg2rad(threshold_deg)
+    return sum(1 for t in turn_stretches(p) if abs(t) > lim)
 
 
 def path_clearance(points: np.ndarray, boxes: np.ndarray) -> float:
@@ -130,3 +184,26 @@ def optimality_gap(length: float, optimal_length: float) -> float:
     if not (np.isfinite(length) and np.isfinite(optimal_length)) or optimal_length <= 0:
         return float("nan")
     return float(length / optimal_length - 1.0)
+
+
+def dose_sufficiency(dose: np.ndarray, target: float | np.ndarray) -> float:
+    """Mean over targets of min(H, H_target) / H_target, in [0, 1] (NaN with no targets):
+    the continuous companion of coverage, without its knife edge at the threshold."""
+    h = np.asarray(dose, dtype=float).ravel()
+    t = np.broadcast_to(np.asarray(target, dtype=float), h.shape)
+    if not np.all(np.isfinite(t)) or np.any(t <= 0):
+        raise ValueError(f"target dose must be finite and > 0, got {target!r}")
+    if np.any(np.isnan(h)) or np.any(h < 0):
+        raise ValueError("dose must hold non-negative numbers")
+    if h.size == 0:
+        return float("nan")
+    return float(np.mean(np.minimum(h, t) / t))
+
+
+def dose_per_s(dose: np.ndarray, time_s: float) -> float:
+    """Mean dose (J/m^2) per second of travel (NaN for no targets or no time)."""
+    h = np.asarray(dose, dtype=float).ravel()
+    time_s = float(time_s)
+    if h.size == 0 or not np.isfinite(time_s) or time_s <= 0:
+        return float("nan")
+    return float(h.mean() / time_s)

@@ -3,12 +3,13 @@
 ::
 
     disinfect plan --map PATH|NAME [--start X,Y --goal X,Y] --method NAME [--seed N]
-                   [--param KEY=VALUE ...] [--json] [--plot FILE.png]
+                   [--param KEY=VALUE ...] [--json] [--plot FILE.png] [--mission nav|room]
     disinfect run [--config FILE.toml|NAME] [--out DIR] [--workers N] [--backend local|ray]
-                  [--address ADDR] [--quiet] [--retry-failed] [--no-plots]
+                  [--address ADDR] [--quiet] [--retry-failed] [--no-plots] [--wait]
     disinfect leaderboard DIR
     disinfect plots DIR
     disinfect render --map NAME --method NAME --out FILE.png|.gif [--seed N]
+                     [--executor raw|spline|adaptive]
 
 ``disinfect run`` with no arguments runs the packaged default experiment into
 ``results/default``; a re-run with the same ``--out`` resumes. ``run --job-fn
@@ -16,9 +17,16 @@ module:function`` (not listed in ``--help``) replaces ``experiments.evaluate.run
 exists for tests of the runner (crash, resume, ``kill -9``).
 
 Bad input (unknown map, method, parameter or config key, a start inside an obstacle, a
-missing file) prints one line ``disinfect: error: ...`` to stderr and exits with status 2,
-without a traceback (set ``DISINFECT_DEBUG=1`` to get one). A query without a solution
-exits with status 1.
+missing file) and file-system faults (permission denied, no space left, read-only file
+system, an output path under a file) print one line ``disinfect: error: ...`` to stderr
+and exit with status 2, without a traceback (set ``DISINFECT_DEBUG=1`` to get one); so does
+a second ``run`` on an output directory in use (it names the PID of the run holding it;
+``--wait`` waits for it instead). A query without a solution exits with status 1. Ctrl-C
+stops any command within a second (status 130); the rows written so far stay.
+
+``--backend ray`` without ``--address`` starts a local Ray instance bound to 127.0.0.1.
+Ray has no authentication: give ``--address`` only for a cluster on a trusted network.
+PPO checkpoints are pickles: load only checkpoints you trust.
 """
 
 from __future__ import annotations
@@ -27,6 +35,7 @@ import argparse
 import json
 import os
 import sys
+import threading
 import tomllib
 from collections.abc import Sequence
 from pathlib import Path
@@ -85,20 +94,65 @@ def _warm_up(method: str) -> None:
         pass
 
 
-def _cmd_plan(args: argparse.Namespace) -> int:
-    from agents import make_planner, planner_names
-    from disinfect_env.maps import get_map
+_NUMERIC_PARAMS = ("clearance",)
 
-    if args.method == "ppo":
-        raise UsageError("ppo is a learned policy, not a planner; use `disinfect run` or "
-                         "`disinfect render`")
+
+def _make_planner(method: str, seed: int, params: dict[str, Any]):
+    """make_planner with --param errors that name the argument."""
+    from agents import make_planner
+
+    for k in _NUMERIC_PARAMS:
+        v = params.get(k)
+        if k in params and (isinstance(v, bool) or not isinstance(v, int | float)):
+            raise UsageError(f"--param {k} must be a number, got {v!r}")
+    try:
+        return make_planner(method, seed=seed, **params)
+    except (TypeError, ValueError) as e:
+        msg = str(e)
+        if params and not any(k in msg for k in params):
+            given = ", ".join(f"{k}={v!r}" for k, v in params.items())
+            raise UsageError(f"bad --param value ({given}): {msg}") from None
+        raise
+
+
+def _in_thread(fn, *a: Any, **kw: Any) -> Any:
+    """``fn(*a, **kw)`` in a daemon thread while the main thread stays responsive, so
+    Ctrl-C is acted on within a second even while a compiled kernel runs (the main
+    thread then exits; the planning thread dies with the process)."""
+    box: dict[str, Any] = {}
+
+    def target() -> None:
+        try:
+            box["value"] = fn(*a, **kw)
+        except BaseException as e:  # noqa: BLE001 - re-raised in the main thread
+            box["error"] = e
+
+    t = threading.Thread(target=target, daemon=True)
+    t.start()
+    while t.is_alive():
+        t.join(0.1)
+    if "error" in box:
+        raise box["error"]
+    return box["value"]
+
+
+def _cmd_plan(args: argparse.Namespace) -> int:
+    if args.mission == "room":
+        return _cmd_plan_room(args)
+    from agents import planner_names
+    from disinfect_env.maps import get_map
+    from experiments.config import LEARNERS
+
+    if args.method in LEARNERS:
+        raise UsageError(f"{args.method} is a learner (a trained policy), not a planner: it "
+                         "has no plan to print; run it in an experiment with `disinfect run`")
     if args.method not in planner_names():
         raise UsageError(f"unknown method {args.method!r}; valid: {', '.join(planner_names())}")
     grid = get_map(args.map)
     start, goal = _point(args.start, "start"), _point(args.goal, "goal")
-    planner = make_planner(args.method, seed=args.seed, **_params(args.param))
-    _warm_up(args.method)
-    result = planner.plan(grid, start=start, goal=goal)
+    planner = _make_planner(args.method, args.seed, _params(args.param))
+    _in_thread(_warm_up, args.method)
+    result = _in_thread(planner.plan, grid, start=start, goal=goal)
     if args.json:
         print(json.dumps(result.to_dict()))
     else:
@@ -113,6 +167,29 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         path = plot_plan(grid, result, args.plot)
         print(f"wrote {path}", file=sys.stderr if args.json else sys.stdout)
     return 0
+
+
+def _cmd_plan_room(args: argparse.Namespace) -> int:
+    import importlib.util
+
+    if args.start or args.goal or args.param:
+        raise UsageError("--start, --goal and --param do not apply to --mission room")
+    if importlib.util.find_spec("experiments.room") is None:
+        raise UsageError("--mission room needs experiments.room, which this version lacks")
+    from experiments.room import plan_room
+
+    result = _in_thread(plan_room, args.map, args.method, seed=args.seed, plot=args.plot)
+    print(json.dumps(result) if args.json else _room_summary(args, result))
+    return 0
+
+
+def _room_summary(args: argparse.Namespace, result: Any) -> str:
+    if not isinstance(result, dict):
+        return str(result)
+    keys = [k for k in ("total_time_s", "coverage", "room_coverage", "plan_time_s")
+            if isinstance(result.get(k), int | float)]
+    return f"{args.method} on {args.map} (room): " + ", ".join(
+        f"{k} {result[k]:.4g}" for k in keys)
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -130,6 +207,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         quiet=args.quiet,
         job_fn=args.job_fn,
         retry_failed=args.retry_failed,
+        wait=args.wait,
     )
     figures: list[Path] = []
     if not args.no_plots:
@@ -140,9 +218,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
         except Exception as e:  # noqa: BLE001 - the rows and tables are written already
             print(f"{PROG}: warning: plots failed: {type(e).__name__}: {e}", file=sys.stderr)
     print(Path(summary["leaderboard_md"]).read_text())
+    fact = summary.get("factorial_md")
+    if fact and Path(fact).exists():
+        print(Path(fact).read_text())
     print(
         f"{summary['jobs']} jobs: {summary['ran']} run, {summary['skipped']} resumed, "
-        f"{summary['failed']} errors; results in {out}"
+        f"{summary['failed']} errors"
+        + (f", {len(summary['invalid'])} invalid row files recomputed" if summary.get("invalid")
+           else "")
+        + f"; results in {out}"
         + (f" ({len(figures)} figures)" if figures else "")
     )
     return 0
@@ -155,6 +239,8 @@ def _cmd_leaderboard(args: argparse.Namespace) -> int:
     if not (out / "rows").is_dir():
         raise UsageError(f"{out} has no rows/ directory (not a run output)")
     tables = rebuild(out)
+    for w in tables.warnings:
+        print(f"{PROG}: warning: invalid row file {w} (left out)", file=sys.stderr)
     print(tables.markdown)
     print(f"{len(tables.results)} rows; wrote " + ", ".join(str(p) for p in tables.paths.values()))
     return 0
@@ -174,11 +260,20 @@ def _cmd_plots(args: argparse.Namespace) -> int:
 def _cmd_render(args: argparse.Namespace) -> int:
     import importlib.util
 
+    from agents import planner_names
+    from agents.executors import check_executor
     from disinfect_env.maps import get_map
-    from experiments.config import method_names
+    from experiments.config import LEARNERS
 
-    if args.method not in method_names():
-        raise UsageError(f"unknown method {args.method!r}; valid: {', '.join(method_names())}")
+    if args.method in LEARNERS:
+        raise UsageError(
+            f"render draws a planner's path driven by an executor; {args.method} is a learner "
+            "(a policy trained per experiment), so it cannot be rendered here: run it with "
+            "`disinfect run` and draw its trajectory with `disinfect plots DIR`"
+        )
+    if args.method not in planner_names():
+        raise UsageError(f"unknown method {args.method!r}; valid: {', '.join(planner_names())}")
+    check_executor(args.executor)
     if not str(args.out).lower().endswith((".png", ".gif")):
         raise UsageError(f"--out must end in .png or .gif, got {args.out!r}")
     get_map(args.map)  # a bad map fails here, before anything runs
@@ -186,7 +281,8 @@ def _cmd_render(args: argparse.Namespace) -> int:
         raise UsageError("render needs experiments.evaluate, which is not installed")
     from experiments.evaluate import render_run
 
-    result = render_run(args.map, args.method, args.out, args.seed)
+    result = _in_thread(render_run, args.map, args.method, args.out, args.seed,
+                        executor=args.executor)
     print(f"wrote {args.out}" if result is None else f"wrote {result}")
     return 0
 
@@ -210,6 +306,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="planner keyword argument (repeatable; VALUE read as TOML)")
     q.add_argument("--json", action="store_true", help="print the PlanResult as JSON")
     q.add_argument("--plot", metavar="FILE.png", help="draw the map and the path")
+    q.add_argument("--mission", choices=("nav", "room"), default="nav",
+                   help="nav: a start-goal path (default); room: a whole-room tour")
     q.set_defaults(func=_cmd_plan)
 
     r = sub.add_parser("run", help="run an experiment sweep (resumable)")
@@ -217,11 +315,15 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", help="output directory (default: results/<config name>)")
     r.add_argument("--workers", type=int, help="parallel jobs (default: min(2, cpu count))")
     r.add_argument("--backend", choices=("local", "ray"), default="local")
-    r.add_argument("--address", help="Ray cluster address (ray backend)")
+    r.add_argument("--address", help="Ray cluster address (ray backend; a trusted network "
+                   "only: Ray has no authentication). Without it a local instance bound to "
+                   "127.0.0.1 is started")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.add_argument("--retry-failed", action="store_true",
                    help="also recompute rows that hold an error")
     r.add_argument("--no-plots", action="store_true", help="do not write figures/")
+    r.add_argument("--wait", action="store_true",
+                   help="if another run uses --out, wait for it instead of stopping")
     r.add_argument("--job-fn", help=argparse.SUPPRESS)  # module:function, for tests
     r.set_defaults(func=_cmd_run)
 
@@ -238,14 +340,18 @@ def build_parser() -> argparse.ArgumentParser:
     rd.add_argument("--method", required=True)
     rd.add_argument("--out", required=True, metavar="FILE.png|.gif")
     rd.add_argument("--seed", type=int, default=0)
+    rd.add_argument("--executor", default="adaptive",
+                    help="how the plan is driven: raw, spline or adaptive (default)")
     rd.set_defaults(func=_cmd_render)
     return p
 
 
 def _user_errors() -> tuple[type[BaseException], ...]:
+    from experiments.io import LockedError
     from experiments.runner import RunnerError
 
-    return (ValueError, TypeError, FileNotFoundError, IsADirectoryError, RunnerError)
+    # OSError covers PermissionError, NotADirectoryError, FileNotFoundError, ENOSPC, EROFS
+    return (ValueError, TypeError, OSError, RunnerError, LockedError)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -279,7 +385,14 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _one_line(e: BaseException) -> str:
-    text = str(e).strip() or type(e).__name__
+    if isinstance(e, OSError) and e.strerror:
+        text = e.strerror
+        if e.filename:
+            text = f"{text}: {e.filename}"
+        if getattr(e, "filename2", None):
+            text = f"{text} -> {e.filename2}"
+    else:
+        text = str(e).strip() or type(e).__name__
     if isinstance(e, FileNotFoundError) and e.filename and str(e.filename) not in text:
         text = f"{text}: {e.filename}"
     return " ".join(text.split())

@@ -1,9 +1,26 @@
 """One job of the comparative experiment: plan (or train), execute in the env, score.
 
+Every job says how it runs (:class:`experiments.config.Job`): its ``kind`` picks the path
+below, nothing else is special-cased.
+
+* ``planner``: plan the map's start-goal query with the job's method at the env's
+  clearance (from a cold line-of-sight cache when ``job.cold_start``), then drive the plan
+  in the env under ``job.executor`` (:mod:`agents.executors`) with the ``job.tracker``
+  settings. Jobs that share ``job.plan_key`` (same method, params, map, seed and env; the
+  executor differs) plan once per process: the plan is kept and reused, and every row
+  reports that plan's measured ``plan_time_s``. Plans are deterministic given the seed, so
+  reuse changes no number.
+* ``learner`` (``ppo``): ``agents.ppo.policy_for_job`` when it exists (one trained policy,
+  cached under ``job.artifacts_dir``), else ``agents.ppo.train_ppo`` on the job's map; the
+  policy drives the robot itself; ``plan_time_s`` is its training time.
+* ``room``: ``experiments.room.run_room_job(job)`` (the whole-room mission).
+
 Every method is scored the same way (DESIGN.md metrics): the plan's length and turns (for
-planners), the executed trajectory's length and turns (RDP rule), travel time, UV coverage
-and mean dose, clearance of the executed path, collisions, the smoothed path's maximum
-curvature, and the optimality gap against ``optimal`` at the env's clearance.
+planners), the executed trajectory's length and turns (the stretch rule of
+``disinfect_env.metrics.trajectory_turns``), travel time, UV coverage, mean dose, dose
+sufficiency and dose per second, clearance of the executed path, collisions, the followed
+reference's maximum curvature, the planner's fitness evaluations, and the optimality gap
+against ``optimal`` at the env's clearance.
 """
 
 from __future__ import annotations
@@ -12,18 +29,38 @@ import functools
 import os
 import sys
 import time
+from collections import OrderedDict
 from typing import Any
 
 import numpy as np
 
 from agents import NoPathError, make_planner
 from agents.evaluation import Episode, rollout
+from agents.executors import EXECUTOR_MODES, max_curvature
+from agents.executors import execute_path as _execute_path
 from agents.grid_search import clear_visibility_cache
-from agents.tracking import PathTracker, TrackerConfig
 from disinfect_env.maps import GridMap, get_map
-from disinfect_env.metrics import optimality_gap, path_length, trajectory_turns
-from experiments.config import default_execution
-from experiments.leaderboard import METRIC_COLUMNS
+from disinfect_env.metrics import (
+    dose_per_s,
+    dose_sufficiency,
+    optimality_gap,
+    path_length,
+    trajectory_turns,
+)
+from experiments.schema import METRIC_COLUMNS
+
+__all__ = [
+    "execute_path",
+    "execute_room",
+    "make_env",
+    "optimal_length",
+    "render_run",
+    "resolve_map",
+    "run_job",
+]
+
+PLAN_CACHE_SIZE = 8
+_PLANS: OrderedDict[str, tuple[Any, str | None]] = OrderedDict()
 
 
 def resolve_map(spec: Any) -> GridMap:
@@ -56,18 +93,45 @@ def optimal_length(grid: GridMap, clearance: float) -> float:
 
 
 def execute_path(
-    env, waypoints: np.ndarray, *, seed: int, smooth: bool, adaptive_speed: bool,
-    tracker: dict | None = None,
-) -> tuple[Episode, PathTracker]:
-    """Follow ``waypoints`` in ``env`` with the shared tracker; returns the episode."""
-    cfg = TrackerConfig(smooth=smooth, adaptive_speed=adaptive_speed, **(tracker or {}))
-    pol = PathTracker.for_env(env, waypoints, cfg)
-    grid = env.unwrapped.grid
-    opts = {"start": tuple(waypoints[0]), "goal": tuple(waypoints[-1]), "map": grid}
-    return rollout(env, pol, seed=seed, options=opts), pol
+    env, waypoints: np.ndarray, *, seed: int, executor: str | None = None,
+    tracker: dict | None = None, max_steps: int | None = None,
+    smooth: bool | None = None, adaptive_speed: bool | None = None,
+) -> tuple[Episode, Any]:
+    """:func:`agents.executors.execute_path`, kept here for scripts of the first version:
+    ``smooth``/``adaptive_speed`` (instead of ``executor``) name the executor they meant."""
+    if executor is None:
+        if smooth is None or adaptive_speed is None:
+            raise TypeError("execute_path needs executor= (raw, spline, adaptive, ...)")
+        mode = {"smooth": bool(smooth), "adaptive_speed": bool(adaptive_speed)}
+        names = [k for k, v in EXECUTOR_MODES.items() if v == mode]
+        if not names:
+            raise ValueError("no executor smooths nothing but adapts its speed; use "
+                             "executor='raw', 'spline' or 'adaptive'")
+        executor = names[0]
+    elif smooth is not None or adaptive_speed is not None:
+        raise TypeError("give executor= or smooth=/adaptive_speed=, not both")
+    return _execute_path(env, waypoints, seed=seed, executor=executor, tracker=tracker,
+                         max_steps=max_steps)
 
 
-def _score_episode(ep: Episode) -> dict[str, Any]:
+def execute_room(env, plan, *, seed: int):
+    """``experiments.room.execute_room`` (the whole-room mission), imported when called."""
+    from experiments.room import execute_room as _execute_room
+
+    return _execute_room(env, plan, seed=seed)
+
+
+def _dose_columns(env, info: dict[str, Any]) -> dict[str, Any]:
+    model = env.unwrapped.dose_model
+    dose = np.asarray(model.dose, dtype=float)
+    t = float(info["time_s"])
+    return {
+        "dose_sufficiency": dose_sufficiency(dose, float(model.uv.target_dose)),
+        "dose_per_s": dose_per_s(dose, t),
+    }
+
+
+def _score_episode(ep: Episode, env) -> dict[str, Any]:
     info = ep.info
     return {
         "success": bool(info.get("success", False)),
@@ -76,82 +140,136 @@ def _score_episode(ep: Episode) -> dict[str, Any]:
         "travel_time_s": float(info["time_s"]),
         "coverage": float(info["coverage"]),
         "mean_dose": float(info["mean_dose"]),
+        **_dose_columns(env, info),
         "min_clearance": float(info["min_clearance"]),
         "collisions": int(info["collisions"]),
     }
 
 
-def run_job(job) -> dict[str, Any]:
-    """Plan (or train, for ppo), execute with the shared tracker, score (DESIGN.md columns)."""
-    _single_thread()
-    grid = resolve_map(job.map_spec)
-    env_cfg = dict(job.env or {})
-    tracker_cfg = dict(env_cfg.pop("tracker", {}) or {})
-    env = make_env(grid, env_cfg)
-    clearance = float(env.unwrapped.clearance)
-    params = dict(job.params or {})
-    execution = dict(job.execution)  # complete: Job fills in default_execution
-    row: dict[str, Any] = {}
-    if job.method == "ppo":
-        from agents.ppo import train_ppo
-
-        t0 = time.perf_counter()
-        model, curve = train_ppo(grid, env_config=env_cfg, seed=job.seed, **params)
-        plan_time = time.perf_counter() - t0
-        ep = rollout(env, model, seed=job.seed, options={"map": grid})
-        traj = ep.trajectory
-        row.update(
-            plan_time_s=plan_time,
-            path_length=path_length(traj) if len(traj) > 1 else 0.0,
-            turns=trajectory_turns(traj),
-            max_curvature=float("nan"),
-            waypoints=traj.tolist(),
-            learning_curve=curve,
-        )
-    else:
-        planner = make_planner(job.method, seed=job.seed, clearance=clearance, **params)
-        # every job plans from a cold line-of-sight cache, so plan_time_s includes its build
-        # (whichever job a worker happened to run before)
-        clear_visibility_cache()
-        try:
-            res = planner.plan(grid)
-        except NoPathError as e:
-            opt = optimal_length(grid, clearance)
-            env.close()
-            return {
-                **{m: float("nan") for m in METRIC_COLUMNS},
-                "success": False,
-                "optimal_length": opt,
-                "collisions": 0,
-                "error": f"NoPathError: {e}",
-            }
-        ep, pol = execute_path(env, res.waypoints, seed=job.seed, tracker=tracker_cfg,
-                               **execution)
-        if execution.get("smooth"):
-            kmax = pol.path.max_curvature
-        else:
-            kmax = float("inf") if res.turns > 0 else 0.0
-        row.update(
-            plan_time_s=res.plan_time_s,
-            path_length=res.length,
-            turns=res.turns,
-            max_curvature=float(kmax),
-            waypoints=np.asarray(res.waypoints).tolist(),
-            smoothed=pol.path.points[::4].tolist() if execution.get("smooth") else None,
-        )
-        # best fitness per iteration: "convergence" (PSO family) or "best_fitness" (CSA)
-        conv = res.info.get("convergence", res.info.get("best_fitness"))
-        if isinstance(conv, list | tuple | np.ndarray):
-            row["convergence"] = [float(v) for v in conv]
-    row.update(_score_episode(ep))
+def _finish(row: dict[str, Any], ep: Episode, env, grid: GridMap, clearance: float) -> dict:
+    row.update(_score_episode(ep, env))
     opt = optimal_length(grid, clearance)
     row["optimal_length"] = opt
     row["optimality_gap"] = optimality_gap(row["path_length"], opt)
     row["trajectory"] = ep.trajectory[::2].tolist()
     row["speeds"] = ep.speeds[::2].tolist()
     row["dose"] = env.unwrapped.dose_model.dose.tolist()
-    env.close()
     return row
+
+
+def plan_for_job(job, grid: GridMap, clearance: float):
+    """The job's plan (a PlanResult), from this process's plan cache when a job with the
+    same ``plan_key`` planned it already; raises NoPathError as the planner did."""
+    key = f"{job.plan_key}:{float(clearance)!r}"
+    if key in _PLANS:
+        _PLANS.move_to_end(key)
+        res, err = _PLANS[key]
+    else:
+        planner = make_planner(job.method, seed=job.seed, clearance=clearance, **job.params)
+        if job.cold_start:
+            # plan_time_s then includes the line-of-sight build, whichever job this
+            # worker happened to run before
+            clear_visibility_cache()
+        try:
+            res, err = planner.plan(grid), None
+        except NoPathError as e:
+            res, err = None, str(e)
+        _PLANS[key] = (res, err)
+        while len(_PLANS) > PLAN_CACHE_SIZE:
+            _PLANS.popitem(last=False)
+    if err is not None:
+        raise NoPathError(err)
+    return res
+
+
+def _no_path_row(grid: GridMap, clearance: float, e: NoPathError) -> dict[str, Any]:
+    return {
+        **{m: float("nan") for m in METRIC_COLUMNS},
+        "success": False,
+        "optimal_length": optimal_length(grid, clearance),
+        "collisions": 0,
+        "evaluations": None,
+        "error": f"NoPathError: {e}",
+    }
+
+
+def _run_planner(job) -> dict[str, Any]:
+    grid = resolve_map(job.map_spec)
+    env = make_env(grid, job.env)
+    try:
+        clearance = float(env.unwrapped.clearance)
+        try:
+            res = plan_for_job(job, grid, clearance)
+        except NoPathError as e:
+            return _no_path_row(grid, clearance, e)
+        ep, pol = _execute_path(env, res.waypoints, seed=job.seed, executor=job.executor,
+                                tracker=job.tracker)
+        smoothed = job.executor != "raw"
+        evals = res.info.get("evaluations")
+        row: dict[str, Any] = {
+            "plan_time_s": res.plan_time_s,
+            "path_length": res.length,
+            "turns": res.turns,
+            "evaluations": int(evals) if isinstance(evals, int | np.integer) else None,
+            "max_curvature": max_curvature(pol, job.executor, res.turns),
+            "waypoints": np.asarray(res.waypoints).tolist(),
+            "smoothed": pol.path.points[::4].tolist() if smoothed else None,
+        }
+        # best fitness per iteration: "convergence" (PSO family) or "best_fitness" (CSA)
+        conv = res.info.get("convergence", res.info.get("best_fitness"))
+        if isinstance(conv, list | tuple | np.ndarray):
+            row["convergence"] = [float(v) for v in conv]
+        return _finish(row, ep, env, grid, clearance)
+    finally:
+        env.close()
+
+
+def _run_learner(job) -> dict[str, Any]:
+    import agents.ppo as ppo
+
+    grid = resolve_map(job.map_spec)
+    env_cfg = dict(job.env)
+    params = dict(job.params)
+    if hasattr(ppo, "policy_for_job"):
+        policy, meta = ppo.policy_for_job(grid=grid, env_config=env_cfg, seed=job.seed,
+                                          params=params,
+                                          artifacts_dir=job.artifacts_dir or None)
+        env = make_env(grid, env_cfg, **dict(meta.get("env_kwargs") or {}))
+        train_time = float(meta.get("train_time_s", float("nan")))
+        curve = meta.get("learning_curve")
+    else:
+        t0 = time.perf_counter()
+        policy, curve = ppo.train_ppo(grid, env_config=env_cfg, seed=job.seed, **params)
+        train_time = time.perf_counter() - t0
+        env = make_env(grid, env_cfg)
+    try:
+        clearance = float(env.unwrapped.clearance)
+        ep = rollout(env, policy, seed=job.seed, options={"map": grid})
+        traj = ep.trajectory
+        row: dict[str, Any] = {
+            "plan_time_s": train_time,
+            "path_length": path_length(traj) if len(traj) > 1 else 0.0,
+            "turns": trajectory_turns(traj),
+            "evaluations": None,
+            "max_curvature": float("nan"),
+            "waypoints": traj.tolist(),
+            "learning_curve": curve,
+        }
+        return _finish(row, ep, env, grid, clearance)
+    finally:
+        env.close()
+
+
+def run_job(job) -> dict[str, Any]:
+    """One job by its kind (see the module docstring); the DESIGN.md metric columns."""
+    _single_thread()
+    if job.kind == "room":
+        from experiments.room import run_room_job
+
+        return run_room_job(job)
+    if job.kind == "learner":
+        return _run_learner(job)
+    return _run_planner(job)
 
 
 def _single_thread() -> None:
@@ -164,18 +282,19 @@ def _single_thread() -> None:
         torch.set_num_threads(1)
 
 
-def render_run(map_name: str, method: str, out: str, seed: int = 0, **params: Any) -> str:
-    """Execute ``method`` on ``map_name`` and draw the run to ``out`` (.png or .gif)."""
+def render_run(map_name: str, method: str, out: str, seed: int = 0,
+               executor: str = "adaptive", **params: Any) -> str:
+    """Plan with ``method`` on ``map_name``, drive the plan under ``executor`` and draw the
+    run to ``out`` (.png or .gif). Planners only (a learner has no plan to draw)."""
+    from agents.executors import make_executor
     from disinfect_env.render import save_frames
 
     grid = resolve_map(map_name)
     env = make_env(grid, {}, render_mode="rgb_array")
-    execution = default_execution(method)
     res = make_planner(method, seed=seed, clearance=env.unwrapped.clearance, **params).plan(grid)
     frames: list[np.ndarray] = []
     gif = str(out).lower().endswith(".gif")
-    cfg = TrackerConfig(**execution)
-    pol = PathTracker.for_env(env, res.waypoints, cfg)
+    pol = make_executor(env, res.waypoints, executor)
     obs, info = env.reset(seed=seed, options={"map": grid})
     done = False
     step = 0

@@ -1,13 +1,16 @@
-"""Results tables rebuilt from a run's rows: results.csv, leaderboard.csv/.md and the
-paper's Tables 1-2 (tables.md). Standard library only (csv, json, math): no pandas.
+"""Results tables rebuilt from a run's rows: results.csv, leaderboard.csv/.md, the
+planner x executor factorial (factorial.md) and the paper's Tables 1-2 (tables.md).
+Standard library only (csv, json, math): no pandas.
 
-results.csv (DESIGN.md "Results"): one line per row, exactly :data:`RESULT_COLUMNS` in
-order; ``method`` is the job's label. Booleans are ``True``/``False``, missing values empty,
-floats at full precision.
+results.csv (DESIGN.md "Results"): one line per row, exactly the columns of
+:data:`experiments.schema.NAV_COLUMNS` in order (:data:`~experiments.schema.ROOM_COLUMNS`
+for a whole-room mission); ``method`` is the job's label. Booleans are ``True``/``False``,
+missing values empty, floats at full precision. Rows are validated on load
+(:func:`experiments.schema.validate_row`); an invalid row file is left out and reported.
 
-leaderboard.csv: one line per (method, map): ``method, map, n, success_rate``, then
-``<metric>_mean, <metric>_std`` for every metric of :data:`AGG_METRICS`, then ``rank``.
-Aggregation rule:
+leaderboard.csv: one line per (method, executor, map): ``method, executor, map, n,
+success_rate``, then ``<metric>_mean, <metric>_std`` for every metric of
+:data:`AGG_METRICS`, then ``rank``. Aggregation rule:
 
 * ``n`` counts every row (successful, unsuccessful and crashed); ``success_rate`` is the
   fraction of them with ``success`` true.
@@ -16,9 +19,16 @@ Aggregation rule:
   over the *successful* rows only (a failed run's partial path or coverage says nothing
   about the method's paths). Missing values (None, NaN) are skipped.
 * ``std`` is the sample standard deviation (ddof = 1), empty with fewer than 2 values.
-* ``rank``: per map, among methods with ``success_rate > 0``, by ascending
-  ``path_length_mean`` (competition ranking "1, 2, 2, 4"; means within 1e-9 relative are a
-  tie); methods that never succeeded have no rank.
+* ``rank``: per map, among (method, executor) pairs with ``success_rate > 0``, by ascending
+  ``path_length_mean`` (``total_time_s_mean`` for a room mission; competition ranking
+  "1, 2, 2, 4"; means within 1e-9 relative are a tie); pairs that never succeeded have no
+  rank.
+
+factorial.md (navigation): per map, planner x executor tables of path length, coverage,
+dose sufficiency and travel time (means over seeds), then the two summaries a comparison
+needs: the planner's effect at a fixed executor (the spread of each metric over planners,
+per executor) and the executor's effect at a fixed planner (the spread over executors, per
+planner). Learners (executor ``policy``) drive themselves and are left out of it.
 
 Paper tables (Section 4, Tables 1 and 2): per map, each method's shortest successful path
 ("Minimum length") with that run's number of turns, and relative to the reference method
@@ -49,13 +59,26 @@ from decimal import ROUND_DOWN, ROUND_HALF_UP, Decimal
 from pathlib import Path
 from typing import Any
 
+from experiments.io import write_text_atomic
+from experiments.schema import (
+    AGG_METRICS,
+    METRIC_COLUMNS,
+    NAV_COLUMNS,
+    RESULT_COLUMNS,
+    ROOM_AGG_METRICS,
+    ROOM_COLUMNS,
+    validate_row,
+)
+
 __all__ = [
     "AGG_METRICS",
+    "FACTORIAL_METRICS",
     "LEADERBOARD_COLUMNS",
     "METRIC_COLUMNS",
     "RESULT_COLUMNS",
     "Rebuilt",
     "aggregate",
+    "factorial_markdown",
     "leaderboard_markdown",
     "load_rows",
     "paper_table",
@@ -64,31 +87,29 @@ __all__ = [
     "results_table",
 ]
 
-AGG_METRICS = (
-    "plan_time_s",
-    "path_length",
-    "turns",
-    "optimal_length",
-    "optimality_gap",
-    "traj_length",
-    "traj_turns",
-    "travel_time_s",
-    "coverage",
-    "mean_dose",
-    "min_clearance",
-    "collisions",
-    "max_curvature",
-)
-METRIC_COLUMNS = ("success", *AGG_METRICS)
-RESULT_COLUMNS = ("method", "map", "seed", *METRIC_COLUMNS, "key")
 ALL_ROW_METRICS = ("plan_time_s", "collisions")
 LEADERBOARD_COLUMNS = (
     "method",
+    "executor",
     "map",
     "n",
     "success_rate",
     *(f"{m}_{s}" for m in AGG_METRICS for s in ("mean", "std")),
     "rank",
+)
+ROOM_LEADERBOARD_COLUMNS = (
+    "method",
+    "map",
+    "n",
+    "success_rate",
+    *(f"{m}_{s}" for m in ROOM_AGG_METRICS for s in ("mean", "std")),
+    "rank",
+)
+FACTORIAL_METRICS = (
+    ("path_length", "path length"),
+    ("coverage", "coverage"),
+    ("dose_sufficiency", "dose sufficiency"),
+    ("travel_time_s", "travel time (s)"),
 )
 TIE_RTOL = 1e-9
 ROUNDING_MODES = ("round", "paper")
@@ -103,17 +124,26 @@ _MD_COLUMNS = (
     ("travel_time_s", "travel time (s)"),
     ("coverage", "coverage"),
     ("mean_dose", "mean dose"),
+    ("dose_sufficiency", "dose suff."),
+    ("dose_per_s", "dose/s"),
     ("min_clearance", "min clearance"),
     ("collisions", "collisions"),
     ("max_curvature", "max curvature"),
+    ("evaluations", "evaluations"),
     ("plan_time_s", "plan time (s)"),
 )
+_ROOM_MD_COLUMNS = tuple((m, m.replace("_", " ")) for m in ROOM_AGG_METRICS)
 
 
 # ----------------------------------------------------------------------------- loading
-def load_rows(out_dir: str | os.PathLike) -> list[dict[str, Any]]:
-    """Every row of ``out_dir/rows`` (full rows, extras included), in the order of
-    ``experiment.json`` (config order); rows it does not list follow, by (map, method, seed)."""
+def load_rows(
+    out_dir: str | os.PathLike, problems: list[str] | None = None
+) -> list[dict[str, Any]]:
+    """Every valid row of ``out_dir/rows`` (full rows, extras included), in the order of
+    ``experiment.json`` (config order); rows it does not list follow, by (map, method,
+    seed). A row file that is not a valid row of its key (:func:`validate_row`; unreadable,
+    empty, not JSON, wrong fields or types, another job's key) is left out and described in
+    ``problems`` (``"<path>: <why>"``) when a list is given."""
     out = Path(out_dir)
     rows_dir = out / "rows"
     if not rows_dir.is_dir():
@@ -123,21 +153,28 @@ def load_rows(out_dir: str | os.PathLike) -> list[dict[str, Any]]:
         if p.name.startswith("."):
             continue
         try:
-            row = json.loads(p.read_text())
-        except ValueError as e:
-            raise ValueError(f"corrupt row file {p}: {e}") from None
-        rows[row.get("key", p.stem)] = row
+            row = json.loads(p.read_text(encoding="utf-8"))
+            why = "; ".join(validate_row(row, p.stem))
+        except (OSError, ValueError) as e:
+            why = f"unreadable or not JSON ({type(e).__name__}: {e})"
+        if why:
+            if problems is not None:
+                problems.append(f"{p}: {why}")
+            continue
+        rows[row["key"]] = row
     order: list[str] = []
     exp = out / "experiment.json"
     if exp.exists():
         try:
             order = [k for k in json.loads(exp.read_text()).get("jobs", []) if k in rows]
-        except (ValueError, AttributeError):
+        except (ValueError, AttributeError, TypeError, OSError):
             order = []
+    order = list(dict.fromkeys(order))
     listed = set(order)
     rest = sorted(
         (k for k in rows if k not in listed),
-        key=lambda k: (str(rows[k].get("map")), str(rows[k].get("method")), _seed(rows[k])),
+        key=lambda k: (str(rows[k].get("map")), str(rows[k].get("method")),
+                       str(rows[k].get("executor")), _seed(rows[k])),
     )
     return [rows[k] for k in [*order, *rest]]
 
@@ -148,9 +185,15 @@ def _seed(row: Mapping[str, Any]) -> int:
 
 
 # ----------------------------------------------------------------------------- results
-def results_table(rows: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]]:
-    """The results.csv records: exactly RESULT_COLUMNS per row."""
-    return [{c: row.get(c) for c in RESULT_COLUMNS} for row in rows]
+def _is_room(rows: Sequence[Mapping[str, Any]]) -> bool:
+    return bool(rows) and all(r.get("mission") == "room" for r in rows)
+
+
+def results_table(
+    rows: Iterable[Mapping[str, Any]], columns: Sequence[str] = RESULT_COLUMNS
+) -> list[dict[str, Any]]:
+    """The results.csv records: exactly ``columns`` (NAV_COLUMNS by default) per row."""
+    return [{c: row.get(c) for c in columns} for row in rows]
 
 
 def _cell(x: Any) -> str:
@@ -201,22 +244,30 @@ def _tie(a: float, b: float) -> bool:
     return abs(a - b) <= TIE_RTOL * max(1.0, abs(a), abs(b))
 
 
-def aggregate(rows: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]]:
-    """Leaderboard records (LEADERBOARD_COLUMNS), maps in order of first appearance, and
-    within a map by rank (unranked methods last, in order of appearance)."""
-    groups: dict[tuple[str, str], list[Mapping[str, Any]]] = {}
+def aggregate(
+    rows: Iterable[Mapping[str, Any]],
+    metrics: Sequence[str] = AGG_METRICS,
+    rank_by: str = "path_length",
+) -> list[dict[str, Any]]:
+    """Leaderboard records (LEADERBOARD_COLUMNS), one per (method, executor, map), maps in
+    order of first appearance, and within a map by rank (unranked last, in order of
+    appearance)."""
+    groups: dict[tuple[str, str, str], list[Mapping[str, Any]]] = {}
     for r in rows:
-        groups.setdefault((str(r.get("method")), str(r.get("map"))), []).append(r)
+        ex = r.get("executor")
+        key = (str(r.get("method")), "" if ex is None else str(ex), str(r.get("map")))
+        groups.setdefault(key, []).append(r)
     board = []
-    for (method, map_name), grp in groups.items():
+    for (method, executor, map_name), grp in groups.items():
         ok = [r for r in grp if r.get("success") is True]
         rec: dict[str, Any] = {
             "method": method,
+            "executor": executor,
             "map": map_name,
             "n": len(grp),
             "success_rate": len(ok) / len(grp),
         }
-        for m in AGG_METRICS:
+        for m in metrics:
             mean, std = _mean_std(_values(grp if m in ALL_ROW_METRICS else ok, m))
             rec[f"{m}_mean"], rec[f"{m}_std"] = mean, std
         rec["rank"] = None
@@ -225,13 +276,14 @@ def aggregate(rows: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]]:
     out = []
     for map_name in maps:
         recs = [r for r in board if r["map"] == map_name]
+        col = f"{rank_by}_mean"
         ranked = sorted(
-            (r for r in recs if r["success_rate"] > 0 and _finite_or_inf(r["path_length_mean"])),
-            key=lambda r: r["path_length_mean"],
+            (r for r in recs if r["success_rate"] > 0 and _finite_or_inf(r.get(col))),
+            key=lambda r: r[col],
         )
         prev = None
         for i, r in enumerate(ranked):
-            if prev is not None and _tie(r["path_length_mean"], prev["path_length_mean"]):
+            if prev is not None and _tie(r[col], prev[col]):
                 r["rank"] = prev["rank"]
             else:
                 r["rank"] = i + 1
@@ -273,30 +325,45 @@ def leaderboard_markdown(
     board: Sequence[Mapping[str, Any]],
     rows: Sequence[Mapping[str, Any]] = (),
     title: str = "Leaderboard",
+    room: bool = False,
+    invalid: Sequence[str] = (),
 ) -> str:
     """A readable markdown table per map (ranked), the aggregation rule and the errors."""
     parts = [f"# {title}", ""]
+    md_columns = _ROOM_MD_COLUMNS if room else _MD_COLUMNS
+    ident = ["method"] if room else ["method", "executor"]
     for map_name in dict.fromkeys(r["map"] for r in board):
         recs = [r for r in board if r["map"] == map_name]
-        header = ["rank", "method", "n", "success", *(h for _, h in _MD_COLUMNS)]
-        align = ["---:", "---", "---:", "---:", *("---:" for _ in _MD_COLUMNS)]
+        header = ["rank", *ident, "n", "success", *(h for _, h in md_columns)]
+        align = ["---:", *("---" for _ in ident), "---:", "---:",
+                 *("---:" for _ in md_columns)]
         body = [
             [
                 "–" if r["rank"] is None else str(r["rank"]),
-                r["method"],
+                *(str(r[c]) for c in ident),
                 str(r["n"]),
                 f"{100 * r['success_rate']:.0f}%",
-                *(_pm(r[f"{m}_mean"], r[f"{m}_std"]) for m, _ in _MD_COLUMNS),
+                *(_pm(r.get(f"{m}_mean"), r.get(f"{m}_std")) for m, _ in md_columns),
             ]
             for r in recs
         ]
         parts += [f"## {map_name}", "", _md_table(header, align, body), ""]
     parts += [
         "Mean ± sample std over seeds: plan time and collisions over all runs, the other "
-        "metrics over successful runs. Rank by mean path length among methods with at "
-        "least one success.",
+        "metrics over successful runs. "
+        + ("Rank by mean total time among methods with at least one success."
+           if room else
+           "One line per (method, executor); rank by mean path length among the pairs with "
+           "at least one success. The executor says how the plan was driven: raw (polyline, "
+           "constant speed), spline (smoothed, constant speed), adaptive (smoothed, adaptive "
+           "speed); `policy` for a learner, which drives itself."),
         "",
     ]
+    if invalid:
+        parts += [f"### Invalid row files (left out; recomputed by the next run): "
+                  f"{len(invalid)}", ""]
+        parts += [f"- {p}" for p in invalid]
+        parts.append("")
     crashed = [r for r in rows if isinstance(r.get("error"), Mapping)]
     reported = [r for r in rows if r.get("error") and not isinstance(r.get("error"), Mapping)]
     for title_, group in (("Errors (the job raised)", crashed),
@@ -309,9 +376,108 @@ def leaderboard_markdown(
             if isinstance(e, Mapping):
                 e = f"{e.get('type', 'Error')}: {e.get('message', '')}"
             msg = str(e).splitlines()[0] if str(e) else ""
-            parts.append(f"- {r.get('method')} / {r.get('map')} / seed {r.get('seed')}: {msg}")
+            ex = f" / {r['executor']}" if r.get("executor") else ""
+            parts.append(f"- {r.get('method')}{ex} / {r.get('map')} / seed {r.get('seed')}: "
+                         f"{msg}")
         parts.append("")
     return "\n".join(parts)
+
+
+# ----------------------------------------------------------------------------- factorial
+def _spread(values: Sequence[tuple[str, float]]) -> tuple[float, str, str] | None:
+    """(max - min, name of the max, name of the min) over finite values, None if < 2."""
+    vals = [(n, v) for n, v in values if isinstance(v, float | int) and math.isfinite(v)]
+    if len(vals) < 2:
+        return None
+    hi = max(vals, key=lambda t: t[1])
+    lo = min(vals, key=lambda t: t[1])
+    return hi[1] - lo[1], hi[0], lo[0]
+
+
+def factorial_summary(board: Sequence[Mapping[str, Any]], map_name: str) -> dict[str, Any]:
+    """The planner x executor factorial of one map from leaderboard records: ``planners``,
+    ``executors``, ``cell[(planner, executor)]`` (the record), and per metric of
+    :data:`FACTORIAL_METRICS` the spreads ``planner_effect[metric][executor]`` (over
+    planners at that executor) and ``executor_effect[metric][planner]`` (over executors at
+    that planner), each ``(max - min, argmax, argmin)`` of the means, or None."""
+    recs = [r for r in board if r["map"] == map_name and r.get("executor")
+            and r["executor"] != "policy"]
+    planners = list(dict.fromkeys(r["method"] for r in recs))
+    executors = list(dict.fromkeys(r["executor"] for r in recs))
+    cell = {(r["method"], r["executor"]): r for r in recs}
+    pe: dict[str, dict[str, Any]] = {}
+    ee: dict[str, dict[str, Any]] = {}
+    for m, _ in FACTORIAL_METRICS:
+        pe[m] = {
+            e: _spread([(p, cell[(p, e)].get(f"{m}_mean")) for p in planners if (p, e) in cell])
+            for e in executors
+        }
+        ee[m] = {
+            p: _spread([(e, cell[(p, e)].get(f"{m}_mean")) for e in executors if (p, e) in cell])
+            for p in planners
+        }
+    return {"planners": planners, "executors": executors, "cell": cell,
+            "planner_effect": pe, "executor_effect": ee}
+
+
+def _mean_of(xs: Iterable[Any]) -> float | None:
+    v = [x[0] for x in xs if x is not None]
+    return statistics.fmean(v) if v else None
+
+
+def factorial_markdown(board: Sequence[Mapping[str, Any]], title: str = "Factorial") -> str:
+    """factorial.md: per map, planner x executor tables and the two effect summaries."""
+    parts = [f"# {title}: planner x executor", ""]
+    maps = list(dict.fromkeys(r["map"] for r in board))
+    for map_name in maps:
+        f = factorial_summary(board, map_name)
+        planners, executors, cell = f["planners"], f["executors"], f["cell"]
+        if not planners:
+            continue
+        parts += [f"## {map_name}", ""]
+        header = ["planner", *executors]
+        align = ["---", *("---:" for _ in executors)]
+        for m, label in FACTORIAL_METRICS:
+            body = [[p, *(_pm(cell[(p, e)].get(f"{m}_mean"), cell[(p, e)].get(f"{m}_std"))
+                          if (p, e) in cell else "–" for e in executors)] for p in planners]
+            parts += [f"### {label}", "", _md_table(header, align, body), ""]
+        parts += ["### Planner's effect at a fixed executor", "",
+                  "Spread (max - min) of the mean over planners, per executor; in brackets "
+                  "the planners with the highest and the lowest mean.", ""]
+        body = []
+        for e in executors:
+            body.append([e, *(_spread_cell(f["planner_effect"][m][e])
+                              for m, _ in FACTORIAL_METRICS)])
+        mh = ["executor", *(label for _, label in FACTORIAL_METRICS)]
+        ma = ["---", *("---:" for _ in FACTORIAL_METRICS)]
+        parts += [_md_table(mh, ma, body), ""]
+        parts += ["### Executor's effect at a fixed planner", "",
+                  "Spread (max - min) of the mean over executors, per planner; in brackets "
+                  "the executors with the highest and the lowest mean.", ""]
+        body = []
+        for p in planners:
+            body.append([p, *(_spread_cell(f["executor_effect"][m][p])
+                              for m, _ in FACTORIAL_METRICS)])
+        parts += [_md_table(["planner", *mh[1:]], ma, body), ""]
+        lines = []
+        for m, label in FACTORIAL_METRICS:
+            a = _mean_of(f["planner_effect"][m].values())
+            b = _mean_of(f["executor_effect"][m].values())
+            if a is not None and b is not None:
+                lines.append(f"- {label}: mean spread over planners {_fmt(a)}, over "
+                             f"executors {_fmt(b)}")
+        if lines:
+            parts += ["Which factor moves each metric more (mean of the spreads above):", "",
+                      *lines, ""]
+    parts += ["Means (± sample std) over the successful seeds of each (planner, executor). "
+              "Learners (executor `policy`) are not part of the factorial.", ""]
+    return "\n".join(parts)
+
+
+def _spread_cell(sp: tuple[float, str, str] | None) -> str:
+    if sp is None:
+        return "–"
+    return f"{_fmt(sp[0])} ({sp[1]} / {sp[2]})"
 
 
 # ----------------------------------------------------------------------------- paper tables
@@ -419,7 +585,8 @@ def paper_tables(
         if not any(e[0] == reference for e in best):
             continue
         n = max(
-            sum(1 for r in rows if r.get("map") == map_name and r.get("method") == m)
+            len({r.get("seed") for r in rows
+                 if r.get("map") == map_name and r.get("method") == m})
             for m, _, _ in best
         )
         mean = _entries(rows, map_name, "mean")
@@ -457,12 +624,14 @@ def paper_tables(
 # ----------------------------------------------------------------------------- rebuild
 @dataclass
 class Rebuilt:
-    """What :func:`rebuild` wrote: the records and the file paths."""
+    """What :func:`rebuild` wrote: the records and the file paths; ``warnings`` describe
+    the row files left out as invalid."""
 
     results: list[dict[str, Any]]
     leaderboard: list[dict[str, Any]]
     markdown: str
     paths: dict[str, Path] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
 
 
 def _title(out: Path) -> str:
@@ -471,26 +640,44 @@ def _title(out: Path) -> str:
         name = json.loads(exp.read_text())["config"]["name"]
     except (OSError, ValueError, KeyError, TypeError):
         name = out.name
-    return f"Leaderboard: {name}"
+    return str(name)
 
 
 def rebuild(out_dir: str | os.PathLike, reference: str = "csa") -> Rebuilt:
-    """Rewrite results.csv, leaderboard.csv, leaderboard.md and tables.md from the rows."""
-    from experiments.runner import write_text_atomic
-
+    """Rewrite results.csv, leaderboard.csv, leaderboard.md, and for navigation rows
+    factorial.md and tables.md, from the valid rows (invalid row files are reported)."""
     out = Path(out_dir)
-    rows = load_rows(out)
-    results = results_table(rows)
-    board = aggregate(rows)
-    md = leaderboard_markdown(board, rows, _title(out))
+    problems: list[str] = []
+    rows = load_rows(out, problems)
+    room = _is_room(rows)
+    title = _title(out)
+    if room:
+        results = results_table(rows, ROOM_COLUMNS)
+        board = aggregate(rows, ROOM_AGG_METRICS, rank_by="total_time_s")
+        columns, lb_columns = ROOM_COLUMNS, ROOM_LEADERBOARD_COLUMNS
+    else:
+        results = results_table([r for r in rows if r.get("mission") != "room"], NAV_COLUMNS)
+        board = aggregate([r for r in rows if r.get("mission") != "room"])
+        columns, lb_columns = NAV_COLUMNS, LEADERBOARD_COLUMNS
+    md = leaderboard_markdown(board, rows, f"Leaderboard: {title}", room=room,
+                              invalid=[p.split(": ", 1)[0] for p in problems])
     paths = {
         "results_csv": out / "results.csv",
         "leaderboard_csv": out / "leaderboard.csv",
         "leaderboard_md": out / "leaderboard.md",
-        "tables_md": out / "tables.md",
     }
-    write_text_atomic(paths["results_csv"], _csv_text(RESULT_COLUMNS, results))
-    write_text_atomic(paths["leaderboard_csv"], _csv_text(LEADERBOARD_COLUMNS, board))
+    write_text_atomic(paths["results_csv"], _csv_text(columns, results))
+    write_text_atomic(paths["leaderboard_csv"], _csv_text(lb_columns, board))
     write_text_atomic(paths["leaderboard_md"], md)
-    write_text_atomic(paths["tables_md"], paper_tables(rows, reference))
-    return Rebuilt(results, board, md, paths)
+    if not room:
+        nav_rows = [r for r in rows if r.get("mission") != "room"]
+        paths["factorial_md"] = out / "factorial.md"
+        paths["tables_md"] = out / "tables.md"
+        write_text_atomic(paths["factorial_md"], factorial_markdown(board, title))
+        write_text_atomic(paths["tables_md"], paper_tables(nav_rows, reference))
+        room_rows = [r for r in rows if r.get("mission") == "room"]
+        if room_rows:  # a directory that holds both missions: the room rows on their own
+            paths["results_room_csv"] = out / "results_room.csv"
+            write_text_atomic(paths["results_room_csv"],
+                              _csv_text(ROOM_COLUMNS, results_table(room_rows, ROOM_COLUMNS)))
+    return Rebuilt(results, board, md, paths, problems)

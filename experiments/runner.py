@@ -1,23 +1,39 @@
-"""Resumable sweep runner: every (method, map, seed) job of a config, in worker processes
-(``local``) or Ray tasks (``ray``), one atomically written row per job.
+"""Resumable sweep runner: every (method, executor, map, seed) job of a config, in worker
+processes (``local``) or Ray tasks (``ray``), one atomically written row per job.
 
 Layout of an output directory (DESIGN.md "Results")::
 
+    DIR/.lock                  held (flock) by the run using DIR; holds its PID
     DIR/experiment.json        the config and the job keys in config order (provenance)
     DIR/rows/<key>.json        one row per job: identity, metric columns, extras, error
+    DIR/artifacts/             what learners cache (Job.artifacts_dir), e.g. a trained policy
     DIR/results.csv            rebuilt from the rows (experiments.leaderboard)
     DIR/leaderboard.csv/.md    rebuilt from the rows
     DIR/tables.md              the paper's Tables 1-2 format
 
 Guarantees:
 
-* Resume: a job whose ``rows/<key>.json`` exists is skipped, so a re-run with the same DIR
-  computes only what is missing (``retry_failed=True`` also recomputes the rows of jobs that
-  raised or whose worker died; a job function's own unsuccessful result, such as "no path",
-  is a finished row). A row is written by the driver only, atomically: temp file in
-  ``rows/``, flush, ``os.fsync``, ``os.replace``, then ``fsync`` of the directory. A
-  ``kill -9`` at any moment leaves either the whole row or none (plus possibly a ``.*.tmp``
-  file, removed on the next run); no row is lost or duplicated.
+* One run per directory: a run holds an exclusive lock on ``DIR/.lock``; a second run on
+  the same DIR stops at once with an error naming the holder's PID (``wait=True``,
+  CLI ``--wait``: it waits for the holder instead). The kernel releases the lock when its
+  holder exits, however it exits.
+* Resume: a job whose ``rows/<key>.json`` holds a valid row of that job is skipped, so a
+  re-run with the same DIR computes only what is missing (``retry_failed=True`` also
+  recomputes the rows of jobs that raised or whose worker died; a job function's own
+  unsuccessful result, such as "no path", is a finished row). Every row file is validated on
+  load (:func:`experiments.schema.validate_row`: a JSON object with every column of the
+  schema at its type, and the key inside equal to the file name's): an invalid, truncated,
+  empty or unparsable row file is reported by path and recomputed. A row is written by the
+  driver only, atomically (:mod:`experiments.io`). A ``kill -9`` at any moment leaves
+  either the whole row or none (plus possibly a temp file, removed by the next run once its
+  writer is gone); no row is lost or duplicated.
+* Timeout: every job has a wall-clock limit (``Job.timeout_s``, config ``timeout_s``,
+  default 1800 s). A job over it is interrupted and becomes an error row of type
+  ``JobTimeout`` naming the limit. The limit is a ``SIGALRM`` timer in the process that runs
+  the job (a local worker or a Ray worker), so it interrupts Python code; a job stuck in one
+  long compiled call is interrupted when that call returns.
+* Shared plans: jobs with the same ``Job.plan_key`` (one plan driven by several executors)
+  go to one worker together, which plans once (``experiments.evaluate``).
 * Isolation: a job that raises becomes a row with ``success = false`` and
   ``error = {type, message, traceback}`` (the last lines), and the run goes on. A job that
   kills its worker process (segfault, OOM) breaks the pool; the jobs that may have been
@@ -31,9 +47,14 @@ Guarantees:
 Backends: ``local`` is a ``ProcessPoolExecutor`` on the ``spawn`` context (workers default
 ``min(2, cpu count)``); ``ray`` runs each job as a ``@ray.remote(num_cpus=1, max_retries=3,
 retry_exceptions=False)`` task (re-run on worker loss, not on a Python exception) on
-``ray.init(address=...)`` or a fresh local instance with ``workers`` CPUs; the driver writes
-the rows in both cases, so both give the same rows (timing fields aside: ``plan_time_s``,
+``ray.init(address=...)`` or a fresh local instance with ``workers`` CPUs, bound to
+127.0.0.1 (no dashboard) so it listens on no outside interface; the driver writes the rows
+in both cases, so both give the same rows (timing fields aside: ``plan_time_s``,
 ``wall_time_s``, ``finished_at``).
+
+Security: a Ray cluster has no authentication: anyone who can reach its address can run
+code on it. Pass ``address`` only for a cluster on a trusted network. PPO checkpoints are
+pickles (loading one runs code): load only checkpoints you or a trusted run wrote.
 """
 
 from __future__ import annotations
@@ -45,8 +66,8 @@ import importlib.util
 import json
 import multiprocessing as mp
 import os
+import signal
 import sys
-import tempfile
 import threading
 import time
 import traceback
@@ -58,19 +79,31 @@ from pathlib import Path
 from typing import Any
 
 from experiments.config import ExperimentConfig, Job, expand_jobs, load_config
-from experiments.leaderboard import METRIC_COLUMNS, rebuild
+from experiments.io import (
+    DirLock,
+    LockedError,
+    remove_stale_temp_files,
+    write_json_atomic,
+    write_text_atomic,
+)
+from experiments.leaderboard import rebuild
+from experiments.schema import METRIC_COLUMNS, ROOM_METRIC_COLUMNS, columns_for, validate_row
 
 __all__ = [
     "BACKENDS",
+    "JobTimeout",
+    "LockedError",
     "RunnerError",
     "TIMING_FIELDS",
     "error_info",
     "execute_job",
+    "execute_jobs",
     "make_row",
     "resolve_job_fn",
     "row_path",
     "run",
     "write_json_atomic",
+    "write_text_atomic",
 ]
 
 BACKENDS = ("local", "ray")
@@ -85,8 +118,8 @@ THREAD_ENV = {
     "VECLIB_MAXIMUM_THREADS": "1",
 }
 IDENTITY_FIELDS = (
-    "key", "method", "base_method", "map", "map_hash", "map_spec", "seed", "params",
-    "execution", "env",
+    "key", "method", "base_method", "executor", "kind", "mission", "map", "map_hash",
+    "map_spec", "seed", "params", "tracker", "env", "cold_start", "timeout_s",
 )
 TRACEBACK_LINES = 30
 
@@ -95,6 +128,10 @@ JobFn = Callable[[Job], Mapping[str, Any]]
 
 class RunnerError(RuntimeError):
     """The run cannot start (no job function, backend unavailable); nothing was run."""
+
+
+class JobTimeout(Exception):
+    """A job ran longer than its ``timeout_s``."""
 
 
 # ----------------------------------------------------------------------------- job functions
@@ -220,10 +257,11 @@ def make_row(
             }
         else:
             row.update(_jsonable(result, warns))
-    missing = [c for c in METRIC_COLUMNS if c not in row]
+    metric_columns = ROOM_METRIC_COLUMNS if job.mission == "room" else METRIC_COLUMNS
+    missing = [c for c in metric_columns if c not in row]
     if result is not None and error is None and missing:
         warns.append(f"missing metric column(s): {', '.join(missing)}")
-    for c in METRIC_COLUMNS:
+    for c in metric_columns:
         row.setdefault(c, None)
     clash = [k for k in IDENTITY_FIELDS if k in row and k != "method"]
     if clash:
@@ -232,13 +270,18 @@ def make_row(
         key=job.key,
         method=job.label,
         base_method=job.method,
+        executor=job.executor,
+        kind=job.kind,
+        mission=job.mission,
         map=job.map_name,
         map_hash=job.map_hash,
         map_spec=job.map_spec,
         seed=job.seed,
         params=job.params,
-        execution=job.execution,
+        tracker=job.tracker,
         env=job.env,
+        cold_start=job.cold_start,
+        timeout_s=job.timeout_s,
     )
     if error is not None:
         row["success"] = False
@@ -254,13 +297,35 @@ def make_row(
     return row
 
 
+@contextlib.contextmanager
+def _deadline(seconds: float) -> Any:
+    """Raise JobTimeout in this (main) thread after ``seconds``; no-op off the main thread."""
+    usable = (hasattr(signal, "setitimer")
+              and threading.current_thread() is threading.main_thread())
+    if not usable:
+        yield
+        return
+
+    def on_alarm(signum: int, frame: Any) -> None:
+        raise JobTimeout(f"the job exceeded its timeout of {seconds:g} s (timeout_s)")
+
+    old = signal.signal(signal.SIGALRM, on_alarm)
+    signal.setitimer(signal.ITIMER_REAL, float(seconds))
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0.0)
+        signal.signal(signal.SIGALRM, old)
+
+
 def execute_job(job_fn: JobFn, job: Job) -> dict[str, Any]:
-    """Run one job in the current process and return its row; never raises for a failing
-    job (KeyboardInterrupt aside)."""
+    """Run one job in the current process within its ``timeout_s`` and return its row;
+    never raises for a failing job (KeyboardInterrupt aside)."""
     _limit_threads()
     t0 = time.perf_counter()
     try:
-        result = job_fn(job)
+        with _deadline(job.timeout_s):
+            result = job_fn(job)
         error = None
     except KeyboardInterrupt:
         raise
@@ -269,47 +334,13 @@ def execute_job(job_fn: JobFn, job: Job) -> dict[str, Any]:
     return make_row(job, result, error, time.perf_counter() - t0)
 
 
+def execute_jobs(job_fn: JobFn, jobs: list[Job]) -> list[dict[str, Any]]:
+    """:func:`execute_job` of each job in turn, in one process (jobs sharing a plan)."""
+    return [execute_job(job_fn, job) for job in jobs]
+
+
 def row_path(out_dir: str | os.PathLike, key: str) -> Path:
     return Path(out_dir) / "rows" / f"{key}.json"
-
-
-def _fsync_dir(path: Path) -> None:
-    with contextlib.suppress(OSError):
-        fd = os.open(path, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-
-
-def write_text_atomic(path: str | os.PathLike, text: str) -> None:
-    """Write a file so that readers see the old or the new content, never a part: temp file
-    in the same directory, flush, fsync, rename over the target, fsync the directory."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-    _fsync_dir(path.parent)
-
-
-def write_json_atomic(path: str | os.PathLike, obj: Any) -> None:
-    """:func:`write_text_atomic` of compact JSON (NaN and inf kept, as Python writes them)."""
-    write_text_atomic(path, json.dumps(obj, separators=(",", ":")) + "\n")
-
-
-def _clean_temp_files(directory: Path) -> None:
-    for p in directory.glob(".*.tmp"):
-        with contextlib.suppress(OSError):
-            p.unlink()
 
 
 def _crashed(row: Mapping[str, Any]) -> bool:
@@ -319,15 +350,43 @@ def _crashed(row: Mapping[str, Any]) -> bool:
     return isinstance(row.get("error"), Mapping)
 
 
-def _read_row(path: Path) -> dict[str, Any] | None:
+def _read_json(path: Path) -> Any:
+    """The parsed JSON of a file, or None if it is unreadable or not JSON."""
     try:
-        return json.loads(path.read_text())
+        return json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return None
 
 
+def check_row_file(path: Path, job: Job) -> tuple[dict[str, Any] | None, str | None]:
+    """(row, None) for a valid row of ``job`` in ``path``, else (None, why)."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, ValueError) as e:
+        return None, f"unreadable ({type(e).__name__}: {e})"
+    if not text.strip():
+        return None, "empty file"
+    try:
+        row = json.loads(text)
+    except ValueError as e:
+        return None, f"not JSON ({e})"
+    problems = validate_row(row, job.key, columns_for(job.mission))
+    if problems:
+        return None, "; ".join(problems)
+    return row, None
+
+
 # ----------------------------------------------------------------------------- backends
 RowSink = Callable[[Job, dict[str, Any]], None]
+Unit = list[Job]  # jobs run together in one worker (they share a plan)
+
+
+def group_units(jobs: Iterable[Job]) -> list[Unit]:
+    """The jobs grouped by ``plan_key``, in order of first appearance."""
+    units: dict[str, Unit] = {}
+    for job in jobs:
+        units.setdefault(job.plan_key, []).append(job)
+    return list(units.values())
 
 
 def _pool(workers: int) -> ProcessPoolExecutor:
@@ -339,26 +398,27 @@ def _pool(workers: int) -> ProcessPoolExecutor:
     )
 
 
-def _shared_pool_pass(jobs: list[Job], job_fn: JobFn, workers: int, sink: RowSink) -> bool:
-    """Run jobs in one pool, rows to ``sink``; True if the pool broke (a worker died)."""
-    ex = _pool(min(workers, len(jobs)))
+def _shared_pool_pass(units: list[Unit], job_fn: JobFn, workers: int, sink: RowSink) -> bool:
+    """Run units in one pool, rows to ``sink``; True if the pool broke (a worker died)."""
+    ex = _pool(min(workers, len(units)))
     with _thread_env():  # the first submit starts the worker processes
-        futures = {ex.submit(execute_job, job_fn, job): job for job in jobs}
+        futures = {ex.submit(execute_jobs, job_fn, unit): unit for unit in units}
     pending = set(futures)
     broken = False
     try:
         while pending and not broken:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
             for fut in done:
-                job = futures[fut]
+                unit = futures[fut]
                 try:
-                    row = fut.result()
+                    rows = fut.result()
                 except BrokenProcessPool:
                     broken = True
                     continue
                 except Exception as e:  # e.g. an unpicklable job function or result
-                    row = make_row(job, None, error_info(e))
-                sink(job, row)
+                    rows = [make_row(job, None, error_info(e)) for job in unit]
+                for job, row in zip(unit, rows, strict=True):
+                    sink(job, row)
     except BaseException:  # Ctrl-C (or a failing row write): stop now, not after the queue
         _terminate(ex)
         raise
@@ -412,17 +472,33 @@ def _run_local(jobs: list[Job], job_fn: JobFn, workers: int, sink: RowSink) -> N
         finished.add(job.key)
         sink(job, row)
 
-    todo = list(jobs)
+    todo = group_units(jobs)
     while todo:
         if not _shared_pool_pass(todo, job_fn, workers, record):
             return
         # A worker died. The pool hands out work in submission order, at most workers + 1
-        # items ahead, so the culprit is among the first workers + 1 unfinished jobs: re-run
-        # those one by one in isolation, then the rest in a fresh shared pool.
-        unfinished = [j for j in todo if j.key not in finished]
+        # items ahead, so the culprit is among the first workers + 1 unfinished units: re-run
+        # their jobs one by one in isolation, then the rest in a fresh shared pool.
+        unfinished = [[j for j in u if j.key not in finished] for u in todo]
+        unfinished = [u for u in unfinished if u]
         suspects, todo = unfinished[: workers + 1], unfinished[workers + 1 :]
-        for job in suspects:
-            record(job, _run_isolated(job, job_fn))
+        for unit in suspects:
+            for job in unit:
+                record(job, _run_isolated(job, job_fn))
+
+
+def _ray_init_kwargs(workers: int, address: str | None, quiet: bool) -> dict[str, Any]:
+    kwargs: dict[str, Any] = {
+        "include_dashboard": False,
+        "log_to_driver": not quiet,
+        "runtime_env": {"env_vars": dict(THREAD_ENV)},
+    }
+    if address:
+        kwargs["address"] = address
+    else:
+        # a fresh local instance listens on the loopback interface only (Ray has no auth)
+        kwargs.update(num_cpus=workers, _node_ip_address="127.0.0.1")
+    return kwargs
 
 
 def _run_ray(
@@ -437,30 +513,23 @@ def _run_ray(
         ) from None
     started = False
     if not ray.is_initialized():
-        kwargs: dict[str, Any] = {
-            "include_dashboard": False,
-            "log_to_driver": not quiet,
-            "runtime_env": {"env_vars": dict(THREAD_ENV)},
-        }
-        if address:
-            ray.init(address=address, **kwargs)
-        else:
-            ray.init(num_cpus=workers, **kwargs)
+        ray.init(**_ray_init_kwargs(workers, address, quiet))
         started = True
     try:
-        task = ray.remote(num_cpus=1, max_retries=3, retry_exceptions=False)(execute_job)
-        refs = {task.remote(job_fn, job): job for job in jobs}
+        task = ray.remote(num_cpus=1, max_retries=3, retry_exceptions=False)(execute_jobs)
+        refs = {task.remote(job_fn, unit): unit for unit in group_units(jobs)}
         while refs:
             done, _ = ray.wait(list(refs), num_returns=1)
             for ref in done:
-                job = refs.pop(ref)
+                unit = refs.pop(ref)
                 try:
-                    row = ray.get(ref)
+                    rows = ray.get(ref)
                 except ray.exceptions.WorkerCrashedError as e:  # lost after max_retries
-                    row = make_row(job, None, _worker_died(e))
+                    rows = [make_row(job, None, _worker_died(e)) for job in unit]
                 except Exception as e:  # any other Ray error
-                    row = make_row(job, None, error_info(e))
-                sink(job, row)
+                    rows = [make_row(job, None, error_info(e)) for job in unit]
+                for job, row in zip(unit, rows, strict=True):
+                    sink(job, row)
     finally:
         if started:
             ray.shutdown()
@@ -477,6 +546,11 @@ def default_workers() -> int:
     return max(1, min(2, os.cpu_count() or 1))
 
 
+def _warn(message: str, warnings_: list[str]) -> None:
+    warnings_.append(message)
+    print(f"disinfect: warning: {message}", file=sys.stderr, flush=True)
+
+
 def run(
     config: ExperimentConfig | str | os.PathLike | None,
     out_dir: str | os.PathLike,
@@ -486,6 +560,7 @@ def run(
     quiet: bool = False,
     job_fn: JobFn | str | None = None,
     retry_failed: bool = False,
+    wait: bool = False,
 ) -> dict[str, Any]:
     """Run every job of ``config`` not already in ``out_dir/rows`` and rebuild the tables.
 
@@ -498,16 +573,20 @@ def run(
         out_dir: output directory (created).
         workers: parallel jobs (default ``min(2, cpu count)``).
         backend: ``"local"`` (process pool) or ``"ray"``.
-        address: Ray cluster address (``ray`` backend; None starts a local instance).
+        address: Ray cluster address (``ray`` backend; None starts a local instance bound to
+            127.0.0.1). Only a cluster on a trusted network: Ray has no authentication.
         quiet: no progress bar.
         job_fn: the function run per job (a picklable top-level function, or
             ``"module:function"``); default ``experiments.evaluate.run_job``.
         retry_failed: also recompute the rows of jobs that raised (error recorded by the
             runner), e.g. after fixing a bug.
+        wait: if another run holds ``out_dir``, wait for it instead of raising
+            :class:`experiments.io.LockedError`.
 
     Returns:
         A summary: ``jobs``, ``skipped``, ``ran``, ``failed`` (error rows written now),
-        ``unsuccessful`` (rows with success false written now), ``wall_time_s``, paths.
+        ``unsuccessful`` (rows with success false written now), ``invalid`` (paths of bad
+        row files found and recomputed), ``warnings``, ``wall_time_s``, paths.
     """
     config = _as_config(config)
     if backend not in BACKENDS:
@@ -515,28 +594,44 @@ def run(
     workers = default_workers() if workers is None else int(workers)
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
-    jobs = expand_jobs(config)
     fn = resolve_job_fn(job_fn)
     if backend == "ray" and importlib.util.find_spec("ray") is None:
         raise RunnerError("the ray backend needs Ray: pip install 'disinfect-nav[ray]' (or ray)")
 
     out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise NotADirectoryError(f"output path {out} exists and is not a directory")
     rows_dir = out / "rows"
     rows_dir.mkdir(parents=True, exist_ok=True)
-    _clean_temp_files(rows_dir)
-    _clean_temp_files(out)
-    _write_experiment(out, config, jobs)
+    with DirLock(out, wait=wait):
+        return _run_locked(config, out, workers, backend, address, quiet, fn, retry_failed)
+
+
+def _run_locked(
+    config: ExperimentConfig, out: Path, workers: int, backend: str, address: str | None,
+    quiet: bool, fn: JobFn, retry_failed: bool,
+) -> dict[str, Any]:
+    rows_dir = out / "rows"
+    jobs = expand_jobs(config, artifacts_dir=str((out / "artifacts").resolve()))
+    warnings_: list[str] = []
+    remove_stale_temp_files(rows_dir)
+    remove_stale_temp_files(out)
+    _write_experiment(out, config, jobs, warnings_)
 
     pending = []
+    invalid: list[str] = []
     for job in jobs:
         p = row_path(out, job.key)
-        if p.exists():
-            if not retry_failed:
-                continue
-            old = _read_row(p)
-            if old is not None and not _crashed(old):
-                continue
-        pending.append(job)
+        if not p.exists():
+            pending.append(job)
+            continue
+        old, why = check_row_file(p, job)
+        if old is None:
+            invalid.append(str(p))
+            _warn(f"invalid row file {p}: {why}; recomputing it", warnings_)
+            pending.append(job)
+        elif retry_failed and _crashed(old):
+            pending.append(job)
     skipped = len(jobs) - len(pending)
 
     counts = {"ran": 0, "failed": 0, "unsuccessful": 0}
@@ -563,6 +658,7 @@ def run(
         if bar is not None:
             bar.close()
     tables = rebuild(out)
+    warnings_ += tables.warnings
     return {
         "name": config.name,
         "out_dir": str(out),
@@ -571,6 +667,8 @@ def run(
         "jobs": len(jobs),
         "skipped": skipped,
         **counts,
+        "invalid": invalid,
+        "warnings": warnings_,
         "wall_time_s": time.perf_counter() - t0,
         **{k: str(v) for k, v in tables.paths.items()},
     }
@@ -585,14 +683,18 @@ def _progress(total: int, initial: int, name: str, quiet: bool) -> Any:
                 smoothing=0.1)
 
 
-def _write_experiment(out: Path, config: ExperimentConfig, jobs: Iterable[Job]) -> None:
+def _write_experiment(out: Path, config: ExperimentConfig, jobs: Iterable[Job],
+                      warnings_: list[str]) -> None:
     """experiment.json: this config, and the job order (this config's keys first, then the
-    keys of earlier configs written to the same directory)."""
+    keys of earlier configs written to the same directory). A file that is not a JSON
+    object is rebuilt, with a warning."""
     keys = [j.key for j in jobs]
     path = out / "experiment.json"
-    old = _read_row(path) if path.exists() else None
-    if old and isinstance(old.get("jobs"), list):
+    old = _read_json(path) if path.exists() else None
+    if path.exists() and not isinstance(old, dict):
+        _warn(f"{path} is not a JSON object; rebuilding it (the order of earlier runs' rows "
+              "is lost, the rows are not)", warnings_)
+    elif old and isinstance(old.get("jobs"), list):
         seen = set(keys)
         keys += [k for k in old["jobs"] if isinstance(k, str) and k not in seen]
     write_json_atomic(path, {"config": config.to_dict(), "jobs": keys})
-

@@ -1,0 +1,121 @@
+"""Executors: how a plan is driven in the env, a factor of every experiment (DESIGN.md).
+
+=============  ==============================================================================
+``raw``        the polyline as planned at constant v_max, turning in place at each vertex
+               (the paper's comparator setting): ``TrackerConfig(smooth=False,
+               adaptive_speed=False)``
+``spline``     the segmented cubic B-spline corners of :mod:`agents.smoothing` at constant
+               v_max: ``TrackerConfig(smooth=True, adaptive_speed=False)``
+``adaptive``   spline plus the paper's adaptive speed (Sec. 3.2) and the live lidar
+               slow-down: ``TrackerConfig(smooth=True, adaptive_speed=True)``
+``dose-optimal`` spline plus a speed profile that reaches the target dose in least time
+               (``agents.dose_speed.make_dose_optimal_tracker``; not in the default set)
+=============  ==============================================================================
+
+:func:`execute_path` runs one plan under one executor and returns the episode and the
+policy that drove it (its ``.path`` is the reference the robot followed).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from agents.evaluation import Episode, rollout
+from agents.tracking import PathTracker, TrackerConfig
+
+__all__ = [
+    "DEFAULT_EXECUTORS",
+    "EXECUTORS",
+    "EXECUTOR_MODES",
+    "TRACKER_EXCLUDED",
+    "check_executor",
+    "execute_path",
+    "executor_available",
+    "make_executor",
+    "max_curvature",
+]
+
+EXECUTORS = ("raw", "spline", "adaptive", "dose-optimal")
+DEFAULT_EXECUTORS = ("raw", "spline", "adaptive")
+#: the TrackerConfig switches each tracker-based executor sets
+EXECUTOR_MODES: dict[str, dict[str, bool]] = {
+    "raw": {"smooth": False, "adaptive_speed": False},
+    "spline": {"smooth": True, "adaptive_speed": False},
+    "adaptive": {"smooth": True, "adaptive_speed": True},
+}
+#: TrackerConfig fields an executor sets itself (a [tracker] table may not)
+TRACKER_EXCLUDED = ("smooth", "adaptive_speed")
+
+
+def executor_available(name: str) -> bool:
+    """True if ``name`` can run here (``dose-optimal`` needs agents.dose_speed)."""
+    if name in EXECUTOR_MODES:
+        return True
+    if name == "dose-optimal":
+        return importlib.util.find_spec("agents.dose_speed") is not None
+    return False
+
+
+def check_executor(name: Any) -> str:
+    """``name`` if it is a known executor that can run here, else ValueError saying why."""
+    if not isinstance(name, str) or name not in EXECUTORS:
+        raise ValueError(f"unknown executor {name!r}; valid: {', '.join(EXECUTORS)}")
+    if not executor_available(name):
+        raise ValueError(
+            f"executor {name!r} needs agents.dose_speed (make_dose_optimal_tracker), which "
+            "is not installed in this version"
+        )
+    return name
+
+
+def _tracker_config(name: str, tracker: Mapping[str, Any] | None) -> TrackerConfig:
+    tracker = dict(tracker or {})
+    bad = [k for k in TRACKER_EXCLUDED if k in tracker]
+    if bad:
+        raise ValueError(
+            f"tracker option(s) {', '.join(bad)} are set by the executor ({name!r}), not "
+            "by the tracker table"
+        )
+    return TrackerConfig(**EXECUTOR_MODES[name], **tracker)
+
+
+def make_executor(env, waypoints: np.ndarray, executor: str,
+                  tracker: Mapping[str, Any] | None = None):
+    """The policy that drives ``waypoints`` in ``env`` under ``executor``."""
+    check_executor(executor)
+    wp = np.asarray(waypoints, dtype=float)
+    if executor == "dose-optimal":
+        from agents.dose_speed import make_dose_optimal_tracker
+
+        return make_dose_optimal_tracker(env, wp, dict(tracker or {}))
+    return PathTracker.for_env(env, wp, _tracker_config(executor, tracker))
+
+
+def execute_path(
+    env,
+    waypoints: np.ndarray,
+    *,
+    seed: int,
+    executor: str,
+    tracker: dict | None = None,
+    max_steps: int | None = None,
+) -> tuple[Episode, Any]:
+    """Follow ``waypoints`` in ``env`` under ``executor`` from their first to their last
+    point on the env's current map; returns the episode and the policy."""
+    pol = make_executor(env, waypoints, executor, tracker)
+    wp = np.asarray(waypoints, dtype=float)
+    grid = env.unwrapped.grid
+    opts = {"start": tuple(wp[0]), "goal": tuple(wp[-1]), "map": grid}
+    return rollout(env, pol, seed=seed, options=opts, max_steps=max_steps), pol
+
+
+def max_curvature(policy: Any, executor: str, plan_turns: int) -> float:
+    """The maximum curvature of the reference an executor followed: the spline's (1/world
+    unit) for a smoothed one, inf for a polyline with a corner, 0 for a straight one."""
+    if executor == "raw":
+        return float("inf") if plan_turns > 0 else 0.0
+    return float(policy.path.max_curvature)

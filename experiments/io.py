@@ -1,0 +1,160 @@
+"""File writing for run directories: atomic writes, stale temp files, a directory lock.
+
+* :func:`write_text_atomic` / :func:`write_json_atomic`: readers see the old or the new
+  content, never a part (temp file in the same directory, flush, fsync, rename, fsync of
+  the directory). Temp files are named ``.<name>.<pid>.<random>.tmp``.
+* :func:`remove_stale_temp_files`: removes only temp files whose writer process is gone
+  (a live writer's temp file is left alone, whoever asks).
+* :class:`DirLock`: an exclusive ``flock`` on ``DIR/.lock`` that names its holder's PID;
+  the kernel drops it when the holder exits, however it exits, so it never goes stale.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import fcntl
+import json
+import os
+import re
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+__all__ = [
+    "DirLock",
+    "LockedError",
+    "fsync_dir",
+    "remove_stale_temp_files",
+    "write_json_atomic",
+    "write_text_atomic",
+]
+
+_TMP_RE = re.compile(r"^\..+\.(\d+)\.[^.]+\.tmp$")
+
+
+def fsync_dir(path: str | os.PathLike) -> None:
+    with contextlib.suppress(OSError):
+        fd = os.open(path, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+
+def write_text_atomic(path: str | os.PathLike, text: str) -> None:
+    """Write a file so that readers see the old or the new content, never a part."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}.", suffix=".tmp",
+                               dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+    fsync_dir(path.parent)
+
+
+def write_json_atomic(path: str | os.PathLike, obj: Any) -> None:
+    """:func:`write_text_atomic` of compact JSON (NaN and inf kept, as Python writes them)."""
+    write_text_atomic(path, json.dumps(obj, separators=(",", ":")) + "\n")
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def remove_stale_temp_files(directory: str | os.PathLike) -> list[Path]:
+    """Remove the ``.*.tmp`` files of ``directory`` whose writer is no longer running (the
+    PID in the name; a temp file without one, from the first version, counts as stale when
+    older than a minute). Returns the removed paths."""
+    removed = []
+    now = time.time()
+    for p in Path(directory).glob(".*.tmp"):
+        m = _TMP_RE.match(p.name)
+        try:
+            if m is not None:
+                pid = int(m.group(1))
+                if pid == os.getpid() or _alive(pid):
+                    continue
+            elif now - p.stat().st_mtime < 60:
+                continue
+            p.unlink()
+            removed.append(p)
+        except OSError:
+            continue
+    return removed
+
+
+class LockedError(RuntimeError):
+    """Another process holds the directory lock."""
+
+    def __init__(self, path: Path, pid: int | None) -> None:
+        who = f"process {pid}" if pid else "another process"
+        super().__init__(
+            f"{path.parent} is in use by {who} (another `disinfect run`); wait for it to "
+            "finish, or pass --wait to wait for it"
+        )
+        self.pid = pid
+
+
+class DirLock:
+    """Exclusive lock on a run directory (``DIR/.lock``, ``flock``), used as a context
+    manager. ``wait=False`` raises :class:`LockedError` naming the holder's PID at once;
+    ``wait=True`` blocks until the holder is done."""
+
+    def __init__(self, directory: str | os.PathLike, wait: bool = False) -> None:
+        self.path = Path(directory) / ".lock"
+        self.wait = wait
+        self._fd: int | None = None
+
+    def holder(self) -> int | None:
+        try:
+            text = self.path.read_text().strip()
+        except OSError:
+            return None
+        return int(text) if text.isdigit() else None
+
+    def acquire(self) -> None:
+        fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            flags = fcntl.LOCK_EX | (0 if self.wait else fcntl.LOCK_NB)
+            try:
+                fcntl.flock(fd, flags)
+            except OSError as e:
+                if e.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+                    raise LockedError(self.path, self.holder()) from None
+                raise
+            os.ftruncate(fd, 0)
+            os.write(fd, f"{os.getpid()}\n".encode())
+        except BaseException:
+            os.close(fd)
+            raise
+        self._fd = fd
+
+    def release(self) -> None:
+        if self._fd is not None:
+            with contextlib.suppress(OSError):
+                os.ftruncate(self._fd, 0)
+            os.close(self._fd)
+            self._fd = None
+
+    def __enter__(self) -> DirLock:
+        self.acquire()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.release()
