@@ -22,6 +22,7 @@ TRAJ_RDP_TOL = 0.1
 TRAJ_TURN_DEG = 10.0
 TRAJ_RESAMPLE = 0.1  # arc-length step of the turn rule, world units
 TRAJ_KAPPA_MIN = 0.05  # heading change per unit length below which a trajectory runs straight
+TRAJ_TURN_GAP = 0.5  # straight arc length (world units) that ends a stretch of turning
 
 
 def _pts(points: np.ndarray) -> np.ndarray:
@@ -108,32 +109,38 @@ def resample(points: np.ndarray, step: float) -> np.ndarray:
 
 
 def turn_stretches(
-    points: np.ndarray, step: float = TRAJ_RESAMPLE, kappa_min: float = TRAJ_KAPPA_MIN
+    points: np.ndarray,
+    step: float = TRAJ_RESAMPLE,
+    kappa_min: float = TRAJ_KAPPA_MIN,
+    gap: float = TRAJ_TURN_GAP,
 ) -> list[float]:
     """Total heading change (rad, signed) of each maximal stretch of turning along a path.
 
     The path is resampled at arc-length ``step``; a sample turns when its heading changes
-    by more than ``kappa_min * step``; a stretch is a maximal run of consecutive turning
-    samples turning the same way (left or right)."""
+    by more than ``kappa_min * step``. A stretch is a maximal run of turning samples that
+    turn the same way (left or right) with no more than ``gap`` of straight path between
+    consecutive ones (so a coarsely sampled arc, whose heading changes only at its
+    samples, is still one stretch); a turn the other way or a longer straight ends it."""
     q = resample(points, step)
     if len(q) < 3:
         return []
     d = np.diff(q, axis=0)
+    seg = float(np.hypot(*d[0]))
     h = np.arctan2(d[:, 1], d[:, 0])
     dh = (np.diff(h) + np.pi) % (2 * np.pi) - np.pi
-    tol = kappa_min * step
+    turning = np.flatnonzero(np.abs(dh) > kappa_min * seg)
     out: list[float] = []
-    total = 0.0
-    sign = 0
-    for x in dh:
-        sx = 0 if abs(x) <= tol else (1 if x > 0 else -1)
-        if sx != sign:
+    total, sign, last = 0.0, 0, -np.inf
+    for i in turning:
+        x = float(dh[i])
+        sx = 1 if x > 0 else -1
+        if sign and sx == sign and (i - last) * seg <= gap + 1e-12:
+            total += x
+        else:
             if sign:
                 out.append(total)
-            total = 0.0
-        sign = sx
-        if sx:
-            total += float(x)
+            total, sign = x, sx
+        last = i
     if sign:
         out.append(total)
     return out

@@ -165,7 +165,9 @@ def plan_for_job(job, grid: GridMap, clearance: float):
         _PLANS.move_to_end(key)
         res, err = _PLANS[key]
     else:
-        planner = make_planner(job.method, seed=job.seed, clearance=clearance, **job.params)
+        # the env's clearance unless the job's params set the planner's own
+        params = {"clearance": clearance, **job.params}
+        planner = make_planner(job.method, seed=job.seed, **params)
         if job.cold_start:
             # plan_time_s then includes the line-of-sight build, whichever job this
             # worker happened to run before

@@ -4,6 +4,8 @@
 * :func:`plot_speed`: the CSA trajectory coloured by speed, green fast, red slow (Fig. 5, 6b).
 * :func:`plot_dose`: accumulated UV-C dose per disinfection target (obstacle edge).
 * :func:`plot_metrics`: bar charts of the leaderboard metrics with std error bars.
+* :func:`plot_factorial`: planner x executor heat maps of dose sufficiency, coverage and
+  travel time (the factorial of factorial.md).
 * :func:`plot_convergence`: best fitness per iteration, CSA vs the PSO variants.
 * :func:`plot_learning_curve`: PPO success rate and mean return against timesteps.
 * :func:`plot_plan`: one planner result on its map (``disinfect plan --plot``).
@@ -41,6 +43,7 @@ __all__ = [
     "plot_all",
     "plot_convergence",
     "plot_dose",
+    "plot_factorial",
     "plot_learning_curve",
     "plot_metrics",
     "plot_paths",
@@ -62,8 +65,15 @@ _BAR_METRICS = (
     ("traj_turns", "trajectory turns"),
     ("travel_time_s", "travel time (s)"),
     ("coverage", "coverage"),
+    ("dose_sufficiency", "dose sufficiency"),
+    ("dose_per_s", "dose per second (J/m²/s)"),
     ("min_clearance", "min clearance"),
     ("plan_time_s", "plan time (s)"),
+)
+_FACTORIAL_PLOT = (
+    ("dose_sufficiency", "dose sufficiency", "viridis"),
+    ("coverage", "coverage", "viridis"),
+    ("travel_time_s", "travel time (s)", "magma_r"),
 )
 
 
@@ -148,17 +158,11 @@ def _by_method(rows: Sequence[Mapping[str, Any]]) -> dict[str, list[Mapping[str,
 def _reference_rows(
     rows: Sequence[Mapping[str, Any]], method: str
 ) -> list[Mapping[str, Any]]:
-    """Rows labelled ``method``, else rows whose base method is ``method`` with adaptive speed."""
-    same = [r for r in rows if r.get("method") == method]
-    if same:
-        return same
-    return [
-        r
-        for r in rows
-        if r.get("base_method") == method
-        and isinstance(r.get("execution"), Mapping)
-        and r["execution"].get("adaptive_speed")
-    ]
+    """Rows labelled ``method`` (or with base method ``method``) driven by the ``adaptive``
+    executor (the paper's method), else by any executor."""
+    same = [r for r in rows if r.get("method") == method] or [
+        r for r in rows if r.get("base_method") == method]
+    return [r for r in same if r.get("executor") == "adaptive"] or same
 
 
 def _colored_line(ax: Any, pts: np.ndarray, values: np.ndarray, cmap: Any, norm: Normalize,
@@ -349,8 +353,9 @@ def plot_metrics(
         return None
     ncols = 4
     nrows = math.ceil(len(metrics) / ncols)
-    fig = Figure(figsize=(3.0 * ncols, 2.6 * nrows + 0.4))
-    names = [str(r["method"]) for r in recs]
+    fig = Figure(figsize=(max(3.0, 0.12 * len(recs) + 1.2) * ncols, 2.8 * nrows + 0.6))
+    names = [str(r["method"]) + (f" / {r['executor']}" if r.get("executor") else "")
+             for r in recs]
     x = np.arange(len(recs))
     for i, (m, label) in enumerate(metrics):
         ax = fig.add_subplot(nrows, ncols, i + 1)
@@ -368,6 +373,44 @@ def plot_metrics(
         ax.set_title(label, fontsize=9)
         ax.tick_params(axis="y", labelsize=7)
     fig.suptitle(f"{map_name}: mean ± std over seeds", fontsize=10)
+    fig.tight_layout()
+    return _save(fig, out_png)
+
+
+def plot_factorial(
+    board: Sequence[Mapping[str, Any]], map_name: str, out_png: str | os.PathLike
+) -> Path | None:
+    """Planner x executor heat maps of one map (means over seeds, annotated): dose
+    sufficiency, coverage and travel time; learners (executor ``policy``) left out."""
+    recs = [r for r in board if r.get("map") == map_name and r.get("executor")
+            and r["executor"] != "policy"]
+    planners = list(dict.fromkeys(str(r["method"]) for r in recs))
+    executors = list(dict.fromkeys(str(r["executor"]) for r in recs))
+    if len(planners) < 1 or len(executors) < 2:
+        return None
+    cell = {(str(r["method"]), str(r["executor"])): r for r in recs}
+    fig = Figure(figsize=(3.2 * len(_FACTORIAL_PLOT) + 1.0, 0.32 * len(planners) + 1.6))
+    for i, (m, label, cmap) in enumerate(_FACTORIAL_PLOT):
+        ax = fig.add_subplot(1, len(_FACTORIAL_PLOT), i + 1)
+        z = np.full((len(planners), len(executors)), np.nan)
+        for a, p in enumerate(planners):
+            for b, e in enumerate(executors):
+                v = cell.get((p, e), {}).get(f"{m}_mean")
+                if _num(v):
+                    z[a, b] = float(v)
+        im = ax.imshow(np.ma.masked_invalid(z), cmap=cmap, aspect="auto")
+        for a in range(len(planners)):
+            for b in range(len(executors)):
+                if np.isfinite(z[a, b]):
+                    r, g, bl, _ = im.cmap(im.norm(z[a, b]))
+                    dark = 0.299 * r + 0.587 * g + 0.114 * bl < 0.5
+                    ax.text(b, a, f"{z[a, b]:.3g}", ha="center", va="center", fontsize=6,
+                            color="w" if dark else "k")
+        ax.set_xticks(range(len(executors)), executors, fontsize=7)
+        ax.set_yticks(range(len(planners)), planners if i == 0 else [""] * len(planners),
+                      fontsize=7)
+        ax.set_title(label, fontsize=9)
+    fig.suptitle(f"{map_name}: planner x executor (means over seeds)", fontsize=10)
     fig.tight_layout()
     return _save(fig, out_png)
 
@@ -459,7 +502,7 @@ def plot_plan(
 
     wp = np.asarray(result.waypoints, dtype=float).reshape(-1, 2)
     env = make_env(grid, dict(env_config or {}))
-    ep, _ = execute_path(env, wp, seed=seed, smooth=True, adaptive_speed=True)
+    ep, _ = execute_path(env, wp, seed=seed, executor="adaptive")
     model = env.unwrapped.dose_model
     dose = np.asarray(model.dose, dtype=float)
     target = float(model.uv.target_dose)
@@ -517,6 +560,7 @@ def plot_all(out_dir: str | os.PathLike, reference: str = "csa") -> list[Path]:
             written.append(plot_speed(mrows, grid, f"{stem}_speed.png", reference))
             written.append(plot_dose(mrows, grid, f"{stem}_dose.png", reference))
         written.append(plot_metrics(board, map_name, f"{stem}_metrics.png"))
+        written.append(plot_factorial(board, map_name, f"{stem}_factorial.png"))
         written.append(plot_convergence(mrows, f"{stem}_convergence.png",
                                         f"{map_name}: convergence"))
     written.append(plot_learning_curve(rows, fig_dir / "ppo_learning_curve.png"))

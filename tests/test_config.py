@@ -27,9 +27,24 @@ from experiments.config import (
 )
 
 ALL_METHODS = [
-    "csa", "pso", "nli-pso", "sa-pso", "prm", "rrt*", "dijkstra", "astar", "theta*",
-    "optimal", "q-learning", "ppo",
+    "csa", "csa-memetic", "pso", "nli-pso", "sa-pso", "pso-dls", "prm", "rrt*", "dijkstra",
+    "astar", "theta*", "optimal", "q-learning", "ppo",
 ]
+DETERMINISTIC = ("dijkstra", "astar", "theta*", "optimal")
+
+
+def _registered(*names: str) -> bool:
+    from agents import planner_names
+
+    return set(names) <= set(planner_names())
+
+
+# the packaged configs name the planners of the honest-comparison issue (csa-memetic and
+# pso-dls come from the algos branch); the config looks them up in agents' registry
+needs_algos = pytest.mark.skipif(
+    not _registered("csa-memetic", "pso-dls"),
+    reason="csa-memetic / pso-dls are not registered in this version of agents",
+)
 
 
 def write(tmp_path: Path, text: str, name: str = "cfg.toml") -> Path:
@@ -49,43 +64,59 @@ def test_packaged_configs_exist():
     assert {"default", "paper", "ablation"} <= set(packaged_configs())
 
 
-def test_default_config_runs_every_method_on_both_maps():
+@needs_algos
+def test_default_config_runs_every_planner_under_every_executor():
+    from agents import planner_names
+    from agents.executors import DEFAULT_EXECUTORS
+
     cfg = load_config(None)
     assert cfg.name == "default"
     assert [m.label for m in cfg.methods] == ALL_METHODS
     assert sorted(m.name for m in cfg.maps) == ["paper20", "rooms30"]
-    assert len(cfg.seeds) == 3
+    assert cfg.executors == DEFAULT_EXECUTORS
     jobs = expand_jobs(cfg)
-    assert len(jobs) == len(ALL_METHODS) * 2 * 3
     assert len({j.key for j in jobs}) == len(jobs)
-    csa = next(j for j in jobs if j.method == "csa")
-    astar = next(j for j in jobs if j.method == "astar")
-    assert csa.execution == {"smooth": True, "adaptive_speed": True}
-    assert astar.execution == {"smooth": False, "adaptive_speed": False}
+    for m in ALL_METHODS:
+        mine = [j for j in jobs if j.method == m]
+        seeds = {j.seed for j in mine}
+        if m == "ppo":
+            assert {j.executor for j in mine} == {"policy"} and mine[0].kind == "learner"
+            continue
+        assert m in planner_names() and mine[0].kind == "planner"
+        assert len(seeds) == (1 if m in DETERMINISTIC else 3), m
+        # every (map, seed) of a planner runs under every executor, nothing else
+        assert sorted((j.map_name, j.seed, j.executor) for j in mine) == sorted(
+            (mp, s, e) for mp in ("paper20", "rooms30") for s in seeds
+            for e in DEFAULT_EXECUTORS)
 
 
+@needs_algos
 def test_paper_config_mirrors_tables_1_and_2():
     jobs = expand_jobs(load_config("paper"))
     by_map: dict[str, set[str]] = {}
     for j in jobs:
         by_map.setdefault(j.map_name, set()).add(j.label)
     assert by_map == {
-        "paper20": {"csa", "pso", "nli-pso", "sa-pso"},
-        "rooms30": {"csa", "prm", "rrt*", "q-learning"},
+        "paper20": {"csa", "csa-memetic", "pso-dls", "pso", "nli-pso", "sa-pso"},
+        "rooms30": {"csa", "csa-memetic", "pso-dls", "prm", "rrt*", "q-learning"},
     }
     assert len({j.seed for j in jobs}) >= 10
+    assert {j.executor for j in jobs} == {"raw", "adaptive"}
 
 
-def test_ablation_config_labels_and_execution():
-    cfg = load_config("ablation")
-    ex = {m.label: (m.method, m.execution()) for m in cfg.methods}
-    assert ex["csa-raw"] == ("csa", {"smooth": False, "adaptive_speed": False})
-    assert ex["csa-spline"] == ("csa", {"smooth": True, "adaptive_speed": False})
-    assert ex["csa-adaptive"] == ("csa", {"smooth": True, "adaptive_speed": True})
-    assert ex["astar-constant"][1]["adaptive_speed"] is False
-    assert ex["astar-adaptive"][1]["adaptive_speed"] is True
+@needs_algos
+def test_ablation_config_is_the_executor_factor_of_csa_and_astar():
+    jobs = expand_jobs(load_config("ablation"))
+    csa = {(j.map_name, j.seed): set() for j in jobs if j.method == "csa"}
+    for j in jobs:
+        if j.method == "csa":
+            csa[(j.map_name, j.seed)].add(j.executor)
+    assert all(v == {"raw", "spline", "adaptive"} for v in csa.values()) and len(csa) == 10
+    # one plan per (method, map, seed): the executors share it
+    assert len({j.plan_key for j in jobs if j.method == "csa"}) == 10
 
 
+@needs_algos
 def test_load_by_path_equals_load_by_name():
     path = Path(__file__).resolve().parents[1] / "experiments" / "configs" / "paper.toml"
     a = [j.key for j in expand_jobs(load_config(path))]
@@ -94,26 +125,60 @@ def test_load_by_path_equals_load_by_name():
 
 
 # ----------------------------------------------------------------------------- expansion
-def test_expand_order_maps_then_methods_then_seeds():
-    cfg = config_from_dict(base(maps=["paper20", "rooms30"], methods=["astar", "dijkstra"]))
-    got = [(j.map_name, j.label, j.seed) for j in expand_jobs(cfg)]
-    want = [(m, meth, s) for m in ("paper20", "rooms30") for meth in ("astar", "dijkstra")
-            for s in (0, 1)]
+def test_expand_order_maps_then_methods_then_seeds_then_executors():
+    cfg = config_from_dict(base(maps=["paper20", "rooms30"], methods=["astar", "dijkstra"],
+                                executors=["raw", "adaptive"]))
+    got = [(j.map_name, j.label, j.seed, j.executor) for j in expand_jobs(cfg)]
+    want = [(m, meth, s, e) for m in ("paper20", "rooms30") for meth in ("astar", "dijkstra")
+            for s in (0, 1) for e in ("raw", "adaptive")]
     assert got == want
-    assert got == [(j.map_name, j.label, j.seed) for j in expand_jobs(cfg)]
+    assert got == [(j.map_name, j.label, j.seed, j.executor) for j in expand_jobs(cfg)]
 
 
-def test_method_table_label_and_map_subset():
+def test_executors_default_and_method_override_and_seeds_per_method():
+    from agents.executors import DEFAULT_EXECUTORS
+
     cfg = config_from_dict(base(
         maps=["paper20", "rooms30"],
-        methods=["astar", {"label": "csa-raw", "method": "csa", "smooth": False,
-                           "adaptive_speed": False, "maps": ["rooms30"]}],
+        methods=["astar", {"label": "csa-raw", "method": "csa", "executors": ["raw"],
+                           "maps": ["rooms30"], "seeds": [4, 5, 6]}, "ppo"],
     ))
     jobs = expand_jobs(cfg)
+    assert {j.executor for j in jobs if j.method == "astar"} == set(DEFAULT_EXECUTORS)
     raw = [j for j in jobs if j.label == "csa-raw"]
-    assert {j.map_name for j in raw} == {"rooms30"} and len(raw) == 2
-    assert all(j.method == "csa" and j.execution == {"smooth": False, "adaptive_speed": False}
-               for j in raw)
+    assert {j.map_name for j in raw} == {"rooms30"} and {j.seed for j in raw} == {4, 5, 6}
+    assert all(j.method == "csa" and j.executor == "raw" for j in raw)
+    ppo = [j for j in jobs if j.method == "ppo"]
+    assert len(ppo) == 4 and {(j.kind, j.executor) for j in ppo} == {("learner", "policy")}
+
+
+def test_jobs_that_differ_only_in_executor_share_a_plan():
+    jobs = expand_jobs(config_from_dict(base(methods=["astar", "dijkstra"])))
+    groups: dict[str, set] = {}
+    for j in jobs:
+        groups.setdefault(j.plan_key, set()).add((j.method, j.seed, j.executor))
+    assert len(groups) == 4  # 2 methods x 2 seeds
+    assert all(len(g) == 3 and len({(m, s) for m, s, _ in g}) == 1 for g in groups.values())
+    assert len({j.key for j in jobs}) == len(jobs) == 12
+
+
+def test_job_is_explicit_about_kind_executor_and_timing():
+    j = _job(executor="spline")
+    assert j.kind == "planner" and j.cold_start is True and j.timeout_s == 1800.0
+    with pytest.raises(ValueError, match="needs an executor"):
+        _job(executor="")
+    with pytest.raises(ValueError, match="unknown executor 'warp'"):
+        _job(executor="warp")
+    with pytest.raises(ValueError, match="learner.*'policy'"):
+        _job(method="ppo", params={}, executor="raw")
+    assert _job(method="ppo", params={}, executor="").executor == "policy"
+    with pytest.raises(ValueError, match="kind"):
+        _job(kind="learner")
+    # timeout, cold start and the artifacts directory do not change what a job computes
+    k = j.key
+    assert _job(executor="spline", timeout_s=5, artifacts_dir="/tmp/a").key == k
+    assert _job(executor="spline", cold_start=False).key == k
+    assert _job(executor="spline", tracker={"lookahead": 0.7}).key != k
 
 
 def test_params_of_method_apply_to_its_labels_and_label_overrides(monkeypatch):
@@ -160,16 +225,18 @@ def test_canonical_json_is_sorted_compact_and_exact():
 
 
 def test_job_key_is_sha256_of_the_documented_payload():
-    key = job_key("csa", "csa-raw", "abc", 3, {"n": 5}, {"smooth": False}, {"uv": {"p": 1.5}})
-    payload = ('{"env":{"uv":{"p":1.5}},"execution":{"smooth":false},"label":"csa-raw",'
-               '"map":"abc","method":"csa","params":{"n":5},"seed":3,"v":1}')
+    key = job_key("csa", "csa-raw", "abc", 3, {"n": 5}, "raw", {"uv": {"p": 1.5}},
+                  {"lookahead": 0.5})
+    payload = ('{"env":{"uv":{"p":1.5}},"executor":"raw","label":"csa-raw","map":"abc",'
+               '"method":"csa","mission":"nav","params":{"n":5},"seed":3,'
+               '"tracker":{"lookahead":0.5},"v":2}')
     assert key == hashlib.sha256(payload.encode()).hexdigest()
     # pinned literal: a change of the key format would orphan every stored row
-    assert key == "46a575ce59f4e7e7a58fb002ed418688b050fbc41812737347c881594cd01b79"
+    assert key == "af7b32f1406353b65a2f8c9c9bcd8b523b47c74b832989ff7f4ef4f4432d4cf3"
 
 
 def _job(**over) -> Job:
-    kw = dict(method="astar", map_name="paper20", map_spec="paper20", seed=0,
+    kw = dict(method="astar", executor="raw", map_name="paper20", map_spec="paper20", seed=0,
               params={"x": 1, "y": 2.0}, env={"uv": {"power_w": 100.0}})
     kw.update(over)
     return Job(**kw)
@@ -185,7 +252,8 @@ def test_key_depends_on_every_identity_field_and_nothing_else(tmp_path):
         _job(map_spec="rooms30", map_name="rooms30"),
         _job(seed=1),
         _job(params={"x": 2, "y": 2.0}),
-        _job(execution={"smooth": True}),
+        _job(executor="spline"),
+        _job(tracker={"lookahead": 0.7}),
         _job(env={"uv": {"power_w": 101.0}}),
     ]
     keys = [j.key for j in changed]
@@ -217,13 +285,20 @@ def test_job_checks_given_key_and_detects_changed_map(tmp_path):
         j.grid()
 
 
-def test_keys_identical_in_a_fresh_process_with_another_hash_seed():
-    here = [j.key for j in expand_jobs(load_config("default"))]
-    code = ("import json; from experiments.config import load_config, expand_jobs; "
-            "print(json.dumps([j.key for j in expand_jobs(load_config('default'))]))")
+def test_keys_identical_in_a_fresh_process_with_another_hash_seed(tmp_path):
+    cfg = write(tmp_path, """
+        seeds = [0, 1]
+        maps = ["paper20", "rooms30"]
+        methods = ["astar", "csa", "ppo"]
+        [tracker]
+        lookahead = 0.7
+    """)
+    here = [j.key for j in expand_jobs(load_config(cfg))]
+    code = ("import json, sys; from experiments.config import load_config, expand_jobs; "
+            "print(json.dumps([j.key for j in expand_jobs(load_config(sys.argv[1]))]))")
     env = {**os.environ, "PYTHONHASHSEED": "12345"}
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         env=env, check=True)
+    out = subprocess.run([sys.executable, "-c", code, str(cfg)], capture_output=True,
+                         text=True, env=env, check=True)
     assert json.loads(out.stdout) == here
 
 
@@ -244,13 +319,27 @@ def test_keys_identical_in_a_fresh_process_with_another_hash_seed():
         ({"methods": ["astar", "astar"]}, "label.*astar.*used twice"),
         ({"methods": [{"method": "astar", "speed": 2}]}, "unknown key.*'speed'"),
         ({"methods": [{"label": "x"}]}, "needs method"),
-        ({"methods": [{"method": "astar", "smooth": "yes"}]}, "smooth must be true or false"),
+        ({"methods": [{"method": "astar", "smooth": False}]}, "replaced by the executor"),
+        ({"executors": ["raw", "warp"]}, "executors: unknown executor 'warp'; valid: raw"),
+        ({"executors": []}, "executors must be a non-empty list"),
+        ({"executors": ["raw", "raw"]}, "listed twice"),
+        ({"methods": [{"method": "astar", "executors": ["fast"]}]},
+         r"methods\[0\] \(astar\).executors: unknown executor 'fast'"),
+        ({"methods": [{"method": "ppo", "executors": ["raw"]}]}, "ppo is a learner"),
+        ({"methods": [{"method": "astar", "seeds": [1, 1]}]}, "seeds repeated"),
+        ({"methods": [{"method": "astar", "seeds": "0"}]}, "seeds must be a list"),
+        ({"timeout_s": 0}, "timeout_s must be a positive"),
+        ({"timeout_s": "1h"}, "timeout_s must be a positive"),
+        ({"cold_start": "yes"}, "cold_start must be true or false"),
+        ({"mission": "moon"}, "mission must be one of"),
+        ({"tracker": {"smooth": True}}, r"\[tracker\]: smooth is set by the executor"),
+        ({"tracker": 3}, r"\[tracker\] must be a table"),
         ({"methods": [{"method": "astar", "maps": ["rooms30"]}]}, "not in maps"),
         ({"params": {"dijkstra": {}}}, "\\[params.dijkstra\\] matches no method"),
-        ({"params": {"astar": {"seed": 3}}}, "'seed' comes from the top-level seeds"),
+        ({"params": {"astar": {"seed": 3}}}, "'seed' comes from the seeds list"),
         ({"name": "a/b"}, "name must be"),
         ({"env": {"uv": {"power_w": float("inf")}}}, "non-finite"),
-        ({"env": {"tracker": {"smooth": True}}}, "set per method"),
+        ({"env": {"tracker": {"lookahead": 1.0}}}, r"\[env.tracker\] moved to a top-level"),
     ],
 )
 def test_config_faults_are_named(over, match):
@@ -286,8 +375,34 @@ def test_unknown_env_key_is_named():
 
 
 def test_unknown_tracker_key_is_named():
-    with pytest.raises(ConfigError, match=r"\[env.tracker\].*'wobble'.*valid: kmax"):
-        config_from_dict(base(env={"tracker": {"wobble": 1}}))
+    with pytest.raises(ConfigError, match=r"\[tracker\].*'wobble'.*valid: kmax"):
+        config_from_dict(base(tracker={"wobble": 1}))
+    cfg = config_from_dict(base(tracker={"lookahead": 0.8}))
+    assert all(j.tracker == {"lookahead": 0.8} for j in expand_jobs(cfg))
+
+
+def test_dose_optimal_is_known_but_needs_its_module():
+    import importlib.util
+
+    from agents.executors import DEFAULT_EXECUTORS, EXECUTORS
+
+    assert "dose-optimal" in EXECUTORS and "dose-optimal" not in DEFAULT_EXECUTORS
+    if importlib.util.find_spec("agents.dose_speed") is None:
+        with pytest.raises(ConfigError, match="dose-optimal.*needs agents.dose_speed"):
+            config_from_dict(base(executors=["raw", "dose-optimal"]))
+    else:
+        cfg = config_from_dict(base(executors=["dose-optimal"]))
+        assert {j.executor for j in expand_jobs(cfg)} == {"dose-optimal"}
+
+
+@pytest.mark.parametrize("text, match", [
+    ("....\n.##.\n....\n", "has no start S and no target T"),
+    ("S...\n.##.\n....\n", "has no target T"),
+])
+def test_map_without_start_or_goal_is_a_config_error(tmp_path, text, match):
+    (tmp_path / "m.txt").write_text(text)
+    with pytest.raises(ConfigError, match=f"maps\\[0\\] \\(m\\) {match}"):
+        config_from_dict(base(maps=[{"path": str(tmp_path / "m.txt")}]))
 
 
 def test_file_faults(tmp_path):
@@ -311,7 +426,13 @@ def test_file_faults(tmp_path):
         load_config(unknown)
 
 
-def test_method_names_are_planners_plus_ppo():
+def test_method_names_are_the_registered_planners_plus_ppo(monkeypatch):
+    import agents.base
     from agents import planner_names
 
     assert method_names() == [*planner_names(), "ppo"]
+    # a planner registered later (e.g. by another module) is accepted by configs at once
+    monkeypatch.setitem(agents.base._MODULES, "astar-copy", agents.base._MODULES["astar"])
+    monkeypatch.setitem(agents.base._REGISTRY, "astar-copy", agents.base.planner_class("astar"))
+    cfg = config_from_dict(base(methods=["astar-copy"]))
+    assert {j.method for j in expand_jobs(cfg)} == {"astar-copy"}

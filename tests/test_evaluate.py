@@ -1,43 +1,61 @@
-"""experiments.evaluate.run_job on real jobs: every metric column, honest failures."""
+"""experiments.evaluate.run_job on real jobs: every metric column, honest failures, the
+executor factor (every executor drives every path planner) and plan reuse."""
 
 import math
 
+import numpy as np
 import pytest
 
-from experiments.config import expand_jobs, load_config
-from experiments.evaluate import optimal_length, run_job
-from experiments.leaderboard import METRIC_COLUMNS
+from agents.executors import DEFAULT_EXECUTORS, EXECUTORS, execute_path, executor_available
+from experiments.config import Job, expand_jobs, load_config
+from experiments.evaluate import make_env, optimal_length, run_job
+from experiments.schema import METRIC_COLUMNS, validate_row
+
+TIMING = ("plan_time_s",)
 
 
-def jobs_for(tmp_path, methods, map_text=None):
+def jobs_for(tmp_path, methods, map_text=None, executors=None):
     maps = '["paper20"]'
     if map_text is not None:
         (tmp_path / "m.txt").write_text(map_text)
         maps = f'[{{ path = "{tmp_path / "m.txt"}" }}]'
+    ex = "" if executors is None else f"executors = {executors!r}\n"
     (tmp_path / "c.toml").write_text(
-        f"seeds = [0]\nmaps = {maps}\nmethods = {methods!r}\n".replace("'", '"')
+        (f"seeds = [0]\nmaps = {maps}\nmethods = {methods!r}\n" + ex).replace("'", '"')
     )
     return expand_jobs(load_config(tmp_path / "c.toml"))
 
 
-def test_csa_and_astar_rows(tmp_path):
-    rows = {j.method: run_job(j) for j in jobs_for(tmp_path, ["csa", "astar"])}
-    for method, row in rows.items():
+def test_csa_and_astar_rows_under_each_executor(tmp_path):
+    rows = {(j.method, j.executor): run_job(j) for j in jobs_for(tmp_path, ["csa", "astar"])}
+    assert {e for _, e in rows} == set(DEFAULT_EXECUTORS)
+    for (method, executor), row in rows.items():
         assert set(METRIC_COLUMNS) <= set(row), method
         assert row["success"] is True and row["collisions"] == 0
         assert row["optimality_gap"] >= -1e-12
         assert row["optimal_length"] == pytest.approx(28.3719, abs=1e-4)  # clearance 0.4
-    # the paper's method smooths (finite curvature) and slows down; A* moves as the paper's
-    # comparators do: raw polyline (unbounded curvature at its corners), constant speed
-    assert math.isfinite(rows["csa"]["max_curvature"])
-    assert rows["astar"]["max_curvature"] == math.inf
-    assert rows["csa"]["travel_time_s"] > rows["astar"]["travel_time_s"]
-    assert rows["csa"]["coverage"] > rows["astar"]["coverage"]
-    assert len(rows["csa"]["dose"]) > 0 and len(rows["csa"]["trajectory"]) > 10
+        assert 0.0 <= row["dose_sufficiency"] <= 1.0
+        assert row["coverage"] <= row["dose_sufficiency"] + 1e-12  # covered faces count 1
+        assert row["dose_per_s"] == pytest.approx(
+            row["mean_dose"] / row["travel_time_s"], rel=1e-9)
+    for method in ("csa", "astar"):
+        raw, spline, adaptive = (rows[(method, e)] for e in ("raw", "spline", "adaptive"))
+        # one plan, three executors: the plan columns agree, the execution columns do not
+        for col in ("path_length", "turns", "plan_time_s", "optimal_length"):
+            assert raw[col] == spline[col] == adaptive[col], (method, col)
+        assert raw["max_curvature"] == math.inf  # the polyline's corners
+        assert math.isfinite(spline["max_curvature"])
+        assert spline["max_curvature"] == adaptive["max_curvature"]
+        # adaptive speed slows down (corners, obstacles): longer, more dose
+        assert adaptive["travel_time_s"] > spline["travel_time_s"]
+        assert adaptive["dose_sufficiency"] > spline["dose_sufficiency"]
+        assert adaptive["coverage"] > raw["coverage"]
+    assert len(rows[("csa", "adaptive")]["dose"]) > 0
+    assert len(rows[("csa", "adaptive")]["trajectory"]) > 10
 
 
 def test_unreachable_goal_is_an_unsuccessful_row(tmp_path):
-    (job,) = jobs_for(tmp_path, ["astar"], map_text="S.#..\n..#.T\n")
+    (job, *_) = jobs_for(tmp_path, ["astar"], map_text="S.#..\n..#.T\n")
     row = run_job(job)
     assert row["success"] is False and "NoPathError" in row["error"]
     assert math.isnan(row["path_length"]) and math.isnan(row["optimal_length"])
@@ -48,3 +66,81 @@ def test_optimal_length_is_cached_and_exact():
 
     g = GridMap.from_array([[0, 0, 0], [0, 0, 0]], start=(0.5, 0.5), goal=(2.5, 1.5))
     assert optimal_length(g, 0.0) == pytest.approx(math.hypot(2, 1))
+
+
+SMALL = "S....#....\n.....#....\n.....#....\n..........\n.....#...T\n"
+
+
+def test_every_executor_drives_every_registered_path_planner(tmp_path):
+    from agents import planner_names
+
+    runnable = [e for e in EXECUTORS if executor_available(e)]
+    jobs = jobs_for(tmp_path, planner_names(), map_text=SMALL, executors=runnable)
+    seen = set()
+    for job in jobs:
+        row = run_job(job)
+        assert not validate_row({**row, "method": job.label, "executor": job.executor,
+                                 "map": job.map_name, "seed": job.seed, "key": job.key},
+                                job.key), job
+        assert row["success"] is True, (job.method, job.executor, row.get("error"))
+        assert row["collisions"] == 0 and row["traj_length"] > 0
+        seen.add((job.method, job.executor))
+    assert seen == {(m, e) for m in planner_names() for e in runnable}
+
+
+def test_identical_plans_give_identical_rows_under_the_same_executor(tmp_path, monkeypatch):
+    import agents.base
+
+    # a second name for A*: another planner whose plans are A*'s, bit for bit
+    monkeypatch.setitem(agents.base._MODULES, "astar-twin", agents.base._MODULES["astar"])
+    monkeypatch.setitem(agents.base._REGISTRY, "astar-twin", agents.base.planner_class("astar"))
+    jobs = jobs_for(tmp_path, ["astar", "astar-twin"])
+    rows = {(j.method, j.executor): run_job(j) for j in jobs}
+    for e in DEFAULT_EXECUTORS:
+        a, b = rows[("astar", e)], rows[("astar-twin", e)]
+        assert {k: v for k, v in a.items() if k not in TIMING} == {
+            k: v for k, v in b.items() if k not in TIMING}, e
+    assert rows[("astar", "raw")]["traj_length"] != rows[("astar", "adaptive")]["traj_length"]
+
+
+def test_jobs_sharing_a_plan_plan_once_per_process(tmp_path, monkeypatch):
+    from collections import OrderedDict
+
+    import agents.base
+    from experiments import evaluate
+
+    monkeypatch.setattr(evaluate, "_PLANS", OrderedDict())  # this process's plans so far
+
+    calls = []
+    cls = agents.base.planner_class("astar")
+    original = cls.plan
+
+    def counting(self, *a, **kw):
+        calls.append(1)
+        return original(self, *a, **kw)
+
+    monkeypatch.setattr(cls, "plan", counting)
+    jobs = jobs_for(tmp_path, ["astar"], map_text=SMALL)
+    rows = [run_job(j) for j in jobs]
+    assert len(jobs) == 3 and len(calls) == 1
+    assert len({r["plan_time_s"] for r in rows}) == 1  # the one plan's measured time
+    # a job with other params plans anew
+    run_job(Job(**{**jobs[0].to_dict(), "params": {"clearance": 0.0}, "key": ""}))
+    assert len(calls) == 2
+
+
+def test_execute_path_re_export_accepts_the_first_versions_switches():
+    from disinfect_env.maps import builtin_maps
+    from experiments import evaluate
+
+    grid = builtin_maps()["paper20"]
+    env = make_env(grid)
+    wp = np.array([grid.start, (grid.start[0], 19.5), grid.goal])
+    a, _ = evaluate.execute_path(env, wp, seed=0, smooth=False, adaptive_speed=False)
+    b, _ = execute_path(env, wp, seed=0, executor="raw")
+    assert np.array_equal(a.trajectory, b.trajectory)
+    with pytest.raises(TypeError, match="executor"):
+        evaluate.execute_path(env, wp, seed=0)
+    with pytest.raises(ValueError, match="unknown executor"):
+        execute_path(env, wp, seed=0, executor="warp")
+    env.close()

@@ -22,16 +22,16 @@ from experiments.leaderboard import (
 )
 
 DESIGN_HEADER = (
-    "method,map,seed,success,plan_time_s,path_length,turns,optimal_length,optimality_gap,"
-    "traj_length,traj_turns,travel_time_s,coverage,mean_dose,min_clearance,collisions,"
-    "max_curvature,key"
+    "method,executor,map,seed,success,plan_time_s,path_length,turns,optimal_length,"
+    "optimality_gap,traj_length,traj_turns,travel_time_s,coverage,mean_dose,evaluations,"
+    "dose_sufficiency,dose_per_s,min_clearance,collisions,max_curvature,key"
 )
 
 
-def row(method, map_name, seed, success, **metrics):
+def row(method, map_name, seed, success, executor="raw", **metrics):
     r = {c: None for c in RESULT_COLUMNS}
-    r.update(method=method, map=map_name, seed=seed, success=success,
-             key=f"{method}-{map_name}-{seed}", error=None)
+    r.update(method=method, executor=executor, map=map_name, seed=seed, success=success,
+             key=f"{method}-{executor}-{map_name}-{seed}", error=None)
     r.update(metrics)
     return r
 
@@ -121,25 +121,30 @@ def test_rebuild_writes_design_header_and_round_trips_numbers(tmp_path):
     with open(out / "results.csv", newline="") as f:
         recs = list(csv.DictReader(f))
     assert [r["key"] for r in recs] == [r["key"] for r in reversed(rows)]  # experiment order
-    a0 = next(r for r in recs if r["key"] == "A-m1-0")
+    a0 = next(r for r in recs if r["key"] == "A-raw-m1-0")
     assert a0["success"] == "True" and float(a0["path_length"]) == 10.0
     assert a0["max_curvature"] == ""
     with open(out / "leaderboard.csv", newline="") as f:
         reader = csv.DictReader(f)
         assert tuple(reader.fieldnames) == LEADERBOARD_COLUMNS
         lb = list(reader)
-    assert LEADERBOARD_COLUMNS[:4] == ("method", "map", "n", "success_rate")
+    assert LEADERBOARD_COLUMNS[:5] == ("method", "executor", "map", "n", "success_rate")
     assert LEADERBOARD_COLUMNS[-1] == "rank"
-    assert len(LEADERBOARD_COLUMNS) == 4 + 2 * len(AGG_METRICS) + 1
+    assert len(LEADERBOARD_COLUMNS) == 5 + 2 * len(AGG_METRICS) + 1
+    assert {"dose_sufficiency_mean", "dose_per_s_mean", "evaluations_mean"} <= set(
+        LEADERBOARD_COLUMNS)
     a = next(r for r in lb if r["method"] == "A" and r["map"] == "m1")
     assert float(a["path_length_std"]) == pytest.approx(math.sqrt(2.0))
     assert a["rank"] == "2" and next(r for r in lb if r["method"] == "C")["rank"] == ""
     md = tables.markdown
     assert md.startswith("# Leaderboard: hand")
     assert "## m1" in md and "## m2" in md
-    assert "| 2 | A | 3 | 67% | 11 ± 1.4 |" in md
-    assert "### Errors (the job raised): 1\n\n- E / m1 / seed 1: ValueError: bad\n" in md
-    assert "### Failures reported by the job: 1\n\n- F / m3 / seed 0: NoPathError: no path" in md
+    assert "| 2 | A | raw | 3 | 67% | 11 ± 1.4 |" in md
+    assert "dose suff." in md and "dose/s" in md
+    assert "### Errors (the job raised): 1\n\n- E / raw / m1 / seed 1: ValueError: bad\n" in md
+    assert ("### Failures reported by the job: 1\n\n- F / raw / m3 / seed 0: NoPathError: no "
+            "path") in md
+    assert (out / "factorial.md").exists()
 
 
 def test_load_rows_without_experiment_file_sorts_by_map_method_seed(tmp_path):
@@ -216,3 +221,81 @@ def test_paper_tables_take_each_methods_shortest_run_and_its_turns():
     # the means table: csa mean 28.1709, 7 turns; pso mean 32.5153, 15 turns
     inc = (32.5153 - 28.1709) / 32.5153 * 100
     assert f"| pso | 32.5153 | {inc:.2f} | 15 | {(15 - 7) / 15 * 100:.2f} |" in md
+
+
+def test_leaderboard_rows_key_on_method_executor_and_map():
+    rows = [
+        row("A", "m1", 0, True, "raw", path_length=10.0, coverage=0.0, dose_sufficiency=0.2),
+        row("A", "m1", 1, True, "raw", path_length=10.0, coverage=0.1, dose_sufficiency=0.4),
+        row("A", "m1", 0, True, "adaptive", path_length=10.0, coverage=0.5,
+            dose_sufficiency=0.9),
+        row("B", "m1", 0, True, "raw", path_length=12.0, coverage=0.0, dose_sufficiency=0.1),
+        row("B", "m1", 0, True, "adaptive", path_length=12.0, coverage=0.4,
+            dose_sufficiency=0.7),
+        row("P", "m1", 0, True, "policy", path_length=20.0, coverage=0.0,
+            dose_sufficiency=0.0),
+    ]
+    board = aggregate(rows)
+    keys = [(r["method"], r["executor"]) for r in board]
+    assert sorted(keys) == sorted({("A", "raw"), ("A", "adaptive"), ("B", "raw"),
+                                   ("B", "adaptive"), ("P", "policy")})
+    a_raw = next(r for r in board if (r["method"], r["executor"]) == ("A", "raw"))
+    assert a_raw["n"] == 2 and a_raw["dose_sufficiency_mean"] == pytest.approx(0.3)
+    # A's two executors tie on path length (one plan): the same rank
+    ranks = {(r["method"], r["executor"]): r["rank"] for r in board}
+    assert ranks[("A", "raw")] == ranks[("A", "adaptive")] == 1
+    assert ranks[("B", "raw")] == ranks[("B", "adaptive")] == 3
+    assert ranks[("P", "policy")] == 5
+
+
+def test_factorial_summaries_are_the_spreads_of_the_means():
+    from experiments.leaderboard import factorial_markdown, factorial_summary
+
+    rows = [
+        row("A", "m1", 0, True, "raw", path_length=10.0, coverage=0.0, dose_sufficiency=0.2,
+            travel_time_s=50.0),
+        row("A", "m1", 0, True, "adaptive", path_length=10.0, coverage=0.5,
+            dose_sufficiency=0.9, travel_time_s=150.0),
+        row("B", "m1", 0, True, "raw", path_length=12.0, coverage=0.0, dose_sufficiency=0.1,
+            travel_time_s=60.0),
+        row("B", "m1", 0, True, "adaptive", path_length=12.0, coverage=0.4,
+            dose_sufficiency=0.7, travel_time_s=170.0),
+        row("P", "m1", 0, True, "policy", path_length=20.0),
+    ]
+    board = aggregate(rows)
+    f = factorial_summary(board, "m1")
+    assert f["planners"] == ["A", "B"] and f["executors"] == ["raw", "adaptive"]  # no policy
+    # planner's effect at a fixed executor: spread over planners
+    assert f["planner_effect"]["dose_sufficiency"]["raw"] == pytest.approx((0.1, "A", "B"))
+    assert f["planner_effect"]["dose_sufficiency"]["adaptive"] == pytest.approx(
+        (0.2, "A", "B"))
+    assert f["planner_effect"]["path_length"]["raw"] == (2.0, "B", "A")
+    # executor's effect at a fixed planner: spread over executors
+    assert f["executor_effect"]["dose_sufficiency"]["A"] == pytest.approx(
+        (0.7, "adaptive", "raw"))
+    assert f["executor_effect"]["travel_time_s"]["B"] == (110.0, "adaptive", "raw")
+    assert f["executor_effect"]["path_length"]["A"][0] == 0.0
+    md = factorial_markdown(board, "hand")
+    assert "### dose sufficiency" in md and "### Planner's effect at a fixed executor" in md
+    assert "| A | 0.2 | 0.9 |" in md
+    assert "- dose sufficiency: mean spread over planners 0.15, over executors 0.65" in md
+
+
+def test_invalid_row_files_are_left_out_and_reported(tmp_path):
+    rows = hand_rows()[:2]
+    out = _write_run(tmp_path, rows)
+    bad = {"empty": "", "garbage": "{not json", "list": "[]", "null": "null", "obj": "{}",
+           "wrongtype": json.dumps({**rows[0], "key": "wrongtype", "success": "yes"}),
+           "otherkey": json.dumps(rows[0])}
+    for k, text in bad.items():
+        (out / "rows" / f"{k}.json").write_text(text)
+    problems: list[str] = []
+    loaded = load_rows(out, problems)
+    assert sorted(r["key"] for r in loaded) == sorted(r["key"] for r in rows)
+    assert sorted(Path(p.split(": ", 1)[0]).stem for p in problems) == sorted(bad)
+    text = " ".join(problems)
+    assert "success must be true or false, got 'yes'" in text
+    assert "is not the file's key 'otherkey'" in text
+    tables = rebuild(out)
+    assert len(tables.warnings) == len(bad)
+    assert "Invalid row files" in tables.markdown

@@ -7,6 +7,8 @@ from disinfect_env.maps import GridMap
 from disinfect_env.metrics import (
     count_turns,
     curvature,
+    dose_per_s,
+    dose_sufficiency,
     heading_changes,
     max_curvature,
     optimality_gap,
@@ -14,6 +16,7 @@ from disinfect_env.metrics import (
     path_length,
     rdp,
     trajectory_turns,
+    turn_stretches,
 )
 
 
@@ -42,7 +45,13 @@ def test_rdp_keeps_corners_drops_noise():
     traj = np.vstack([line, up])
     simp = rdp(traj, 0.1)
     assert len(simp) <= 5
-    assert trajectory_turns(traj) == 1
+    # the turn rule on a trajectory with the jitter of an executed one (heading noise that
+    # changes sign from sample to sample): the one corner counts once
+    jitter = 0.002
+    line = np.column_stack([x, jitter * rng.standard_normal(200)])
+    up = np.column_stack([np.full(200, 5.0) + jitter * rng.standard_normal(200),
+                          np.linspace(0, 5, 200)])
+    assert trajectory_turns(np.vstack([line, up])) == 1
 
 
 def test_trajectory_turns_threshold_10_degrees():
@@ -74,3 +83,83 @@ def test_gap():
     assert optimality_gap(11.0, 10.0) == pytest.approx(0.1)
     assert np.isnan(optimality_gap(float("nan"), 10.0))
     assert np.isnan(optimality_gap(10.0, 0.0))
+
+
+def _polyline(angles_deg, seg=4.0):
+    """A polyline from the origin turning by the given signed angles, segments ``seg``."""
+    pts = [np.zeros(2)]
+    h = 0.0
+    for a in [0.0, *angles_deg]:
+        h += np.deg2rad(a)
+        pts.append(pts[-1] + seg * np.array([np.cos(h), np.sin(h)]))
+    return np.array(pts)
+
+
+@pytest.mark.parametrize("angles", [
+    [90, -90, 45],
+    [30, 30, 30, 30],  # same-way corners separated by straights: each counts
+    [60, 5, -120, 15, 8],  # 5 and 8 degrees are not turns, 15 is
+    [170, -170],
+    [25, -25, 25, -25, 25, -25],
+])
+def test_spline_smoothed_path_has_one_trajectory_turn_per_polyline_corner(angles):
+    from agents.smoothing import SmoothingConfig, smooth_path
+
+    wp = _polyline(angles)
+    corners = int((heading_changes(wp) > np.deg2rad(10.0)).sum())
+    assert corners == sum(abs(a) > 10 for a in angles)
+    assert trajectory_turns(wp) == corners  # the raw polyline
+    for kmax in (0.5, 1.0, 3.0):
+        sm = smooth_path(wp, SmoothingConfig(kmax=kmax))
+        assert len(sm.points) > 10 * len(wp)
+        assert trajectory_turns(sm.points) == corners, kmax
+        # the old RDP rule split a spline corner into several vertices
+    stretches = turn_stretches(smooth_path(wp, SmoothingConfig(kmax=1.0)).points)
+    big = [np.rad2deg(t) for t in stretches if abs(t) > np.deg2rad(10.0)]
+    want = [a for a in angles if abs(a) > 10]
+    assert np.allclose(big, want, atol=3.0)  # each stretch holds its corner's whole angle
+
+
+def test_turn_rule_splits_at_straights_and_reversals_only():
+    # a circle arc of 90 degrees sampled densely is one turn, whatever the sampling
+    for n in (20, 200, 2000):
+        t = np.linspace(0, np.pi / 2, n)
+        arc = np.column_stack([3 * np.sin(t), 3 * (1 - np.cos(t))])
+        assert trajectory_turns(arc) == 1
+        (total,) = turn_stretches(arc)
+        # the sampled (then resampled) arc is a polyline of chords: its heading turns by
+        # 90 degrees less one chord's angle (the longer of the sample and the 0.1 step)
+        chord = max(np.pi / 2 / (n - 1), 0.1 / 3)
+        assert total == pytest.approx(np.pi / 2 - chord, abs=0.01)
+    # an S-bend (left then right arc) is two turns; a gentle 8 degree bend none
+    t = np.linspace(0, np.pi / 3, 100)
+    left = np.column_stack([2 * np.sin(t), 2 * (1 - np.cos(t))])
+    right = left[-1] + np.column_stack([2 * np.sin(t), -2 * (1 - np.cos(t))]) @ np.array(
+        [[np.cos(np.pi / 3), np.sin(np.pi / 3)], [-np.sin(np.pi / 3), np.cos(np.pi / 3)]])
+    assert trajectory_turns(np.vstack([left, right[1:]])) == 2
+    assert trajectory_turns(_polyline([8.0])) == 0
+    # an in-place rotation (repeated points) between two straights is one turn
+    p = np.array([[0, 0], [1, 0], [2, 0], [2, 0], [2, 0], [2, 1], [2, 2]], dtype=float)
+    assert trajectory_turns(p) == 1
+    assert trajectory_turns(np.zeros((5, 2))) == 0
+
+
+def test_dose_sufficiency_on_hand_computed_doses():
+    # targets at 0, 50, 100 and 300 J/m^2 against 100: (0 + 0.5 + 1 + 1) / 4
+    assert dose_sufficiency([0.0, 50.0, 100.0, 300.0], 100.0) == pytest.approx(0.625)
+    assert dose_sufficiency([99.0], 100.0) == pytest.approx(0.99)  # no knife edge at 100
+    assert dose_sufficiency([100.0, 1e9], 100.0) == 1.0
+    assert dose_sufficiency([0.0, 0.0], 100.0) == 0.0
+    # per-target thresholds
+    assert dose_sufficiency([10.0, 10.0], [20.0, 5.0]) == pytest.approx(0.75)
+    assert np.isnan(dose_sufficiency([], 100.0))
+    for bad in (0.0, -1.0, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="target dose"):
+            dose_sufficiency([1.0], bad)
+    with pytest.raises(ValueError, match="dose"):
+        dose_sufficiency([-1.0], 100.0)
+
+
+def test_dose_per_s_is_mean_dose_over_time():
+    assert dose_per_s([10.0, 30.0], 4.0) == pytest.approx(5.0)
+    assert np.isnan(dose_per_s([10.0], 0.0)) and np.isnan(dose_per_s([], 3.0))

@@ -48,6 +48,10 @@ def _log(job) -> None:
 def fake_job(job) -> dict:
     """Deterministic metrics from the job's identity."""
     _log(job)
+    pid_log = os.environ.get("FAKE_JOB_PIDS")
+    if pid_log:
+        with open(pid_log, "a") as f:
+            f.write(f"{job.plan_key} {os.getpid()}\n")
     length = 10.0 + job.seed + 0.5 * len(job.label)
     return {
         "success": True,
@@ -106,10 +110,10 @@ def threads_job(job) -> dict:
 
 
 # ----------------------------------------------------------------------------- helpers
-def small_config(n_seeds: int = 3, methods=("astar", "dijkstra")):
+def small_config(n_seeds: int = 3, methods=("astar", "dijkstra"), executors=("raw",)):
     return config_from_dict(
         {"name": "t", "seeds": list(range(n_seeds)), "maps": ["paper20"],
-         "methods": list(methods)}
+         "methods": list(methods), "executors": list(executors)}
     )
 
 
@@ -144,9 +148,9 @@ def test_run_writes_one_row_per_job_and_results_csv(tmp_path):
         lines = list(csv.reader(f))
     assert tuple(lines[0]) == RESULT_COLUMNS
     assert ",".join(lines[0]) == (
-        "method,map,seed,success,plan_time_s,path_length,turns,optimal_length,"
+        "method,executor,map,seed,success,plan_time_s,path_length,turns,optimal_length,"
         "optimality_gap,traj_length,traj_turns,travel_time_s,coverage,mean_dose,"
-        "min_clearance,collisions,max_curvature,key"
+        "evaluations,dose_sufficiency,dose_per_s,min_clearance,collisions,max_curvature,key"
     )
     assert [r[-1] for r in lines[1:]] == [j.key for j in jobs]  # config order
     assert not list((tmp_path / "rows").glob(".*"))  # no temp files left
@@ -417,3 +421,37 @@ def test_local_and_ray_backends_give_identical_rows(tmp_path, monkeypatch):
     assert (tmp_path / "local" / "results.csv").read_text() == (
         (tmp_path / "ray" / "results.csv").read_text()
     )
+
+
+def sleepy_job(job) -> dict:
+    if job.seed == 1:
+        time.sleep(30)
+    return fake_job(job)
+
+
+def test_job_over_its_timeout_becomes_an_error_row_naming_it(tmp_path):
+    cfg = config_from_dict({"name": "t", "seeds": [0, 1], "maps": ["paper20"],
+                            "methods": ["astar"], "executors": ["raw"], "timeout_s": 1.5})
+    t0 = time.monotonic()
+    summary = run(cfg, tmp_path, workers=2, quiet=True, job_fn=sleepy_job)
+    assert time.monotonic() - t0 < 25  # not the 30 s the job wanted
+    rows = {json.loads(p.read_text())["seed"]: json.loads(p.read_text())
+            for p in row_files(tmp_path).values()}
+    assert rows[0]["success"] is True and rows[0]["error"] is None
+    err = rows[1]["error"]
+    assert err["type"] == "JobTimeout" and "timeout of 1.5 s" in err["message"]
+    assert summary["failed"] == 1
+
+
+def test_jobs_sharing_a_plan_run_in_one_worker(tmp_path, monkeypatch):
+    pids = tmp_path / "pids"
+    monkeypatch.setenv("FAKE_JOB_PIDS", str(pids))
+    cfg = small_config(n_seeds=3, executors=("raw", "spline", "adaptive"))
+    summary = run(cfg, tmp_path / "out", workers=2, quiet=True, job_fn=fake_job)
+    assert summary["ran"] == 18
+    by_plan: dict[str, set[str]] = {}
+    for line in pids.read_text().split("\n"):
+        if line:
+            plan, pid = line.split()
+            by_plan.setdefault(plan, set()).add(pid)
+    assert len(by_plan) == 6 and all(len(p) == 1 for p in by_plan.values())
