@@ -68,13 +68,18 @@ def write_json_atomic(path: str | os.PathLike, obj: Any) -> None:
 
 
 def _alive(pid: int) -> bool:
+    """True if process ``pid`` runs (a zombie, exited but not yet reaped, does not)."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
     except PermissionError:
         return True
-    return True
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return True
+    return stat.rsplit(")", 1)[-1].split()[:1] != ["Z"]
 
 
 def remove_stale_temp_files(directory: str | os.PathLike) -> list[Path]:

@@ -496,9 +496,51 @@ def _ray_init_kwargs(workers: int, address: str | None, quiet: bool) -> dict[str
     if address:
         kwargs["address"] = address
     else:
-        # a fresh local instance listens on the loopback interface only (Ray has no auth)
         kwargs.update(num_cpus=workers, _node_ip_address="127.0.0.1")
     return kwargs
+
+
+# Ray on Linux replaces a loopback node address by the machine's reachable one and then
+# listens on every interface; with its "local only" switch off (what it does on macOS and
+# Windows) a fresh instance listens on 127.0.0.1 only.
+_RAY_LOCAL_ONLY_ENV = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"
+
+
+@contextlib.contextmanager
+def _ray_loopback_only() -> Any:
+    """While a local Ray instance starts: bind its processes to 127.0.0.1."""
+    saved = os.environ.get(_RAY_LOCAL_ONLY_ENV)
+    os.environ[_RAY_LOCAL_ONLY_ENV] = "0"
+    consts = None
+    try:
+        from ray._private import ray_constants as consts  # read by services at call time
+
+        old = consts.ENABLE_RAY_CLUSTER
+        consts.ENABLE_RAY_CLUSTER = False
+    except (ImportError, AttributeError):
+        consts = None
+    try:
+        yield
+    finally:
+        if consts is not None:
+            consts.ENABLE_RAY_CLUSTER = old
+        if saved is None:
+            os.environ.pop(_RAY_LOCAL_ONLY_ENV, None)
+        else:
+            os.environ[_RAY_LOCAL_ONLY_ENV] = saved
+
+
+def ray_init(workers: int, address: str | None = None, quiet: bool = True) -> None:
+    """``ray.init`` as the runner does it: ``address`` (a cluster on a trusted network), or
+    a fresh local instance with ``workers`` CPUs listening on 127.0.0.1 only."""
+    import ray
+
+    kwargs = _ray_init_kwargs(workers, address, quiet)
+    if address:
+        ray.init(**kwargs)
+        return
+    with _ray_loopback_only():
+        ray.init(**kwargs)
 
 
 def _run_ray(
@@ -513,7 +555,7 @@ def _run_ray(
         ) from None
     started = False
     if not ray.is_initialized():
-        ray.init(**_ray_init_kwargs(workers, address, quiet))
+        ray_init(workers, address, quiet)
         started = True
     try:
         task = ray.remote(num_cpus=1, max_retries=3, retry_exceptions=False)(execute_jobs)

@@ -51,6 +51,10 @@ def one_line_error(capsys, code: int, *parts: str) -> str:
         (["render", "--map", "paper20", "--method", "astar", "--out", "x.mp4"], [".png or .gif"]),
         (["render", "--map", "atlantis", "--method", "astar", "--out", "x.png"],
          ["unknown map"]),
+        (["render", "--map", "paper20", "--method", "astar", "--out", "x.png", "--executor",
+          "warp"], ["unknown executor 'warp'"]),
+        (["plan", "--map", "paper20", "--method", "astar", "-p", "clearance=abc"],
+         ["--param clearance must be a number, got 'abc'"]),
     ],
 )
 def test_bad_input_exits_2_with_one_line(argv, parts, capsys):
@@ -98,18 +102,19 @@ def test_plan_prints_the_planners_numbers(tmp_path, capsys):
 def test_run_then_resume_then_leaderboard(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
     cfg = tmp_path / "c.toml"
-    cfg.write_text('name = "cli"\nseeds = [0, 1]\nmaps = ["paper20"]\nmethods = ["astar"]\n')
+    cfg.write_text('name = "cli"\nseeds = [0, 1]\nmaps = ["paper20"]\nmethods = ["astar"]\n'
+                   'executors = ["raw"]\n')
     argv = ["run", "--config", str(cfg), "--quiet", "--no-plots", "--workers", "1",
             "--job-fn", "test_cli:fake_job"]
     assert main(argv) == 0
     out = capsys.readouterr().out
-    assert "# Leaderboard: cli" in out and "| 1 | astar | 2 | 100% | 20.5 ± 0.71 |" in out
+    assert "# Leaderboard: cli" in out and "| 1 | astar | raw | 2 | 100% | 20.5 ± 0.71 |" in out
     assert "2 jobs: 2 run, 0 resumed, 0 errors; results in results/cli" in out
     assert (tmp_path / "results" / "cli" / "results.csv").exists()  # default --out
     assert main(argv) == 0
     assert "2 jobs: 0 run, 2 resumed" in capsys.readouterr().out
     assert main(["leaderboard", "results/cli"]) == 0
-    assert "| 1 | astar | 2 | 100% |" in capsys.readouterr().out
+    assert "| 1 | astar | raw | 2 | 100% |" in capsys.readouterr().out
 
 
 def test_job_fn_must_be_module_colon_function(tmp_path, capsys):
