@@ -131,7 +131,7 @@ def test_second_run_on_a_directory_in_use_names_the_holder_and_leaves_it_alone(t
                                   "--no-plots", "--wait", "--job-fn",
                                   "test_runner:slow_job", timeout=300)
         assert rc == 0, err
-        assert first.poll() == 0, first.stderr.read()
+        assert first.wait(timeout=60) == 0, first.stderr.read()
         assert "8 jobs: 0 run, 8 resumed" in stdout
     finally:
         if first.poll() is None:
