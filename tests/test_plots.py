@@ -40,10 +40,14 @@ def png_ok(path) -> tuple[int, int]:
 
 
 def mkrow(method, seed=0, **extra):
-    r = {"method": method, "base_method": method, "map": "paper20", "seed": seed,
-         "success": True, "path_length": 28.0 + seed, "turns": 5,
-         "execution": {"smooth": method == "csa", "adaptive_speed": method == "csa"},
-         "map_spec": "paper20", "map_hash": PAPER20.content_hash(), "env": {}}
+    from experiments.schema import NAV_COLUMNS
+
+    r = {c: None for c in NAV_COLUMNS}
+    r.update({"method": method, "base_method": method, "map": "paper20", "seed": seed,
+              "success": True, "path_length": 28.0 + seed, "turns": 5,
+              "executor": "adaptive" if method == "csa" else "raw",
+              "map_spec": "paper20", "map_hash": PAPER20.content_hash(), "env": {},
+              "key": f"{method}-{seed}"})
     r.update(extra)
     return r
 
@@ -152,14 +156,18 @@ def test_plot_plan_draws_a_plan_result(tmp_path):
 
 def test_plot_all_writes_figures_dir(tmp_path):
     (tmp_path / "rows").mkdir()
-    rows = [mkrow("csa", 0, waypoints=WP, convergence=[30, 29, 28], key="k1"),
+    rows = [mkrow("csa", 0, waypoints=WP, convergence=[30, 29, 28], key="k1",
+                  dose_sufficiency=0.5, coverage=0.1, travel_time_s=100.0),
+            mkrow("csa", 0, waypoints=WP, key="k4", executor="raw", dose_sufficiency=0.2,
+                  coverage=0.0, travel_time_s=50.0),
             mkrow("astar", 0, waypoints=WP, key="k2"),
             {**mkrow("csa", 0, waypoints=WP, key="k3"), "map": "unknown-map",
              "map_spec": {"path": "/no/such/file.txt"}}]
     for r in rows:
         (tmp_path / "rows" / f"{r['key']}.json").write_text(json.dumps(r))
+    (tmp_path / "rows" / "bad.json").write_text("{}")  # invalid rows are left out
     written = plot_all(tmp_path)
     names = sorted(p.name for p in written)
-    assert names == ["paper20_convergence.png", "paper20_metrics.png", "paper20_paths.png",
-                     "unknown-map_metrics.png"]
+    assert names == ["paper20_convergence.png", "paper20_factorial.png", "paper20_metrics.png",
+                     "paper20_paths.png", "unknown-map_metrics.png"]
     assert all(p.parent == tmp_path / "figures" for p in written)

@@ -455,3 +455,41 @@ def test_jobs_sharing_a_plan_run_in_one_worker(tmp_path, monkeypatch):
             plan, pid = line.split()
             by_plan.setdefault(plan, set()).add(pid)
     assert len(by_plan) == 6 and all(len(p) == 1 for p in by_plan.values())
+
+
+def fake_room_job(job) -> dict:
+    """A whole-room row (ROOM_COLUMNS minus the identity) from the job's identity."""
+    assert job.kind == "room" and job.executor == ""
+    return {"success": job.seed == 0, "plan_time_s": 0.5, "time_to_full_coverage_s":
+            100.0 + job.seed if job.seed == 0 else float("nan"), "total_time_s": 120.0,
+            "room_coverage": 0.9, "dose_sufficiency": 0.95, "predicted_coverage": 0.92,
+            "path_length": 50.0, "turns": 12, "collisions": 0, "n_dwell": 3,
+            "dwell_time_s": 20.0, "lower_bound_s": 80.0}
+
+
+def test_room_mission_jobs_and_results_use_the_room_columns(tmp_path, monkeypatch):
+    import agents
+
+    from experiments.schema import ROOM_COLUMNS
+
+    monkeypatch.setattr(agents, "room_planner_names", lambda: ["sweep", "conroy"],
+                        raising=False)
+    with pytest.raises(ConfigError, match="executors do not apply"):
+        config_from_dict({"mission": "room", "seeds": [0], "maps": ["rooms30"],
+                          "methods": ["sweep"], "executors": ["raw"]})
+    with pytest.raises(ConfigError, match="unknown method 'astar'; valid: sweep, conroy"):
+        config_from_dict({"mission": "room", "seeds": [0], "maps": ["rooms30"],
+                          "methods": ["astar"]})
+    cfg = config_from_dict({"name": "room", "mission": "room", "seeds": [0, 1],
+                            "maps": ["rooms30"], "methods": ["sweep", "conroy"]})
+    jobs = expand_jobs(cfg)
+    assert len(jobs) == 4 and {(j.kind, j.executor) for j in jobs} == {("room", "")}
+    summary = run(cfg, tmp_path, workers=1, quiet=True, job_fn=fake_room_job)
+    assert summary["ran"] == 4 and summary["failed"] == 0
+    with open(tmp_path / "results.csv", newline="") as f:
+        lines = list(csv.reader(f))
+    assert tuple(lines[0]) == ROOM_COLUMNS and len(lines) == 5
+    board = (tmp_path / "leaderboard.md").read_text()
+    assert "| sweep | 2 | 50% |" in board
+    # resume validates room rows against the room schema
+    assert run(cfg, tmp_path, workers=1, quiet=True, job_fn=fake_room_job)["skipped"] == 4
