@@ -29,7 +29,7 @@ def jobs_for(tmp_path, methods, map_text=None, executors=None):
 def test_csa_and_astar_rows_under_each_executor(tmp_path):
     rows = {(j.method, j.executor): run_job(j) for j in jobs_for(tmp_path, ["csa", "astar"])}
     assert {e for _, e in rows} == set(DEFAULT_EXECUTORS)
-    for (method, executor), row in rows.items():
+    for (method, _executor), row in rows.items():
         assert set(METRIC_COLUMNS) <= set(row), method
         assert row["success"] is True and row["collisions"] == 0
         assert row["optimality_gap"] >= -1e-12

@@ -192,8 +192,8 @@ def test_timeout_is_a_config_key_with_a_generous_default_and_makes_an_error_row(
 def test_timeout_on_the_ray_backend_and_local_ray_binds_loopback(tmp_path):
     import ray
     import ray.cloudpickle
-
     import test_runner
+
     from experiments.runner import _ray_init_kwargs, ray_init, run
 
     assert "_node_ip_address" not in _ray_init_kwargs(2, "10.0.0.1:6379", True)

@@ -469,7 +469,6 @@ def fake_room_job(job) -> dict:
 
 def test_room_mission_jobs_and_results_use_the_room_columns(tmp_path, monkeypatch):
     import agents
-
     from experiments.schema import ROOM_COLUMNS
 
     monkeypatch.setattr(agents, "room_planner_names", lambda: ["sweep", "conroy"],
