@@ -8,7 +8,12 @@ rows of the two runs are also compared (timing fields aside): they must be ident
 worker CPU time over wall time ("cores used") shows how many cores the run actually got on a
 shared machine.
 
-    .venv/bin/python bench/runner_scaling.py [--quick] [--fake] [--workers 2]
+With real jobs every planner runs under the three default executors; jobs that differ only
+in the executor share one plan (planned once per process). ``--reuse`` also times the same
+sweep with that sharing defeated (every job plans anew, ``no_reuse_job``), side by side, and
+checks that the rows agree (timing aside).
+
+    .venv/bin/python bench/runner_scaling.py [--quick] [--fake] [--workers 2] [--reuse]
 """
 
 from __future__ import annotations
@@ -39,6 +44,14 @@ def cpu_job(job) -> dict:
         x = (x * 1103515245 + 12345) & 0x7FFFFFFF
         acc ^= x >> (i & 7)
     return {"success": True, "path_length": float(acc % 1000), "turns": 0, "plan_time_s": 0.0}
+
+
+def no_reuse_job(job) -> dict:
+    """``run_job`` with this process's plan cache emptied first: every job plans anew."""
+    from experiments import evaluate
+
+    evaluate._PLANS.clear()
+    return evaluate.run_job(job)
 
 
 def _config(methods: list[str], maps: list[str], seeds: int) -> dict:
@@ -78,6 +91,8 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="a shorter sweep")
     ap.add_argument("--fake", action="store_true", help="use the CPU-bound fake job")
     ap.add_argument("--workers", type=int, default=2, help="the parallel run's workers")
+    ap.add_argument("--reuse", action="store_true",
+                    help="also time the sweep without plan sharing (real jobs only)")
     args = ap.parse_args()
 
     real, why = (False, "--fake given") if args.fake else _probe_real()
@@ -113,6 +128,18 @@ def main() -> None:
     gained = cores[args.workers] / cores[1]
     print(f"cores obtained {cores[args.workers]:.2f} vs {cores[1]:.2f} ({gained:.2f}x): "
           f"speed-up per core obtained {speedup / gained:.0%}")
+    if args.reuse and real:
+        with tempfile.TemporaryDirectory() as tmp:
+            walls = {}
+            for name, f in (("shared plans", None), ("every job plans", no_reuse_job)):
+                out = Path(tmp) / name.replace(" ", "_")
+                t0 = time.perf_counter()
+                run(cfg, out, workers=args.workers, quiet=True, job_fn=f)
+                walls[name] = time.perf_counter() - t0
+                print(f"  {name}: {walls[name]:7.2f} s wall (workers={args.workers})")
+            same = _rows(Path(tmp) / "shared_plans") == _rows(Path(tmp) / "every_job_plans")
+        print(f"plan sharing: {walls['every job plans'] / walls['shared plans']:.2f}x faster; "
+              f"rows identical (timing aside): {same}")
     if os.getloadavg()[0] > (os.cpu_count() or 1) - 0.5:
         print(f"note: load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs: other "
               "processes compete for the cores, the speed-up is bounded by what is free")
