@@ -146,3 +146,30 @@ def test_console_script_exit_status_and_no_traceback(tmp_path):
         assert sub in h.stdout
     assert "--job-fn" not in subprocess.run([*cmd, "run", "--help"], capture_output=True,
                                             text=True, env=env).stdout
+
+
+def test_plan_mission_room_calls_experiments_room_plan_room(monkeypatch, capsys, tmp_path):
+    import types
+
+    calls = []
+
+    def plan_room(map_spec, method, seed=0, plot=None):
+        calls.append((map_spec, method, seed, plot))
+        return {"total_time_s": 321.0, "room_coverage": 0.95}
+
+    fake = types.ModuleType("experiments.room")
+    fake.plan_room = plan_room
+    monkeypatch.setitem(sys.modules, "experiments.room", fake)
+    import experiments
+
+    monkeypatch.setattr(experiments, "room", fake, raising=False)
+    monkeypatch.setattr("importlib.util.find_spec", lambda name, *a: object())
+    png = str(tmp_path / "r.png")
+    assert main(["plan", "--mission", "room", "--map", "rooms30", "--method", "sweep",
+                 "--seed", "3", "--plot", png, "--json"]) == 0
+    assert calls == [("rooms30", "sweep", 3, png)]
+    assert json.loads(capsys.readouterr().out) == {"total_time_s": 321.0,
+                                                   "room_coverage": 0.95}
+    assert main(["plan", "--mission", "room", "--map", "rooms30", "--method", "sweep",
+                 "--goal", "1,1"]) == 2
+    assert "do not apply to --mission room" in capsys.readouterr().err

@@ -144,3 +144,28 @@ def test_execute_path_re_export_accepts_the_first_versions_switches():
     with pytest.raises(ValueError, match="unknown executor"):
         execute_path(env, wp, seed=0, executor="warp")
     env.close()
+
+
+class _Recorded(Exception):
+    pass
+
+
+def test_ppo_job_calls_policy_for_job_with_the_job_description(tmp_path, monkeypatch):
+    import agents.ppo
+
+    seen = {}
+
+    def fake_policy_for_job(**kw):
+        seen.update(kw)
+        raise _Recorded
+
+    monkeypatch.setattr(agents.ppo, "policy_for_job", fake_policy_for_job, raising=False)
+    (job,) = [j for j in jobs_for(tmp_path, ["ppo"]) if j.method == "ppo"]
+    assert job.kind == "learner" and job.executor == "policy"
+    job = Job(**{**job.to_dict(), "artifacts_dir": str(tmp_path / "artifacts")})
+    with pytest.raises(_Recorded):
+        run_job(job)
+    assert set(seen) == {"grid", "env_config", "seed", "params", "artifacts_dir"}
+    assert seen["grid"].content_hash() == job.map_hash and seen["seed"] == 0
+    assert seen["artifacts_dir"] == str(tmp_path / "artifacts")
+    assert seen["env_config"] == job.env and seen["params"] == job.params

@@ -492,3 +492,19 @@ def test_room_mission_jobs_and_results_use_the_room_columns(tmp_path, monkeypatc
     assert "| sweep | 2 | 50% |" in board
     # resume validates room rows against the room schema
     assert run(cfg, tmp_path, workers=1, quiet=True, job_fn=fake_room_job)["skipped"] == 4
+
+
+def artifacts_job(job) -> dict:
+    row = fake_job(job)
+    row["artifacts_dir"] = job.artifacts_dir
+    return row
+
+
+def test_runner_gives_jobs_the_artifacts_directory_outside_the_key(tmp_path):
+    cfg = small_config(n_seeds=1)
+    keys = {j.key for j in expand_jobs(cfg)}
+    run(cfg, tmp_path / "out", workers=1, quiet=True, job_fn=artifacts_job)
+    rows = [json.loads(p.read_text()) for p in row_files(tmp_path / "out").values()]
+    assert {r["key"] for r in rows} == keys  # same keys as jobs without the directory
+    assert {r["artifacts_dir"] for r in rows} == {str((tmp_path / "out" / "artifacts")
+                                                      .resolve())}
