@@ -8,10 +8,14 @@ Typical use::
 
     summary = run(load_config("experiments/configs/paper.toml"), "results/paper", workers=2)
 
+Layers, each importing only those below it: ``schema`` (results columns, row validation)
+and ``io`` (atomic writes, directory lock); ``config``; ``evaluate`` (one job);
+``leaderboard``; ``runner``; ``plots``; ``cli``.
+
 The submodules are imported lazily so ``import experiments`` stays light (no matplotlib,
 torch or ray until a function needs them).
 """
 
 from __future__ import annotations
 
-__all__ = ["config", "runner", "leaderboard", "plots", "cli"]
+__all__ = ["cli", "config", "evaluate", "io", "leaderboard", "plots", "runner", "schema"]
