@@ -360,8 +360,8 @@ def leaderboard_markdown(
         "",
     ]
     if invalid:
-        parts += [f"### Invalid row files (left out; recomputed by the next run): "
-                  f"{len(invalid)}", ""]
+        parts += [f"### Invalid row files (left out; the next run of their config "
+                  f"recomputes them): {len(invalid)}", ""]
         parts += [f"- {p}" for p in invalid]
         parts.append("")
     crashed = [r for r in rows if isinstance(r.get("error"), Mapping)]
