@@ -51,6 +51,10 @@ def one_line_error(capsys, code: int, *parts: str) -> str:
         (["render", "--map", "paper20", "--method", "astar", "--out", "x.mp4"], [".png or .gif"]),
         (["render", "--map", "atlantis", "--method", "astar", "--out", "x.png"],
          ["unknown map"]),
+        (["render", "--map", "paper20", "--method", "astar", "--out", "x.png", "--executor",
+          "warp"], ["unknown executor 'warp'"]),
+        (["plan", "--map", "paper20", "--method", "astar", "-p", "clearance=abc"],
+         ["--param clearance must be a number, got 'abc'"]),
     ],
 )
 def test_bad_input_exits_2_with_one_line(argv, parts, capsys):
@@ -98,18 +102,19 @@ def test_plan_prints_the_planners_numbers(tmp_path, capsys):
 def test_run_then_resume_then_leaderboard(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
     cfg = tmp_path / "c.toml"
-    cfg.write_text('name = "cli"\nseeds = [0, 1]\nmaps = ["paper20"]\nmethods = ["astar"]\n')
+    cfg.write_text('name = "cli"\nseeds = [0, 1]\nmaps = ["paper20"]\nmethods = ["astar"]\n'
+                   'executors = ["raw"]\n')
     argv = ["run", "--config", str(cfg), "--quiet", "--no-plots", "--workers", "1",
             "--job-fn", "test_cli:fake_job"]
     assert main(argv) == 0
     out = capsys.readouterr().out
-    assert "# Leaderboard: cli" in out and "| 1 | astar | 2 | 100% | 20.5 ± 0.71 |" in out
+    assert "# Leaderboard: cli" in out and "| 1 | astar | raw | 2 | 100% | 20.5 ± 0.71 |" in out
     assert "2 jobs: 2 run, 0 resumed, 0 errors; results in results/cli" in out
     assert (tmp_path / "results" / "cli" / "results.csv").exists()  # default --out
     assert main(argv) == 0
     assert "2 jobs: 0 run, 2 resumed" in capsys.readouterr().out
     assert main(["leaderboard", "results/cli"]) == 0
-    assert "| 1 | astar | 2 | 100% |" in capsys.readouterr().out
+    assert "| 1 | astar | raw | 2 | 100% |" in capsys.readouterr().out
 
 
 def test_job_fn_must_be_module_colon_function(tmp_path, capsys):
@@ -141,3 +146,30 @@ def test_console_script_exit_status_and_no_traceback(tmp_path):
         assert sub in h.stdout
     assert "--job-fn" not in subprocess.run([*cmd, "run", "--help"], capture_output=True,
                                             text=True, env=env).stdout
+
+
+def test_plan_mission_room_calls_experiments_room_plan_room(monkeypatch, capsys, tmp_path):
+    import types
+
+    calls = []
+
+    def plan_room(map_spec, method, seed=0, plot=None):
+        calls.append((map_spec, method, seed, plot))
+        return {"total_time_s": 321.0, "room_coverage": 0.95}
+
+    fake = types.ModuleType("experiments.room")
+    fake.plan_room = plan_room
+    monkeypatch.setitem(sys.modules, "experiments.room", fake)
+    import experiments
+
+    monkeypatch.setattr(experiments, "room", fake, raising=False)
+    monkeypatch.setattr("importlib.util.find_spec", lambda name, *a: object())
+    png = str(tmp_path / "r.png")
+    assert main(["plan", "--mission", "room", "--map", "rooms30", "--method", "sweep",
+                 "--seed", "3", "--plot", png, "--json"]) == 0
+    assert calls == [("rooms30", "sweep", 3, png)]
+    assert json.loads(capsys.readouterr().out) == {"total_time_s": 321.0,
+                                                   "room_coverage": 0.95}
+    assert main(["plan", "--mission", "room", "--map", "rooms30", "--method", "sweep",
+                 "--goal", "1,1"]) == 2
+    assert "do not apply to --mission room" in capsys.readouterr().err
