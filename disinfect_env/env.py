@@ -48,7 +48,7 @@ from disinfect_env.disinfection import DoseModel, SprayConfig, UVConfig
 from disinfect_env.geometry import seg_boxes_distance_nb
 from disinfect_env.lidar import Lidar, LidarConfig, scan_kernel
 from disinfect_env.maps import GENERATORS, GridMap, get_map, random_query
-from disinfect_env.metrics import TRAJ_RDP_TOL, TRAJ_TURN_DEG
+from disinfect_env.metrics import trajectory_turns
 from disinfect_env.world import RobotConfig, World, WorldConfig, check_step_size, config_from
 
 __all__ = [
@@ -137,7 +137,6 @@ INFO_KEYS = (
 MINIMAL_INFO_KEYS = ("is_success", "cost")
 
 RANDOM_MAP_KINDS = tuple(GENERATORS)
-_TURN_RAD = float(np.deg2rad(TRAJ_TURN_DEG))
 _OPTION_KEYS = ("map", "start", "goal", "heading")
 
 
@@ -427,91 +426,6 @@ def _interp_field(field, x, y):  # pragma: no cover - jitted
     if wsum <= 1e-12:
         return -1.0
     return acc / wsum
-
-
-@njit(cache=True, fastmath=False)
-def _rdp_keep(p, tol, keep, stack):  # pragma: no cover - jitted
-    """metrics.rdp's keep mask (same arithmetic, explicit stack)."""
-    n = p.shape[0]
-    keep[:n] = False
-    keep[0] = True
-    keep[n - 1] = True
-    stack[0, 0] = 0
-    stack[0, 1] = n - 1
-    top = 1
-    while top > 0:
-        top -= 1
-        i = stack[top, 0]
-        j = stack[top, 1]
-        if j - i < 2:
-            continue
-        ax = p[i, 0]
-        ay = p[i, 1]
-        sx = p[j, 0] - ax
-        sy = p[j, 1] - ay
-        length = math.hypot(sx, sy)
-        best = -1.0
-        kbest = 0
-        for m in range(i + 1, j):
-            qx = p[m, 0] - ax
-            qy = p[m, 1] - ay
-            if length < 1e-12:
-                d = math.hypot(qx, qy)
-            else:
-                d = abs(sx * qy - sy * qx) / length
-            if d > best:
-                best = d
-                kbest = m
-        if best > tol:
-            keep[kbest] = True
-            stack[top, 0] = i
-            stack[top, 1] = kbest
-            stack[top + 1, 0] = kbest
-            stack[top + 1, 1] = j
-            top += 2
-
-
-@njit(cache=True, fastmath=False)
-def _trajectory_turns(p, rdp_tol, min_turn, keep, stack):  # pragma: no cover - jitted
-    """metrics.trajectory_turns (RDP, drop zero-length segments, count heading changes)."""
-    n = p.shape[0]
-    if n < 3:
-        return 0
-    _rdp_keep(p, rdp_tol, keep, stack)
-    # the simplified points, then (as metrics.heading_changes) drop each point that is within
-    # 1e-12 of its predecessor in the simplified sequence
-    sx = np.empty(n)
-    sy = np.empty(n)
-    k = 0
-    for i in range(n):
-        if keep[i]:
-            sx[k] = p[i, 0]
-            sy[k] = p[i, 1]
-            k += 1
-    xs = np.empty(k)
-    ys = np.empty(k)
-    xs[0] = sx[0]
-    ys[0] = sy[0]
-    m = 1
-    for i in range(1, k):
-        if math.hypot(sx[i] - sx[i - 1], sy[i] - sy[i - 1]) > 1e-12:
-            xs[m] = sx[i]
-            ys[m] = sy[i]
-            m += 1
-    if m < 3:
-        return 0
-    turns = 0
-    prev = math.atan2(ys[1] - ys[0], xs[1] - xs[0])
-    for i in range(2, m):
-        h = math.atan2(ys[i] - ys[i - 1], xs[i] - xs[i - 1])
-        dh = h - prev
-        a = abs((dh + math.pi) % (2.0 * math.pi) - math.pi)
-        if a > min_turn:
-            turns += 1
-        prev = h
-    return turns
-
-
 
 
 @njit(cache=True, fastmath=False)
@@ -904,8 +818,6 @@ class DisinfectNavEnv(gym.Env):
         traj[:keep] = self._traj[:keep]
         speeds[:keep] = self._speeds[:keep]
         self._traj, self._speeds = traj, speeds
-        self._turn_keep = np.zeros(m, dtype=np.bool_)
-        self._turn_stack = np.zeros((m + 1, 2), dtype=np.int64)
 
     # ----------------------------------------------------------------- map handling
     def _bundle(self, grid: GridMap) -> _Bundle:
@@ -1157,10 +1069,7 @@ class DisinfectNavEnv(gym.Env):
         if terminated or truncated:
             self._over = "terminated" if terminated else "truncated"
         if terminated or truncated or n % self.turns_every == 0:
-            self._turns = int(
-                _trajectory_turns(self._traj[: n + 1], TRAJ_RDP_TOL, _TURN_RAD,
-                                  self._turn_keep, self._turn_stack)
-            )
+            self._turns = trajectory_turns(self._traj[: n + 1])
         reward = 0.0
         for v in terms.values():
             reward += v

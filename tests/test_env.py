@@ -17,7 +17,6 @@ from hypothesis import strategies as st
 
 import disinfect_env  # noqa: F401  (registers the ids)
 from disinfect_env.env import (
-    _TURN_RAD,
     DISCRETE_ACTION_NAMES,
     DISCRETE_ACTIONS,
     INFO_KEYS,
@@ -27,13 +26,12 @@ from disinfect_env.env import (
     DisinfectNavEnv,
     EnvOptions,
     RewardConfig,
-    _trajectory_turns,
     env_kwargs_from_config,
     geodesic_distance_field,
     observation_names,
 )
 from disinfect_env.maps import GridMap, builtin_maps
-from disinfect_env.metrics import TRAJ_RDP_TOL, path_clearance, path_length, trajectory_turns
+from disinfect_env.metrics import path_clearance, path_length, trajectory_turns
 
 IDS = ["DisinfectNav-v0", "DisinfectNavDiscrete-v0"]
 
@@ -655,25 +653,19 @@ def test_geodesic_field_matches_brute_force_on_paper20():
             assert f[r, c] == pytest.approx(_brute_force(grid.occupancy, (19, 19), (r, c)))
 
 
-def test_compiled_turns_equal_metrics_trajectory_turns():
-    rng = np.random.default_rng(0)
-    keep = np.zeros(3000, dtype=np.bool_)
-    stack = np.zeros((3001, 2), dtype=np.int64)
-    for t in range(240):
-        n = int(rng.integers(1, 1500))
-        kind = t % 4
-        if kind == 0:  # random walk
-            p = np.cumsum(rng.normal(size=(n, 2)) * rng.uniform(0.01, 0.3), 0)
-        elif kind == 1:  # smooth wandering
-            th = np.cumsum(rng.normal(size=n) * 0.1)
-            p = np.cumsum(np.c_[np.cos(th), np.sin(th)] * 0.05, 0)
-        elif kind == 2:  # grid moves with repeated points (stops)
-            steps = rng.integers(-1, 2, size=(n // 3 + 1, 2)).astype(float) * 0.5
-            p = np.repeat(np.cumsum(steps, 0), 3, axis=0)[:n]
-        else:  # rounded: many exact collinear runs and duplicates
-            p = np.round(np.cumsum(rng.normal(size=(n, 2)) * 0.05, 0), 1)
-        p = np.ascontiguousarray(p)
-        assert _trajectory_turns(p, TRAJ_RDP_TOL, _TURN_RAD, keep, stack) == trajectory_turns(p)
+def test_info_turns_equal_metrics_trajectory_turns_at_episode_end():
+    """info['turns'] on the last step is the DESIGN trajectory rule of the whole trajectory."""
+    for seed in range(3):
+        env = DisinfectNavEnv(map_name="paper20", max_episode_steps=400)
+        env.reset(seed=seed)
+        rng = np.random.default_rng(seed)
+        done = False
+        while not done:
+            a = np.array([0.8, rng.uniform(-1, 1)], dtype=np.float32)
+            _, _, term, trunc, info = env.step(a)
+            done = term or trunc
+        assert info["turns"] == trajectory_turns(np.asarray(env.trajectory))
+        assert info["turns"] > 0
 
 
 # ----------------------------------------------------------------------------- discrete reverse
