@@ -227,3 +227,205 @@ class PathTracker:
             raise RuntimeError("PathTracker.predict needs observe_info(info) first (the pose)")
         v, w = self.command(self._pose, observation)
         return np.asarray(self._to_action(v, w), dtype=np.float32), state
+
+
+class ProfileTracker(PathTracker):
+    """Follow a given speed profile along arc length, with dwell stops (the dose-optimal and
+    room-mission executor).
+
+    The profile is piecewise constant: moving speed ``v_seg[k]`` (world units per second) on
+    ``[s_knots[k], s_knots[k + 1]]``, so the planned moving time to reach arc length s is
+    ``T(s) = integral ds / v``. Each control step, from the robot's progress s (its projection
+    on ``path``), the speed command is the one that reaches ``T^-1(T(s) + control_dt)`` in one
+    step: the robot spends on every piece of the path the time the plan gives it, even where
+    the profile changes faster than one control step resolves. Before every stop the command
+    is capped by ``sqrt(2 a_max (s_stop - s))`` and the target by the stop itself; at a stop
+    (arc length, seconds) the robot holds still until ``seconds`` of simulated time
+    (``info["time_s"]``) have passed since it arrived (rounded up to whole control steps),
+    then drives on. At the end of the path (after the last stop) it holds still and ``done``
+    is True. Steering is pure pursuit as in :class:`PathTracker` (same lookahead, turn in
+    place above ``rotate_in_place_deg``, linear speed reduced to keep omega within limits);
+    there is no live-lidar slow-down: the profile is the plan. :class:`PathTracker`'s own
+    configurations are unchanged.
+    """
+
+    _WINDOW = 1.0  # world units of arc length ahead searched for the progress estimate
+    _END_TOL = 0.1  # world units: the path counts as driven within this of its end
+
+    def __init__(
+        self,
+        path: SmoothedPath,
+        s_knots: np.ndarray,
+        v_seg: np.ndarray,
+        stops: list[tuple[float, float]] | None = None,
+        *,
+        cell_size: float,
+        v_max_mps: float,
+        omega_max: float,
+        robot_radius: float,
+        command_to_action,
+        control_dt: float,
+        config: TrackerConfig = TrackerConfig(),
+    ) -> None:
+        self.config = config
+        self.cell_size = float(cell_size)
+        self.v_max = float(v_max_mps) / self.cell_size
+        self.omega_max = float(omega_max)
+        self.robot_radius = float(robot_radius)
+        self.control_dt = float(control_dt)
+        if not (math.isfinite(self.control_dt) and self.control_dt > 0):
+            raise ValueError(f"control_dt must be finite and > 0, got {control_dt!r}")
+        self._to_action = command_to_action
+        self._lidar_distance = None
+        self.path = path
+        sk = np.asarray(s_knots, dtype=float)
+        vs = np.asarray(v_seg, dtype=float)
+        if sk.ndim != 1 or vs.shape != (len(sk) - 1,) or len(vs) == 0:
+            raise ValueError(
+                f"s_knots (M + 1,) and v_seg (M,) must match, got {sk.shape} and {vs.shape}"
+            )
+        if np.any(np.diff(sk) < 0) or not np.isfinite(sk).all():
+            raise ValueError("s_knots must be finite and non-decreasing")
+        if not np.isfinite(vs).all() or vs.min() <= 0:
+            raise ValueError("v_seg must be finite and > 0 (a stop is a dwell, not speed 0)")
+        self.s_knots = sk
+        self.v_seg = np.minimum(vs, self.v_max)
+        self.t_knots = np.concatenate([[0.0], np.cumsum(np.diff(sk) / self.v_seg)])
+        self.stops = sorted((float(a), float(t)) for a, t in (stops or []))
+        for _, secs in self.stops:
+            if not (math.isfinite(secs) and secs >= 0):
+                raise ValueError(f"stop seconds must be finite and >= 0, got {secs!r}")
+        self.a_max = float(config.a_max) / self.cell_size
+        # per-sample speeds (for plots and the interface of PathTracker)
+        k = np.clip(np.searchsorted(sk, path.s, side="right") - 1, 0, len(vs) - 1)
+        self.speeds = self.v_seg[k]
+        self.speed_config = None
+        self.surface_clearance = None
+        self.lookahead = config.lookahead if config.smooth else config.lookahead_raw
+        step = float(np.median(np.diff(path.s))) if len(path.s) > 1 else 1.0
+        self._window = max(2, int(math.ceil(self._WINDOW / max(step, 1e-9))))
+        self.reset()
+
+    @classmethod
+    def for_env(cls, env, path: SmoothedPath, s_knots: np.ndarray,  # type: ignore[override]
+                v_seg: np.ndarray, stops: list[tuple[float, float]] | None = None,
+                config: TrackerConfig = TrackerConfig()):
+        """A profile tracker for ``env`` (wrapped or not), reading its map and robot."""
+        u = env.unwrapped
+        return cls(
+            path, s_knots, v_seg, stops,
+            cell_size=u.grid.cell_size,
+            v_max_mps=u.robot_config.v_max,
+            omega_max=u.robot_config.omega_max,
+            robot_radius=u.robot_config.radius_m / u.grid.cell_size,
+            command_to_action=u.command_to_action,
+            control_dt=u.world_config.control_dt,
+            config=config,
+        )
+
+    def reset(self) -> None:
+        self._pose = None
+        self._index = 0
+        self._time = 0.0
+        self._stop_k = 0
+        self._stop_since: float | None = None
+        self.done = False
+
+    def observe_info(self, info: dict[str, Any]) -> None:
+        self._pose = np.asarray(info["pose"], dtype=float)
+        self._time = float(info.get("time_s", self._time))
+
+    def _progress(self, xy: np.ndarray) -> int:
+        pts = self.path.points
+        i0 = self._index
+        i1 = min(len(pts), i0 + self._window)
+        d = np.hypot(pts[i0:i1, 0] - xy[0], pts[i0:i1, 1] - xy[1])
+        self._index = i0 + int(np.argmin(d))
+        return self._index
+
+    def arc_position(self, xy: np.ndarray) -> float:
+        """The robot's progress: its projection on the path near the nearest sample."""
+        i = self._progress(xy)
+        pts, s = self.path.points, self.path.s
+        best_d, best_s = math.inf, float(s[i])
+        for j in (i - 1, i):
+            if j < 0 or j + 1 >= len(pts):
+                continue
+            a, b = pts[j], pts[j + 1]
+            ab = b - a
+            L2 = float(ab @ ab)
+            f = 0.0 if L2 <= 0 else min(1.0, max(0.0, float((xy - a) @ ab) / L2))
+            q = a + f * ab
+            d = math.hypot(xy[0] - q[0], xy[1] - q[1])
+            if d < best_d:
+                best_d, best_s = d, float(s[j] + f * (s[j + 1] - s[j]))
+        return max(best_s, float(s[self._index - 1]) if self._index > 0 else 0.0)
+
+    def _hold(self) -> np.ndarray:
+        return np.asarray(self._to_action(0.0, 0.0), dtype=np.float32)
+
+    def _speed(self, s_now: float) -> float:
+        """World-unit speed command for one control step from arc length s_now."""
+        t_now = float(np.interp(s_now, self.s_knots, self.t_knots))
+        s_goal = float(np.interp(t_now + self.control_dt, self.t_knots, self.s_knots))
+        if self._stop_k < len(self.stops):
+            s_stop = self.stops[self._stop_k][0]
+            s_goal = min(s_goal, s_stop)
+            v_cap = math.sqrt(2.0 * self.a_max * max(s_stop - s_now, 0.0))
+        else:
+            v_cap = math.inf
+        v = (s_goal - s_now) / self.control_dt
+        # never stall short of a target: a crawl reaches it
+        return min(max(v, 0.02 * self.v_max), v_cap if v_cap > 0 else 0.02 * self.v_max,
+                   self.v_max)
+
+    def predict(
+        self,
+        observation: Any,
+        state: Any = None,
+        episode_start: Any = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, Any]:
+        if self._pose is None:
+            raise RuntimeError("ProfileTracker.predict needs observe_info(info) first (the pose)")
+        if self.done:
+            return self._hold(), state
+        x, y, th = float(self._pose[0]), float(self._pose[1]), float(self._pose[2])
+        xy = np.array([x, y])
+        s_now = self.arc_position(xy)
+        tol = 0.5 * float(self.path.s[-1]) / max(len(self.path.s) - 1, 1)
+        while self._stop_k < len(self.stops):
+            s_stop, secs = self.stops[self._stop_k]
+            if s_now < s_stop - max(tol, 1e-3):
+                break
+            if self._stop_since is None:
+                self._stop_since = self._time
+            if self._time - self._stop_since < secs - 1e-9:
+                return self._hold(), state
+            self._stop_k += 1
+            self._stop_since = None
+        end = self.path.points[-1]
+        if self._stop_k >= len(self.stops) and (
+            self.path.length - s_now <= self._END_TOL
+            and math.hypot(end[0] - x, end[1] - y) <= self._END_TOL
+        ):
+            self.done = True
+            return self._hold(), state
+        v = self._speed(s_now)
+        target = self.path.point_at(s_now + self.lookahead)
+        dx, dy = target[0] - x, target[1] - y
+        dist = math.hypot(dx, dy)
+        if dist < 1e-9:
+            self.done = self._stop_k >= len(self.stops)
+            return self._hold(), state
+        alpha = math.atan2(dy, dx) - th
+        alpha = (alpha + math.pi) % (2 * math.pi) - math.pi
+        if abs(alpha) > math.radians(self.config.rotate_in_place_deg):
+            w = math.copysign(min(self.omega_max, self.config.heading_gain * abs(alpha)), alpha)
+            return np.asarray(self._to_action(0.0, w), dtype=np.float32), state
+        kappa = 2.0 * math.sin(alpha) / dist
+        w = v * kappa
+        if abs(w) > self.omega_max:
+            v *= self.omega_max / abs(w)
+            w = math.copysign(self.omega_max, w)
+        return np.asarray(self._to_action(v * self.cell_size, w), dtype=np.float32), state

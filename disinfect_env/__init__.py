@@ -25,4 +25,7 @@ for _id, _kwargs in _ENVS.items():
             kwargs=_kwargs,
         )
 
+if "DisinfectRoom-v0" not in registry:  # whole-room mission (disinfect_env.room_env)
+    register(id="DisinfectRoom-v0", entry_point="disinfect_env.room_env:DisinfectRoomEnv")
+
 __all__ = ["__version__"]
