@@ -10,6 +10,7 @@ from agents.base import (
     planner_names,
     planner_params,
 )
+from agents.room import make_room_planner, room_planner_names  # whole-room mission planners
 
 __all__ = [
     "BasePlanner",
@@ -18,6 +19,8 @@ __all__ = [
     "Planner",
     "Policy",
     "make_planner",
+    "make_room_planner",
     "planner_names",
     "planner_params",
+    "room_planner_names",
 ]

@@ -250,7 +250,9 @@ class ProfileTracker(PathTracker):
     """
 
     _WINDOW = 1.0  # world units of arc length ahead searched for the progress estimate
-    _END_TOL = 0.1  # world units: the path counts as driven within this of its end
+    _END_TOL = 0.03  # world units: the path counts as driven within this of its end
+    _SHARP_DEG = 30.0  # a sample where the heading turns more than this is a sharp corner
+    _CORNER_TOL = 0.03  # world units: a sharp corner counts as reached within this
 
     def __init__(
         self,
@@ -303,7 +305,26 @@ class ProfileTracker(PathTracker):
         self.surface_clearance = None
         self.lookahead = config.lookahead if config.smooth else config.lookahead_raw
         step = float(np.median(np.diff(path.s))) if len(path.s) > 1 else 1.0
-        self._window = max(2, int(math.ceil(self._WINDOW / max(step, 1e-9))))
+        # progress may advance at most what the robot can drive in two control steps (plus a
+        # sample), so it never jumps to a later part of the path that passes close by
+        reach = 2.0 * self.v_max * self.control_dt + step
+        self._window = max(2, int(math.ceil(min(self._WINDOW, reach) / max(step, 1e-9))) + 1)
+        # sharp corners (the robot drives into them, stops and turns in place): the
+        # lookahead point and the progress estimate never pass the next one
+        d = np.diff(path.points, axis=0)
+        seg_h = np.arctan2(d[:, 1], d[:, 0])
+        moving = np.hypot(d[:, 0], d[:, 1]) > 1e-12
+        sharp = []
+        last_h = None
+        for k in range(len(seg_h)):
+            if not moving[k]:
+                continue
+            if last_h is not None:
+                turn = abs((seg_h[k] - last_h + math.pi) % (2 * math.pi) - math.pi)
+                if turn > math.radians(self._SHARP_DEG):
+                    sharp.append(k)
+            last_h = seg_h[k]
+        self._sharp_idx = np.array(sharp, dtype=np.int64)
         self.reset()
 
     @classmethod
@@ -329,16 +350,43 @@ class ProfileTracker(PathTracker):
         self._time = 0.0
         self._stop_k = 0
         self._stop_since: float | None = None
+        self._corner_k = 0
+        self._debt = 0.0  # planned seconds of arc skipped by snapping to a corner or the end
+        self._debt_since: float | None = None
+        self._end_paid = False
         self.done = False
+
+    def _t_of(self, s: float) -> float:
+        return float(np.interp(s, self.s_knots, self.t_knots))
+
+    def _pay_debt(self) -> bool:
+        """Hold still for the planned time of an arc snapped over; True while holding."""
+        if self._debt <= 0:
+            return False
+        if self._debt_since is None:
+            self._debt_since = self._time
+        if self._time - self._debt_since < self._debt - 1e-9:
+            return True
+        self._debt = 0.0
+        self._debt_since = None
+        return False
 
     def observe_info(self, info: dict[str, Any]) -> None:
         self._pose = np.asarray(info["pose"], dtype=float)
         self._time = float(info.get("time_s", self._time))
 
+    def _next_corner(self) -> int | None:
+        """Sample index of the next sharp corner not yet reached (None if none is left)."""
+        k = self._corner_k
+        return int(self._sharp_idx[k]) if k < len(self._sharp_idx) else None
+
     def _progress(self, xy: np.ndarray) -> int:
         pts = self.path.points
         i0 = self._index
         i1 = min(len(pts), i0 + self._window)
+        corner = self._next_corner()
+        if corner is not None:
+            i1 = min(i1, corner + 1)
         d = np.hypot(pts[i0:i1, 0] - xy[0], pts[i0:i1, 1] - xy[1])
         self._index = i0 + int(np.argmin(d))
         return self._index
@@ -368,12 +416,26 @@ class ProfileTracker(PathTracker):
         """World-unit speed command for one control step from arc length s_now."""
         t_now = float(np.interp(s_now, self.s_knots, self.t_knots))
         s_goal = float(np.interp(t_now + self.control_dt, self.t_knots, self.s_knots))
+        v_cap = math.inf
         if self._stop_k < len(self.stops):
             s_stop = self.stops[self._stop_k][0]
             s_goal = min(s_goal, s_stop)
             v_cap = math.sqrt(2.0 * self.a_max * max(s_stop - s_now, 0.0))
-        else:
-            v_cap = math.inf
+        corner = self._next_corner()
+        if corner is not None:
+            s_c = float(self.path.s[corner])
+            s_goal = min(s_goal, s_c)
+            v_cap = min(v_cap, math.sqrt(2.0 * self.a_max * max(s_c - s_now, 0.0)))
+        # brake one control step early for every slower piece ahead (the command acts with a
+        # step's delay and the physics limits deceleration)
+        reach = self.v_max * self.v_max / (2.0 * self.a_max) + 2.0 * self.v_max * self.control_dt
+        k0 = int(np.searchsorted(self.s_knots, s_now, side="right"))
+        k1 = min(int(np.searchsorted(self.s_knots, s_now + reach, side="right")),
+                 len(self.v_seg))
+        if k1 > k0:
+            ahead = np.maximum(self.s_knots[k0:k1] - s_now - self.v_max * self.control_dt, 0.0)
+            vk = self.v_seg[k0:k1]
+            v_cap = min(v_cap, float(np.min(np.sqrt(vk * vk + 2.0 * self.a_max * ahead))))
         v = (s_goal - s_now) / self.control_dt
         # never stall short of a target: a crawl reaches it
         return min(max(v, 0.02 * self.v_max), v_cap if v_cap > 0 else 0.02 * self.v_max,
@@ -389,6 +451,8 @@ class ProfileTracker(PathTracker):
         if self._pose is None:
             raise RuntimeError("ProfileTracker.predict needs observe_info(info) first (the pose)")
         if self.done:
+            return self._hold(), state
+        if self._pay_debt():
             return self._hold(), state
         x, y, th = float(self._pose[0]), float(self._pose[1]), float(self._pose[2])
         xy = np.array([x, y])
@@ -409,10 +473,33 @@ class ProfileTracker(PathTracker):
             self.path.length - s_now <= self._END_TOL
             and math.hypot(end[0] - x, end[1] - y) <= self._END_TOL
         ):
+            debt = self._t_of(self.path.length) - self._t_of(s_now)
+            if debt > 1e-9 and self._debt_since is None and not getattr(self, "_end_paid", False):
+                self._debt = debt
+                self._end_paid = True
+                self._pay_debt()
+                return self._hold(), state
             self.done = True
             return self._hold(), state
+        corner = self._next_corner()
+        while corner is not None:
+            c_xy = self.path.points[corner]
+            if math.hypot(c_xy[0] - x, c_xy[1] - y) > self._CORNER_TOL:
+                break
+            self._corner_k += 1  # reached: turn in place towards the next leg
+            self._index = max(self._index, corner)
+            s_c = float(self.path.s[corner])
+            if s_c > s_now:
+                self._debt = self._t_of(s_c) - self._t_of(s_now)
+                s_now = s_c
+                if self._pay_debt():
+                    return self._hold(), state
+            corner = self._next_corner()
         v = self._speed(s_now)
-        target = self.path.point_at(s_now + self.lookahead)
+        s_look = s_now + self.lookahead
+        if corner is not None:
+            s_look = min(s_look, float(self.path.s[corner]))
+        target = self.path.point_at(s_look)
         dx, dy = target[0] - x, target[1] - y
         dist = math.hypot(dx, dy)
         if dist < 1e-9:

@@ -1,0 +1,565 @@
+"""Whole-room disinfection planners: a tour, the time on each piece of it, and dwell stops.
+
+Every planner answers the same question for :class:`disinfect_env.room_env.DisinfectRoomEnv`:
+bring every reachable face (visible from some candidate stop, the free cell centres of the
+start's region) to the target UV-C dose, fast. ``make_room_planner(name, seed=..., **kw)``
+builds one; ``.plan(grid, start)`` returns a :class:`RoomPlan`.
+
+* ``lower-bound``: the dwell-only LP over all candidate stops, ``min sum t_k`` subject to
+  ``sum_k E_j(p_k) t_k >= H_target`` for every reachable face j, travel ignored. No tour that
+  only dwells at (or drives through) cell centres with this lamp can be faster; a path that
+  passes closer to faces than any cell centre could in principle dip below it.
+* ``conroy``: stop-and-dwell after Conroy, Kroboth, Xie, Yu and Wang (ICRA 2021,
+  "Robot development and path planning for indoor ultraviolet light disinfection"): the same
+  LP picks the stops with t > 0 (with the dose margin), a TSP (OR-Tools routing, open path
+  from the start) orders them over shortest-grid-path distances, the legs are those shortest
+  8-connected grid paths (Dijkstra over free cell centres, no corner cutting) at v_max, and
+  the robot dwells t_k at each stop. Dose while driving is not counted in the plan.
+* ``sweep``: a boustrophedon (lawn-mower) route through every reachable cell centre, row by
+  row in alternating directions (gaps joined by shortest grid paths), at the one constant
+  speed that brings every face the route sees to the target (capped at v_max).
+* ``csa-room`` (ours): the LP's stops as viewpoints, the same TSP order, every leg planned by
+  the CSA path planner (``agents.make_planner(leg_planner)``), the whole tour smoothed by the
+  segmented B-spline, and the speed along it set by the dose-optimal LP of
+  :mod:`agents.dose_speed` (it may slow down or dwell anywhere), so the dose gathered while
+  driving counts.
+
+Predicted times ignore turning in place (the polyline tours of ``conroy`` and ``sweep`` turn
+at every corner); ``experiments.room.execute_room`` measures them in physics.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from agents.dose_speed import (
+    dose_optimal_profile,
+    irradiance_matrix,
+    min_time_lp,
+    point_irradiance_matrix,
+)
+from agents.smoothing import SmoothingConfig, smooth_path
+from disinfect_env.disinfection import DoseModel, SprayConfig, UVConfig
+from disinfect_env.geometry import polyline_free
+from disinfect_env.maps import GridMap
+from disinfect_env.room_env import candidate_stops
+
+__all__ = [
+    "RoomPlan",
+    "Dwell",
+    "RoomPlanner",
+    "make_room_planner",
+    "room_planner_names",
+    "open_tsp",
+    "grid_graph",
+]
+
+
+@dataclass
+class Dwell:
+    """Stops of a tour: ``points`` (M, 2), ``seconds`` (M,), ``s`` (M,) arc length on the tour."""
+
+    points: np.ndarray
+    seconds: np.ndarray
+    s: np.ndarray
+
+    @property
+    def total_s(self) -> float:
+        return float(np.sum(self.seconds))
+
+    def __len__(self) -> int:
+        return len(self.seconds)
+
+
+@dataclass
+class RoomPlan:
+    """A whole-room plan.
+
+    Attributes:
+        tour: (N, 2) world points, first = start (a single point for ``lower-bound``).
+        segment_times_s: (N - 1,) driving seconds on each tour segment (dwell excluded).
+        dwell: the stops (points, seconds, arc length).
+        total_time_s: predicted mission time = driving + dwell (turning in place ignored).
+        coverage: predicted share of the reachable faces at the target dose.
+        lower_bound_s: the dwell-only LP time over all candidate stops (margin 0).
+        reachable: (T,) bool, the faces that count.
+        method, plan_time_s, info: name, planning wall time, method-specific details.
+    """
+
+    tour: np.ndarray
+    segment_times_s: np.ndarray
+    dwell: Dwell
+    total_time_s: float
+    coverage: float
+    lower_bound_s: float
+    reachable: np.ndarray
+    method: str = ""
+    plan_time_s: float = 0.0
+    info: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def path_length(self) -> float:
+        d = np.diff(self.tour, axis=0)
+        return float(np.sum(np.hypot(d[:, 0], d[:, 1]))) if len(d) else 0.0
+
+    @property
+    def executable(self) -> bool:
+        return len(self.tour) >= 2 or len(self.dwell) > 0
+
+
+# ---------------------------------------------------------------------------- graph + TSP
+def grid_graph(grid: GridMap, nodes: np.ndarray):
+    """Sparse 8-connected graph over the cell centres ``nodes`` (K, 2) (edge 1 or sqrt 2; a
+    diagonal needs both side cells free) and the (H, W) map from cells to node indices."""
+    idx = np.full(grid.shape, -1, dtype=np.int64)
+    cells = np.floor(nodes[:, ::-1]).astype(np.int64)  # (row, col)
+    idx[cells[:, 0], cells[:, 1]] = np.arange(len(nodes))
+    free = idx >= 0
+    rows, cols, wts = [], [], []
+
+    def link(a, b, ok, w):
+        rows.append(a[ok])
+        cols.append(b[ok])
+        wts.append(np.full(int(ok.sum()), w))
+
+    link(idx[:, :-1], idx[:, 1:], free[:, :-1] & free[:, 1:], 1.0)
+    link(idx[:-1, :], idx[1:, :], free[:-1, :] & free[1:, :], 1.0)
+    occ_free = grid.occupancy == 0
+    ok = free[:-1, :-1] & free[1:, 1:] & occ_free[1:, :-1] & occ_free[:-1, 1:]
+    link(idx[:-1, :-1], idx[1:, 1:], ok, math.sqrt(2.0))
+    ok = free[:-1, 1:] & free[1:, :-1] & occ_free[:-1, :-1] & occ_free[1:, 1:]
+    link(idx[:-1, 1:], idx[1:, :-1], ok, math.sqrt(2.0))
+    r = np.concatenate(rows)
+    c = np.concatenate(cols)
+    w = np.concatenate(wts)
+    n = len(nodes)
+    g = coo_matrix((np.concatenate([w, w]), (np.concatenate([r, c]), np.concatenate([c, r]))),
+                   shape=(n, n)).tocsr()
+    return g, idx
+
+
+def open_tsp(dist: np.ndarray, start: int = 0, improve: int = 0) -> list[int]:
+    """Order of all nodes of an open TSP path from ``start`` (OR-Tools routing: a dummy end
+    node joined at cost 0 from every node; path-cheapest-arc, then greedy-descent local search,
+    or with ``improve > 0`` guided local search stopped after that many solutions; both
+    deterministic, no wall-clock limit). Returns a permutation of range(n) beginning with
+    ``start``."""
+    d = np.asarray(dist, dtype=float)
+    n = len(d)
+    if d.shape != (n, n) or n == 0:
+        raise ValueError(f"dist must be a non-empty square matrix, got shape {d.shape}")
+    if not 0 <= start < n:
+        raise ValueError(f"start must index a node (0..{n - 1}), got {start}")
+    if not np.isfinite(d).all() or d.min() < 0:
+        raise ValueError("dist must be finite and >= 0 (every node reachable)")
+    if n <= 2:
+        return [start] + [i for i in range(n) if i != start]
+    from ortools.constraint_solver import pywrapcp, routing_enums_pb2
+
+    cost = np.zeros((n + 1, n + 1), dtype=np.int64)
+    scale = 1000.0
+    cost[:n, :n] = np.rint(d * scale).astype(np.int64)
+    cost[n, :] = int(d.max() * scale * n + 1)  # never leave the dummy end
+    cost[:, n] = 0
+    manager = pywrapcp.RoutingIndexManager(n + 1, 1, [int(start)], [n])
+    routing = pywrapcp.RoutingModel(manager)
+    cb = routing.RegisterTransitMatrix(cost.tolist())
+    routing.SetArcCostEvaluatorOfAllVehicles(cb)
+    params = pywrapcp.DefaultRoutingSearchParameters()
+    params.first_solution_strategy = routing_enums_pb2.FirstSolutionStrategy.PATH_CHEAPEST_ARC
+    meta = routing_enums_pb2.LocalSearchMetaheuristic
+    if improve > 0:
+        params.local_search_metaheuristic = meta.GUIDED_LOCAL_SEARCH
+        params.solution_limit = int(improve)
+    else:
+        params.local_search_metaheuristic = meta.GREEDY_DESCENT
+    sol = routing.SolveWithParameters(params)
+    if sol is None:
+        raise RuntimeError("OR-Tools found no TSP tour")
+    order = []
+    i = routing.Start(0)
+    while not routing.IsEnd(i):
+        order.append(manager.IndexToNode(i))
+        i = sol.Value(routing.NextVar(i))
+    return order
+
+
+def _chain(pred: np.ndarray, src: int, dst: int) -> list[int]:
+    out = [dst]
+    while out[-1] != src:
+        p = int(pred[out[-1]])
+        if p < 0:
+            raise RuntimeError("no grid path between two stops")
+        out.append(p)
+    return out[::-1]
+
+
+def _simplify(points: np.ndarray) -> np.ndarray:
+    """Drop interior points where the polyline goes straight on (keeps the ends)."""
+    if len(points) <= 2:
+        return points
+    keep = [0]
+    for i in range(1, len(points) - 1):
+        a, b, c = points[keep[-1]], points[i], points[i + 1]
+        cross = (b[0] - a[0]) * (c[1] - b[1]) - (b[1] - a[1]) * (c[0] - b[0])
+        if abs(cross) > 1e-9:
+            keep.append(i)
+    keep.append(len(points) - 1)
+    return points[keep]
+
+
+def _arc(points: np.ndarray) -> np.ndarray:
+    d = np.diff(points, axis=0)
+    return np.concatenate([[0.0], np.cumsum(np.hypot(d[:, 0], d[:, 1]))])
+
+
+# ---------------------------------------------------------------------------- planners
+class RoomPlanner:
+    """Shared set-up of the room planners (keyword arguments are validated by name)."""
+
+    name = ""
+    _PARAMS: dict[str, Any] = {}
+    _COMMON = {
+        "clearance": 0.4,
+        "uv": None,
+        "v_max": 0.5,
+        "a_max": 1.0,
+        "robot_radius": 0.3,
+        "margin": 0.02,
+        "tsp_improve": 0,
+    }
+
+    def __init__(self, seed: int | None = None, **kw: Any) -> None:
+        valid = {**self._COMMON, **self._PARAMS}
+        unknown = [k for k in kw if k not in valid]
+        if unknown:
+            raise TypeError(
+                f"room planner {self.name!r} got unknown parameter(s) "
+                f"{', '.join(map(repr, unknown))}; valid: {', '.join(valid)}"
+            )
+        self.seed = seed
+        self.params = {**valid, **kw}
+        uv = self.params["uv"]
+        if uv is None:
+            uv = UVConfig()
+        elif isinstance(uv, dict):
+            uv = UVConfig(**uv)
+        if not isinstance(uv, UVConfig):
+            raise TypeError(f"uv must be a UVConfig, a dict or None, got {type(uv).__name__}")
+        self.uv = uv
+        for k in ("v_max", "a_max"):
+            v = self.params[k]
+            if isinstance(v, bool) or not isinstance(v, int | float) or not v > 0:
+                raise ValueError(f"{k} must be a number > 0, got {v!r}")
+        m = self.params["margin"]
+        if isinstance(m, bool) or not isinstance(m, int | float) or not 0 <= m < 1:
+            raise ValueError(f"margin must be a number in [0, 1), got {m!r}")
+
+    # -------------------------------------------------------------- shared problem
+    def _setup(self, grid: GridMap, start) -> dict[str, Any]:
+        if not isinstance(grid, GridMap):
+            raise TypeError(f"grid must be a GridMap, got {type(grid).__name__}")
+        if start is None:
+            start = grid.start
+        if start is None:
+            raise ValueError("start is required (the map has none)")
+        start = (float(start[0]), float(start[1]))
+        grid.check_point(start, "start", clearance=float(self.params["clearance"]))
+        radius = float(self.params["robot_radius"]) / grid.cell_size
+        dm = DoseModel(grid, self.uv, SprayConfig())
+        stops = candidate_stops(grid, start, radius)
+        G = point_irradiance_matrix(dm, stops).tocsr()  # (T, K)
+        reachable = np.asarray(G.sum(axis=1)).ravel() > 0
+        if not reachable.any():
+            raise ValueError("nothing to disinfect: no face is visible from the start's region")
+        cs = float(grid.cell_size)
+        return {
+            "grid": grid, "start": start, "dm": dm, "stops": stops, "G": G,
+            "reachable": reachable, "v": float(self.params["v_max"]) / cs,
+            "a": float(self.params["a_max"]) / cs, "target": float(self.uv.target_dose),
+        }
+
+    def _dwell_lp(self, p: dict[str, Any], margin: float) -> np.ndarray:
+        req = np.where(p["reachable"], p["target"] * (1.0 + margin), 0.0)
+        t, info = min_time_lp(p["G"], np.zeros(p["G"].shape[1]), req)
+        p["lp_info"] = info
+        return t
+
+    def _lower_bound(self, p: dict[str, Any]) -> float:
+        if "lb" not in p:
+            p["lb"] = float(self._dwell_lp(p, 0.0).sum())
+        return p["lb"]
+
+    def _ordered_stops(self, p: dict[str, Any], t: np.ndarray, eps: float = 1e-6):
+        """Stops with t > eps, in open-TSP order from the start, with leg paths."""
+        stops = p["stops"]
+        sel = np.flatnonzero(t > eps)
+        g, idx = grid_graph(p["grid"], stops)
+        s_cell = p["grid"].cell_of(p["start"])
+        s_node = int(idx[s_cell])
+        nodes = [s_node] + [int(k) for k in sel if k != s_node]
+        dist, pred = dijkstra(g, directed=False, indices=nodes, return_predecessors=True)
+        sub = dist[:, nodes]
+        order = open_tsp(sub, 0, improve=int(self.params["tsp_improve"]))
+        return nodes, order, sub, pred, g, idx
+
+    def plan(self, grid: GridMap, start=None) -> RoomPlan:
+        t0 = time.perf_counter()
+        p = self._setup(grid, start)
+        out = self._plan(p)
+        out.plan_time_s = time.perf_counter() - t0
+        out.method = self.name
+        out.reachable = p["reachable"]
+        out.info.setdefault("n_candidates", int(len(p["stops"])))
+        out.info.setdefault("n_reachable", int(p["reachable"].sum()))
+        out.info.setdefault("n_faces", int(len(p["reachable"])))
+        return out
+
+    def _plan(self, p: dict[str, Any]) -> RoomPlan:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+
+class LowerBound(RoomPlanner):
+    name = "lower-bound"
+
+    def _plan(self, p):
+        t = self._dwell_lp(p, 0.0)
+        lb = float(t.sum())
+        sel = np.flatnonzero(t > 1e-6)
+        start = np.array([p["start"]])
+        return RoomPlan(
+            tour=start, segment_times_s=np.zeros(0),
+            dwell=Dwell(p["stops"][sel], t[sel], np.zeros(len(sel))),
+            total_time_s=lb, coverage=1.0, lower_bound_s=lb, reachable=p["reachable"],
+            info={"n_stops": int(len(sel)), "executable": False},
+        )
+
+
+class Conroy(RoomPlanner):
+    name = "conroy"
+
+    def _plan(self, p):
+        lb = self._lower_bound(p)
+        t = self._dwell_lp(p, float(self.params["margin"]))
+        nodes, order, _, pred, _, _ = self._ordered_stops(p, t)
+        stops = p["stops"]
+        pts = [stops[nodes[order[0]]][None]]
+        dwell_pts, dwell_t, dwell_s = [], [], []
+        s_acc = 0.0
+        first = nodes[order[0]]
+        if t[first] > 1e-6:
+            dwell_pts.append(stops[first])
+            dwell_t.append(t[first])
+            dwell_s.append(0.0)
+        for a, b in zip(order[:-1], order[1:]):
+            chain = _chain(pred[a], nodes[a], nodes[b])
+            leg = _simplify(stops[chain])
+            s_acc += float(_arc(leg)[-1])
+            pts.append(leg[1:])
+            dwell_pts.append(stops[nodes[b]])
+            dwell_t.append(t[nodes[b]])
+            dwell_s.append(s_acc)
+        tour = np.vstack(pts)
+        seg = np.hypot(*np.diff(tour, axis=0).T) / p["v"]
+        dwell = Dwell(np.array(dwell_pts).reshape(-1, 2), np.array(dwell_t), np.array(dwell_s))
+        return RoomPlan(
+            tour=tour, segment_times_s=seg, dwell=dwell,
+            total_time_s=float(seg.sum() + dwell.total_s), coverage=1.0, lower_bound_s=lb,
+            reachable=p["reachable"],
+            info={"n_stops": len(dwell), "travel_time_s": float(seg.sum()),
+                  "dwell_time_s": dwell.total_s},
+        )
+
+
+class Sweep(RoomPlanner):
+    name = "sweep"
+    _PARAMS = {"segment_length": 0.1}
+
+    def _plan(self, p):
+        lb = self._lower_bound(p)
+        stops = p["stops"]
+        g, idx = grid_graph(p["grid"], stops)
+        cells = np.floor(stops[:, ::-1]).astype(np.int64)
+        # boustrophedon order: rows bottom-up, alternating direction
+        key = np.where(cells[:, 0] % 2 == 0, cells[:, 1], -cells[:, 1])
+        order = np.lexsort((key, cells[:, 0]))
+        s_node = int(idx[p["grid"].cell_of(p["start"])])
+        # start at the start cell's place in the sweep, sweep on, then come back for the rest
+        k0 = int(np.flatnonzero(order == s_node)[0])
+        seq = np.concatenate([order[k0:], order[:k0][::-1]])
+        pts = [stops[seq[0]][None]]
+        for a, b in zip(seq[:-1], seq[1:]):
+            if abs(stops[a] - stops[b]).max() <= 1.0 and g[a, b] > 0:
+                pts.append(stops[b][None])
+                continue
+            _, pred = dijkstra(g, directed=False, indices=int(a), return_predecessors=True)
+            pts.append(stops[_chain(pred, int(a), int(b))][1:])
+        tour = _simplify(np.vstack(pts))
+        # the constant speed that covers every face the route sees
+        from agents.dose_speed import segment_boundaries
+
+        sb, bpts = segment_boundaries(tour, None, float(self.params["segment_length"]))
+        A = irradiance_matrix(p["dm"], bpts).tocsr()
+        dose_vmax = A @ (np.diff(sb) / p["v"])
+        need = p["target"] * (1.0 + float(self.params["margin"]))
+        seen = p["reachable"] & (dose_vmax > 0)
+        ratio = float(np.min(dose_vmax[seen] / need)) if seen.any() else 1.0
+        v = p["v"] * min(1.0, ratio)
+        seg = np.hypot(*np.diff(tour, axis=0).T) / v
+        dose = dose_vmax * (p["v"] / v)
+        cov = float(np.mean(dose[p["reachable"]] >= p["target"]))
+        return RoomPlan(
+            tour=tour, segment_times_s=seg, dwell=Dwell(np.zeros((0, 2)), np.zeros(0),
+                                                        np.zeros(0)),
+            total_time_s=float(seg.sum()), coverage=cov, lower_bound_s=lb,
+            reachable=p["reachable"],
+            info={"speed_mps": v * p["grid"].cell_size,
+                  "unseen_reachable": np.flatnonzero(p["reachable"] & ~seen).tolist()},
+        )
+
+
+def greedy_cover(G, reachable: np.ndarray, target: float, dwell_s: float) -> np.ndarray:
+    """Stops (column indices of G, (T, K) irradiance) picked greedily so that every reachable
+    face has a picked stop that alone brings it to ``target`` within ``dwell_s`` seconds (or,
+    for a face that no stop can, its brightest stop). Ties go to the lowest index."""
+    G = G.tocsc()
+    good = (G >= target / dwell_s).tocsc().astype(np.int8)
+    good = good[np.flatnonzero(reachable)]
+    left = np.ones(good.shape[0], dtype=bool)
+    rowwise = good.tocsr()
+    can = np.asarray(rowwise.sum(axis=1)).ravel() > 0
+    picked: list[int] = []
+    left &= can
+    while left.any():
+        counts = np.asarray(good[left].sum(axis=0)).ravel()
+        k = int(np.argmax(counts))
+        picked.append(k)
+        left &= ~(rowwise[:, k].toarray().ravel() > 0)
+    rows = np.flatnonzero(reachable)[~can]
+    if len(rows):
+        best = np.asarray(G[rows].argmax(axis=1)).ravel()
+        picked.extend(int(b) for b in best)
+    return np.array(sorted(set(picked)), dtype=np.int64)
+
+
+class CsaRoom(RoomPlanner):
+    name = "csa-room"
+    _PARAMS = {"leg_planner": "csa", "leg_params": None, "segment_length": 0.1,
+               "kmax": 1.0, "c": 0.5, "dwell_ratio": 0.1, "viewpoints": "cover",
+               "cover_dwell_s": 10.0, "proxy_planner": "theta*"}
+
+    def _viewpoint_weights(self, p, tau: float) -> np.ndarray:
+        w = np.zeros(len(p["stops"]))
+        w[greedy_cover(p["G"], p["reachable"], p["target"], tau)] = 1.0
+        return w
+
+    def _plan(self, p):
+        lb = self._lower_bound(p)
+        mode = self.params["viewpoints"]
+        if mode == "lp":
+            candidates = [("lp", self._dwell_lp(p, float(self.params["margin"])))]
+        elif mode == "cover":
+            taus = self.params["cover_dwell_s"]
+            taus = [taus] if isinstance(taus, int | float) else list(taus)
+            if not taus or any(not (isinstance(x, int | float) and x > 0) for x in taus):
+                raise ValueError(f"cover_dwell_s must be > 0 (or a list of them), got {taus!r}")
+            candidates = [(float(x), self._viewpoint_weights(p, float(x))) for x in taus]
+        else:
+            raise ValueError(f"viewpoints must be 'cover' or 'lp', got {mode!r}")
+        trials = []
+        if len(candidates) > 1:
+            # pick the viewpoint set by the predicted time of a quick proxy tour
+            for key, w in candidates:
+                plan = self._tour(p, w, str(self.params["proxy_planner"]), lb)
+                trials.append((plan.total_time_s, key, w))
+            trials.sort(key=lambda x: (x[0], str(x[1])))
+            key, w = trials[0][1], trials[0][2]
+        else:
+            key, w = candidates[0]
+        out = self._tour(p, w, str(self.params["leg_planner"]), lb)
+        out.info["viewpoint_rule"] = key
+        out.info["proxy_times_s"] = {str(k): float(t) for t, k, _ in trials}
+        return out
+
+    def _tour(self, p, t, leg_planner: str, lb: float) -> RoomPlan:
+        from agents import NoPathError, make_planner
+
+        nodes, order, _, pred, _, _ = self._ordered_stops(p, t)
+        stops = p["stops"]
+        grid = p["grid"]
+        leg_kw = dict(self.params["leg_params"] or {}) if leg_planner == self.params[
+            "leg_planner"] else {}
+        planner = make_planner(leg_planner, seed=self.seed,
+                               clearance=float(self.params["clearance"]), **leg_kw)
+        pts = [stops[nodes[order[0]]][None]]
+        evals = 0
+        fallback = 0
+        for a, b in zip(order[:-1], order[1:]):
+            pa, pb = stops[nodes[a]], stops[nodes[b]]
+            if polyline_free(np.array([pa, pb]), grid.boxes, float(self.params["clearance"])):
+                pts.append(pb[None])  # a straight free leg is every planner's optimum
+                continue
+            try:
+                res = planner.plan(grid, start=tuple(pa), goal=tuple(pb))
+                leg = np.asarray(res.waypoints, dtype=float)
+                evals += int(res.info.get("evaluations", 0) or 0)
+            except NoPathError:
+                leg = _simplify(stops[_chain(pred[a], nodes[a], nodes[b])])
+                fallback += 1
+            pts.append(leg[1:])
+        poly = np.vstack(pts)
+        if len(poly) < 2:
+            poly = np.vstack([poly, poly + [[1e-3, 0.0]]])
+        sc = SmoothingConfig(kmax=float(self.params["kmax"]), c=float(self.params["c"]),
+                             clearance=float(self.params["clearance"]))
+        path = smooth_path(poly, sc, boxes=grid.boxes)
+        sp = dose_optimal_profile(
+            path, p["dm"], v_max=p["v"], a_max=p["a"], mode="min-time",
+            segment_length=float(self.params["segment_length"]),
+            margin=float(self.params["margin"]), dwell_ratio=float(self.params["dwell_ratio"]),
+        )
+        mid = 0.5 * (sp.s[:-1] + sp.s[1:])
+        k = np.flatnonzero(sp.dwell_s > 0)
+        dwell = Dwell(np.column_stack([np.interp(mid[k], sp.s, sp.points[:, 0]),
+                                       np.interp(mid[k], sp.s, sp.points[:, 1])]),
+                      sp.dwell_s[k], mid[k])
+        seg = sp.lengths / sp.move_speed
+        reach = p["reachable"]
+        cov = float(np.mean(sp.dose[reach] >= p["target"] * (1 - 1e-9)))
+        return RoomPlan(
+            tour=sp.points, segment_times_s=seg, dwell=dwell, total_time_s=sp.total_time_s,
+            coverage=cov, lower_bound_s=lb, reachable=reach,
+            info={"n_viewpoints": int(len(nodes)), "travel_time_s": float(seg.sum()),
+                  "leg_planner": leg_planner,
+                  "dwell_time_s": dwell.total_s, "evaluations": evals,
+                  "leg_fallbacks": fallback, "max_curvature": path.max_curvature,
+                  "unseen_reachable": np.flatnonzero(reach & ~sp.visible).tolist(),
+                  "lp_solve_time_s": sp.info.get("solve_time_s")},
+        )
+
+
+_ROOM_PLANNERS: dict[str, type[RoomPlanner]] = {
+    "conroy": Conroy,
+    "sweep": Sweep,
+    "csa-room": CsaRoom,
+    "lower-bound": LowerBound,
+}
+
+
+def room_planner_names() -> list[str]:
+    """Names accepted by :func:`make_room_planner`."""
+    return list(_ROOM_PLANNERS)
+
+
+def make_room_planner(name: str, seed: int | None = None, **kw: Any) -> RoomPlanner:
+    """Build a room planner by name; unknown keywords are a TypeError."""
+    if name not in _ROOM_PLANNERS:
+        raise ValueError(f"unknown room planner {name!r}; known: {', '.join(_ROOM_PLANNERS)}")
+    return _ROOM_PLANNERS[name](seed=seed, **kw)

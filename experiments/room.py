@@ -1,0 +1,222 @@
+"""Whole-room mission jobs: plan with a room planner, drive the plan in DisinfectRoom-v0, score.
+
+``execute_room(env, plan, seed=...)`` follows a :class:`agents.room.RoomPlan` with the
+:class:`agents.tracking.ProfileTracker` (the tour as a polyline; the plan's driving time on
+each tour segment; its dwell stops) until the env ends the episode (every reachable face at
+the target share) or the tour is driven to its end. ``run_room_job(job)`` returns one results
+row (ROOM_COLUMNS). ``plan_room(map_spec, method, seed=0, plot=None)`` serves
+``disinfect plan --mission room``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import numpy as np
+
+from agents.room import RoomPlan, make_room_planner
+from agents.tracking import ProfileTracker, TrackerConfig, polyline_samples
+from disinfect_env.maps import GridMap, get_map
+from disinfect_env.metrics import path_length, trajectory_turns
+
+__all__ = [
+    "ROOM_COLUMNS",
+    "make_room_env",
+    "execute_room",
+    "run_room_job",
+    "plan_room",
+    "room_tracker",
+]
+
+#: Must equal experiments.schema.ROOM_COLUMNS (the lead unifies the two at merge).
+ROOM_COLUMNS = [
+    "method", "map", "seed", "success", "plan_time_s", "time_to_full_coverage_s",
+    "total_time_s", "room_coverage", "dose_sufficiency", "predicted_coverage", "path_length",
+    "turns", "collisions", "n_dwell", "dwell_time_s", "lower_bound_s", "key",
+]
+
+
+def _resolve_map(spec: Any) -> GridMap:
+    if isinstance(spec, dict):
+        return get_map(spec["path"])
+    return get_map(spec)
+
+
+def make_room_env(grid: GridMap, env_config: dict | None = None, **extra):
+    """DisinfectRoom-v0 on ``grid`` with an ``[env]`` table of overrides (plus the room keys
+    ``coverage_target`` and ``time_limit_s``)."""
+    from disinfect_env.env import env_kwargs_from_config
+    from disinfect_env.room_env import DisinfectRoomEnv
+
+    cfg = dict(env_config or {})
+    room = {k: cfg.pop(k) for k in ("coverage_target", "time_limit_s") if k in cfg}
+    cfg.pop("tracker", None)
+    kwargs = env_kwargs_from_config(cfg)
+    kwargs.update(room)
+    kwargs.update(extra)
+    return DisinfectRoomEnv(grid=grid, **kwargs)
+
+
+def room_tracker(env, plan: RoomPlan, tracker: dict | None = None) -> ProfileTracker:
+    """The ProfileTracker that drives ``plan`` in ``env``."""
+    if not isinstance(plan, RoomPlan):
+        raise TypeError(f"plan must be an agents.room.RoomPlan, got {type(plan).__name__}")
+    tour = np.asarray(plan.tour, dtype=float)
+    if len(tour) < 2:
+        raise ValueError(f"plan {plan.method!r} has no tour to drive (it is not executable)")
+    seg_len = np.hypot(*np.diff(tour, axis=0).T)
+    keep = seg_len > 1e-12
+    times = np.asarray(plan.segment_times_s, dtype=float)
+    if times.shape != seg_len.shape:
+        raise ValueError(f"segment_times_s has shape {times.shape}, the tour needs {seg_len.shape}")
+    s_knots = np.concatenate([[0.0], np.cumsum(seg_len[keep])])
+    pts = np.vstack([tour[:1], tour[1:][keep]])
+    v = seg_len[keep] / np.maximum(times[keep], 1e-12)
+    cell = float(env.unwrapped.grid.cell_size)
+    defaults = {"smooth": False, "adaptive_speed": False,
+                "a_max": float(env.unwrapped.robot_config.a_max)}
+    cfg = TrackerConfig(**{**defaults, **(tracker or {})})
+    path = polyline_samples(pts, step=0.05)
+    # the tracker's arc length is the polyline's own: map the knots onto it
+    v = np.minimum(v, float(env.unwrapped.robot_config.v_max) / cell)
+    stops = list(zip(np.asarray(plan.dwell.s, float).tolist(),
+                     np.asarray(plan.dwell.seconds, float).tolist(), strict=True))
+    return ProfileTracker.for_env(env, path, s_knots * (path.length / max(s_knots[-1], 1e-12)),
+                                  v, stops, cfg)
+
+
+def execute_room(env, plan: RoomPlan, *, seed: int, tracker: dict | None = None,
+                 curve_every: int = 10) -> dict[str, Any]:
+    """Drive ``plan`` in a DisinfectRoom-v0 env (wrapped or not) and measure it.
+
+    Returns a dict: ``success`` (room coverage reached the env's target share),
+    ``time_to_full_coverage_s`` (NaN if not reached), ``total_time_s`` (simulated),
+    ``room_coverage``, ``dose_sufficiency`` (all faces), ``room_dose_sufficiency``,
+    ``collisions``, ``path_length``, ``turns``, ``trajectory``, ``curve`` ((time, room
+    coverage) every ``curve_every`` steps), ``dose`` (per face), ``faces_short``.
+    """
+    u = env.unwrapped
+    if not getattr(u, "room_mission", False):
+        raise TypeError("execute_room needs a DisinfectRoom-v0 env")
+    pol = room_tracker(env, plan, tracker)
+    tour = np.asarray(plan.tour, dtype=float)
+    d0 = tour[1] - tour[0]
+    heading = math.atan2(d0[1], d0[0])
+    obs, info = env.reset(seed=seed, options={"start": tuple(tour[0]), "heading": heading})
+    pol.reset()
+    curve = [(0.0, float(info["room_coverage"]))]
+    term = trunc = False
+    n = 0
+    while not (term or trunc or pol.done):
+        pol.observe_info(info)
+        action, _ = pol.predict(obs)
+        obs, _, term, trunc, info = env.step(action)
+        n += 1
+        if n % curve_every == 0 or term:
+            curve.append((float(info["time_s"]), float(info["room_coverage"])))
+    if curve[-1][0] != float(info["time_s"]):
+        curve.append((float(info["time_s"]), float(info["room_coverage"])))
+    traj = np.asarray(u.trajectory, dtype=float).copy()
+    success = bool(info["success"])
+    return {
+        "success": success,
+        "time_to_full_coverage_s": float(info["time_s"]) if success else float("nan"),
+        "total_time_s": float(info["time_s"]),
+        "room_coverage": float(info["room_coverage"]),
+        "dose_sufficiency": float(info["dose_sufficiency"]),
+        "room_dose_sufficiency": float(info["room_dose_sufficiency"]),
+        "collisions": int(info["collisions"]),
+        "path_length": path_length(traj) if len(traj) > 1 else 0.0,
+        "turns": trajectory_turns(traj) if len(traj) > 2 else 0,
+        "trajectory": traj,
+        "curve": curve,
+        "dose": u.dose_model.dose.copy(),
+        "faces_short": list(info["faces_short"]),
+        "tour_done": bool(pol.done),
+    }
+
+
+def _planner_kwargs(env, params: dict | None) -> dict[str, Any]:
+    u = env.unwrapped
+    rc = u.robot_config
+    kw = {"clearance": float(u.clearance), "v_max": float(rc.v_max),
+          "robot_radius": float(rc.radius_m), "uv": u.uv_config,
+          "a_max": 0.5 * float(rc.a_max)}  # half the physical limit: room to track
+    kw.update(dict(params or {}))
+    return kw
+
+
+def run_room_job(job) -> dict[str, Any]:
+    """Plan ``job.method`` (a room planner) on ``job.map_spec``, execute it, score it.
+
+    Returns a row with ROOM_COLUMNS minus method/map/seed/key (plus ``curve``, ``dose``,
+    ``tour`` and ``trajectory`` for the figures). ``lower-bound`` is not executable: its
+    measured columns are its own prediction (success True, time = the bound), flagged by
+    ``executed = False``.
+    """
+    grid = _resolve_map(job.map_spec)
+    env_cfg = dict(job.env or {})
+    tracker = dict(env_cfg.get("tracker", {}) or {})
+    env = make_room_env(grid, env_cfg)
+    planner = make_room_planner(job.method, seed=job.seed, **_planner_kwargs(env, job.params))
+    plan = planner.plan(grid, grid.start if grid.start is not None else None)
+    row: dict[str, Any] = {
+        "plan_time_s": plan.plan_time_s,
+        "predicted_coverage": plan.coverage,
+        "n_dwell": len(plan.dwell),
+        "dwell_time_s": plan.dwell.total_s,
+        "lower_bound_s": plan.lower_bound_s,
+        "predicted_time_s": plan.total_time_s,
+        "tour": np.asarray(plan.tour).tolist(),
+    }
+    if len(plan.tour) < 2:
+        row.update(
+            success=True, time_to_full_coverage_s=plan.total_time_s,
+            total_time_s=plan.total_time_s, room_coverage=plan.coverage,
+            dose_sufficiency=float("nan"), path_length=0.0, turns=0, collisions=0,
+            executed=False,
+        )
+        env.close()
+        return row
+    t0 = time.perf_counter()
+    m = execute_room(env, plan, seed=job.seed, tracker=tracker)
+    row.update({k: m[k] for k in ("success", "time_to_full_coverage_s", "total_time_s",
+                                  "room_coverage", "dose_sufficiency", "path_length",
+                                  "turns", "collisions")})
+    row.update(executed=True, sim_wall_s=time.perf_counter() - t0,
+               curve=[list(c) for c in m["curve"]], dose=m["dose"].tolist(),
+               trajectory=m["trajectory"][::4].tolist())
+    env.close()
+    return row
+
+
+def plan_room(map_spec: Any, method: str, seed: int = 0, plot: str | None = None,
+              **params: Any) -> dict[str, Any]:
+    """Plan one room mission (``disinfect plan --mission room``): the plan's summary as a
+    JSON-able dict; with ``plot`` also draw the tour coloured by speed to that file."""
+    grid = _resolve_map(map_spec)
+    env = make_room_env(grid)
+    plan = make_room_planner(method, seed=seed, **_planner_kwargs(env, params)).plan(grid)
+    env.close()
+    out = {
+        "method": method,
+        "map": grid.name or str(map_spec),
+        "seed": seed,
+        "plan_time_s": plan.plan_time_s,
+        "total_time_s": plan.total_time_s,
+        "lower_bound_s": plan.lower_bound_s,
+        "predicted_coverage": plan.coverage,
+        "path_length": plan.path_length,
+        "n_dwell": len(plan.dwell),
+        "dwell_time_s": plan.dwell.total_s,
+        "tour": np.asarray(plan.tour).tolist(),
+        "info": {k: v for k, v in plan.info.items() if not isinstance(v, np.ndarray)},
+    }
+    if plot:
+        from experiments.room_plots import plot_tour_speed
+
+        plot_tour_speed(grid, plan, plot)
+        out["plot"] = str(plot)
+    return out
