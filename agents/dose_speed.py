@@ -491,7 +491,10 @@ def make_dose_optimal_tracker(
     else:
         path = polyline_samples(wp)
     v_max = float(u.robot_config.v_max) / cell
-    a_max = min(float(cfg.a_max), float(u.robot_config.a_max)) / cell
+    # plan at most at half the robot's acceleration limit (room for the tracker to follow);
+    # the tracker brakes at the robot's own limit
+    a_robot = float(u.robot_config.a_max)
+    a_max = min(float(cfg.a_max), 0.5 * a_robot) / cell
     active = None
     goal = getattr(u, "goal", None)
     tol = getattr(u, "goal_tolerance", None)
@@ -505,6 +508,9 @@ def make_dose_optimal_tracker(
         segment_length=segment_length, margin=margin, dwell_ratio=dwell_ratio,
         active_length=active,
     )
-    pol = ProfileTracker.for_env(env, path, plan.s, plan.move_speed, plan.stops(), cfg)
+    from dataclasses import replace
+
+    track_cfg = replace(cfg, a_max=a_robot) if math.isfinite(a_robot) else cfg
+    pol = ProfileTracker.for_env(env, path, plan.s, plan.move_speed, plan.stops(), track_cfg)
     pol.speed_plan = plan
     return pol

@@ -517,8 +517,9 @@ class CsaRoom(RoomPlanner):
         poly = np.vstack(pts)
         if len(poly) < 2:
             poly = np.vstack([poly, poly + [[1e-3, 0.0]]])
+        # a little extra clearance: the LP's 0.1-unit chords cut the curves' insides
         sc = SmoothingConfig(kmax=float(self.params["kmax"]), c=float(self.params["c"]),
-                             clearance=float(self.params["clearance"]))
+                             clearance=float(self.params["clearance"]) + 0.01)
         path = smooth_path(poly, sc, boxes=grid.boxes)
         sp = dose_optimal_profile(
             path, p["dm"], v_max=p["v"], a_max=p["a"], mode="min-time",
