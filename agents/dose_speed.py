@@ -472,12 +472,17 @@ def make_dose_optimal_tracker(
     """A :class:`agents.tracking.ProfileTracker` that drives ``waypoints`` (spline-smoothed
     unless ``smooth=False``) in ``env`` at the dose-optimal speed profile.
 
-    ``tracker`` holds TrackerConfig overrides (kmax, c, a_max, lookahead, ...). In a nav env
+    ``tracker`` holds TrackerConfig overrides (kmax, c, a_max, lookahead, ...). With
+    ``mode="max-dose"`` and no ``time_budget_s`` the budget is the travel time of the paper's
+    adaptive profile on the same smoothed path (``agents.speed.speed_profile`` as
+    PathTracker builds it): same time, more dose. In a nav env
     whose episode ends within ``goal_tolerance`` of the goal, the part of the path inside that
     radius gives no dose in the LP. The returned tracker has ``.path`` (SmoothedPath) and
     ``.speed_plan`` (:class:`SpeedPlan`).
     """
-    from agents.tracking import ProfileTracker, TrackerConfig, polyline_samples
+    from dataclasses import replace
+
+    from agents.tracking import PathTracker, ProfileTracker, TrackerConfig, polyline_samples
 
     u = env.unwrapped
     cfg = TrackerConfig(**{"adaptive_speed": False, "smooth": smooth, **(tracker or {})})
@@ -495,6 +500,11 @@ def make_dose_optimal_tracker(
     # the tracker brakes at the robot's own limit
     a_robot = float(u.robot_config.a_max)
     a_max = min(float(cfg.a_max), 0.5 * a_robot) / cell
+    if mode == "max-dose" and time_budget_s is None:
+        from agents.speed import travel_time
+
+        adaptive = PathTracker.for_env(env, wp, replace(cfg, smooth=True, adaptive_speed=True))
+        time_budget_s = travel_time(adaptive.path.s, adaptive.speeds)
     active = None
     goal = getattr(u, "goal", None)
     tol = getattr(u, "goal_tolerance", None)
@@ -508,8 +518,6 @@ def make_dose_optimal_tracker(
         segment_length=segment_length, margin=margin, dwell_ratio=dwell_ratio,
         active_length=active,
     )
-    from dataclasses import replace
-
     track_cfg = replace(cfg, a_max=a_robot) if math.isfinite(a_robot) else cfg
     pol = ProfileTracker.for_env(env, path, plan.s, plan.move_speed, plan.stops(), track_cfg)
     pol.speed_plan = plan

@@ -119,3 +119,36 @@ def test_tracker_config_validation():
         TrackerConfig(kmax=0)
     with pytest.raises(ValueError, match="c must"):
         TrackerConfig(c=1.5)
+
+
+def test_profile_tracker_follows_speeds_and_dwells():
+    from agents.tracking import ProfileTracker
+    from disinfect_env.room_env import DisinfectRoomEnv
+
+    occ = np.zeros((5, 14), dtype=int)
+    occ[0, :] = 1
+    g = GridMap.from_array(occ, start=(1.5, 2.5))
+    env = DisinfectRoomEnv(grid=g, time_limit_s=200.0)
+    path = polyline_samples(np.array([[1.5, 2.5], [11.5, 2.5]]))
+    # 0.5 units/s for 5 units, then 0.25 units/s for 5 units, and a 3 s stop at s = 5
+    s_knots = np.array([0.0, 5.0, 10.0])
+    pol = ProfileTracker.for_env(env, path, s_knots, np.array([0.5, 0.25]), [(5.0, 3.0)],
+                                 TrackerConfig(smooth=False, adaptive_speed=False, a_max=1.0))
+    obs, info = env.reset(seed=0, options={"heading": 0.0})
+    pol.reset()
+    held, t_at_5 = 0, None
+    while not pol.done:
+        pol.observe_info(info)
+        a, _ = pol.predict(obs)
+        obs, _, term, trunc, info = env.step(a)
+        if info["pose"][0] >= 6.5 and t_at_5 is None:
+            t_at_5 = info["time_s"]
+        held += int(not a.any() and not pol.done)  # a hold command: v = omega = 0
+        assert not trunc
+    planned = 5 / 0.5 + 5 / 0.25 + 3.0
+    assert info["time_s"] == pytest.approx(planned, rel=0.05)
+    assert 3.0 <= held * 0.1 <= 3.5  # the stop, rounded up to whole control steps
+    assert t_at_5 == pytest.approx(10.0, abs=1.0)
+    assert np.hypot(*(info["pose"][:2] - [11.5, 2.5])) < 0.05
+    with pytest.raises(ValueError, match="v_seg"):
+        ProfileTracker.for_env(env, path, s_knots, np.array([0.5, 0.0]))
