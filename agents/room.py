@@ -18,11 +18,15 @@ builds one; ``.plan(grid, start)`` returns a :class:`RoomPlan`.
 * ``sweep``: a boustrophedon (lawn-mower) route through every reachable cell centre, row by
   row in alternating directions (gaps joined by shortest grid paths), at the one constant
   speed that brings every face the route sees to the target (capped at v_max).
-* ``csa-room`` (ours): the LP's stops as viewpoints, the same TSP order, every leg planned by
-  the CSA path planner (``agents.make_planner(leg_planner)``), the whole tour smoothed by the
-  segmented B-spline, and the speed along it set by the dose-optimal LP of
-  :mod:`agents.dose_speed` (it may slow down or dwell anywhere), so the dose gathered while
-  driving counts.
+* ``csa-room`` (ours): viewpoints that the tour must visit, by default a greedy set cover
+  (every reachable face gets a stop from which it reaches the target within
+  ``cover_dwell_s`` = 10 s of dwell; ``viewpoints="lp"`` takes the LP's stops instead; on
+  the tuning maps, ``rooms`` seeds 101 and 102, both rules picked the same stops at 10 s
+  and larger values were slower), the same TSP order, every leg planned by the CSA path
+  planner (``agents.make_planner(leg_planner)``; a leg whose straight segment is free is
+  that segment, every planner's optimum), the whole tour smoothed by the segmented
+  B-spline, and the speed along it set by the dose-optimal LP of :mod:`agents.dose_speed`
+  (it may slow down or dwell anywhere), so the dose gathered while driving counts.
 
 Predicted times ignore turning in place (the polyline tours of ``conroy`` and ``sweep`` turn
 at every corner); ``experiments.room.execute_room`` measures them in physics.

@@ -17,7 +17,7 @@ import argparse
 import math
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from types import SimpleNamespace
 
 import numpy as np
@@ -61,9 +61,11 @@ def main() -> int:
           "prediction; cov = room coverage reached")
     print(f"{'map':12s} " + " ".join(f"{m:>22s}" for m in METHODS) + f" {'csa/conroy':>10s} "
           f"{'csa/lb':>7s}")
-    rows = {}
+    rows: dict = {}
     with ProcessPoolExecutor(max_workers=max(1, args.workers)) as ex:
-        for name, res in ex.map(_run_map, maps.items()):
+        futures = [ex.submit(_run_map, item) for item in maps.items()]
+        for fut in as_completed(futures):
+            name, res = fut.result()
             rows[name] = res
             cells = []
             for m in METHODS:
@@ -73,24 +75,30 @@ def main() -> int:
             c, lb, cs = res["conroy"]["time"], res["lower-bound"]["time"], res["csa-room"]["time"]
             print(f"{name:12s} " + " ".join(f"{x:>22s}" for x in cells)
                   + f" {cs / c:10.2f} {cs / lb:7.2f}", flush=True)
-    print("plan time (s) per method, median over maps: " + ", ".join(
+            _summary(rows)
+    return 0
+
+
+def _summary(rows: dict) -> None:
+    """Summary over the maps finished so far (printed after every map)."""
+    print(f"  -- summary over {len(rows)} map(s) --")
+    print("  plan time (s) per method, median: " + ", ".join(
         f"{m} {np.median([rows[k][m]['plan_s'] for k in rows]):.1f}" for m in METHODS))
-    print("collisions, total over maps: " + ", ".join(
+    print("  collisions, total: " + ", ".join(
         f"{m} {sum(rows[k][m]['coll'] for k in rows)}" for m in METHODS))
     for m in METHODS:
         t = np.array([rows[k][m]["time"] for k in rows])
         ok = np.isfinite(t)
-        print(f"{m:12s} reached 100% on {int(ok.sum())}/{len(t)} maps; median time "
+        print(f"  {m:12s} reached 100% on {int(ok.sum())}/{len(t)} maps; median time "
               f"{np.median(t[ok]) if ok.any() else math.nan:.1f} s")
     r_c = np.array([rows[k]["csa-room"]["time"] / rows[k]["conroy"]["time"] for k in rows])
     r_lb = np.array([rows[k]["csa-room"]["time"] / rows[k]["lower-bound"]["time"] for k in rows])
     r_s = np.array([rows[k]["sweep"]["time"] / rows[k]["conroy"]["time"] for k in rows])
-    print(f"csa-room / conroy: median {np.nanmedian(r_c):.2f} (target <= 0.8), "
+    print(f"  csa-room / conroy: median {np.nanmedian(r_c):.2f} (target <= 0.8), "
           f"range {np.nanmin(r_c):.2f}..{np.nanmax(r_c):.2f}")
-    print(f"csa-room / lower-bound: median {np.nanmedian(r_lb):.2f} (target <= 1.5), "
+    print(f"  csa-room / lower-bound: median {np.nanmedian(r_lb):.2f} (target <= 1.5), "
           f"range {np.nanmin(r_lb):.2f}..{np.nanmax(r_lb):.2f}")
-    print(f"sweep / conroy: median {np.nanmedian(r_s):.2f}")
-    return 0
+    print(f"  sweep / conroy: median {np.nanmedian(r_s):.2f}", flush=True)
 
 
 if __name__ == "__main__":
