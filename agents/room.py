@@ -53,7 +53,6 @@ from agents.smoothing import SmoothingConfig, smooth_path
 from disinfect_env.disinfection import DoseModel, SprayConfig, UVConfig
 from disinfect_env.geometry import polyline_free
 from disinfect_env.maps import GridMap
-from disinfect_env.room_env import candidate_stops
 
 __all__ = [
     "RoomPlan",
@@ -276,6 +275,8 @@ class RoomPlanner:
             raise ValueError("start is required (the map has none)")
         start = (float(start[0]), float(start[1]))
         grid.check_point(start, "start", clearance=float(self.params["clearance"]))
+        from disinfect_env.room_env import candidate_stops  # (no env import for `import agents`)
+
         radius = float(self.params["robot_radius"]) / grid.cell_size
         dm = DoseModel(grid, self.uv, SprayConfig())
         stops = candidate_stops(grid, start, radius)

@@ -183,3 +183,20 @@ def test_plan_room_summary_and_columns(tmp_path):
     assert out["total_time_s"] > out["lower_bound_s"] > 0
     assert ROOM_COLUMNS[:3] == ["method", "map", "seed"] and ROOM_COLUMNS[-1] == "key"
     assert math.isfinite(out["path_length"])
+
+
+def test_run_room_job_row_has_the_room_columns():
+    from types import SimpleNamespace
+
+    from experiments.room import run_room_job
+
+    job = SimpleNamespace(method="conroy", map_spec=_small_room(), seed=0, params={},
+                          env={"time_limit_s": 600.0})
+    row = run_room_job(job)
+    need = [c for c in ROOM_COLUMNS if c not in ("method", "map", "seed", "key")]
+    assert all(c in row for c in need), [c for c in need if c not in row]
+    assert row["success"] and row["time_to_full_coverage_s"] == row["total_time_s"]
+    assert row["lower_bound_s"] < row["total_time_s"]
+    lb = run_room_job(SimpleNamespace(method="lower-bound", map_spec=_small_room(), seed=0,
+                                      params={}, env={}))
+    assert lb["executed"] is False and lb["total_time_s"] == pytest.approx(row["lower_bound_s"])
