@@ -458,7 +458,7 @@ class CsaRoom(RoomPlanner):
     name = "csa-room"
     _PARAMS = {"leg_planner": "csa", "leg_params": None, "segment_length": 0.1,
                "kmax": 1.0, "c": 0.5, "dwell_ratio": 0.1, "viewpoints": "cover",
-               "cover_dwell_s": 10.0, "proxy_planner": "theta*"}
+               "cover_dwell_s": 10.0, "proxy_planner": "theta*", "margin": 0.05}
 
     def _viewpoint_weights(self, p, tau: float) -> np.ndarray:
         w = np.zeros(len(p["stops"]))

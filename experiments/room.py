@@ -46,7 +46,8 @@ def _resolve_map(spec: Any) -> GridMap:
 
 def make_room_env(grid: GridMap, env_config: dict | None = None, **extra):
     """DisinfectRoom-v0 on ``grid`` with an ``[env]`` table of overrides (plus the room keys
-    ``coverage_target`` and ``time_limit_s``)."""
+    ``coverage_target`` and ``time_limit_s``; :func:`run_room_job` sets the time limit to
+    max(1 h, twice the plan's time) when the table has none)."""
     from disinfect_env.env import env_kwargs_from_config
     from disinfect_env.room_env import DisinfectRoomEnv
 
@@ -162,6 +163,11 @@ def run_room_job(job) -> dict[str, Any]:
     env = make_room_env(grid, env_cfg)
     planner = make_room_planner(job.method, seed=job.seed, **_planner_kwargs(env, job.params))
     plan = planner.plan(grid, grid.start if grid.start is not None else None)
+    if "time_limit_s" not in env_cfg:
+        # the default limit must not cut a planned mission short: twice the plan, >= 1 h
+        env.close()
+        limit = max(3600.0, 2.0 * float(plan.total_time_s))
+        env = make_room_env(grid, {**env_cfg, "time_limit_s": limit})
     row: dict[str, Any] = {
         "plan_time_s": plan.plan_time_s,
         "predicted_coverage": plan.coverage,
