@@ -84,10 +84,12 @@ class DisinfectRoomEnv(DisinfectNavEnv):
     As ``DisinfectNav-v0``; the goal entries refer to the start pose ("home").
 
     ## Rewards
-    ``r = w_c (S(s') - S(s)) - w_x [collided] - w_t`` with ``S`` the dose sufficiency of the
-    reachable faces (mean of min(H, H_target) / H_target; a full room is worth w_c) and the
-    weights ``coverage``, ``collision`` and ``time`` of :class:`RewardConfig`. ``info`` holds
-    ``reward_coverage`` (the sufficiency term), ``reward_collision``, ``reward_time``;
+    ``r = w_c (S(s') - S(s)) - w_x [new contact] - w_k dt [touching] - w_t dt`` with ``S`` the
+    dose sufficiency of the reachable faces (mean of min(H, H_target) / H_target; a full room is
+    worth w_c), ``dt`` the control step in seconds and the weights ``coverage``, ``collision``,
+    ``contact`` and ``time`` of :class:`RewardConfig` (penalties per event or per second, as in
+    the parent). ``info`` holds ``reward_coverage`` (the sufficiency term),
+    ``reward_collision``, ``reward_contact``, ``reward_time``;
     ``reward_progress`` and ``reward_goal`` are 0.
 
     ## Starting State
@@ -189,6 +191,7 @@ class DisinfectRoomEnv(DisinfectNavEnv):
         self._room_suff = suff
         r_col = float(info["reward_collision"])
         r_time = float(info["reward_time"])
+        r_contact = float(info.get("reward_contact", 0.0))
         cov = self._room_coverage()
         self._room_success = self._room_success or cov >= self.coverage_target
         collided_end = bool(self.terminate_on_collision and r_col < 0)
@@ -197,7 +200,9 @@ class DisinfectRoomEnv(DisinfectNavEnv):
         info["reward_progress"] = 0.0
         info["reward_goal"] = 0.0
         info["reward_coverage"] = r_cov
-        reward = r_cov + r_col + r_time
+        reward = r_cov + r_col + r_contact + r_time
+        if terminated:
+            self._over = "terminated"  # a later step raises, as in the parent
         return obs, float(reward), bool(terminated), bool(truncated), self._room_info(info)
 
     # ----------------------------------------------------------------- metrics

@@ -68,9 +68,13 @@ def test_room_env_terminates_at_target_share_and_truncates_at_time_limit():
     assert info["room_coverage"] >= 0.05
     covered = int(round(info["room_coverage"] * info["n_reachable"]))
     assert len(info["faces_short"]) == info["n_reachable"] - covered
-    # reward: the sufficiency gain (w_c = 10) minus the time penalty
+    # reward: the sufficiency gain (w_c = 10) minus the time penalty (per second)
     w = env.reward_config
-    assert total == pytest.approx(w.coverage * info["room_dose_sufficiency"] - w.time * steps)
+    dt = env.world_config.control_dt
+    expected = w.coverage * info["room_dose_sufficiency"] - w.time * dt * steps
+    assert total == pytest.approx(expected)
+    with pytest.raises(RuntimeError):
+        env.step(np.array([0.0, 0.0]))
     short = DisinfectRoomEnv(grid=grid, time_limit_s=3.0)
     short.reset(seed=0)
     for i in range(30):
