@@ -8,8 +8,12 @@
                v_max: ``TrackerConfig(smooth=True, adaptive_speed=False)``
 ``adaptive``   spline plus the paper's adaptive speed (Sec. 3.2) and the live lidar
                slow-down: ``TrackerConfig(smooth=True, adaptive_speed=True)``
-``dose-optimal`` spline plus a speed profile that reaches the target dose in least time
-               (``agents.dose_speed.make_dose_optimal_tracker``; not in the default set)
+``dose-optimal`` spline plus the LP speed profile of :mod:`agents.dose_speed` that gives the
+               most dose sufficiency within the adaptive executor's travel time on the same
+               path (``mode="max-dose"``: same time, more dose; dwelling allowed). The
+               minimum-time profile (every visible face at the target dose) is
+               ``make_dose_optimal_tracker(..., mode="min-time")``; on a start-goal path it
+               can take hours, so it is not an executor of the nav experiment
 =============  ==============================================================================
 
 :func:`execute_path` runs one plan under one executor and returns the episode and the
@@ -91,7 +95,7 @@ def make_executor(env, waypoints: np.ndarray, executor: str,
     if executor == "dose-optimal":
         from agents.dose_speed import make_dose_optimal_tracker
 
-        return make_dose_optimal_tracker(env, wp, dict(tracker or {}))
+        return make_dose_optimal_tracker(env, wp, dict(tracker or {}), mode="max-dose")
     return PathTracker.for_env(env, wp, _tracker_config(executor, tracker))
 
 

@@ -24,8 +24,10 @@ Irradiance (point lamp at the robot position L, target midpoint M, normal n)
 P being the lamp's UV-C radiant power (W). Dose H = integral of E dt [J/m^2], accumulated as
 ``H += E(L_k) dt`` for every physics-step lamp position L_k in order (so one call with K
 positions gives bit-for-bit the same dose as K calls with one position). Coverage is the
-fraction of targets with H >= target_dose (100 J/m^2 = 10 mJ/cm^2 by default; SARS-CoV-2 D90
-at 254 nm is about 3.7 mJ/cm^2, so about 3 log).
+fraction of targets with H >= target_dose (100 J/m^2 = 10 mJ/cm^2 by default). Biasin et al.
+(2021) report about 3-log (99.9 %) inactivation of SARS-CoV-2 at 3.7 mJ/cm^2 (254 nm, virus in
+liquid; dried films on surfaces need more), so the default target is a margin above that
+3-log dose, not a D90.
 
 Visibility (exact line of sight)
 --------------------------------
@@ -135,7 +137,8 @@ class UVConfig:
         enabled: lamp on; when False no UV dose accumulates (coverage stays 0).
         power_w: UV-C radiant power of the lamp P, W (> 0).
         target_dose: dose H a target needs to count as disinfected, J/m^2 (> 0).
-            100 J/m^2 = 10 mJ/cm^2, about 3 log for SARS-CoV-2 (D90 ~ 3.7 mJ/cm^2 at 254 nm).
+            100 J/m^2 = 10 mJ/cm^2, above the ~3.7 mJ/cm^2 that Biasin et al. (2021) report
+            for about 3-log SARS-CoV-2 inactivation at 254 nm (in liquid).
         min_distance_m: floor of the lamp-target distance in E = P cos / (4 pi d^2), m (> 0),
             which removes the singularity at d = 0.
         range_m: the lamp's useful range, m (> 0; default inf = no cut-off): targets farther
