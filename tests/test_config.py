@@ -67,7 +67,7 @@ def test_packaged_configs_exist():
 @needs_algos
 def test_default_config_runs_every_planner_under_every_executor():
     from agents import planner_names
-    from agents.executors import DEFAULT_EXECUTORS
+    from agents.executors import EXECUTORS as DEFAULT_EXECUTORS  # default.toml runs all four
 
     cfg = load_config(None)
     assert cfg.name == "default"
