@@ -321,7 +321,13 @@ class Job:
     @property
     def plan_key(self) -> str:
         """Jobs with the same plan key plan the same path (method, params, map, seed, env):
-        they differ only in how it is executed (and label), so one plan serves them all."""
+        they differ only in how it is executed (and label), so one plan serves them all.
+        A learner's jobs share one trained policy (method, params, env: the policy is trained
+        on generated maps, never on the map it is scored on), so all of them form one unit
+        and the policy is trained once, by the worker that runs them."""
+        if self.kind == "learner":
+            return _sha({"v": KEY_VERSION, "learn": self.method, "params": self.params,
+                         "env": self.env})
         if self.kind != "planner":
             return self.key
         return _sha({"v": KEY_VERSION, "plan": self.method, "map": self.map_hash,

@@ -382,11 +382,13 @@ Unit = list[Job]  # jobs run together in one worker (they share a plan)
 
 
 def group_units(jobs: Iterable[Job]) -> list[Unit]:
-    """The jobs grouped by ``plan_key``, in order of first appearance."""
+    """The jobs grouped by ``plan_key``, in order of first appearance, except that learner
+    units (one training run each, the longest units) go first so the other workers run the
+    planner jobs meanwhile."""
     units: dict[str, Unit] = {}
     for job in jobs:
         units.setdefault(job.plan_key, []).append(job)
-    return list(units.values())
+    return sorted(units.values(), key=lambda unit: unit[0].kind != "learner")
 
 
 def _pool(workers: int) -> ProcessPoolExecutor:

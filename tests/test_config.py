@@ -162,6 +162,18 @@ def test_jobs_that_differ_only_in_executor_share_a_plan():
     assert len({j.key for j in jobs}) == len(jobs) == 12
 
 
+def test_learner_jobs_share_one_policy_unit_that_runs_first():
+    from experiments.runner import group_units
+
+    jobs = expand_jobs(config_from_dict(base(methods=["astar", "ppo"])))
+    ppo = [j for j in jobs if j.method == "ppo"]
+    assert len(ppo) > 1 and len({j.key for j in ppo}) == len(ppo)
+    assert len({j.plan_key for j in ppo}) == 1  # every map and seed: one trained policy
+    units = group_units(jobs)
+    assert [j.key for j in units[0]] == [j.key for j in ppo]
+    assert all(j.method == "astar" for u in units[1:] for j in u)
+
+
 def test_job_is_explicit_about_kind_executor_and_timing():
     j = _job(executor="spline")
     assert j.kind == "planner" and j.cold_start is True and j.timeout_s == 1800.0
