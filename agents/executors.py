@@ -109,12 +109,39 @@ def execute_path(
     max_steps: int | None = None,
 ) -> tuple[Episode, Any]:
     """Follow ``waypoints`` in ``env`` under ``executor`` from their first to their last
-    point on the env's current map; returns the episode and the policy."""
+    point on the env's current map; returns the episode and the policy.
+
+    The env's own horizon is sized for driving at v_max (DisinfectNavEnv's default), which
+    the slow executors may exceed on a long path; so the executor passes its own limit, never
+    below the env's: :func:`executor_time_limit_s` of the path."""
     pol = make_executor(env, waypoints, executor, tracker)
     wp = np.asarray(waypoints, dtype=float)
-    grid = env.unwrapped.grid
+    u = env.unwrapped
+    grid = u.grid
+    if hasattr(u, "set_max_episode_steps"):
+        dt = float(u.world_config.control_dt)
+        need = int(np.ceil(executor_time_limit_s(u, wp, pol) / dt))
+        if need > u.max_episode_steps:
+            u.set_max_episode_steps(need)
     opts = {"start": tuple(wp[0]), "goal": tuple(wp[-1]), "map": grid}
     return rollout(env, pol, seed=seed, options=opts, max_steps=max_steps), pol
+
+
+def executor_time_limit_s(env, waypoints: np.ndarray, policy: Any = None) -> float:
+    """A time limit (s) that lets any executor finish ``waypoints``: twice the path's time at
+    the tracker's slowest cruising speed (``v_min_ratio * v_max``), or twice the planned time
+    of a time-parameterised profile if that is longer, plus 60 s for turning in place."""
+    u = env.unwrapped
+    wp = np.asarray(waypoints, dtype=float)
+    length_m = float(np.hypot(*np.diff(wp, axis=0).T).sum()) * float(u.grid.cell_size)
+    cfg = getattr(policy, "config", None) or TrackerConfig()
+    v_slow = float(u.robot_config.v_max) * float(cfg.v_min_ratio)
+    limit = 2.0 * length_m / v_slow
+    plan = getattr(policy, "speed_plan", None)
+    planned = getattr(plan, "total_time_s", None)
+    if planned is not None and np.isfinite(planned):
+        limit = max(limit, 2.0 * float(planned))
+    return limit + 60.0
 
 
 def max_curvature(policy: Any, executor: str, plan_turns: int) -> float:

@@ -169,3 +169,21 @@ def test_ppo_job_calls_policy_for_job_with_the_job_description(tmp_path, monkeyp
     assert seen["grid"].content_hash() == job.map_hash and seen["seed"] == 0
     assert seen["artifacts_dir"] == str(tmp_path / "artifacts")
     assert seen["env_config"] == job.env and seen["params"] == job.params
+
+
+def test_slow_executors_get_a_time_limit_that_lets_them_finish():
+    """pso's seed-0 path on paper20 under the adaptive executor takes longer than the env's
+    default horizon (sized for v_max); the executor's own limit lets it reach the goal."""
+    from agents import make_planner
+    from agents.executors import execute_path, executor_time_limit_s
+    from disinfect_env.maps import builtin_maps
+    from experiments.evaluate import make_env
+
+    grid = builtin_maps()["paper20"]
+    env = make_env(grid)
+    default_s = env.unwrapped.max_episode_steps * env.unwrapped.world_config.control_dt
+    plan = make_planner("pso", seed=0, clearance=env.unwrapped.clearance).plan(grid)
+    ep, pol = execute_path(env, plan.waypoints, seed=0, executor="adaptive")
+    assert ep.info["time_s"] > default_s  # the env's default alone would have cut it off
+    assert ep.success and not ep.truncated
+    assert ep.info["time_s"] < executor_time_limit_s(env, plan.waypoints, pol)
