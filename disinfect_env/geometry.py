@@ -352,47 +352,7 @@ def seg_free_idx_nb(ax, ay, bx, by, boxes, ptr, items, params, clearance):
 
     Same decisions as :func:`seg_free_nb` for clearance <= the index margin (see BoxIndex).
     """
-    ox = params[0]
-    oy = params[1]
-    s = params[2]
-    nx = int(params[3])
-    ny = int(params[4])
-    eps = _INDEX_SLACK
-    lox = min(ax, bx)
-    hix = max(ax, bx)
-    loy = min(ay, by)
-    hiy = max(ay, by)
-    m = clearance + CULL_EPS
-    i0 = max(int(math.floor((lox - eps - ox) / s)), 0)
-    i1 = min(int(math.floor((hix + eps - ox) / s)), nx - 1)
-    dx = bx - ax
-    dy = by - ay
-    for i in range(i0, i1 + 1):
-        xa = max(lox, ox + i * s)
-        xb = min(hix, ox + (i + 1) * s)
-        if dx != 0.0:
-            ya = ay + (xa - ax) * (dy / dx)
-            yb = ay + (xb - ax) * (dy / dx)
-            y0 = max(min(ya, yb) - eps, loy - eps)
-            y1 = min(max(ya, yb) + eps, hiy + eps)
-        else:
-            y0 = loy - eps
-            y1 = hiy + eps
-        j0 = max(int(math.floor((y0 - oy) / s)), 0)
-        j1 = min(int(math.floor((y1 - oy) / s)), ny - 1)
-        for j in range(j0, j1 + 1):
-            q = j * nx + i
-            for p in range(ptr[q], ptr[q + 1]):
-                b = items[p]
-                x0 = boxes[b, 0]
-                y0b = boxes[b, 1]
-                x1 = boxes[b, 2]
-                y1b = boxes[b, 3]
-                if x0 - hix > m or lox - x1 > m or y0b - hiy > m or loy - y1b > m:
-                    continue
-                if seg_box_distance_nb(ax, ay, bx, by, x0, y0b, x1, y1b) <= clearance:
-                    return False
-    return True
+    return seg_blocker_idx_nb(ax, ay, bx, by, boxes, ptr, items, params, clearance) < 0
 
 
 @njit(cache=True)
