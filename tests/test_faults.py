@@ -189,6 +189,7 @@ def test_timeout_is_a_config_key_with_a_generous_default_and_makes_an_error_row(
 
 
 @pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="ray not installed")
+@pytest.mark.xdist_group("ray")  # one local Ray at a time under pytest -n
 def test_timeout_on_the_ray_backend_and_local_ray_binds_loopback(tmp_path):
     import ray
     import ray.cloudpickle
