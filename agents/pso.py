@@ -80,6 +80,7 @@ import numpy as np
 from scipy import ndimage
 
 from agents.base import BasePlanner, NoPathError, register
+from disinfect_env.checks import check_int, check_real
 from disinfect_env.geometry import points_distance, segment_distances
 from disinfect_env.maps import GridMap, Point
 
@@ -87,25 +88,6 @@ __all__ = ["AnnealedRoulette", "ConstantInertia", "GlobalBest", "NLIPSOPlanner",
            "NonlinearInertia", "PSODLSPlanner", "PSOPlanner", "SAPSOPlanner", "SwarmPlanner"]
 
 _DENSE_CACHE_MAX = 3000  # nodes; above this the segment cache is a dict
-
-
-def _check_int(name: str, value: object, lo: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < lo:
-        raise ValueError(f"{name} must be an integer >= {lo}, got {value!r}")
-    return int(value)
-
-
-def _check_float(name: str, value: object, lo: float, hi: float = math.inf,
-                 lo_open: bool = False, hi_open: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float | np.floating):
-        raise ValueError(f"{name} must be a number, got {value!r}")
-    v = float(value)
-    ok = math.isfinite(v) and (v > lo if lo_open else v >= lo) and (v < hi if hi_open else v <= hi)
-    if not ok:
-        lb = "(" if lo_open else "["
-        rb = ")" if hi_open else "]"
-        raise ValueError(f"{name} must be in {lb}{lo:g}, {hi:g}{rb}, got {value!r}")
-    return v
 
 
 def _penetration(p0: np.ndarray, p1: np.ndarray, boxes: np.ndarray) -> np.ndarray:
@@ -250,7 +232,7 @@ class ConstantInertia:
     w: float = 0.729
 
     def __post_init__(self) -> None:
-        _check_float("w", self.w, 0.0, 1.0, hi_open=True)
+        check_real("w", self.w, 0.0, 1.0, hi_open=True)
 
     def __call__(self, t: int, iterations: int) -> float:
         return self.w
@@ -265,9 +247,9 @@ class NonlinearInertia:
     exponent: float = 1.2
 
     def __post_init__(self) -> None:
-        _check_float("w_max", self.w_max, 0.0, 1.0, hi_open=True)
-        _check_float("w_min", self.w_min, 0.0, self.w_max)
-        _check_float("exponent", self.exponent, 0.0, lo_open=True)
+        check_real("w_max", self.w_max, 0.0, 1.0, hi_open=True)
+        check_real("w_min", self.w_min, 0.0, self.w_max)
+        check_real("exponent", self.exponent, 0.0, lo_open=True)
 
     def __call__(self, t: int, iterations: int) -> float:
         return self.w_min + (self.w_max - self.w_min) * (1.0 - t / iterations) ** self.exponent
@@ -304,8 +286,8 @@ class AnnealedRoulette:
 
     def __post_init__(self) -> None:
         if self.t0 is not None:
-            _check_float("t0", self.t0, 0.0, lo_open=True)
-        _check_float("cooling", self.cooling, 0.0, 1.0, lo_open=True, hi_open=True)
+            check_real("t0", self.t0, 0.0, lo_open=True)
+        check_real("cooling", self.cooling, 0.0, 1.0, lo_open=True, hi_open=True)
 
     def start(self, f_g0: float) -> _Annealing:
         temp = self.t0 if self.t0 is not None else max(f_g0, 1e-12) / math.log(5.0)
@@ -384,19 +366,19 @@ class SwarmPlanner(BasePlanner):
         if unknown:
             raise TypeError(f"unknown swarm parameter(s) {sorted(unknown)}")
         p = {**_COMMON, **common}
-        self.n_particles = _check_int("n_particles", p["n_particles"], 2)
-        self.n_waypoints = _check_int("n_waypoints", p["n_waypoints"], 1)
-        self.iterations = _check_int("iterations", p["iterations"], 1)
-        self.c1 = _check_float("c1", p["c1"], 0.0)
-        self.c2 = _check_float("c2", p["c2"], 0.0)
-        self.v_max_frac = _check_float("v_max_frac", p["v_max_frac"], 0.0, 1.0, lo_open=True)
-        self.penalty = None if p["penalty"] is None else _check_float(
+        self.n_particles = check_int("n_particles", p["n_particles"], 2)
+        self.n_waypoints = check_int("n_waypoints", p["n_waypoints"], 1)
+        self.iterations = check_int("iterations", p["iterations"], 1)
+        self.c1 = check_real("c1", p["c1"], 0.0)
+        self.c2 = check_real("c2", p["c2"], 0.0)
+        self.v_max_frac = check_real("v_max_frac", p["v_max_frac"], 0.0, 1.0, lo_open=True)
+        self.penalty = None if p["penalty"] is None else check_real(
             "penalty", p["penalty"], 0.0, lo_open=True)
-        self.restarts = _check_int("restarts", p["restarts"], 0)
-        self.growth = _check_float("growth", p["growth"], 1.0)
-        self.init_line_frac = _check_float("init_line_frac", p["init_line_frac"], 0.0, 1.0)
-        self.init_sigma = _check_float("init_sigma", p["init_sigma"], 0.0)
-        self.max_evaluations = None if p["max_evaluations"] is None else _check_int(
+        self.restarts = check_int("restarts", p["restarts"], 0)
+        self.growth = check_real("growth", p["growth"], 1.0)
+        self.init_line_frac = check_real("init_line_frac", p["init_line_frac"], 0.0, 1.0)
+        self.init_sigma = check_real("init_sigma", p["init_sigma"], 0.0)
+        self.max_evaluations = None if p["max_evaluations"] is None else check_int(
             "max_evaluations", p["max_evaluations"], self.n_particles)
         if encoding not in _ENCODINGS:
             raise ValueError(f"encoding must be one of {_ENCODINGS}, got {encoding!r}")

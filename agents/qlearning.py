@@ -49,13 +49,13 @@ action set is the env's concern); this planner's greedy path is what the runner 
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
 from numba import njit
 
 from agents.base import BasePlanner, NoPathError, register
+from disinfect_env.checks import check_int, check_real
 from disinfect_env.geometry import points_distance, segments_free
 from disinfect_env.maps import GridMap, Point
 
@@ -237,26 +237,6 @@ def greedy_walk(Q: np.ndarray, nxt: np.ndarray, start: int, goal: int) -> list[i
     return path
 
 
-def _check_num(name: str, v: object, lo: float, hi: float = math.inf, lo_open=False,
-               hi_open=False) -> float:
-    if isinstance(v, bool) or not isinstance(v, int | float | np.floating):
-        raise ValueError(f"{name} must be a number, got {v!r}")
-    x = float(v)
-    ok = math.isfinite(x) and (x > lo if lo_open else x >= lo) and (x < hi if hi_open else x <= hi)
-    if not ok:
-        raise ValueError(
-            f"{name} must be in {'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
-            f", got {v!r}"
-        )
-    return x
-
-
-def _check_int(name: str, v: object, lo: int) -> int:
-    if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < lo:
-        raise ValueError(f"{name} must be an integer >= {lo}, got {v!r}")
-    return int(v)
-
-
 @register("q-learning")
 class QLearningPlanner(BasePlanner):
     """Tabular Q-learning on the 8-connected grid; the plan is the greedy path."""
@@ -281,17 +261,17 @@ class QLearningPlanner(BasePlanner):
         max_rounds: int = 5,
     ) -> None:
         super().__init__(seed=seed, clearance=clearance)
-        self.episodes = _check_int("episodes", episodes, 1)
-        self.max_steps = None if max_steps is None else _check_int("max_steps", max_steps, 1)
-        self.alpha = _check_num("alpha", alpha, 0.0, 1.0, lo_open=True)
-        self.gamma = _check_num("gamma", gamma, 0.0, 1.0, lo_open=True)
-        self.epsilon = _check_num("epsilon", epsilon, 0.0, 1.0)
-        self.epsilon_min = _check_num("epsilon_min", epsilon_min, 0.0, self.epsilon)
-        self.epsilon_decay = _check_num("epsilon_decay", epsilon_decay, 0.0, 1.0, lo_open=True)
-        self.collision_penalty = _check_num("collision_penalty", collision_penalty, 0.0)
-        self.goal_reward = _check_num("goal_reward", goal_reward, -math.inf)
-        self.q_init = None if q_init is None else _check_num("q_init", q_init, -math.inf)
-        self.max_rounds = _check_int("max_rounds", max_rounds, 1)
+        self.episodes = check_int("episodes", episodes, 1)
+        self.max_steps = None if max_steps is None else check_int("max_steps", max_steps, 1)
+        self.alpha = check_real("alpha", alpha, 0.0, 1.0, lo_open=True)
+        self.gamma = check_real("gamma", gamma, 0.0, 1.0, lo_open=True)
+        self.epsilon = check_real("epsilon", epsilon, 0.0, 1.0)
+        self.epsilon_min = check_real("epsilon_min", epsilon_min, 0.0, self.epsilon)
+        self.epsilon_decay = check_real("epsilon_decay", epsilon_decay, 0.0, 1.0, lo_open=True)
+        self.collision_penalty = check_real("collision_penalty", collision_penalty, 0.0)
+        self.goal_reward = check_real("goal_reward", goal_reward)
+        self.q_init = None if q_init is None else check_real("q_init", q_init)
+        self.max_rounds = check_int("max_rounds", max_rounds, 1)
         _warmup()
 
     def _plan(

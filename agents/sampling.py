@@ -80,6 +80,7 @@ from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
 from agents.base import BasePlanner, NoPathError, register
+from disinfect_env.checks import check_int, check_positive, check_real, optional
 from disinfect_env.geometry import BoxIndex, seg_free_idx_nb
 from disinfect_env.maps import GridMap, Point
 
@@ -325,22 +326,6 @@ def _rrt_extend(nodes, parent, cost, child_head, child_next, n, samples, idx, th
 
 
 # --------------------------------------------------------------------------- helpers
-def _check_int(name: str, value: object, lo: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < lo:
-        raise ValueError(f"{name} must be an integer >= {lo}, got {value!r}")
-    return int(value)
-
-
-def _check_pos(name: str, value: object, allow_none: bool = False) -> float | None:
-    if value is None and allow_none:
-        return None
-    if isinstance(value, bool) or not isinstance(value, int | float | np.floating) or not (
-        math.isfinite(value) and value > 0
-    ):
-        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-    return float(value)
-
-
 def _sample_free(rng: np.random.Generator, m: int, W: int, H: int, idx, thr: float
                  ) -> np.ndarray:
     """``m`` uniform points of the free space (distance > thr to every box), rejection."""
@@ -503,15 +488,15 @@ class PRMPlanner(BasePlanner):
         time_limit_s: float | None = 60.0,
     ) -> None:
         super().__init__(seed=seed, clearance=clearance)
-        self.n_samples = None if n_samples is None else _check_int("n_samples", n_samples, 1)
-        self.k = _check_int("k", k, 1)
+        self.n_samples = None if n_samples is None else check_int("n_samples", n_samples, 1)
+        self.k = check_int("k", k, 1)
         if connection not in ("knn", "radius"):
             raise ValueError(f"connection must be 'knn' or 'radius', got {connection!r}")
         self.connection = connection
-        self.radius = _check_pos("radius", radius)
+        self.radius = check_positive("radius", radius)
         self.shortcut = bool(shortcut)
-        self.max_rounds = _check_int("max_rounds", max_rounds, 0)
-        self.time_limit_s = _check_pos("time_limit_s", time_limit_s, allow_none=True)
+        self.max_rounds = check_int("max_rounds", max_rounds, 0)
+        self.time_limit_s = optional(check_positive)("time_limit_s", time_limit_s)
         _warmup()
 
     def _candidate_edges(self, pts: np.ndarray) -> np.ndarray:
@@ -651,18 +636,14 @@ class RRTStarPlanner(BasePlanner):
         time_limit_s: float | None = 60.0,
     ) -> None:
         super().__init__(seed=seed, clearance=clearance)
-        self.max_iter = None if max_iter is None else _check_int("max_iter", max_iter, 1)
-        self.step = _check_pos("step", step)
-        if isinstance(goal_bias, bool) or not (
-            isinstance(goal_bias, int | float) and 0.0 <= goal_bias < 1.0
-        ):
-            raise ValueError(f"goal_bias must be in [0, 1), got {goal_bias!r}")
-        self.goal_bias = float(goal_bias)
-        self.gamma = _check_pos("gamma", gamma, allow_none=True)
-        self.goal_radius = _check_pos("goal_radius", goal_radius, allow_none=True)
+        self.max_iter = None if max_iter is None else check_int("max_iter", max_iter, 1)
+        self.step = check_positive("step", step)
+        self.goal_bias = check_real("goal_bias", goal_bias, 0.0, 1.0, hi_open=True)
+        self.gamma = optional(check_positive)("gamma", gamma)
+        self.goal_radius = optional(check_positive)("goal_radius", goal_radius)
         self.shortcut = bool(shortcut)
-        self.max_extensions = _check_int("max_extensions", max_extensions, 0)
-        self.time_limit_s = _check_pos("time_limit_s", time_limit_s, allow_none=True)
+        self.max_extensions = check_int("max_extensions", max_extensions, 0)
+        self.time_limit_s = optional(check_positive)("time_limit_s", time_limit_s)
         _warmup()
 
     def _plan(

@@ -31,21 +31,14 @@ i is a running minimum.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from agents.smoothing import SmoothedPath
+from disinfect_env.checks import check_positive, check_real
 
 __all__ = ["SpeedConfig", "speed_profile", "proximity_scale", "travel_time", "time_stamps"]
-
-
-def _check_positive(name: str, value: object) -> None:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ValueError(f"{name} must be a number, got {value!r}")
-    if not math.isfinite(value) or value <= 0:
-        raise ValueError(f"{name} must be a finite number > 0, got {value}")
 
 
 @dataclass(frozen=True)
@@ -79,7 +72,7 @@ class SpeedConfig:
 
     def __post_init__(self) -> None:
         for name in ("v_max", "v_min", "corner_speed", "d_slow", "a_max", "d_max"):
-            _check_positive(name, getattr(self, name))
+            check_positive(name, getattr(self, name))
         if self.v_min > self.v_max:
             raise ValueError(f"v_min ({self.v_min}) must be <= v_max ({self.v_max})")
         if not self.v_min <= self.corner_speed <= self.v_max:
@@ -88,13 +81,9 @@ class SpeedConfig:
                 f"[{self.v_min}, {self.v_max}]"
             )
         for name in ("v_start", "v_end"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int | float):
-                raise ValueError(f"{name} must be a number, got {value!r}")
-            if not (math.isfinite(value) and 0.0 <= value <= self.v_max):
-                raise ValueError(f"{name} must lie in [0, v_max] = [0, {self.v_max}], got {value}")
+            check_real(name, getattr(self, name), 0.0, self.v_max)
         if self.lateral_acc_max is not None:
-            _check_positive("lateral_acc_max", self.lateral_acc_max)
+            check_positive("lateral_acc_max", self.lateral_acc_max)
 
 
 def proximity_scale(distance: float | np.ndarray, config: SpeedConfig) -> float | np.ndarray:

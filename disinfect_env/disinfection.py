@@ -97,6 +97,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from disinfect_env.checks import check_bool, check_positive
 from disinfect_env.geometry import BoxIndex, segment_distances
 from disinfect_env.maps import GridMap, merge_rectangles
 
@@ -113,20 +114,6 @@ _EDGE_NORMALS = np.array([[-1.0, 0.0], [1.0, 0.0], [0.0, -1.0], [0.0, 1.0]])
 _EDGE_NEIGHBOUR = np.array([[0, -1], [0, 1], [-1, 0], [1, 0]])
 # midpoint offset from the cell's lower-left corner (x, y)
 _EDGE_MID = np.array([[0.0, 0.5], [1.0, 0.5], [0.5, 0.0], [0.5, 1.0]])
-
-
-def _check_positive(name: str, value: float, allow_zero: bool = False) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{name} must be a number, got {value!r}")
-    ok = math.isfinite(value) and (value >= 0 if allow_zero else value > 0)
-    if not ok:
-        bound = ">= 0" if allow_zero else "> 0"
-        raise ValueError(f"{name} must be finite and {bound}, got {value!r}")
-
-
-def _check_bool(name: str, value: object) -> None:
-    if not isinstance(value, (bool, np.bool_)):
-        raise ValueError(f"{name} must be a bool, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -157,14 +144,11 @@ class UVConfig:
     range_m: float = math.inf
 
     def __post_init__(self) -> None:
-        _check_bool("UVConfig.enabled", self.enabled)
-        _check_positive("UVConfig.power_w", self.power_w)
-        _check_positive("UVConfig.target_dose", self.target_dose)
-        _check_positive("UVConfig.min_distance_m", self.min_distance_m)
-        if not (isinstance(self.range_m, int | float | np.integer | np.floating)
-                and not isinstance(self.range_m, bool) and self.range_m > 0):
-            raise ValueError(f"UVConfig.range_m must be a number > 0 (inf: no cut-off), "
-                             f"got {self.range_m!r}")
+        check_bool("UVConfig.enabled", self.enabled)
+        check_positive("UVConfig.power_w", self.power_w)
+        check_positive("UVConfig.target_dose", self.target_dose)
+        check_positive("UVConfig.min_distance_m", self.min_distance_m)
+        check_positive("UVConfig.range_m", self.range_m, allow_inf=True)
 
     def dose_error_bound(self, seconds: float) -> float:
         """Largest dose (J/m^2) the cut-off can remove from a target in ``seconds``."""
@@ -191,11 +175,11 @@ class SprayConfig:
     line_of_sight: bool = True
 
     def __post_init__(self) -> None:
-        _check_bool("SprayConfig.enabled", self.enabled)
-        _check_positive("SprayConfig.radius_m", self.radius_m)
-        _check_positive("SprayConfig.rate", self.rate)
-        _check_positive("SprayConfig.target_deposit", self.target_deposit)
-        _check_bool("SprayConfig.line_of_sight", self.line_of_sight)
+        check_bool("SprayConfig.enabled", self.enabled)
+        check_positive("SprayConfig.radius_m", self.radius_m)
+        check_positive("SprayConfig.rate", self.rate)
+        check_positive("SprayConfig.target_deposit", self.target_deposit)
+        check_bool("SprayConfig.line_of_sight", self.line_of_sight)
 
 
 def edge_targets(occupancy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -44,6 +44,7 @@ from numba import njit
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from disinfect_env.checks import check_bool, check_int, check_positive, optional
 from disinfect_env.disinfection import DoseModel, SprayConfig, UVConfig
 from disinfect_env.geometry import seg_boxes_distance_nb
 from disinfect_env.lidar import Lidar, LidarConfig, scan_kernel
@@ -168,35 +169,6 @@ def _as_xy(name: str, v: object, allow_heading: bool = False) -> tuple[float, ..
     return out
 
 
-def _check_bool(name: str, v: object) -> bool:
-    if not isinstance(v, bool | np.bool_):
-        raise ValueError(f"{name} must be a bool, got {v!r}")
-    return bool(v)
-
-
-def _check_pos_int(name: str, v: object, lo: int = 1, hi: int | None = None) -> int:
-    if isinstance(v, bool | np.bool_) or not isinstance(v, int | np.integer):
-        raise ValueError(f"{name} must be an int, got {v!r} ({type(v).__name__})")
-    if v < lo or (hi is not None and v > hi):
-        rng = f"in [{lo}, {hi}]" if hi is not None else f">= {lo}"
-        raise ValueError(f"{name} must be {rng}, got {v!r}")
-    return int(v)
-
-
-def _check_pos_float(name: str, v: object) -> float:
-    f = _as_real(name, v)
-    if not (math.isfinite(f) and f > 0):
-        raise ValueError(f"{name} must be finite and > 0, got {v!r}")
-    return f
-
-
-def _optional(check: Callable[[str, object], Any]) -> Callable[[str, object], Any]:
-    def inner(name: str, v: object):
-        return None if v is None else check(name, v)
-
-    return inner
-
-
 def _check_map_name(name: str, v: object) -> str:
     if not isinstance(v, str):
         raise ValueError(f"{name} must be a string (a built-in map name or a file), got {v!r}")
@@ -273,7 +245,7 @@ class EnvOptions:
     map_name: str = _opt("paper20", "built-in map name or map file (ignored if ``grid`` is "
                          "given)", _check_map_name, "str")
     discrete: bool = _opt(False, "discrete actions (``DISCRETE_ACTIONS``) instead of the Box",
-                          _check_bool, "bool")
+                          check_bool, "bool")
     world: WorldConfig = _opt(None, "WorldConfig: physics_dt, control_dt, solver",
                               _config_check(WorldConfig), "WorldConfig | dict")
     robot: RobotConfig = _opt(None, "RobotConfig: radius, speed and acceleration limits",
@@ -288,33 +260,33 @@ class EnvOptions:
                                 _config_check(RewardConfig), "RewardConfig | dict")
     max_episode_steps: int | None = _opt(
         None, "episode length in control steps (None: ``time_limit_s`` or the map-sized "
-        "default, see Episode End)", _optional(_check_pos_int), "int | None")
+        "default, see Episode End)", optional(lambda n, v: check_int(n, v, 1)), "int | None")
     time_limit_s: float | None = _opt(
         None, "episode length in simulated seconds, rounded up to whole control steps (an "
-        "alternative to ``max_episode_steps``; not both)", _optional(_check_pos_float),
+        "alternative to ``max_episode_steps``; not both)", optional(check_positive),
         "float | None")
     horizon_factor: float = _opt(
         4.0, "the default horizon in multiples of the time the start-goal geodesic path takes "
-        "at v_max (see Episode End)", _check_pos_float, "float")
+        "at v_max (see Episode End)", check_positive, "float")
     goal_tolerance: float = _opt(0.5, "goal reached when the robot centre is this close, "
-                                 "world units", _check_pos_float, "float")
+                                 "world units", check_positive, "float")
     terminate_on_collision: bool = _opt(False, "end the episode on the first contact",
-                                        _check_bool, "bool")
+                                        check_bool, "bool")
     random_start_goal: bool = _opt(False, "draw a reachable start/goal pair on every reset",
-                                   _check_bool, "bool")
+                                   check_bool, "bool")
     random_maps: str | None = _opt(None, "draw a new map on every reset from a generator: "
                                    "``blocks``, ``rooms`` or ``maze`` (None: fixed map)",
                                    _check_random_maps, "str | None")
     geodesic_observation: bool = _opt(
         False, "append ``geodesic_distance`` and the direction of the geodesic descent "
-        "(the way round walls) to the observation", _check_bool, "bool")
+        "(the way round walls) to the observation", check_bool, "bool")
     minimal_info: bool = _opt(
         False, "per-step info holds only ``MINIMAL_INFO_KEYS``; the full info comes on the "
-        "terminal or truncated step (fast vector envs)", _check_bool, "bool")
+        "terminal or truncated step (fast vector envs)", check_bool, "bool")
     turns_every: int = _opt(50, "recompute ``info['turns']`` every this many steps (exact "
-                            "on the last step)", _check_pos_int, "int")
+                            "on the last step)", lambda n, v: check_int(n, v, 1), "int")
     render_px_per_cell: int = _opt(20, "pixels per cell of ``rgb_array`` frames, 1..200",
-                                   lambda n, v: _check_pos_int(n, v, 1, 200), "int")
+                                   lambda n, v: check_int(n, v, 1, 200), "int")
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -810,7 +782,7 @@ class DisinfectNavEnv(gym.Env):
 
     def set_max_episode_steps(self, steps: int) -> None:
         """Set the horizon (control steps); takes effect for the episode running now too."""
-        steps = _check_pos_int("max_episode_steps", steps)
+        steps = check_int("max_episode_steps", steps, 1)
         self.max_episode_steps = steps
         m = steps + 1
         keep = min(len(self._traj), m)

@@ -38,6 +38,7 @@ import numpy as np
 from numba import njit, types
 from numba.extending import overload
 
+from disinfect_env.checks import check_int, check_positive, check_real
 from disinfect_env.geometry import BoxIndex
 
 __all__ = ["LidarConfig", "Lidar", "cast_rays", "pymunk_ranges", "ray_offsets", "scan_kernel"]
@@ -63,22 +64,10 @@ class LidarConfig:
     noise_std_m: float = 0.0
 
     def __post_init__(self) -> None:
-        if isinstance(self.n_rays, bool) or not isinstance(self.n_rays, int | np.integer):
-            raise ValueError(f"LidarConfig.n_rays must be an int, got {self.n_rays!r}")
-        if self.n_rays < 1:
-            raise ValueError(f"LidarConfig.n_rays must be >= 1, got {self.n_rays}")
-        for name in ("fov_deg", "max_range_m", "noise_std_m"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int | float | np.integer | np.floating):
-                raise ValueError(f"LidarConfig.{name} must be a number, got {v!r}")
-            if not math.isfinite(v):
-                raise ValueError(f"LidarConfig.{name} must be finite, got {v!r}")
-        if not 0.0 < self.fov_deg <= 360.0:
-            raise ValueError(f"LidarConfig.fov_deg must be in (0, 360], got {self.fov_deg}")
-        if self.max_range_m <= 0:
-            raise ValueError(f"LidarConfig.max_range_m must be > 0, got {self.max_range_m}")
-        if self.noise_std_m < 0:
-            raise ValueError(f"LidarConfig.noise_std_m must be >= 0, got {self.noise_std_m}")
+        check_int("LidarConfig.n_rays", self.n_rays, 1)
+        check_real("LidarConfig.fov_deg", self.fov_deg, 0.0, 360.0, lo_open=True)
+        check_positive("LidarConfig.max_range_m", self.max_range_m)
+        check_positive("LidarConfig.noise_std_m", self.noise_std_m, allow_zero=True)
 
 
 def ray_offsets(n_rays: int, fov_deg: float) -> np.ndarray:

@@ -45,6 +45,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 import pymunk
 
+from disinfect_env.checks import check_bool, check_int, check_positive
 from disinfect_env.maps import GridMap
 
 __all__ = [
@@ -61,17 +62,6 @@ ROBOT_TYPE = 1
 OBSTACLE_TYPE = 2
 ROBOT_CATEGORY = 0b01
 OBSTACLE_CATEGORY = 0b10
-
-
-def _check_number(name: str, value: object, *, positive: bool = True, allow_inf: bool = False,
-                  allow_zero: bool = False) -> None:
-    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
-        raise ValueError(f"{name} must be a number, got {value!r}")
-    v = float(value)
-    if math.isnan(v) or (math.isinf(v) and not allow_inf):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    if positive and not (v > 0 or (allow_zero and v == 0)):
-        raise ValueError(f"{name} must be {'>= 0' if allow_zero else '> 0'}, got {value!r}")
 
 
 def config_from(cls: type, value: object, label: str | None = None):
@@ -113,13 +103,10 @@ class WorldConfig:
     collision_slop: float = 1e-4
 
     def __post_init__(self) -> None:
-        _check_number("WorldConfig.physics_dt", self.physics_dt)
-        _check_number("WorldConfig.control_dt", self.control_dt)
-        _check_number("WorldConfig.collision_slop", self.collision_slop, allow_zero=True)
-        if isinstance(self.iterations, bool) or not isinstance(self.iterations, int | np.integer):
-            raise ValueError(f"WorldConfig.iterations must be an int, got {self.iterations!r}")
-        if self.iterations < 1:
-            raise ValueError(f"WorldConfig.iterations must be >= 1, got {self.iterations}")
+        check_positive("WorldConfig.physics_dt", self.physics_dt)
+        check_positive("WorldConfig.control_dt", self.control_dt)
+        check_positive("WorldConfig.collision_slop", self.collision_slop, allow_zero=True)
+        check_int("WorldConfig.iterations", self.iterations, 1)
         ratio = float(self.control_dt) / float(self.physics_dt)
         n = round(ratio)
         if n < 1 or abs(ratio - n) > 1e-9 * max(1.0, ratio):
@@ -160,15 +147,14 @@ class RobotConfig:
     mass_kg: float = 30.0
 
     def __post_init__(self) -> None:
-        _check_number("RobotConfig.radius_m", self.radius_m)
-        _check_number("RobotConfig.safety_margin_m", self.safety_margin_m, allow_zero=True)
-        _check_number("RobotConfig.v_max", self.v_max)
-        _check_number("RobotConfig.omega_max", self.omega_max)
-        _check_number("RobotConfig.a_max", self.a_max, allow_inf=True)
-        _check_number("RobotConfig.alpha_max", self.alpha_max, allow_inf=True)
-        _check_number("RobotConfig.mass_kg", self.mass_kg)
-        if not isinstance(self.reverse, bool | np.bool_):
-            raise ValueError(f"RobotConfig.reverse must be a bool, got {self.reverse!r}")
+        check_positive("RobotConfig.radius_m", self.radius_m)
+        check_positive("RobotConfig.safety_margin_m", self.safety_margin_m, allow_zero=True)
+        check_positive("RobotConfig.v_max", self.v_max)
+        check_positive("RobotConfig.omega_max", self.omega_max)
+        check_positive("RobotConfig.a_max", self.a_max, allow_inf=True)
+        check_positive("RobotConfig.alpha_max", self.alpha_max, allow_inf=True)
+        check_positive("RobotConfig.mass_kg", self.mass_kg)
+        check_bool("RobotConfig.reverse", self.reverse)
 
     @property
     def clearance_m(self) -> float:
