@@ -17,6 +17,7 @@ from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
+from disinfect_env.checks import check_int, check_positive
 from disinfect_env.geometry import path_is_valid
 from disinfect_env.maps import GridMap, Point
 from disinfect_env.metrics import count_turns, path_length
@@ -95,17 +96,9 @@ class BasePlanner:
     grid_based: ClassVar[bool] = True
 
     def __init__(self, *, seed: int | None = None, clearance: float = 0.0) -> None:
-        if seed is not None and (not isinstance(seed, int | np.integer) or seed < 0):
-            raise ValueError(f"seed must be a non-negative int or None, got {seed!r}")
-        if isinstance(clearance, bool) or not isinstance(
-            clearance, int | float | np.integer | np.floating
-        ):
-            raise TypeError(f"clearance must be a number, got {type(clearance).__name__} "
-                            f"{clearance!r}")
-        if not (np.isfinite(clearance) and clearance >= 0):
-            raise ValueError(f"clearance must be >= 0, got {clearance}")
-        self.seed = None if seed is None else int(seed)
-        self.clearance = float(clearance)
+        self.seed = None if seed is None else check_int("seed", seed, 0)
+        self.clearance = check_positive("clearance", clearance, allow_zero=True,
+                                        wrong_type=TypeError)
 
     def params(self) -> dict[str, Any]:
         """The constructor parameters of this instance (for result keys and logs)."""

@@ -59,6 +59,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from disinfect_env.checks import check_int, check_positive, check_real
 from disinfect_env.geometry import segments_free
 
 __all__ = [
@@ -117,28 +118,16 @@ class SmoothingConfig:
     clearance: float = 0.0
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.kmax, int | float) and math.isfinite(self.kmax)):
-            raise ValueError(f"kmax must be a finite number, got {self.kmax!r}")
-        if self.kmax <= 0:
-            raise ValueError(f"kmax (maximum curvature) must be > 0, got {self.kmax}")
-        if not (isinstance(self.c, int | float) and math.isfinite(self.c)):
-            raise ValueError(f"c must be a finite number, got {self.c!r}")
+        check_positive("kmax", self.kmax)
+        check_real("c", self.c)
         if not 0.0 < self.c <= 1.0:
             raise ValueError(
                 f"c (smoothing length ratio d1/d2) must satisfy 0 < c <= 1, got {self.c}: "
                 "for c > 1 the curvature maximum moves off the corner and Eq. 14 no longer "
                 "bounds the curvature"
             )
-        if isinstance(self.samples_per_unit, bool) or not isinstance(self.samples_per_unit, int):
-            raise ValueError(
-                f"samples_per_unit must be an int, got {type(self.samples_per_unit).__name__}"
-            )
-        if self.samples_per_unit < 1:
-            raise ValueError(f"samples_per_unit must be >= 1, got {self.samples_per_unit}")
-        if not (isinstance(self.clearance, int | float) and math.isfinite(self.clearance)):
-            raise ValueError(f"clearance must be a finite number, got {self.clearance!r}")
-        if self.clearance < 0:
-            raise ValueError(f"clearance must be >= 0, got {self.clearance}")
+        check_int("samples_per_unit", self.samples_per_unit, 1)
+        check_positive("clearance", self.clearance, allow_zero=True)
 
 
 @dataclass(frozen=True)

@@ -30,6 +30,7 @@ import numpy as np
 
 from agents.smoothing import SmoothedPath, SmoothingConfig, smooth_path
 from agents.speed import SpeedConfig, proximity_scale, speed_profile
+from disinfect_env.checks import check_positive, check_real
 from disinfect_env.geometry import points_distance
 
 
@@ -67,19 +68,13 @@ class TrackerConfig:
 
     def __post_init__(self) -> None:
         for name in ("kmax", "d_slow_m", "a_max", "lookahead", "lookahead_raw", "heading_gain"):
-            v = getattr(self, name)
-            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
-                raise ValueError(f"TrackerConfig.{name} must be > 0, got {v!r}")
-        for name in ("corner_speed_ratio", "v_min_ratio"):
-            v = getattr(self, name)
-            if not 0 < v <= 1:
-                raise ValueError(f"TrackerConfig.{name} must be in (0, 1], got {v!r}")
+            check_positive(f"TrackerConfig.{name}", getattr(self, name))
+        for name in ("corner_speed_ratio", "v_min_ratio", "c"):
+            check_real(f"TrackerConfig.{name}", getattr(self, name), 0.0, 1.0, lo_open=True)
         if self.v_min_ratio > self.corner_speed_ratio:
             raise ValueError("v_min_ratio must be <= corner_speed_ratio")
-        if not 0 < self.rotate_in_place_deg < 180:
-            raise ValueError("rotate_in_place_deg must be in (0, 180)")
-        if not 0 < self.c <= 1:
-            raise ValueError(f"c must be in (0, 1], got {self.c}")
+        check_real("TrackerConfig.rotate_in_place_deg", self.rotate_in_place_deg, 0.0, 180.0,
+                   lo_open=True, hi_open=True)
 
 
 def polyline_samples(waypoints: np.ndarray, step: float = 0.05) -> SmoothedPath:

@@ -35,6 +35,8 @@ import numpy as np
 from numba import njit
 from scipy import ndimage
 
+from disinfect_env.checks import check_positive
+
 Point = tuple[float, float]
 
 _FREE = {"0", "."}
@@ -97,7 +99,8 @@ class GridMap:
         occ = np.ascontiguousarray(occ, dtype=np.int8).copy()
         occ.setflags(write=False)
         object.__setattr__(self, "occupancy", occ)
-        object.__setattr__(self, "cell_size", _positive_number(self.cell_size, "cell_size"))
+        cs = check_positive("cell_size", self.cell_size, wrong_type=TypeError)
+        object.__setattr__(self, "cell_size", cs)
         if self.origin is not None:
             object.__setattr__(self, "origin", _as_origin(self.origin, "origin"))
         for label in ("start", "goal"):
@@ -345,9 +348,7 @@ class GridMap:
         The map border counts as an obstacle. Start and goal are kept if still free, else
         dropped (set to None).
         """
-        radius = _number(radius, "radius")
-        if not (math.isfinite(radius) and radius >= 0):
-            raise ValueError(f"inflation radius must be a finite number >= 0, got {radius}")
+        radius = check_positive("radius", radius, allow_zero=True, wrong_type=TypeError)
         if radius == 0:
             return self
         # the border is an obstacle, so no centre is farther than `deepest` from an obstacle:
@@ -392,20 +393,6 @@ def _as_point(p: object, label: str) -> Point:
     if arr.shape != (2,) or not np.isfinite(arr).all():
         raise ValueError(f"{label} must be a pair of finite numbers (x, y), got {p!r}")
     return (float(arr[0]), float(arr[1]))
-
-
-def _number(value: object, label: str) -> float:
-    """A real number (not bool, not a string): TypeError naming ``label`` otherwise."""
-    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
-        raise TypeError(f"{label} must be a number, got {type(value).__name__} {value!r}")
-    return float(value)
-
-
-def _positive_number(value: object, label: str) -> float:
-    v = _number(value, label)
-    if not (math.isfinite(v) and v > 0):
-        raise ValueError(f"{label} must be a finite number > 0, got {value!r}")
-    return v
 
 
 def _as_origin(value: object, label: str) -> tuple[float, float, float]:
@@ -646,7 +633,7 @@ def load_map(
         return load_ros_map(p, unknown=unknown, downsample=downsample)
     if unknown != "obstacle" or downsample != 1:
         raise ValueError("unknown and downsample apply to ROS (.yaml) maps only")
-    cs = 1.0 if cell_size is None else _positive_number(cell_size, "cell_size")
+    cs = 1.0 if cell_size is None else check_positive("cell_size", cell_size, wrong_type=TypeError)
     text = _read_text(p)
     if p.suffix.lower() == ".map":
         return parse_movingai_map(text, str(p), cs)
@@ -1048,7 +1035,7 @@ def ward(
     Deterministic for a given ``rng`` state.
     """
     rng = np.random.default_rng(0) if rng is None else rng
-    cs = _positive_number(cell_size, "cell_size")
+    cs = check_positive("cell_size", cell_size, wrong_type=TypeError)
 
     def m(x: float) -> int:
         return max(1, int(round(x / cs)))

@@ -23,6 +23,8 @@ from typing import Any
 
 import numpy as np
 
+from disinfect_env.checks import check_int
+
 __all__ = ["render_rgb", "draw_scene", "dose_colors", "speed_colors", "HumanViewer", "save_frames"]
 
 _FLOOR = np.array([248, 248, 244], dtype=np.float64)
@@ -141,9 +143,7 @@ def draw_scene(
 
     ``rays`` is (N, 2) of hit points; ``speed_fraction`` has one entry per trajectory point.
     """
-    if not (isinstance(px_per_cell, int | np.integer) and 1 <= px_per_cell <= 200):
-        raise ValueError(f"px_per_cell must be an int in [1, 200], got {px_per_cell!r}")
-    cv = _Canvas(grid.width, grid.height, int(px_per_cell))
+    cv = _Canvas(grid.width, grid.height, check_int("px_per_cell", px_per_cell, 1, 200))
     for x0, y0, x1, y1 in np.asarray(grid.obstacle_rects, dtype=float):
         cv.rect(x0, y0, x1, y1, _OBSTACLE)
     if targets is not None and len(targets):

@@ -31,10 +31,13 @@ from typing import Any
 
 import numpy as np
 from matplotlib.collections import LineCollection
-from matplotlib.colors import LinearSegmentedColormap, ListedColormap, Normalize
+from matplotlib.colors import LinearSegmentedColormap, Normalize
 from matplotlib.figure import Figure
 
 from disinfect_env.maps import GridMap
+from experiments.drawing import DPI, draw_map
+from experiments.drawing import map_figure as _map_figure
+from experiments.drawing import save_png as _save
 
 __all__ = [
     "DPI",
@@ -52,12 +55,10 @@ __all__ = [
     "speed_figure",
 ]
 
-DPI = 120
 # dark red (slow) -> light green (fast), the paper's Fig. 5 colouring
 SPEED_CMAP = LinearSegmentedColormap.from_list(
     "speed", ["#8b0000", "#e34a33", "#fdbb84", "#a6d96a", "#1a9641"]
 )
-_MAP_CMAP = ListedColormap(["#ffffff", "#404040"])
 _BAR_METRICS = (
     ("success_rate", "success rate"),
     ("path_length", "path length"),
@@ -80,45 +81,6 @@ _FACTORIAL_PLOT = (
 # ----------------------------------------------------------------------------- helpers
 def _safe(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9._-]+", "_", name.replace("*", "star")).strip("_") or "x"
-
-
-def _save(fig: Figure, path: str | os.PathLike) -> Path:
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(p, dpi=DPI, bbox_inches="tight")
-    return p
-
-
-def _map_figure(grid: GridMap, width_in: float = 5.5) -> tuple[Figure, Any]:
-    aspect = grid.height / grid.width
-    fig = Figure(figsize=(width_in + 1.2, width_in * aspect + 0.6))
-    ax = fig.add_subplot(1, 1, 1)
-    draw_map(ax, grid)
-    return fig, ax
-
-
-def draw_map(ax: Any, grid: GridMap, start_goal: bool = True) -> None:
-    """Occupancy (obstacles dark) with row 0 at the bottom, start and goal markers."""
-    ax.imshow(
-        grid.occupancy,
-        origin="lower",
-        extent=(0, grid.width, 0, grid.height),
-        cmap=_MAP_CMAP,
-        vmin=0,
-        vmax=1,
-        interpolation="nearest",
-        zorder=0,
-    )
-    ax.set_xlim(0, grid.width)
-    ax.set_ylim(0, grid.height)
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (cells)")
-    ax.set_ylabel("y (cells)")
-    if start_goal:
-        if grid.start is not None:
-            ax.plot(*grid.start, "o", color="#1f77b4", ms=8, mec="k", zorder=5, label="start")
-        if grid.goal is not None:
-            ax.plot(*grid.goal, "*", color="#d62728", ms=13, mec="k", zorder=5, label="goal")
 
 
 def _xy(a: Any) -> np.ndarray | None:

@@ -16,16 +16,10 @@ from matplotlib.figure import Figure
 
 from disinfect_env.disinfection import edge_targets
 from disinfect_env.maps import GridMap
-from experiments.plots import draw_map
+from experiments.drawing import draw_map
+from experiments.drawing import save_png as _save
 
 __all__ = ["plot_face_dose", "plot_coverage_curves", "plot_tour_speed"]
-
-
-def _save(fig: Figure, path: str | os.PathLike) -> Path:
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(p, dpi=120, bbox_inches="tight")
-    return p
 
 
 def _map_fig(grid: GridMap) -> tuple[Figure, Any]:
