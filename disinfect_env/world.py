@@ -30,11 +30,11 @@ counts ``begin`` and ``separate`` events. ``collisions`` counts contact episodes
 going from touching nothing to touching an obstacle); ``touching`` says whether it is in
 contact now. The world is rebuilt from scratch (a new ``pymunk.Space``) whenever the env resets.
 Pickling and deep copies: pymunk can pickle a Space, but it does not restore the contact
-solver's cached state bit for bit (a restored copy drifts by ~1e-7 while in contact), so a World
+solver's cached state bit for bit (a restored copy drifts slightly while in contact), so a World
 pickles as its inputs (map, start, heading, configs) plus the log of requested commands, and
 unpickling rebuilds the Space and replays the log. The simulation is deterministic, so the
 copy is bit-identical to the original (contacts, counters and all) and continues identically;
-the cost is one replay, about 10 us per control step taken.
+the cost is one replay: unpickling re-runs the physics of every control step taken so far.
 """
 
 from __future__ import annotations
