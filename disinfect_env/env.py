@@ -1108,15 +1108,16 @@ class DisinfectNavEnv(gym.Env):
     @property
     def trajectory(self) -> np.ndarray:
         """(n + 1, 2) robot positions at the control steps so far (world units, read-only)."""
-        v = self._traj[: self._n + 1] if self.world is not None else self._traj[:0]
-        v = v.view()
-        v.flags.writeable = False
-        return v
+        return self._steps_so_far(self._traj)
 
     @property
     def speeds(self) -> np.ndarray:
         """(n + 1,) actual forward speed at each trajectory point, m/s (read-only)."""
-        v = self._speeds[: self._n + 1] if self.world is not None else self._speeds[:0]
+        return self._steps_so_far(self._speeds)
+
+    def _steps_so_far(self, log: np.ndarray) -> np.ndarray:
+        """A read-only view of the first n + 1 entries of a per-step log (none before reset)."""
+        v = log[: self._n + 1] if self.world is not None else log[:0]
         v = v.view()
         v.flags.writeable = False
         return v

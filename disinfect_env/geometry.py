@@ -356,49 +356,72 @@ def seg_free_idx_nb(ax, ay, bx, by, boxes, ptr, items, params, clearance):
 
 
 @njit(cache=True)
-def seg_blocker_idx_nb(ax, ay, bx, by, boxes, ptr, items, params, clearance):
-    # pragma: no cover - jitted
-    """Index of a box within ``clearance`` of segment a->b, or -1 if it is free (the same
-    verdict as :func:`seg_free_idx_nb`)."""
+def _bucket_columns(ax, bx, params):  # pragma: no cover - jitted
+    """First and last BoxIndex column (params as in BoxIndex) that segment a->b can touch."""
+    ox = params[0]
+    s = params[2]
+    nx = int(params[3])
+    eps = _INDEX_SLACK
+    i0 = max(int(math.floor((min(ax, bx) - eps - ox) / s)), 0)
+    i1 = min(int(math.floor((max(ax, bx) + eps - ox) / s)), nx - 1)
+    return i0, i1
+
+
+@njit(cache=True)
+def _bucket_rows(ax, ay, bx, by, i, params):  # pragma: no cover - jitted
+    """First and last BoxIndex row that segment a->b can touch within column i (the y range
+    of the segment over the column's x range, widened by the index slack)."""
     ox = params[0]
     oy = params[1]
     s = params[2]
-    nx = int(params[3])
     ny = int(params[4])
     eps = _INDEX_SLACK
     lox = min(ax, bx)
     hix = max(ax, bx)
     loy = min(ay, by)
     hiy = max(ay, by)
-    m = clearance + CULL_EPS
-    i0 = max(int(math.floor((lox - eps - ox) / s)), 0)
-    i1 = min(int(math.floor((hix + eps - ox) / s)), nx - 1)
     dx = bx - ax
     dy = by - ay
+    xa = max(lox, ox + i * s)
+    xb = min(hix, ox + (i + 1) * s)
+    if dx != 0.0:
+        ya = ay + (xa - ax) * (dy / dx)
+        yb = ay + (xb - ax) * (dy / dx)
+        y0 = max(min(ya, yb) - eps, loy - eps)
+        y1 = min(max(ya, yb) + eps, hiy + eps)
+    else:
+        y0 = loy - eps
+        y1 = hiy + eps
+    j0 = max(int(math.floor((y0 - oy) / s)), 0)
+    j1 = min(int(math.floor((y1 - oy) / s)), ny - 1)
+    return j0, j1
+
+
+@njit(cache=True)
+def seg_blocker_idx_nb(ax, ay, bx, by, boxes, ptr, items, params, clearance):
+    # pragma: no cover - jitted
+    """Index of a box within ``clearance`` of segment a->b, or -1 if it is free (the same
+    verdict as :func:`seg_free_idx_nb`)."""
+    nx = int(params[3])
+    lox = min(ax, bx)
+    hix = max(ax, bx)
+    loy = min(ay, by)
+    hiy = max(ay, by)
+    m = clearance + CULL_EPS
+    i0, i1 = _bucket_columns(ax, bx, params)
     for i in range(i0, i1 + 1):
-        xa = max(lox, ox + i * s)
-        xb = min(hix, ox + (i + 1) * s)
-        if dx != 0.0:
-            ya = ay + (xa - ax) * (dy / dx)
-            yb = ay + (xb - ax) * (dy / dx)
-            y0 = max(min(ya, yb) - eps, loy - eps)
-            y1 = min(max(ya, yb) + eps, hiy + eps)
-        else:
-            y0 = loy - eps
-            y1 = hiy + eps
-        j0 = max(int(math.floor((y0 - oy) / s)), 0)
-        j1 = min(int(math.floor((y1 - oy) / s)), ny - 1)
+        j0, j1 = _bucket_rows(ax, ay, bx, by, i, params)
         for j in range(j0, j1 + 1):
             q = j * nx + i
             for p in range(ptr[q], ptr[q + 1]):
                 b = items[p]
                 x0 = boxes[b, 0]
-                y0b = boxes[b, 1]
+                y0 = boxes[b, 1]
                 x1 = boxes[b, 2]
-                y1b = boxes[b, 3]
-                if x0 - hix > m or lox - x1 > m or y0b - hiy > m or loy - y1b > m:
+                y1 = boxes[b, 3]
+                if x0 - hix > m or lox - x1 > m or y0 - hiy > m or loy - y1 > m:
                     continue
-                if seg_box_distance_nb(ax, ay, bx, by, x0, y0b, x1, y1b) <= clearance:
+                if seg_box_distance_nb(ax, ay, bx, by, x0, y0, x1, y1) <= clearance:
                     return b
     return -1
 
@@ -418,34 +441,11 @@ def seg_boxes_distance_idx_nb(ax, ay, bx, by, boxes, ptr, items, params, cap):
     # pragma: no cover - jitted
     """min(cap, distance from segment a->b to the nearest box); exact whenever the true
     distance is below ``cap`` <= the index margin (boxes farther than the margin are skipped)."""
-    ox = params[0]
-    oy = params[1]
-    s = params[2]
     nx = int(params[3])
-    ny = int(params[4])
-    eps = _INDEX_SLACK
-    lox = min(ax, bx)
-    hix = max(ax, bx)
-    loy = min(ay, by)
-    hiy = max(ay, by)
-    i0 = max(int(math.floor((lox - eps - ox) / s)), 0)
-    i1 = min(int(math.floor((hix + eps - ox) / s)), nx - 1)
-    dx = bx - ax
-    dy = by - ay
     d = cap
+    i0, i1 = _bucket_columns(ax, bx, params)
     for i in range(i0, i1 + 1):
-        xa = max(lox, ox + i * s)
-        xb = min(hix, ox + (i + 1) * s)
-        if dx != 0.0:
-            ya = ay + (xa - ax) * (dy / dx)
-            yb = ay + (xb - ax) * (dy / dx)
-            y0 = max(min(ya, yb) - eps, loy - eps)
-            y1 = min(max(ya, yb) + eps, hiy + eps)
-        else:
-            y0 = loy - eps
-            y1 = hiy + eps
-        j0 = max(int(math.floor((y0 - oy) / s)), 0)
-        j1 = min(int(math.floor((y1 - oy) / s)), ny - 1)
+        j0, j1 = _bucket_rows(ax, ay, bx, by, i, params)
         for j in range(j0, j1 + 1):
             q = j * nx + i
             for p in range(ptr[q], ptr[q + 1]):

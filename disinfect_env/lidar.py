@@ -87,58 +87,32 @@ def _first_hit(px, py, dx, dy, boxes, max_range):  # pragma: no cover - jitted
     ix = 1.0 / dx if dx != 0.0 else math.inf
     iy = 1.0 / dy if dy != 0.0 else math.inf
     for b in range(boxes.shape[0]):
-        if dx != 0.0:
-            t1 = (boxes[b, 0] - px) * ix
-            t2 = (boxes[b, 2] - px) * ix
-            if t1 > t2:
-                t1, t2 = t2, t1
-        elif boxes[b, 0] <= px and px <= boxes[b, 2]:
-            t1 = -math.inf
-            t2 = math.inf
-        else:
-            continue
-        if dy != 0.0:
-            s1 = (boxes[b, 1] - py) * iy
-            s2 = (boxes[b, 3] - py) * iy
-            if s1 > s2:
-                s1, s2 = s2, s1
-        elif boxes[b, 1] <= py and py <= boxes[b, 3]:
-            s1 = -math.inf
-            s2 = math.inf
-        else:
-            continue
-        t_in = t1 if t1 > s1 else s1
-        t_out = t2 if t2 < s2 else s2
-        if t_out >= 0.0 and t_in <= t_out:
-            t = t_in if t_in > 0.0 else 0.0
-            if t < best:
-                best = t
+        t = _box_hit(px, py, dx, dy, ix, iy, boxes, b)
+        if t < best:
+            best = t
     return best
 
 
 @njit(cache=True, fastmath=False)
-def _box_hit(px, py, dx, dy, ix, iy, boxes, b):  # pragma: no cover - jitted
-    """Slab entry distance of the ray into box b (inf if it misses): _first_hit's body."""
-    if dx != 0.0:
-        t1 = (boxes[b, 0] - px) * ix
-        t2 = (boxes[b, 2] - px) * ix
+def _slab(lo, hi, p, d, inv):  # pragma: no cover - jitted
+    """Ray parameters (t_enter, t_exit) of the slab lo <= p + t d <= hi along one axis
+    (inv = 1 / d); a ray parallel to the axis is inside for all t or never (inf, -inf)."""
+    if d != 0.0:
+        t1 = (lo - p) * inv
+        t2 = (hi - p) * inv
         if t1 > t2:
-            t1, t2 = t2, t1
-    elif boxes[b, 0] <= px and px <= boxes[b, 2]:
-        t1 = -math.inf
-        t2 = math.inf
-    else:
-        return math.inf
-    if dy != 0.0:
-        s1 = (boxes[b, 1] - py) * iy
-        s2 = (boxes[b, 3] - py) * iy
-        if s1 > s2:
-            s1, s2 = s2, s1
-    elif boxes[b, 1] <= py and py <= boxes[b, 3]:
-        s1 = -math.inf
-        s2 = math.inf
-    else:
-        return math.inf
+            return t2, t1
+        return t1, t2
+    if lo <= p and p <= hi:
+        return -math.inf, math.inf
+    return math.inf, -math.inf
+
+
+@njit(cache=True, fastmath=False)
+def _box_hit(px, py, dx, dy, ix, iy, boxes, b):  # pragma: no cover - jitted
+    """Slab entry distance of the ray into box b (inf if it misses; ix, iy = 1 / dx, 1 / dy)."""
+    t1, t2 = _slab(boxes[b, 0], boxes[b, 2], px, dx, ix)
+    s1, s2 = _slab(boxes[b, 1], boxes[b, 3], py, dy, iy)
     t_in = t1 if t1 > s1 else s1
     t_out = t2 if t2 < s2 else s2
     if t_out >= 0.0 and t_in <= t_out:

@@ -441,24 +441,8 @@ def factorial_markdown(board: Sequence[Mapping[str, Any]], title: str = "Factori
             body = [[p, *(_pm(cell[(p, e)].get(f"{m}_mean"), cell[(p, e)].get(f"{m}_std"))
                           if (p, e) in cell else "–" for e in executors)] for p in planners]
             parts += [f"### {label}", "", _md_table(header, align, body), ""]
-        parts += ["### Planner's effect at a fixed executor", "",
-                  "Spread (max - min) of the mean over planners, per executor; in brackets "
-                  "the planners with the highest and the lowest mean.", ""]
-        body = []
-        for e in executors:
-            body.append([e, *(_spread_cell(f["planner_effect"][m][e])
-                              for m, _ in FACTORIAL_METRICS)])
-        mh = ["executor", *(label for _, label in FACTORIAL_METRICS)]
-        ma = ["---", *("---:" for _ in FACTORIAL_METRICS)]
-        parts += [_md_table(mh, ma, body), ""]
-        parts += ["### Executor's effect at a fixed planner", "",
-                  "Spread (max - min) of the mean over executors, per planner; in brackets "
-                  "the executors with the highest and the lowest mean.", ""]
-        body = []
-        for p in planners:
-            body.append([p, *(_spread_cell(f["executor_effect"][m][p])
-                              for m, _ in FACTORIAL_METRICS)])
-        parts += [_md_table(["planner", *mh[1:]], ma, body), ""]
+        parts += _effect_section("planner", "executor", executors, f["planner_effect"])
+        parts += _effect_section("executor", "planner", planners, f["executor_effect"])
         lines = []
         for m, label in FACTORIAL_METRICS:
             a = _mean_of(f["planner_effect"][m].values())
@@ -472,6 +456,19 @@ def factorial_markdown(board: Sequence[Mapping[str, Any]], title: str = "Factori
     parts += ["Means (± sample std) over the successful seeds of each (planner, executor). "
               "Learners (executor `policy`) are not part of the factorial.", ""]
     return "\n".join(parts)
+
+
+def _effect_section(varied: str, fixed: str, levels: Sequence[str],
+                    effect: Mapping[str, Mapping[str, Any]]) -> list[str]:
+    """factorial.md lines: the spread of the mean over the ``varied`` factor at each level
+    of the ``fixed`` one (``effect[metric][level]`` as in :func:`factorial_summary`)."""
+    body = [[lv, *(_spread_cell(effect[m][lv]) for m, _ in FACTORIAL_METRICS)] for lv in levels]
+    header = [fixed, *(label for _, label in FACTORIAL_METRICS)]
+    align = ["---", *("---:" for _ in FACTORIAL_METRICS)]
+    return [f"### {varied.capitalize()}'s effect at a fixed {fixed}", "",
+            f"Spread (max - min) of the mean over {varied}s, per {fixed}; in brackets "
+            f"the {varied}s with the highest and the lowest mean.", "",
+            _md_table(header, align, body), ""]
 
 
 def _spread_cell(sp: tuple[float, str, str] | None) -> str:
