@@ -426,6 +426,19 @@ def _fill_obs(x, y, h, gx, gy, dist_scale, speed_n, omega_n, offsets, boxes, max
 
 
 @njit(cache=True, fastmath=False)
+def _slope(fp, fm, f0, eps):  # pragma: no cover - jitted
+    """d/dx from f0 = f(x) and fp, fm = f(x +- eps), a negative sample being unreachable:
+    central where both sides are reachable, one-sided where one is, 0 where none is."""
+    if fp >= 0.0 and fm >= 0.0:
+        return (fp - fm) / (2.0 * eps)
+    if fp >= 0.0:
+        return (fp - f0) / eps
+    if fm >= 0.0:
+        return (f0 - fm) / eps
+    return 0.0
+
+
+@njit(cache=True, fastmath=False)
 def _geodesic_descent(field, x, y, eps):  # pragma: no cover - jitted
     """Unit vector of -grad D at (x, y) by central differences of the interpolated field
     (one-sided where a side has no reachable centre); (0, 0) where it is undefined."""
@@ -436,22 +449,8 @@ def _geodesic_descent(field, x, y, eps):  # pragma: no cover - jitted
     fxm = _interp_field(field, x - eps, y)
     fyp = _interp_field(field, x, y + eps)
     fym = _interp_field(field, x, y - eps)
-    if fxp >= 0.0 and fxm >= 0.0:
-        gx = (fxp - fxm) / (2.0 * eps)
-    elif fxp >= 0.0:
-        gx = (fxp - f0) / eps
-    elif fxm >= 0.0:
-        gx = (f0 - fxm) / eps
-    else:
-        gx = 0.0
-    if fyp >= 0.0 and fym >= 0.0:
-        gy = (fyp - fym) / (2.0 * eps)
-    elif fyp >= 0.0:
-        gy = (fyp - f0) / eps
-    elif fym >= 0.0:
-        gy = (f0 - fym) / eps
-    else:
-        gy = 0.0
+    gx = _slope(fxp, fxm, f0, eps)
+    gy = _slope(fyp, fym, f0, eps)
     norm = math.hypot(gx, gy)
     if norm < 1e-9:
         return 0.0, 0.0

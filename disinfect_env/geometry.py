@@ -156,50 +156,43 @@ def line_of_sight(
 # segment_distances (tests/test_geometry.py checks it).
 
 @njit(cache=True)
+def _slab_nb(lo, hi, a, d):  # pragma: no cover - jitted
+    """(t_lo, t_hi) with a + t d in [lo, hi] along one axis; a segment parallel to the axis
+    is inside for every t or for none ((inf, -inf)). _pair_distances' slab, op for op."""
+    if d == 0.0:
+        if a >= lo and a <= hi:
+            return -np.inf, np.inf
+        return np.inf, -np.inf
+    t1 = (lo - a) / d
+    t2 = (hi - a) / d
+    return min(t1, t2), max(t1, t2)
+
+
+@njit(cache=True)
+def _point_box_distance_nb(px, py, x0, y0, x1, y1):  # pragma: no cover - jitted
+    """Distance from point p to the closed box [x0, x1] x [y0, y1] (0 inside)."""
+    ex = max(max(x0 - px, px - x1), 0.0)
+    ey = max(max(y0 - py, py - y1), 0.0)
+    return math.hypot(ex, ey)
+
+
+@njit(cache=True)
 def seg_box_distance_nb(ax, ay, bx, by, x0, y0, x1, y1):  # pragma: no cover - jitted
     """Distance from segment a->b to the closed box [x0, x1] x [y0, y1].
 
     Mirrors _pair_distances operation by operation (slab test, then endpoint-to-box
     and corner-to-segment distances) so the float results are identical.
     """
-    inf = np.inf
     dx = bx - ax
     dy = by - ay
-    if dx == 0.0:
-        if ax >= x0 and ax <= x1:
-            tlox = -inf
-            thix = inf
-        else:
-            tlox = inf
-            thix = -inf
-    else:
-        t1 = (x0 - ax) / dx
-        t2 = (x1 - ax) / dx
-        tlox = min(t1, t2)
-        thix = max(t1, t2)
-    if dy == 0.0:
-        if ay >= y0 and ay <= y1:
-            tloy = -inf
-            thiy = inf
-        else:
-            tloy = inf
-            thiy = -inf
-    else:
-        t1 = (y0 - ay) / dy
-        t2 = (y1 - ay) / dy
-        tloy = min(t1, t2)
-        thiy = max(t1, t2)
+    tlox, thix = _slab_nb(x0, x1, ax, dx)
+    tloy, thiy = _slab_nb(y0, y1, ay, dy)
     t_in = max(max(tlox, tloy), 0.0)
     t_out = min(min(thix, thiy), 1.0)
     if t_in <= t_out:
         return 0.0
-    ex = max(max(x0 - ax, ax - x1), 0.0)
-    ey = max(max(y0 - ay, ay - y1), 0.0)
-    da = math.hypot(ex, ey)
-    ex = max(max(x0 - bx, bx - x1), 0.0)
-    ey = max(max(y0 - by, by - y1), 0.0)
-    db = math.hypot(ex, ey)
-    dist = min(da, db)
+    dist = min(_point_box_distance_nb(ax, ay, x0, y0, x1, y1),
+               _point_box_distance_nb(bx, by, x0, y0, x1, y1))
     dd = dx * dx + dy * dy
     if dd > 0.0:
         length = math.sqrt(dd)
