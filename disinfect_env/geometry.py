@@ -213,21 +213,25 @@ def seg_box_distance_nb(ax, ay, bx, by, x0, y0, x1, y1):  # pragma: no cover - j
 @njit(cache=True)
 def seg_free_nb(ax, ay, bx, by, boxes, clearance):  # pragma: no cover - jitted
     """True iff segment a->b is farther than ``clearance`` from every box (with culling)."""
-    lox = min(ax, bx)
-    hix = max(ax, bx)
-    loy = min(ay, by)
-    hiy = max(ay, by)
-    m = clearance + CULL_EPS
     for i in range(boxes.shape[0]):
-        x0 = boxes[i, 0]
-        y0 = boxes[i, 1]
-        x1 = boxes[i, 2]
-        y1 = boxes[i, 3]
-        if x0 - hix > m or lox - x1 > m or y0 - hiy > m or loy - y1 > m:
-            continue
-        if seg_box_distance_nb(ax, ay, bx, by, x0, y0, x1, y1) <= clearance:
+        if seg_box_within_nb(ax, ay, bx, by, boxes, i, clearance):
             return False
     return True
+
+
+@njit(cache=True)
+def seg_box_within_nb(ax, ay, bx, by, boxes, k, clearance):  # pragma: no cover - jitted
+    """True iff box k of ``boxes`` is within ``clearance`` of segment a->b: a box beyond
+    ``clearance + CULL_EPS`` of the segment's bounding box is skipped without the distance."""
+    x0 = boxes[k, 0]
+    y0 = boxes[k, 1]
+    x1 = boxes[k, 2]
+    y1 = boxes[k, 3]
+    m = clearance + CULL_EPS
+    if (x0 - max(ax, bx) > m or min(ax, bx) - x1 > m or y0 - max(ay, by) > m
+            or min(ay, by) - y1 > m):
+        return False
+    return seg_box_distance_nb(ax, ay, bx, by, x0, y0, x1, y1) <= clearance
 
 
 @njit(cache=True)
@@ -396,26 +400,14 @@ def seg_blocker_idx_nb(ax, ay, bx, by, boxes, ptr, items, params, clearance):
     """Index of a box within ``clearance`` of segment a->b, or -1 if it is free (the same
     verdict as :func:`seg_free_idx_nb`)."""
     nx = int(params[3])
-    lox = min(ax, bx)
-    hix = max(ax, bx)
-    loy = min(ay, by)
-    hiy = max(ay, by)
-    m = clearance + CULL_EPS
     i0, i1 = _bucket_columns(ax, bx, params)
     for i in range(i0, i1 + 1):
         j0, j1 = _bucket_rows(ax, ay, bx, by, i, params)
         for j in range(j0, j1 + 1):
             q = j * nx + i
             for p in range(ptr[q], ptr[q + 1]):
-                b = items[p]
-                x0 = boxes[b, 0]
-                y0 = boxes[b, 1]
-                x1 = boxes[b, 2]
-                y1 = boxes[b, 3]
-                if x0 - hix > m or lox - x1 > m or y0 - hiy > m or loy - y1 > m:
-                    continue
-                if seg_box_distance_nb(ax, ay, bx, by, x0, y0, x1, y1) <= clearance:
-                    return b
+                if seg_box_within_nb(ax, ay, bx, by, boxes, items[p], clearance):
+                    return items[p]
     return -1
 
 
