@@ -44,6 +44,7 @@ from numba import njit
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from disinfect_env.checks import check_bool, check_int, check_positive, optional
 from disinfect_env.disinfection import DoseModel, SprayConfig, UVConfig
 from disinfect_env.geometry import seg_boxes_distance_nb
 from disinfect_env.lidar import Lidar, LidarConfig, scan_kernel
@@ -168,35 +169,6 @@ def _as_xy(name: str, v: object, allow_heading: bool = False) -> tuple[float, ..
     return out
 
 
-def _check_bool(name: str, v: object) -> bool:
-    if not isinstance(v, bool | np.bool_):
-        raise ValueError(f"{name} must be a bool, got {v!r}")
-    return bool(v)
-
-
-def _check_pos_int(name: str, v: object, lo: int = 1, hi: int | None = None) -> int:
-    if isinstance(v, bool | np.bool_) or not isinstance(v, int | np.integer):
-        raise ValueError(f"{name} must be an int, got {v!r} ({type(v).__name__})")
-    if v < lo or (hi is not None and v > hi):
-        rng = f"in [{lo}, {hi}]" if hi is not None else f">= {lo}"
-        raise ValueError(f"{name} must be {rng}, got {v!r}")
-    return int(v)
-
-
-def _check_pos_float(name: str, v: object) -> float:
-    f = _as_real(name, v)
-    if not (math.isfinite(f) and f > 0):
-        raise ValueError(f"{name} must be finite and > 0, got {v!r}")
-    return f
-
-
-def _optional(check: Callable[[str, object], Any]) -> Callable[[str, object], Any]:
-    def inner(name: str, v: object):
-        return None if v is None else check(name, v)
-
-    return inner
-
-
 def _check_map_name(name: str, v: object) -> str:
     if not isinstance(v, str):
         raise ValueError(f"{name} must be a string (a built-in map name or a file), got {v!r}")
@@ -273,7 +245,7 @@ class EnvOptions:
     map_name: str = _opt("paper20", "built-in map name or map file (ignored if ``grid`` is "
                          "given)", _check_map_name, "str")
     discrete: bool = _opt(False, "discrete actions (``DISCRETE_ACTIONS``) instead of the Box",
-                          _check_bool, "bool")
+                          check_bool, "bool")
     world: WorldConfig = _opt(None, "WorldConfig: physics_dt, control_dt, solver",
                               _config_check(WorldConfig), "WorldConfig | dict")
     robot: RobotConfig = _opt(None, "RobotConfig: radius, speed and acceleration limits",
@@ -288,33 +260,33 @@ class EnvOptions:
                                 _config_check(RewardConfig), "RewardConfig | dict")
     max_episode_steps: int | None = _opt(
         None, "episode length in control steps (None: ``time_limit_s`` or the map-sized "
-        "default, see Episode End)", _optional(_check_pos_int), "int | None")
+        "default, see Episode End)", optional(lambda n, v: check_int(n, v, 1)), "int | None")
     time_limit_s: float | None = _opt(
         None, "episode length in simulated seconds, rounded up to whole control steps (an "
-        "alternative to ``max_episode_steps``; not both)", _optional(_check_pos_float),
+        "alternative to ``max_episode_steps``; not both)", optional(check_positive),
         "float | None")
     horizon_factor: float = _opt(
         4.0, "the default horizon in multiples of the time the start-goal geodesic path takes "
-        "at v_max (see Episode End)", _check_pos_float, "float")
+        "at v_max (see Episode End)", check_positive, "float")
     goal_tolerance: float = _opt(0.5, "goal reached when the robot centre is this close, "
-                                 "world units", _check_pos_float, "float")
+                                 "world units", check_positive, "float")
     terminate_on_collision: bool = _opt(False, "end the episode on the first contact",
-                                        _check_bool, "bool")
+                                        check_bool, "bool")
     random_start_goal: bool = _opt(False, "draw a reachable start/goal pair on every reset",
-                                   _check_bool, "bool")
+                                   check_bool, "bool")
     random_maps: str | None = _opt(None, "draw a new map on every reset from a generator: "
                                    "``blocks``, ``rooms`` or ``maze`` (None: fixed map)",
                                    _check_random_maps, "str | None")
     geodesic_observation: bool = _opt(
         False, "append ``geodesic_distance`` and the direction of the geodesic descent "
-        "(the way round walls) to the observation", _check_bool, "bool")
+        "(the way round walls) to the observation", check_bool, "bool")
     minimal_info: bool = _opt(
         False, "per-step info holds only ``MINIMAL_INFO_KEYS``; the full info comes on the "
-        "terminal or truncated step (fast vector envs)", _check_bool, "bool")
+        "terminal or truncated step (fast vector envs)", check_bool, "bool")
     turns_every: int = _opt(50, "recompute ``info['turns']`` every this many steps (exact "
-                            "on the last step)", _check_pos_int, "int")
+                            "on the last step)", lambda n, v: check_int(n, v, 1), "int")
     render_px_per_cell: int = _opt(20, "pixels per cell of ``rgb_array`` frames, 1..200",
-                                   lambda n, v: _check_pos_int(n, v, 1, 200), "int")
+                                   lambda n, v: check_int(n, v, 1, 200), "int")
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -454,6 +426,19 @@ def _fill_obs(x, y, h, gx, gy, dist_scale, speed_n, omega_n, offsets, boxes, max
 
 
 @njit(cache=True, fastmath=False)
+def _slope(fp, fm, f0, eps):  # pragma: no cover - jitted
+    """d/dx from f0 = f(x) and fp, fm = f(x +- eps), a negative sample being unreachable:
+    central where both sides are reachable, one-sided where one is, 0 where none is."""
+    if fp >= 0.0 and fm >= 0.0:
+        return (fp - fm) / (2.0 * eps)
+    if fp >= 0.0:
+        return (fp - f0) / eps
+    if fm >= 0.0:
+        return (f0 - fm) / eps
+    return 0.0
+
+
+@njit(cache=True, fastmath=False)
 def _geodesic_descent(field, x, y, eps):  # pragma: no cover - jitted
     """Unit vector of -grad D at (x, y) by central differences of the interpolated field
     (one-sided where a side has no reachable centre); (0, 0) where it is undefined."""
@@ -464,22 +449,8 @@ def _geodesic_descent(field, x, y, eps):  # pragma: no cover - jitted
     fxm = _interp_field(field, x - eps, y)
     fyp = _interp_field(field, x, y + eps)
     fym = _interp_field(field, x, y - eps)
-    if fxp >= 0.0 and fxm >= 0.0:
-        gx = (fxp - fxm) / (2.0 * eps)
-    elif fxp >= 0.0:
-        gx = (fxp - f0) / eps
-    elif fxm >= 0.0:
-        gx = (f0 - fxm) / eps
-    else:
-        gx = 0.0
-    if fyp >= 0.0 and fym >= 0.0:
-        gy = (fyp - fym) / (2.0 * eps)
-    elif fyp >= 0.0:
-        gy = (fyp - f0) / eps
-    elif fym >= 0.0:
-        gy = (f0 - fym) / eps
-    else:
-        gy = 0.0
+    gx = _slope(fxp, fxm, f0, eps)
+    gy = _slope(fyp, fym, f0, eps)
     norm = math.hypot(gx, gy)
     if norm < 1e-9:
         return 0.0, 0.0
@@ -810,7 +781,7 @@ class DisinfectNavEnv(gym.Env):
 
     def set_max_episode_steps(self, steps: int) -> None:
         """Set the horizon (control steps); takes effect for the episode running now too."""
-        steps = _check_pos_int("max_episode_steps", steps)
+        steps = check_int("max_episode_steps", steps, 1)
         self.max_episode_steps = steps
         m = steps + 1
         keep = min(len(self._traj), m)
@@ -1136,15 +1107,16 @@ class DisinfectNavEnv(gym.Env):
     @property
     def trajectory(self) -> np.ndarray:
         """(n + 1, 2) robot positions at the control steps so far (world units, read-only)."""
-        v = self._traj[: self._n + 1] if self.world is not None else self._traj[:0]
-        v = v.view()
-        v.flags.writeable = False
-        return v
+        return self._steps_so_far(self._traj)
 
     @property
     def speeds(self) -> np.ndarray:
         """(n + 1,) actual forward speed at each trajectory point, m/s (read-only)."""
-        v = self._speeds[: self._n + 1] if self.world is not None else self._speeds[:0]
+        return self._steps_so_far(self._speeds)
+
+    def _steps_so_far(self, log: np.ndarray) -> np.ndarray:
+        """A read-only view of the first n + 1 entries of a per-step log (none before reset)."""
+        v = log[: self._n + 1] if self.world is not None else log[:0]
         v = v.view()
         v.flags.writeable = False
         return v

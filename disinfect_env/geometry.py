@@ -156,50 +156,43 @@ def line_of_sight(
 # segment_distances (tests/test_geometry.py checks it).
 
 @njit(cache=True)
+def _slab_nb(lo, hi, a, d):  # pragma: no cover - jitted
+    """(t_lo, t_hi) with a + t d in [lo, hi] along one axis; a segment parallel to the axis
+    is inside for every t or for none ((inf, -inf)). _pair_distances' slab, op for op."""
+    if d == 0.0:
+        if a >= lo and a <= hi:
+            return -np.inf, np.inf
+        return np.inf, -np.inf
+    t1 = (lo - a) / d
+    t2 = (hi - a) / d
+    return min(t1, t2), max(t1, t2)
+
+
+@njit(cache=True)
+def _point_box_distance_nb(px, py, x0, y0, x1, y1):  # pragma: no cover - jitted
+    """Distance from point p to the closed box [x0, x1] x [y0, y1] (0 inside)."""
+    ex = max(max(x0 - px, px - x1), 0.0)
+    ey = max(max(y0 - py, py - y1), 0.0)
+    return math.hypot(ex, ey)
+
+
+@njit(cache=True)
 def seg_box_distance_nb(ax, ay, bx, by, x0, y0, x1, y1):  # pragma: no cover - jitted
     """Distance from segment a->b to the closed box [x0, x1] x [y0, y1].
 
     Mirrors _pair_distances operation by operation (slab test, then endpoint-to-box
     and corner-to-segment distances) so the float results are identical.
     """
-    inf = np.inf
     dx = bx - ax
     dy = by - ay
-    if dx == 0.0:
-        if ax >= x0 and ax <= x1:
-            tlox = -inf
-            thix = inf
-        else:
-            tlox = inf
-            thix = -inf
-    else:
-        t1 = (x0 - ax) / dx
-        t2 = (x1 - ax) / dx
-        tlox = min(t1, t2)
-        thix = max(t1, t2)
-    if dy == 0.0:
-        if ay >= y0 and ay <= y1:
-            tloy = -inf
-            thiy = inf
-        else:
-            tloy = inf
-            thiy = -inf
-    else:
-        t1 = (y0 - ay) / dy
-        t2 = (y1 - ay) / dy
-        tloy = min(t1, t2)
-        thiy = max(t1, t2)
+    tlox, thix = _slab_nb(x0, x1, ax, dx)
+    tloy, thiy = _slab_nb(y0, y1, ay, dy)
     t_in = max(max(tlox, tloy), 0.0)
     t_out = min(min(thix, thiy), 1.0)
     if t_in <= t_out:
         return 0.0
-    ex = max(max(x0 - ax, ax - x1), 0.0)
-    ey = max(max(y0 - ay, ay - y1), 0.0)
-    da = math.hypot(ex, ey)
-    ex = max(max(x0 - bx, bx - x1), 0.0)
-    ey = max(max(y0 - by, by - y1), 0.0)
-    db = math.hypot(ex, ey)
-    dist = min(da, db)
+    dist = min(_point_box_distance_nb(ax, ay, x0, y0, x1, y1),
+               _point_box_distance_nb(bx, by, x0, y0, x1, y1))
     dd = dx * dx + dy * dy
     if dd > 0.0:
         length = math.sqrt(dd)
@@ -220,21 +213,25 @@ def seg_box_distance_nb(ax, ay, bx, by, x0, y0, x1, y1):  # pragma: no cover - j
 @njit(cache=True)
 def seg_free_nb(ax, ay, bx, by, boxes, clearance):  # pragma: no cover - jitted
     """True iff segment a->b is farther than ``clearance`` from every box (with culling)."""
-    lox = min(ax, bx)
-    hix = max(ax, bx)
-    loy = min(ay, by)
-    hiy = max(ay, by)
-    m = clearance + CULL_EPS
     for i in range(boxes.shape[0]):
-        x0 = boxes[i, 0]
-        y0 = boxes[i, 1]
-        x1 = boxes[i, 2]
-        y1 = boxes[i, 3]
-        if x0 - hix > m or lox - x1 > m or y0 - hiy > m or loy - y1 > m:
-            continue
-        if seg_box_distance_nb(ax, ay, bx, by, x0, y0, x1, y1) <= clearance:
+        if seg_box_within_nb(ax, ay, bx, by, boxes, i, clearance):
             return False
     return True
+
+
+@njit(cache=True)
+def seg_box_within_nb(ax, ay, bx, by, boxes, k, clearance):  # pragma: no cover - jitted
+    """True iff box k of ``boxes`` is within ``clearance`` of segment a->b: a box beyond
+    ``clearance + CULL_EPS`` of the segment's bounding box is skipped without the distance."""
+    x0 = boxes[k, 0]
+    y0 = boxes[k, 1]
+    x1 = boxes[k, 2]
+    y1 = boxes[k, 3]
+    m = clearance + CULL_EPS
+    if (x0 - max(ax, bx) > m or min(ax, bx) - x1 > m or y0 - max(ay, by) > m
+            or min(ay, by) - y1 > m):
+        return False
+    return seg_box_distance_nb(ax, ay, bx, by, x0, y0, x1, y1) <= clearance
 
 
 @njit(cache=True)
@@ -356,50 +353,61 @@ def seg_free_idx_nb(ax, ay, bx, by, boxes, ptr, items, params, clearance):
 
 
 @njit(cache=True)
-def seg_blocker_idx_nb(ax, ay, bx, by, boxes, ptr, items, params, clearance):
-    # pragma: no cover - jitted
-    """Index of a box within ``clearance`` of segment a->b, or -1 if it is free (the same
-    verdict as :func:`seg_free_idx_nb`)."""
+def _bucket_columns(ax, bx, params):  # pragma: no cover - jitted
+    """First and last BoxIndex column (params as in BoxIndex) that segment a->b can touch."""
+    ox = params[0]
+    s = params[2]
+    nx = int(params[3])
+    eps = _INDEX_SLACK
+    i0 = max(int(math.floor((min(ax, bx) - eps - ox) / s)), 0)
+    i1 = min(int(math.floor((max(ax, bx) + eps - ox) / s)), nx - 1)
+    return i0, i1
+
+
+@njit(cache=True)
+def _bucket_rows(ax, ay, bx, by, i, params):  # pragma: no cover - jitted
+    """First and last BoxIndex row that segment a->b can touch within column i (the y range
+    of the segment over the column's x range, widened by the index slack)."""
     ox = params[0]
     oy = params[1]
     s = params[2]
-    nx = int(params[3])
     ny = int(params[4])
     eps = _INDEX_SLACK
     lox = min(ax, bx)
     hix = max(ax, bx)
     loy = min(ay, by)
     hiy = max(ay, by)
-    m = clearance + CULL_EPS
-    i0 = max(int(math.floor((lox - eps - ox) / s)), 0)
-    i1 = min(int(math.floor((hix + eps - ox) / s)), nx - 1)
     dx = bx - ax
     dy = by - ay
+    xa = max(lox, ox + i * s)
+    xb = min(hix, ox + (i + 1) * s)
+    if dx != 0.0:
+        ya = ay + (xa - ax) * (dy / dx)
+        yb = ay + (xb - ax) * (dy / dx)
+        y0 = max(min(ya, yb) - eps, loy - eps)
+        y1 = min(max(ya, yb) + eps, hiy + eps)
+    else:
+        y0 = loy - eps
+        y1 = hiy + eps
+    j0 = max(int(math.floor((y0 - oy) / s)), 0)
+    j1 = min(int(math.floor((y1 - oy) / s)), ny - 1)
+    return j0, j1
+
+
+@njit(cache=True)
+def seg_blocker_idx_nb(ax, ay, bx, by, boxes, ptr, items, params, clearance):
+    # pragma: no cover - jitted
+    """Index of a box within ``clearance`` of segment a->b, or -1 if it is free (the same
+    verdict as :func:`seg_free_idx_nb`)."""
+    nx = int(params[3])
+    i0, i1 = _bucket_columns(ax, bx, params)
     for i in range(i0, i1 + 1):
-        xa = max(lox, ox + i * s)
-        xb = min(hix, ox + (i + 1) * s)
-        if dx != 0.0:
-            ya = ay + (xa - ax) * (dy / dx)
-            yb = ay + (xb - ax) * (dy / dx)
-            y0 = max(min(ya, yb) - eps, loy - eps)
-            y1 = min(max(ya, yb) + eps, hiy + eps)
-        else:
-            y0 = loy - eps
-            y1 = hiy + eps
-        j0 = max(int(math.floor((y0 - oy) / s)), 0)
-        j1 = min(int(math.floor((y1 - oy) / s)), ny - 1)
+        j0, j1 = _bucket_rows(ax, ay, bx, by, i, params)
         for j in range(j0, j1 + 1):
             q = j * nx + i
             for p in range(ptr[q], ptr[q + 1]):
-                b = items[p]
-                x0 = boxes[b, 0]
-                y0b = boxes[b, 1]
-                x1 = boxes[b, 2]
-                y1b = boxes[b, 3]
-                if x0 - hix > m or lox - x1 > m or y0b - hiy > m or loy - y1b > m:
-                    continue
-                if seg_box_distance_nb(ax, ay, bx, by, x0, y0b, x1, y1b) <= clearance:
-                    return b
+                if seg_box_within_nb(ax, ay, bx, by, boxes, items[p], clearance):
+                    return items[p]
     return -1
 
 
@@ -418,34 +426,11 @@ def seg_boxes_distance_idx_nb(ax, ay, bx, by, boxes, ptr, items, params, cap):
     # pragma: no cover - jitted
     """min(cap, distance from segment a->b to the nearest box); exact whenever the true
     distance is below ``cap`` <= the index margin (boxes farther than the margin are skipped)."""
-    ox = params[0]
-    oy = params[1]
-    s = params[2]
     nx = int(params[3])
-    ny = int(params[4])
-    eps = _INDEX_SLACK
-    lox = min(ax, bx)
-    hix = max(ax, bx)
-    loy = min(ay, by)
-    hiy = max(ay, by)
-    i0 = max(int(math.floor((lox - eps - ox) / s)), 0)
-    i1 = min(int(math.floor((hix + eps - ox) / s)), nx - 1)
-    dx = bx - ax
-    dy = by - ay
     d = cap
+    i0, i1 = _bucket_columns(ax, bx, params)
     for i in range(i0, i1 + 1):
-        xa = max(lox, ox + i * s)
-        xb = min(hix, ox + (i + 1) * s)
-        if dx != 0.0:
-            ya = ay + (xa - ax) * (dy / dx)
-            yb = ay + (xb - ax) * (dy / dx)
-            y0 = max(min(ya, yb) - eps, loy - eps)
-            y1 = min(max(ya, yb) + eps, hiy + eps)
-        else:
-            y0 = loy - eps
-            y1 = hiy + eps
-        j0 = max(int(math.floor((y0 - oy) / s)), 0)
-        j1 = min(int(math.floor((y1 - oy) / s)), ny - 1)
+        j0, j1 = _bucket_rows(ax, ay, bx, by, i, params)
         for j in range(j0, j1 + 1):
             q = j * nx + i
             for p in range(ptr[q], ptr[q + 1]):

@@ -38,6 +38,7 @@ import numpy as np
 from numba import njit, types
 from numba.extending import overload
 
+from disinfect_env.checks import check_int, check_positive, check_real
 from disinfect_env.geometry import BoxIndex
 
 __all__ = ["LidarConfig", "Lidar", "cast_rays", "pymunk_ranges", "ray_offsets", "scan_kernel"]
@@ -63,22 +64,10 @@ class LidarConfig:
     noise_std_m: float = 0.0
 
     def __post_init__(self) -> None:
-        if isinstance(self.n_rays, bool) or not isinstance(self.n_rays, int | np.integer):
-            raise ValueError(f"LidarConfig.n_rays must be an int, got {self.n_rays!r}")
-        if self.n_rays < 1:
-            raise ValueError(f"LidarConfig.n_rays must be >= 1, got {self.n_rays}")
-        for name in ("fov_deg", "max_range_m", "noise_std_m"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int | float | np.integer | np.floating):
-                raise ValueError(f"LidarConfig.{name} must be a number, got {v!r}")
-            if not math.isfinite(v):
-                raise ValueError(f"LidarConfig.{name} must be finite, got {v!r}")
-        if not 0.0 < self.fov_deg <= 360.0:
-            raise ValueError(f"LidarConfig.fov_deg must be in (0, 360], got {self.fov_deg}")
-        if self.max_range_m <= 0:
-            raise ValueError(f"LidarConfig.max_range_m must be > 0, got {self.max_range_m}")
-        if self.noise_std_m < 0:
-            raise ValueError(f"LidarConfig.noise_std_m must be >= 0, got {self.noise_std_m}")
+        check_int("LidarConfig.n_rays", self.n_rays, 1)
+        check_real("LidarConfig.fov_deg", self.fov_deg, 0.0, 360.0, lo_open=True)
+        check_positive("LidarConfig.max_range_m", self.max_range_m)
+        check_positive("LidarConfig.noise_std_m", self.noise_std_m, allow_zero=True)
 
 
 def ray_offsets(n_rays: int, fov_deg: float) -> np.ndarray:
@@ -98,58 +87,32 @@ def _first_hit(px, py, dx, dy, boxes, max_range):  # pragma: no cover - jitted
     ix = 1.0 / dx if dx != 0.0 else math.inf
     iy = 1.0 / dy if dy != 0.0 else math.inf
     for b in range(boxes.shape[0]):
-        if dx != 0.0:
-            t1 = (boxes[b, 0] - px) * ix
-            t2 = (boxes[b, 2] - px) * ix
-            if t1 > t2:
-                t1, t2 = t2, t1
-        elif boxes[b, 0] <= px and px <= boxes[b, 2]:
-            t1 = -math.inf
-            t2 = math.inf
-        else:
-            continue
-        if dy != 0.0:
-            s1 = (boxes[b, 1] - py) * iy
-            s2 = (boxes[b, 3] - py) * iy
-            if s1 > s2:
-                s1, s2 = s2, s1
-        elif boxes[b, 1] <= py and py <= boxes[b, 3]:
-            s1 = -math.inf
-            s2 = math.inf
-        else:
-            continue
-        t_in = t1 if t1 > s1 else s1
-        t_out = t2 if t2 < s2 else s2
-        if t_out >= 0.0 and t_in <= t_out:
-            t = t_in if t_in > 0.0 else 0.0
-            if t < best:
-                best = t
+        t = _box_hit(px, py, dx, dy, ix, iy, boxes, b)
+        if t < best:
+            best = t
     return best
 
 
 @njit(cache=True, fastmath=False)
-def _box_hit(px, py, dx, dy, ix, iy, boxes, b):  # pragma: no cover - jitted
-    """Slab entry distance of the ray into box b (inf if it misses): _first_hit's body."""
-    if dx != 0.0:
-        t1 = (boxes[b, 0] - px) * ix
-        t2 = (boxes[b, 2] - px) * ix
+def _slab(lo, hi, p, d, inv):  # pragma: no cover - jitted
+    """Ray parameters (t_enter, t_exit) of the slab lo <= p + t d <= hi along one axis
+    (inv = 1 / d); a ray parallel to the axis is inside for all t or never (inf, -inf)."""
+    if d != 0.0:
+        t1 = (lo - p) * inv
+        t2 = (hi - p) * inv
         if t1 > t2:
-            t1, t2 = t2, t1
-    elif boxes[b, 0] <= px and px <= boxes[b, 2]:
-        t1 = -math.inf
-        t2 = math.inf
-    else:
-        return math.inf
-    if dy != 0.0:
-        s1 = (boxes[b, 1] - py) * iy
-        s2 = (boxes[b, 3] - py) * iy
-        if s1 > s2:
-            s1, s2 = s2, s1
-    elif boxes[b, 1] <= py and py <= boxes[b, 3]:
-        s1 = -math.inf
-        s2 = math.inf
-    else:
-        return math.inf
+            return t2, t1
+        return t1, t2
+    if lo <= p and p <= hi:
+        return -math.inf, math.inf
+    return math.inf, -math.inf
+
+
+@njit(cache=True, fastmath=False)
+def _box_hit(px, py, dx, dy, ix, iy, boxes, b):  # pragma: no cover - jitted
+    """Slab entry distance of the ray into box b (inf if it misses; ix, iy = 1 / dx, 1 / dy)."""
+    t1, t2 = _slab(boxes[b, 0], boxes[b, 2], px, dx, ix)
+    s1, s2 = _slab(boxes[b, 1], boxes[b, 3], py, dy, iy)
     t_in = t1 if t1 > s1 else s1
     t_out = t2 if t2 < s2 else s2
     if t_out >= 0.0 and t_in <= t_out:
