@@ -62,6 +62,7 @@ __all__ = [
     "room_planner_names",
     "open_tsp",
     "grid_graph",
+    "top_up_plan",
 ]
 
 
@@ -549,6 +550,69 @@ class CsaRoom(RoomPlanner):
                   "unseen_reachable": np.flatnonzero(reach & ~sp.visible).tolist(),
                   "lp_solve_time_s": sp.info.get("solve_time_s")},
         )
+
+
+def top_up_plan(grid: GridMap, position, dose_model, faces, deficit, stops: np.ndarray, *,
+                v_max: float, clearance: float = 0.4, tsp_improve: int = 0) -> RoomPlan:
+    """A short stop-and-dwell tour that gives ``faces`` the extra dose ``deficit`` (J/m^2).
+
+    The closed-loop top-up of :func:`experiments.room.execute_room`: after a tour is driven,
+    the faces still below the target (measured, so tracking error included) get it here. Same
+    rule as ``conroy`` on the few faces left: the dwell LP ``min sum t_k`` s.t. ``sum_k E_j(p_k)
+    t_k >= deficit_j`` over the candidate ``stops`` (cell centres), the stops with t > 0 in
+    open-TSP order from the candidate nearest to ``position``, shortest grid legs at ``v_max``
+    (world units per second). The tour starts at ``position`` (the robot) unless it is within
+    0.05 of that first candidate; a straight first leg needs to be free at ``clearance``, else
+    the nearest candidate with a free segment is used.
+    """
+    faces = np.asarray(faces, dtype=np.int64).reshape(-1)
+    need = np.asarray(deficit, dtype=float).reshape(-1)
+    if faces.shape != need.shape or not len(faces):
+        raise ValueError("faces and deficit must be non-empty and of the same length")
+    if not np.isfinite(need).all() or need.min() <= 0:
+        raise ValueError("deficit must be finite and > 0")
+    stops = np.asarray(stops, dtype=float).reshape(-1, 2)
+    pos = np.asarray(position, dtype=float).reshape(-1)[:2]
+    G = point_irradiance_matrix(dose_model, stops).tocsr()[faces]
+    t, _ = min_time_lp(G, np.zeros(len(stops)), need)
+    # the first node: the nearest candidate joined to the robot by a free segment
+    d = np.hypot(stops[:, 0] - pos[0], stops[:, 1] - pos[1])
+    first = None
+    for k in np.argsort(d, kind="stable")[:16]:
+        if d[k] < 0.05 or polyline_free(np.array([pos, stops[k]]), grid.boxes, clearance):
+            first = int(k)
+            break
+    if first is None:
+        first = int(np.argmin(d))
+    g, _ = grid_graph(grid, stops)
+    sel = [int(k) for k in np.flatnonzero(t > 1e-6) if k != first]
+    nodes = [first] + sel
+    dist, pred = dijkstra(g, directed=False, indices=nodes, return_predecessors=True)
+    order = open_tsp(dist[:, nodes], 0, improve=int(tsp_improve))
+    pts = [pos[None]] if d[first] >= 0.05 else []
+    pts.append(stops[first][None])
+    s_acc = float(d[first]) if d[first] >= 0.05 else 0.0
+    dwell_pts, dwell_t, dwell_s = [], [], []
+    if t[first] > 1e-6:
+        dwell_pts.append(stops[first])
+        dwell_t.append(t[first])
+        dwell_s.append(s_acc)
+    for a, b in zip(order[:-1], order[1:]):
+        leg = _simplify(stops[_chain(pred[a], nodes[a], nodes[b])])
+        s_acc += float(_arc(leg)[-1])
+        pts.append(leg[1:])
+        dwell_pts.append(stops[nodes[b]])
+        dwell_t.append(t[nodes[b]])
+        dwell_s.append(s_acc)
+    tour = np.vstack(pts)
+    seg = np.hypot(*np.diff(tour, axis=0).T) / float(v_max)
+    dwell = Dwell(np.array(dwell_pts).reshape(-1, 2), np.array(dwell_t), np.array(dwell_s))
+    return RoomPlan(
+        tour=tour, segment_times_s=seg, dwell=dwell,
+        total_time_s=float(seg.sum() + dwell.total_s), coverage=1.0, lower_bound_s=math.nan,
+        reachable=np.zeros(0, dtype=bool), method="top-up",
+        info={"n_stops": len(dwell), "faces": faces.tolist()},
+    )
 
 
 _ROOM_PLANNERS: dict[str, type[RoomPlanner]] = {

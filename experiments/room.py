@@ -88,28 +88,10 @@ def room_tracker(env, plan: RoomPlan, tracker: dict | None = None) -> ProfileTra
                                   v, stops, cfg)
 
 
-def execute_room(env, plan: RoomPlan, *, seed: int, tracker: dict | None = None,
-                 curve_every: int = 10) -> dict[str, Any]:
-    """Drive ``plan`` in a DisinfectRoom-v0 env (wrapped or not) and measure it.
-
-    Returns a dict: ``success`` (room coverage reached the env's target share),
-    ``time_to_full_coverage_s`` (NaN if not reached), ``total_time_s`` (simulated),
-    ``room_coverage``, ``dose_sufficiency`` (all faces), ``room_dose_sufficiency``,
-    ``collisions``, ``path_length``, ``turns``, ``trajectory``, ``curve`` ((time, room
-    coverage) every ``curve_every`` steps), ``dose`` (per face), ``faces_short``.
-    """
-    u = env.unwrapped
-    if not getattr(u, "room_mission", False):
-        raise TypeError("execute_room needs a DisinfectRoom-v0 env")
-    pol = room_tracker(env, plan, tracker)
-    tour = np.asarray(plan.tour, dtype=float)
-    d0 = tour[1] - tour[0]
-    heading = math.atan2(d0[1], d0[0])
-    obs, info = env.reset(seed=seed, options={"start": tuple(tour[0]), "heading": heading})
-    pol.reset()
-    curve = [(0.0, float(info["room_coverage"]))]
+def _drive(env, pol, obs, info, curve: list, curve_every: int, n: int):
+    """Step ``env`` with ``pol`` until the episode ends or the policy is done."""
     term = trunc = False
-    n = 0
+    pol.reset()
     while not (term or trunc or pol.done):
         pol.observe_info(info)
         action, _ = pol.predict(obs)
@@ -117,6 +99,82 @@ def execute_room(env, plan: RoomPlan, *, seed: int, tracker: dict | None = None,
         n += 1
         if n % curve_every == 0 or term:
             curve.append((float(info["time_s"]), float(info["room_coverage"])))
+    return obs, info, term, trunc, n
+
+
+def _hold(env, seconds: float, obs, info, curve: list, curve_every: int, n: int):
+    """Stand still for ``seconds`` of simulated time (or until the episode ends)."""
+    u = env.unwrapped
+    term = trunc = False
+    t_end = float(info["time_s"]) + seconds
+    still = np.asarray(u.command_to_action(0.0, 0.0), dtype=np.float32)
+    while not (term or trunc) and float(info["time_s"]) < t_end - 1e-9:
+        obs, _, term, trunc, info = env.step(still)
+        n += 1
+        if n % curve_every == 0 or term:
+            curve.append((float(info["time_s"]), float(info["room_coverage"])))
+    return obs, info, term, trunc, n
+
+
+def execute_room(env, plan: RoomPlan, *, seed: int, tracker: dict | None = None,
+                 curve_every: int = 10, top_up: int = 3,
+                 top_up_margin: float = 0.05) -> dict[str, Any]:
+    """Drive ``plan`` in a DisinfectRoom-v0 env (wrapped or not) and measure it.
+
+    Closed-loop top-up: when the tour has been driven to its end and some reachable faces are
+    still short of the target (the robot never tracks the plan exactly: a face seen at a
+    grazing angle, or only from a short stretch of the tour, can miss by a few per cent), up to
+    ``top_up`` rounds of :func:`agents.room.top_up_plan` follow: a dwell LP over the candidate
+    stops for the measured deficits (times ``1 + top_up_margin``), a TSP over its stops and
+    shortest grid legs, driven by the same tracker from where the robot is. The deficits are
+    what the robot itself can compute from its lamp model and its logged poses (the env's
+    dose). Every second of it counts in the measured time. ``top_up=0`` disables it.
+
+    Returns a dict: ``success`` (room coverage reached the env's target share),
+    ``time_to_full_coverage_s`` (NaN if not reached), ``total_time_s`` (simulated),
+    ``room_coverage``, ``dose_sufficiency`` (all faces), ``room_dose_sufficiency``,
+    ``collisions``, ``path_length``, ``turns``, ``trajectory``, ``curve`` ((time, room
+    coverage) every ``curve_every`` steps), ``dose`` (per face), ``faces_short``,
+    ``tour_done``, ``top_ups`` (rounds driven), ``top_up_time_s`` (simulated seconds in them)
+    and ``coverage_after_tour``.
+    """
+    from agents.room import top_up_plan
+
+    u = env.unwrapped
+    if not getattr(u, "room_mission", False):
+        raise TypeError("execute_room needs a DisinfectRoom-v0 env")
+    if isinstance(top_up, bool) or not isinstance(top_up, int) or top_up < 0:
+        raise ValueError(f"top_up must be an int >= 0, got {top_up!r}")
+    if not (isinstance(top_up_margin, int | float) and 0 <= top_up_margin < 1):
+        raise ValueError(f"top_up_margin must be a number in [0, 1), got {top_up_margin!r}")
+    pol = room_tracker(env, plan, tracker)
+    tour = np.asarray(plan.tour, dtype=float)
+    d0 = tour[1] - tour[0]
+    heading = math.atan2(d0[1], d0[0])
+    obs, info = env.reset(seed=seed, options={"start": tuple(tour[0]), "heading": heading})
+    curve = [(0.0, float(info["room_coverage"]))]
+    obs, info, term, trunc, n = _drive(env, pol, obs, info, curve, curve_every, 0)
+    tour_done = bool(pol.done)
+    cov_tour = float(info["room_coverage"])
+    t_tour = float(info["time_s"])
+    rounds = 0
+    cell = float(u.grid.cell_size)
+    while tour_done and not (term or trunc) and rounds < top_up and info["faces_short"]:
+        rounds += 1
+        short = np.asarray(info["faces_short"], dtype=np.int64)
+        ht = float(u.dose_model.uv.target_dose)
+        deficit = ht * (1.0 + top_up_margin) - u.dose_model.dose[short]
+        tp = top_up_plan(u.grid, np.asarray(info["pose"])[:2], u.dose_model, short, deficit,
+                         u.stops, v_max=float(u.robot_config.v_max) / cell,
+                         clearance=float(u.clearance))
+        if len(tp.tour) < 2:  # the robot is at the one stop already: dwell there
+            obs, info, term, trunc, n = _hold(env, tp.dwell.total_s, obs, info, curve,
+                                              curve_every, n)
+            continue
+        pol = room_tracker(env, tp, tracker)
+        obs, info, term, trunc, n = _drive(env, pol, obs, info, curve, curve_every, n)
+        if not pol.done:
+            break
     if curve[-1][0] != float(info["time_s"]):
         curve.append((float(info["time_s"]), float(info["room_coverage"])))
     traj = np.asarray(u.trajectory, dtype=float).copy()
@@ -135,7 +193,10 @@ def execute_room(env, plan: RoomPlan, *, seed: int, tracker: dict | None = None,
         "curve": curve,
         "dose": u.dose_model.dose.copy(),
         "faces_short": list(info["faces_short"]),
-        "tour_done": bool(pol.done),
+        "tour_done": tour_done,
+        "top_ups": rounds,
+        "top_up_time_s": float(info["time_s"]) - t_tour if rounds else 0.0,
+        "coverage_after_tour": cov_tour,
     }
 
 
@@ -190,7 +251,8 @@ def run_room_job(job) -> dict[str, Any]:
     m = execute_room(env, plan, seed=job.seed, tracker=tracker)
     row.update({k: m[k] for k in ("success", "time_to_full_coverage_s", "total_time_s",
                                   "room_coverage", "dose_sufficiency", "path_length",
-                                  "turns", "collisions")})
+                                  "turns", "collisions", "top_ups", "top_up_time_s",
+                                  "coverage_after_tour")})
     row.update(executed=True, sim_wall_s=time.perf_counter() - t0,
                curve=[list(c) for c in m["curve"]], dose=m["dose"].tolist(),
                trajectory=m["trajectory"][::4].tolist())

@@ -204,3 +204,54 @@ def test_run_room_job_row_has_the_room_columns():
     lb = run_room_job(SimpleNamespace(method="lower-bound", map_spec=_small_room(), seed=0,
                                       params={}, env={}))
     assert lb["executed"] is False and lb["total_time_s"] == pytest.approx(row["lower_bound_s"])
+
+
+def _full_coverage_maps():
+    from disinfect_env.maps import builtin_maps, rooms
+
+    return {"paper20": builtin_maps()["paper20"],
+            "rooms18": rooms(18, 18, rng=np.random.default_rng(7), room=8)}
+
+
+@pytest.mark.parametrize("map_name", ["paper20", "rooms18"])
+@pytest.mark.parametrize("method", ["conroy", "csa-room"])
+def test_executed_plans_reach_every_reachable_face(map_name, method):
+    """In physics (tracking error and all), the tour plus the closed-loop top-up brings every
+    reachable face to the target dose; the env's own dose is the ground truth. (csa-room's
+    legs by theta* here, only to keep the test fast: the top-up does not depend on them.)"""
+    grid = _full_coverage_maps()[map_name]
+    env = make_room_env(grid)
+    u = env.unwrapped
+    kw = {"leg_planner": "theta*"} if method == "csa-room" else {}
+    from experiments.room import _planner_kwargs
+
+    plan = make_room_planner(method, seed=0, **_planner_kwargs(env, kw)).plan(grid)
+    m = execute_room(env, plan, seed=0)
+    assert m["success"] and m["room_coverage"] == 1.0, (m["coverage_after_tour"], m["top_ups"])
+    assert (m["dose"][u.reachable] >= u.dose_model.uv.target_dose).all()
+    assert m["collisions"] == 0
+    assert m["time_to_full_coverage_s"] <= 1.5 * plan.total_time_s
+    env.close()
+
+
+def test_top_up_completes_an_under_dosing_plan(small_plans):
+    """A conroy plan with its dwell times cut by 60 % leaves faces short; the closed-loop
+    top-up finds them (measured dose) and brings them to the target; without it they stay
+    short."""
+    from dataclasses import replace
+
+    from agents.room import Dwell
+
+    grid, plans = small_plans
+    c = plans["conroy"]
+    cut = replace(c, dwell=Dwell(c.dwell.points, 0.4 * c.dwell.seconds, c.dwell.s))
+    env = make_room_env(grid)
+    off = execute_room(env, cut, seed=0, top_up=0)
+    assert not off["success"] and off["top_ups"] == 0 and off["faces_short"]
+    on = execute_room(env, cut, seed=0)
+    assert on["coverage_after_tour"] == off["room_coverage"] < 1.0
+    assert on["success"] and on["room_coverage"] == 1.0 and 1 <= on["top_ups"] <= 3
+    assert on["top_up_time_s"] > 0 and on["collisions"] == 0
+    with pytest.raises(ValueError, match="top_up"):
+        execute_room(env, cut, seed=0, top_up=-1)
+    env.close()
