@@ -34,13 +34,16 @@ at every corner); ``experiments.room.execute_room`` measures them in physics.
 
 from __future__ import annotations
 
+import hashlib
 import math
 import time
+from collections import OrderedDict
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy.sparse import coo_matrix
+from numba import njit
+from scipy.sparse import coo_matrix, csc_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from agents.dose_speed import (
@@ -64,6 +67,9 @@ __all__ = [
     "grid_graph",
     "top_up_plan",
 ]
+
+
+_BOUND_CACHE: OrderedDict = OrderedDict()  # (map, start, radius, split, lamp) -> bound
 
 
 @dataclass
@@ -224,6 +230,154 @@ def _arc(points: np.ndarray) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(np.hypot(d[:, 0], d[:, 1]))])
 
 
+# ---------------------------------------------------------------------------- true bound
+@njit(cache=True, fastmath=False)
+def _seg_meets_box(mx, my, cx, cy, b0, b1, b2, b3):
+    """Does the closed segment [M, C] meet the closed box [b0, b2] x [b1, b3]?"""
+    if b0 > max(mx, cx) or b2 < min(mx, cx) or b1 > max(my, cy) or b3 < min(my, cy):
+        return False
+    ux = cx - mx
+    uy = cy - my
+    pos = 0
+    neg = 0
+    for bx in (b0, b2):
+        for by in (b1, b3):
+            sgn = ux * (by - my) - uy * (bx - mx)
+            if sgn > 0.0:
+                pos += 1
+            elif sgn < 0.0:
+                neg += 1
+    return not (pos == 4 or neg == 4)
+
+
+@njit(cache=True, fastmath=False)
+def _region_bound_kernel(sq, tgt, own, boxes, r_min, cs, coef, dmin_m, range_m, out_r, out_c,
+                         out_v):
+    """Upper bounds of the irradiance of every target over every square (see
+    :func:`region_irradiance_bound`); returns the number of non-zeros written."""
+    n = 0
+    for q in range(sq.shape[0]):
+        x0 = sq[q, 0]
+        y0 = sq[q, 1]
+        x1 = sq[q, 2]
+        y1 = sq[q, 3]
+        for t in range(tgt.shape[0]):
+            mx = tgt[t, 0]
+            my = tgt[t, 1]
+            nx = tgt[t, 2]
+            ny = tgt[t, 3]
+            # largest u . n over the square (a linear function: at a corner)
+            fmax = max(max((x0 - mx) * nx + (y0 - my) * ny, (x1 - mx) * nx + (y0 - my) * ny),
+                       max((x0 - mx) * nx + (y1 - my) * ny, (x1 - mx) * nx + (y1 - my) * ny))
+            if not fmax > 0.0:
+                continue
+            dx = max(x0 - mx, 0.0, mx - x1)
+            dy = max(y0 - my, 0.0, my - y1)
+            dd = max(math.sqrt(dx * dx + dy * dy), r_min)
+            if dd * cs > range_m:
+                continue
+            # one box that meets all four corner segments occludes the whole square
+            blocked = False
+            for b in range(boxes.shape[0]):
+                if b == own[t]:
+                    continue
+                if (_seg_meets_box(mx, my, x0, y0, boxes[b, 0], boxes[b, 1], boxes[b, 2],
+                                   boxes[b, 3])
+                        and _seg_meets_box(mx, my, x1, y0, boxes[b, 0], boxes[b, 1],
+                                           boxes[b, 2], boxes[b, 3])
+                        and _seg_meets_box(mx, my, x0, y1, boxes[b, 0], boxes[b, 1],
+                                           boxes[b, 2], boxes[b, 3])
+                        and _seg_meets_box(mx, my, x1, y1, boxes[b, 0], boxes[b, 1],
+                                           boxes[b, 2], boxes[b, 3])):
+                    blocked = True
+                    break
+            if blocked:
+                continue
+            d_m = max(dd * cs, dmin_m)
+            out_r[n] = t
+            out_c[n] = q
+            out_v[n] = coef * min(1.0, fmax / dd) / (d_m * d_m)
+            n += 1
+    return n
+
+
+def bound_regions(grid: GridMap, start, robot_radius: float, split: int = 2) -> np.ndarray:
+    """(R, 4) squares [x0, y0, x1, y1] that hold every position of the robot's centre on a
+    collision-free trajectory from ``start``: each free cell of the start's 4-connected region
+    of the map (no robot wider than a corner gap gets out of it) cut into ``split`` x ``split``
+    squares, less the squares whose four corners are all closer than ``robot_radius`` to one
+    obstacle box (the distance to a box is convex, so every point of such a square is)."""
+    lab = grid.components()
+    r0, c0 = grid.cell_of(start)
+    if lab[r0, c0] == 0:
+        raise ValueError("start is not in free space")
+    cells = np.argwhere(lab == lab[r0, c0])
+    h = 1.0 / int(split)
+    off = np.arange(int(split)) * h
+    ox, oy = np.meshgrid(off, off)
+    x0 = (cells[:, 1][:, None] + ox.ravel()[None]).ravel()
+    y0 = (cells[:, 0][:, None] + oy.ravel()[None]).ravel()
+    sq = np.column_stack([x0, y0, x0 + h, y0 + h])
+    boxes = np.asarray(grid.boxes, dtype=float)
+    keep = np.ones(len(sq), dtype=bool)
+    for b in boxes:
+        far = np.zeros(len(sq), dtype=bool)
+        for cx, cy in ((0, 1), (2, 1), (0, 3), (2, 3)):
+            ddx = np.maximum.reduce([b[0] - sq[:, cx], np.zeros(len(sq)), sq[:, cx] - b[2]])
+            ddy = np.maximum.reduce([b[1] - sq[:, cy], np.zeros(len(sq)), sq[:, cy] - b[3]])
+            far |= np.hypot(ddx, ddy) >= robot_radius
+        keep &= far
+    return sq[keep]
+
+
+def region_irradiance_bound(dose_model, regions: np.ndarray, robot_radius: float) -> csc_matrix:
+    """(T, R) sparse U with U[j, q] >= E_j(p) for every lamp position p in square q that is
+    at least ``robot_radius`` from every obstacle box (world units), E being the dose
+    model's irradiance.
+
+    Why it bounds: E = P cos / (4 pi d^2) with cos = (u . n) / |u|, u = p - M. Over the
+    square, u . n is at most its largest corner value f (a linear function) and
+    |u| >= dd = max(dist(M, square), robot_radius) (M lies on its own box, so |p - M| is at
+    least p's distance to that box); so cos <= min(1, f / dd) and d >= max(dd cs, d_floor).
+    f <= 0 means the square is behind the face (E = 0). Occlusion is dropped unless one box
+    (not the face's own) meets all four segments from M to the square's corners; then it
+    meets the segment from M to every point of the square (the union of those segments is
+    the convex hull of M and the square; a convex combination of the four meeting points is
+    a point of the box on the segment to any given point), and the model gives 0 there.
+    """
+    sq = np.ascontiguousarray(regions, dtype=float).reshape(-1, 4)
+    dm = dose_model
+    tgt = np.ascontiguousarray(np.column_stack([dm.targets, dm.normals]), dtype=float)
+    boxes = np.ascontiguousarray(dm.grid.boxes, dtype=float)
+    # own box of each face: the box holding a point just inside its obstacle cell
+    inside = dm.targets - 0.25 * dm.normals
+    own = np.full(len(tgt), -1, dtype=np.int64)
+    for b in range(len(boxes)):
+        hit = ((inside[:, 0] >= boxes[b, 0]) & (inside[:, 0] <= boxes[b, 2])
+               & (inside[:, 1] >= boxes[b, 1]) & (inside[:, 1] <= boxes[b, 3]) & (own < 0))
+        own[hit] = b
+    if (own < 0).any():
+        raise RuntimeError("a face has no own obstacle box")
+    uv = dm.uv
+    chunk = max(1, 2_000_000 // max(len(tgt), 1))
+    rows, cols, vals = [], [], []
+    for a in range(0, len(sq), chunk):
+        part = np.ascontiguousarray(sq[a:a + chunk])
+        cap = len(part) * len(tgt)
+        out_r = np.empty(cap, dtype=np.int64)
+        out_c = np.empty(cap, dtype=np.int64)
+        out_v = np.empty(cap)
+        n = _region_bound_kernel(part, tgt, own, boxes, float(robot_radius),
+                                 float(dm.cell_size), float(uv.power_w) / (4.0 * math.pi),
+                                 float(uv.min_distance_m), float(uv.range_m), out_r, out_c,
+                                 out_v)
+        rows.append(out_r[:n])
+        cols.append(out_c[:n] + a)
+        vals.append(out_v[:n])
+    return csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                      shape=(len(tgt), len(sq)))
+
+
 # ---------------------------------------------------------------------------- planners
 class RoomPlanner:
     """Shared set-up of the room planners (keyword arguments are validated by name)."""
@@ -238,6 +392,7 @@ class RoomPlanner:
         "robot_radius": 0.3,
         "margin": 0.02,
         "tsp_improve": 0,
+        "bound_split": 4,
     }
 
     def __init__(self, seed: int | None = None, **kw: Any) -> None:
@@ -262,6 +417,9 @@ class RoomPlanner:
             v = self.params[k]
             if isinstance(v, bool) or not isinstance(v, int | float) or not v > 0:
                 raise ValueError(f"{k} must be a number > 0, got {v!r}")
+        bs = self.params["bound_split"]
+        if isinstance(bs, bool) or not isinstance(bs, int) or not 1 <= bs <= 8:
+            raise ValueError(f"bound_split must be an int in 1..8, got {bs!r}")
         m = self.params["margin"]
         if isinstance(m, bool) or not isinstance(m, int | float) or not 0 <= m < 1:
             raise ValueError(f"margin must be a number in [0, 1), got {m!r}")
@@ -298,9 +456,37 @@ class RoomPlanner:
         p["lp_info"] = info
         return t
 
+    def _centre_lp(self, p: dict[str, Any]) -> float:
+        """The dwell-only LP over the candidate stops (cell centres), margin 0."""
+        if "centre_lp" not in p:
+            t = self._dwell_lp(p, 0.0)
+            p["centre_lp"] = float(t.sum())
+            p["centre_t"] = t
+        return p["centre_lp"]
+
     def _lower_bound(self, p: dict[str, Any]) -> float:
+        """The true lower bound: the dwell-only LP over squares of free space with the
+        irradiance bounded from above on each square (LowerBound's docstring)."""
         if "lb" not in p:
-            p["lb"] = float(self._dwell_lp(p, 0.0).sum())
+            t0 = time.perf_counter()
+            grid = p["grid"]
+            radius = float(self.params["robot_radius"]) / grid.cell_size
+            split = int(self.params["bound_split"])
+            key = (hashlib.sha256(np.ascontiguousarray(grid.occupancy).tobytes()).hexdigest(),
+                   grid.shape, float(grid.cell_size), p["start"], radius, split, repr(self.uv))
+            hit = _BOUND_CACHE.get(key)
+            if hit is None:
+                sq = bound_regions(grid, p["start"], radius, split)
+                U = region_irradiance_bound(p["dm"], sq, radius).tocsr()
+                req = np.where(p["reachable"], p["target"], 0.0)
+                t, _ = min_time_lp(U, np.zeros(U.shape[1]), req)
+                hit = (float(t.sum()), sq, t)
+                _BOUND_CACHE[key] = hit
+                while len(_BOUND_CACHE) > 8:
+                    _BOUND_CACHE.popitem(last=False)
+            p["lb"] = hit[0]
+            p["lb_regions"] = (hit[1], hit[2])
+            p["lb_time_s"] = time.perf_counter() - t0
         return p["lb"]
 
     def _ordered_stops(self, p: dict[str, Any], t: np.ndarray, eps: float = 1e-6):
@@ -326,6 +512,8 @@ class RoomPlanner:
         out.info.setdefault("n_candidates", int(len(p["stops"])))
         out.info.setdefault("n_reachable", int(p["reachable"].sum()))
         out.info.setdefault("n_faces", int(len(p["reachable"])))
+        out.info.setdefault("centre_lp_s", self._centre_lp(p))
+        out.info.setdefault("lower_bound_time_s", p.get("lb_time_s"))
         return out
 
     def _plan(self, p: dict[str, Any]) -> RoomPlan:  # pragma: no cover - abstract
@@ -333,18 +521,41 @@ class RoomPlanner:
 
 
 class LowerBound(RoomPlanner):
+    """No collision-free trajectory of the robot with this lamp covers the room faster.
+
+    The bound is a dwell-only LP with travel ignored, over regions instead of points: the
+    robot's centre stays in the squares of :func:`bound_regions` (the free cells of its
+    region, each cut into ``bound_split`` x ``bound_split`` squares, at least the robot's
+    radius from every obstacle) and ``U[j, q]`` bounds face j's irradiance from above
+    everywhere in square q (:func:`region_irradiance_bound`). A trajectory that spends
+    ``tau_q`` seconds in square q (each instant counted in one square; the env integrates the
+    dose per physics step, each step's position in some square) gives face j at most
+    ``sum_q U[j, q] tau_q``; covering every reachable face needs that to reach H_target, so
+    ``tau`` is feasible for ``min sum_q tau_q s.t. U tau >= H_target`` and the trajectory's
+    time ``sum_q tau_q`` is at least the LP's optimum. Moving or dwelling, near a wall or not,
+    nothing escapes the bound; driving between squares only adds time.
+
+    The first version's bound was the same LP over the cell centres (``info["centre_lp_s"]``).
+    That is a bound only for a lamp that dwells at cell centres: a lamp that passes closer to
+    a face than a cell centre (down to the robot's radius) gives it more irradiance than any
+    centre can, so a real tour could in principle beat it. It is still reported beside the
+    true bound; the true bound is lower (its squares reach closer to the faces and occlusion
+    is only credited when it is certain).
+    """
+
     name = "lower-bound"
 
     def _plan(self, p):
-        t = self._dwell_lp(p, 0.0)
-        lb = float(t.sum())
+        lb = self._lower_bound(p)
+        sq, t = p["lb_regions"]
         sel = np.flatnonzero(t > 1e-6)
+        centres = 0.5 * (sq[sel, :2] + sq[sel, 2:])
         start = np.array([p["start"]])
         return RoomPlan(
             tour=start, segment_times_s=np.zeros(0),
-            dwell=Dwell(p["stops"][sel], t[sel], np.zeros(len(sel))),
+            dwell=Dwell(centres, t[sel], np.zeros(len(sel))),
             total_time_s=lb, coverage=1.0, lower_bound_s=lb, reachable=p["reachable"],
-            info={"n_stops": int(len(sel)), "executable": False},
+            info={"n_stops": int(len(sel)), "executable": False, "n_regions": int(len(sq))},
         )
 
 
@@ -386,7 +597,7 @@ class Conroy(RoomPlanner):
 
 class Sweep(RoomPlanner):
     name = "sweep"
-    _PARAMS = {"segment_length": 0.1}
+    _PARAMS = {"segment_length": 0.1, "speed_rule": "auto"}
 
     def _plan(self, p):
         lb = self._lower_bound(p)
@@ -408,27 +619,79 @@ class Sweep(RoomPlanner):
             _, pred = dijkstra(g, directed=False, indices=int(a), return_predecessors=True)
             pts.append(stops[_chain(pred, int(a), int(b))][1:])
         tour = _simplify(np.vstack(pts))
-        # the constant speed that covers every face the route sees
+        # the pass: one constant speed along the whole route
         from agents.dose_speed import segment_boundaries
 
         sb, bpts = segment_boundaries(tour, None, float(self.params["segment_length"]))
         A = irradiance_matrix(p["dm"], bpts).tocsr()
         dose_vmax = A @ (np.diff(sb) / p["v"])
         need = p["target"] * (1.0 + float(self.params["margin"]))
-        seen = p["reachable"] & (dose_vmax > 0)
-        ratio = float(np.min(dose_vmax[seen] / need)) if seen.any() else 1.0
-        v = p["v"] * min(1.0, ratio)
+        reach = p["reachable"]
+        seen = reach & (dose_vmax > 0)
+        length = float(_arc(tour)[-1])
+        rule = self.params["speed_rule"]
+        if rule not in ("auto", "cover"):
+            raise ValueError(f"speed_rule must be 'auto' or 'cover', got {rule!r}")
+        v_cover = p["v"] * min(1.0, float(np.min(dose_vmax[seen] / need)) if seen.any() else 1.0)
+        if rule == "cover":
+            v = v_cover
+        else:
+            # fastest predicted mission over a geometric grid of speeds: the pass plus the
+            # dwell LP (travel ignored) for what the pass leaves short
+            best = None
+            for k in range(0, 13):
+                vk = max(p["v"] * 2.0 ** (-k / 2.0), v_cover)
+                short = reach & (dose_vmax * (p["v"] / vk) < need)
+                extra = 0.0
+                if short.any():
+                    req = np.where(short, need - dose_vmax * (p["v"] / vk), 0.0)
+                    extra = float(min_time_lp(p["G"], np.zeros(p["G"].shape[1]), req)[0].sum())
+                cand = length / vk + extra
+                if best is None or cand < best[0] - 1e-9:
+                    best = (cand, vk)
+                if vk <= v_cover:
+                    break
+            v = best[1]
         seg = np.hypot(*np.diff(tour, axis=0).T) / v
         dose = dose_vmax * (p["v"] / v)
-        cov = float(np.mean(dose[p["reachable"]] >= p["target"]))
+        short = np.flatnonzero(reach & (dose < need * (1 - 1e-9)))
+        dwell = Dwell(np.zeros((0, 2)), np.zeros(0), np.zeros(0))
+        n_pass = len(tour)
+        if len(short):
+            tail = top_up_plan(p["grid"], tour[-1], p["dm"], short, need - dose[short],
+                               stops, v_max=p["v"], clearance=float(self.params["clearance"]),
+                               tsp_improve=int(self.params["tsp_improve"]))
+            t_pts = tail.tour
+            gap = np.hypot(*(t_pts[0] - tour[-1]))
+            if gap < 1e-9:
+                t_pts, t_seg = t_pts[1:], tail.segment_times_s
+            else:
+                t_seg = np.concatenate([[gap / p["v"]], tail.segment_times_s])
+            dwell = Dwell(tail.dwell.points, tail.dwell.seconds,
+                          tail.dwell.s + length + (gap if gap >= 1e-9 else 0.0))
+            if len(t_pts):
+                tour = np.vstack([tour, t_pts])
+                seg = np.concatenate([seg, t_seg])
+            dose = dose + tail_dose(p["G"], p["stops"], tail)
+        cov = float(np.mean(dose[reach] >= p["target"] * (1 - 1e-9)))
         return RoomPlan(
-            tour=tour, segment_times_s=seg, dwell=Dwell(np.zeros((0, 2)), np.zeros(0),
-                                                        np.zeros(0)),
-            total_time_s=float(seg.sum()), coverage=cov, lower_bound_s=lb,
-            reachable=p["reachable"],
-            info={"speed_mps": v * p["grid"].cell_size,
-                  "unseen_reachable": np.flatnonzero(p["reachable"] & ~seen).tolist()},
+            tour=tour, segment_times_s=seg, dwell=dwell,
+            total_time_s=float(seg.sum() + dwell.total_s), coverage=cov, lower_bound_s=lb,
+            reachable=reach,
+            info={"speed_mps": v * p["grid"].cell_size, "speed_rule": rule,
+                  "pass_time_s": float(seg[:n_pass - 1].sum()), "n_stops": len(dwell),
+                  "cover_speed_mps": v_cover * p["grid"].cell_size,
+                  "unseen_reachable": np.flatnonzero(reach & ~seen).tolist()},
         )
+
+
+def tail_dose(G, stops: np.ndarray, plan: RoomPlan) -> np.ndarray:
+    """Dose (per face) of a plan's dwell stops alone (stops that are candidate points)."""
+    out = np.zeros(G.shape[0])
+    for pt, sec in zip(plan.dwell.points, plan.dwell.seconds):
+        k = int(np.argmin(np.hypot(stops[:, 0] - pt[0], stops[:, 1] - pt[1])))
+        out += np.asarray(G[:, k].toarray()).ravel() * float(sec)
+    return out
 
 
 def greedy_cover(G, reachable: np.ndarray, target: float, dwell_s: float) -> np.ndarray:

@@ -210,13 +210,16 @@ def _planner_kwargs(env, params: dict | None) -> dict[str, Any]:
     return kw
 
 
-def run_room_job(job) -> dict[str, Any]:
+def run_room_job(job, max_predicted_s: float | None = None) -> dict[str, Any]:
     """Plan ``job.method`` (a room planner) on ``job.map_spec``, execute it, score it.
 
     Returns a row with ROOM_COLUMNS minus method/map/seed/key (plus ``curve``, ``dose``,
     ``tour`` and ``trajectory`` for the figures). ``lower-bound`` is not executable: its
     measured columns are its own prediction (success True, time = the bound), flagged by
-    ``executed = False``.
+    ``executed = False``. With ``max_predicted_s``, a plan whose own predicted time is above
+    it is not simulated (a cap on simulation cost: the predictions ignore turning in place
+    and have been below the measured times): its row has ``success = False``, NaN times and
+    ``skipped = "predicted time above max_predicted_s"``.
     """
     grid = _resolve_map(job.map_spec)
     env_cfg = dict(job.env or {})
@@ -235,9 +238,19 @@ def run_room_job(job) -> dict[str, Any]:
         "n_dwell": len(plan.dwell),
         "dwell_time_s": plan.dwell.total_s,
         "lower_bound_s": plan.lower_bound_s,
+        "centre_lp_s": plan.info.get("centre_lp_s"),
         "predicted_time_s": plan.total_time_s,
         "tour": np.asarray(plan.tour).tolist(),
     }
+    if max_predicted_s is not None and plan.total_time_s > float(max_predicted_s):
+        row.update(
+            success=False, time_to_full_coverage_s=float("nan"), total_time_s=float("nan"),
+            room_coverage=float("nan"), dose_sufficiency=float("nan"),
+            path_length=plan.path_length, turns=0, collisions=0, executed=False,
+            skipped="predicted time above max_predicted_s",
+        )
+        env.close()
+        return row
     if len(plan.tour) < 2:
         row.update(
             success=True, time_to_full_coverage_s=plan.total_time_s,

@@ -147,7 +147,7 @@ def test_room_planners_plan_collision_free_tours(small_plans):
         assert p.total_time_s > lb
     # conroy dwells exactly the LP time (with its margin) at its stops
     c = plans["conroy"]
-    assert c.dwell.total_s == pytest.approx(1.02 * lb, rel=1e-6)
+    assert c.dwell.total_s == pytest.approx(1.02 * c.info["centre_lp_s"], rel=1e-6)
     tour_s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(c.tour, axis=0).T))])
     for pt, s in zip(c.dwell.points, c.dwell.s):
         k = int(np.argmin(np.abs(tour_s - s)))
@@ -204,6 +204,7 @@ def test_run_room_job_row_has_the_room_columns():
     lb = run_room_job(SimpleNamespace(method="lower-bound", map_spec=_small_room(), seed=0,
                                       params={}, env={}))
     assert lb["executed"] is False and lb["total_time_s"] == pytest.approx(row["lower_bound_s"])
+    assert lb["total_time_s"] < lb["centre_lp_s"]
 
 
 def _full_coverage_maps():
@@ -255,3 +256,38 @@ def test_top_up_completes_an_under_dosing_plan(small_plans):
     with pytest.raises(ValueError, match="top_up"):
         execute_room(env, cut, seed=0, top_up=-1)
     env.close()
+
+
+def test_lower_bound_holds_against_exact_irradiance_and_a_dense_dwell_lp():
+    """The region bound U is above the dose model's exact irradiance at every sampled
+    collision-free point of its square, and the bound is below the dwell LP over a dense set
+    of such points (an achievable dwell plan: the best any tour of them could do)."""
+    from agents.dose_speed import min_time_lp, point_irradiance_matrix
+    from agents.room import bound_regions, region_irradiance_bound
+    from disinfect_env.disinfection import DoseModel, SprayConfig, UVConfig
+
+    grid = _small_room()
+    r = 0.3
+    sq = bound_regions(grid, grid.start, r, 2)
+    dm = DoseModel(grid, UVConfig(), SprayConfig())
+    U = region_irradiance_bound(dm, sq, r).toarray()
+    f = (np.arange(5) + 0.5) / 5
+    pts, owner = [], []
+    for q, (x0, y0, x1, y1) in enumerate(sq):
+        for a in f:
+            for b in f:
+                pt = (x0 + a * (x1 - x0), y0 + b * (y1 - y0))
+                pts.append(pt)
+                owner.append(q)
+    pts = np.array(pts)
+    from disinfect_env.geometry import points_distance
+
+    free = points_distance(pts, grid.boxes) >= r
+    pts, owner = pts[free], np.array(owner)[free]
+    E = point_irradiance_matrix(dm, pts).toarray()
+    assert (E <= U[:, owner] * (1 + 1e-12)).all()
+    plan = make_room_planner("lower-bound", bound_split=2).plan(grid)
+    reach = plan.reachable
+    t, _ = min_time_lp(E, np.zeros(len(pts)), np.where(reach, dm.uv.target_dose, 0.0))
+    assert plan.total_time_s <= t.sum()
+    assert plan.total_time_s < plan.info["centre_lp_s"]
