@@ -10,16 +10,18 @@ is faster). ``centre`` is the same LP over the cell centres only, the first vers
 which is not a bound for a lamp that passes closer to the faces than a cell centre; it is
 printed for comparison.
 
-Sweep's constant speed is the one that brings every face its route sees to the target, so it
-is slow (its plan alone predicts thousands of seconds on rooms maps). To keep the bench
-within minutes a plan that predicts more than ``--sim-cap`` simulated seconds (default 3600)
-is not simulated and is reported as ``>cap`` with its prediction (predictions ignore turning
-in place and were below the measured time on every map simulated).
+Sweep drives its boustrophedon route (every reachable cell centre) at one constant speed and
+then dwells for the faces the pass leaves short; its route is long, so it is the slowest to
+simulate. To keep the bench within minutes sweep is simulated for at most ``--sim-cap``
+simulated seconds (default 1500; a plan that predicts more is not simulated at all) and is
+reported as ``>cap`` with its own prediction ``p`` (predictions ignore turning in place and
+were below the measured time on every map simulated). The targets do not involve sweep.
 
-Maps: paper20, rooms30 and ``--maps`` seeded ``rooms`` maps of ``--size`` cells (default 10
-maps, 20 x 20, seeds 3000..; the planners' defaults were tuned on other seeds); ward200 with
-``--ward``. Targets: csa-room <= 0.8x conroy's time on the median map and within 1.5x of
-lower-bound.
+Maps: paper20, rooms30 and ``--maps`` seeded ``rooms`` maps of ``--size`` x ``--size``
+cells (default 10 maps of 16 x 16, seeds 3000..; the planners' defaults were tuned on other
+seeds); ward200 (200 x 200 cells) only with ``--ward`` (its bound's region LP and its
+simulation take far longer than the rest of the bench). Targets: csa-room <= 0.8x conroy's
+time on the median map and within 1.5x of lower-bound.
 
 Usage: python bench/room.py [--workers N] [--maps K] [--size N] [--sim-cap S] [--ward]
 """
@@ -55,14 +57,16 @@ def _run_map(item):
     t_map = time.perf_counter()
     for m in METHODS:
         t0 = time.perf_counter()
-        job = SimpleNamespace(method=m, map_spec=grid, seed=0, params={}, env={})
+        env = {"time_limit_s": cap} if m == "sweep" else {}
+        job = SimpleNamespace(method=m, map_spec=grid, seed=0, params={}, env=env)
         row = run_room_job(job, max_predicted_s=cap if m == "sweep" else None)
         res[m] = {
             "time": row["time_to_full_coverage_s"], "pred": row["predicted_time_s"],
             "cov": row["room_coverage"], "coll": row["collisions"],
             "plan_s": row["plan_time_s"], "wall_s": time.perf_counter() - t0,
             "topup_s": row.get("top_up_time_s", 0.0) or 0.0,
-            "skipped": bool(row.get("skipped")), "centre": row.get("centre_lp_s"),
+            "skipped": m == "sweep" and not row["success"],
+            "centre": row.get("centre_lp_s"),
         }
     res["wall_s"] = time.perf_counter() - t_map
     return name, res
@@ -71,6 +75,8 @@ def _run_map(item):
 def _cell(r: dict, cap: float) -> str:
     if r["skipped"]:
         return f">{cap:.0f} (p {r['pred']:.0f})"
+    if not math.isfinite(r["time"]):
+        return f"nan ({r['cov']:.3f})"
     return f"{r['time']:.1f} ({r['cov']:.3f}, +{r['topup_s']:.0f})"
 
 
@@ -78,8 +84,8 @@ def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--maps", type=int, default=10)
-    ap.add_argument("--size", type=int, default=20)
-    ap.add_argument("--sim-cap", type=float, default=3600.0)
+    ap.add_argument("--size", type=int, default=16)
+    ap.add_argument("--sim-cap", type=float, default=1500.0)
     ap.add_argument("--ward", action="store_true")
     args = ap.parse_args()
     maps = _maps(args.maps, args.size, args.ward)

@@ -143,6 +143,8 @@ class DisinfectRoomEnv(DisinfectNavEnv):
         self.goal_tolerance = -math.inf  # the parent's goal is the start: never "reached"
         self.reachable = np.zeros(0, dtype=bool)
         self.stops = np.zeros((0, 2))
+        self._reach_idx = np.zeros(0, dtype=np.int64)
+        self._stats: tuple[float, float, np.ndarray] | None = None
 
     # ----------------------------------------------------------------- reset / step
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -179,13 +181,16 @@ class DisinfectRoomEnv(DisinfectNavEnv):
         obs, info = super().reset(seed=seed, options=popts)
         self.reachable, self.stops = reachable_faces(self.dose_model, self.grid, self.start,
                                                      self.radius)
+        self._reach_idx = np.flatnonzero(self.reachable)
         self._room_suff = 0.0
+        self._stats = None
         self._room_success = self._room_coverage() >= self.coverage_target
         return obs, self._room_info(info)
 
     def step(self, action: Any):
         obs, _, terminated, truncated, info = super().step(action)
         cfg = self.reward_config
+        self._stats = None  # the dose changed: recompute the room statistics once
         suff = self._room_sufficiency()
         r_cov = cfg.coverage * (suff - self._room_suff)
         self._room_suff = suff
@@ -206,32 +211,38 @@ class DisinfectRoomEnv(DisinfectNavEnv):
         return obs, float(reward), bool(terminated), bool(truncated), self._room_info(info)
 
     # ----------------------------------------------------------------- metrics
+    def _room_stats(self) -> tuple[float, float, np.ndarray]:
+        """(room coverage, room dose sufficiency, faces short), once per dose update."""
+        if self._stats is None:
+            idx = self._reach_idx
+            if len(idx) == 0:
+                self._stats = (1.0, 1.0, idx)
+            else:
+                ht = self.dose_model.uv.target_dose
+                d = self.dose_model.dose[idx]
+                short = idx[d < ht]
+                self._stats = (float(len(idx) - len(short)) / len(idx),
+                               float(np.minimum(d, ht).sum() / (ht * len(idx))), short)
+        return self._stats
+
     def _room_coverage(self) -> float:
-        n = int(self.reachable.sum())
-        if n == 0:
-            return 1.0
-        return float(np.count_nonzero(self.dose_model.dose[self.reachable]
-                                      >= self.dose_model.uv.target_dose)) / n
+        return self._room_stats()[0]
 
     def _room_sufficiency(self) -> float:
-        n = int(self.reachable.sum())
-        if n == 0:
-            return 1.0
-        ht = self.dose_model.uv.target_dose
-        return float(np.mean(np.minimum(self.dose_model.dose[self.reachable], ht) / ht))
+        return self._room_stats()[1]
 
     def _room_info(self, info: dict[str, Any]) -> dict[str, Any]:
         dm = self.dose_model
         ht = dm.uv.target_dose
-        short = self.reachable & (dm.dose < ht)
+        cov, suff, short = self._room_stats()
         info["success"] = self._room_success
         info["is_success"] = self._room_success
-        info["room_coverage"] = self._room_coverage()
-        info["room_dose_sufficiency"] = self._room_sufficiency()
+        info["room_coverage"] = cov
+        info["room_dose_sufficiency"] = suff
         n = dm.n_targets
         info["dose_sufficiency"] = (
             float(np.mean(np.minimum(dm.dose, ht) / ht)) if n else 1.0
         )
         info["n_reachable"] = int(self.reachable.sum())
-        info["faces_short"] = np.flatnonzero(short).tolist()
+        info["faces_short"] = short.tolist()
         return info

@@ -290,4 +290,6 @@ def test_lower_bound_holds_against_exact_irradiance_and_a_dense_dwell_lp():
     reach = plan.reachable
     t, _ = min_time_lp(E, np.zeros(len(pts)), np.where(reach, dm.uv.target_dose, 0.0))
     assert plan.total_time_s <= t.sum()
-    assert plan.total_time_s < plan.info["centre_lp_s"]
+    # and the first version's bound (the same LP over cell centres only) is not a bound: the
+    # dense dwell plan, every point of it collision-free, beats it
+    assert t.sum() < plan.info["centre_lp_s"]
