@@ -1,6 +1,14 @@
 """Figures of the whole-room mission: the dose on every face, coverage against time for every
 method, and a tour coloured by speed with its dwell points sized by time (matplotlib, no
-pyplot state)."""
+pyplot state).
+
+``python -m experiments.room_plots --map paper20 --out results/room_figs`` plans and drives
+every room planner on one map (``experiments.room.run_room_job``) and writes the three
+figures: ``<map>_coverage.png`` (coverage against time, every method, the lower bound as a
+vertical line), ``<map>_dose_<method>.png`` (the dose on every face after the executed run,
+with the trajectory) and ``<map>_tour_<method>.png`` (the planned tour coloured by speed,
+dwell points sized by seconds).
+"""
 
 from __future__ import annotations
 
@@ -18,7 +26,7 @@ from disinfect_env.disinfection import edge_targets
 from disinfect_env.maps import GridMap
 from experiments.plots import draw_map
 
-__all__ = ["plot_face_dose", "plot_coverage_curves", "plot_tour_speed"]
+__all__ = ["plot_face_dose", "plot_coverage_curves", "plot_tour_speed", "make_room_figures"]
 
 
 def _save(fig: Figure, path: str | os.PathLike) -> Path:
@@ -103,3 +111,66 @@ def plot_tour_speed(grid: GridMap, plan, out: str | os.PathLike, title: str = ""
     ax.plot(*tour[0], "o", color="#1f77b4", ms=8, mec="k", zorder=5)
     ax.set_title(title or f"{plan.method}: {plan.total_time_s:.0f} s planned")
     return _save(fig, out)
+
+
+def make_room_figures(map_spec: Any, out_dir: str | os.PathLike,
+                      methods: Sequence[str] = ("conroy", "sweep", "csa-room", "lower-bound"),
+                      seed: int = 0, sweep_cap_s: float = 3600.0) -> dict[str, Any]:
+    """Run every method on one map and write the room figures (module docstring) to
+    ``out_dir``. Sweep is simulated for at most ``sweep_cap_s`` simulated seconds. Returns
+    {"files": [...], "rows": {method: row}} (rows without their per-face arrays)."""
+    from types import SimpleNamespace
+
+    from agents import make_room_planner
+    from experiments.room import _planner_kwargs, _resolve_map, make_room_env, run_room_job
+
+    grid = _resolve_map(map_spec)
+    name = grid.name or "map"
+    out = Path(out_dir)
+    files: list[Path] = []
+    curves: dict[str, Any] = {}
+    rows: dict[str, Any] = {}
+    for m in methods:
+        env_cfg = {"time_limit_s": float(sweep_cap_s)} if m == "sweep" else {}
+        row = run_room_job(SimpleNamespace(method=m, map_spec=grid, seed=seed, params={},
+                                           env=env_cfg))
+        if row.get("executed"):
+            curves[m] = row["curve"]
+            files.append(plot_face_dose(
+                grid, row["dose"], out / f"{name}_dose_{m}.png",
+                trajectory=row["trajectory"],
+                title=f"{m} on {name}: dose after {row['total_time_s']:.0f} s "
+                      f"(coverage {row['room_coverage']:.3f})"))
+            env = make_room_env(grid)
+            plan = make_room_planner(m, seed=seed, **_planner_kwargs(env, {})).plan(grid)
+            env.close()
+            files.append(plot_tour_speed(grid, plan, out / f"{name}_tour_{m}.png"))
+        else:
+            curves[m] = [(row["total_time_s"], 1.0)]
+        rows[m] = {k: v for k, v in row.items()
+                   if k not in ("dose", "curve", "trajectory", "tour")}
+    files.append(plot_coverage_curves(curves, out / f"{name}_coverage.png",
+                                      title=f"{name}: reachable faces at the target dose"))
+    return {"files": [str(f) for f in files], "rows": rows}
+
+
+def _main(argv: Sequence[str] | None = None) -> int:
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="python -m experiments.room_plots",
+                                 description="figures of the whole-room mission on one map")
+    ap.add_argument("--map", default="paper20")
+    ap.add_argument("--out", default="results/room_figs")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--methods", default="conroy,sweep,csa-room,lower-bound")
+    args = ap.parse_args(argv)
+    res = make_room_figures(args.map, args.out, tuple(args.methods.split(",")), args.seed)
+    for m, r in res["rows"].items():
+        print(f"{m:12s} time to full coverage {r['time_to_full_coverage_s']:.1f} s, "
+              f"coverage {r['room_coverage']:.3f}, predicted {r['predicted_time_s']:.1f} s")
+    print("\n".join(res["files"]))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(_main())

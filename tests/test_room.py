@@ -293,3 +293,13 @@ def test_lower_bound_holds_against_exact_irradiance_and_a_dense_dwell_lp():
     # and the first version's bound (the same LP over cell centres only) is not a bound: the
     # dense dwell plan, every point of it collision-free, beats it
     assert t.sum() < plan.info["centre_lp_s"]
+
+
+def test_make_room_figures_writes_the_three_figures(tmp_path):
+    from experiments.room_plots import make_room_figures
+
+    res = make_room_figures(_small_room(), tmp_path, methods=("conroy", "lower-bound"))
+    names = sorted(p.split("/")[-1] for p in res["files"])
+    assert names == ["small_coverage.png", "small_dose_conroy.png", "small_tour_conroy.png"]
+    assert all((tmp_path / n).stat().st_size > 0 for n in names)
+    assert res["rows"]["conroy"]["success"] and not res["rows"]["lower-bound"]["executed"]
