@@ -641,7 +641,7 @@ class Sweep(RoomPlanner):
             best = None
             for k in range(0, 13):
                 vk = max(p["v"] * 2.0 ** (-k / 2.0), v_cover)
-                short = reach & (dose_vmax * (p["v"] / vk) < need)
+                short = reach & (dose_vmax * (p["v"] / vk) < need * (1 - 1e-6))
                 extra = 0.0
                 if short.any():
                     req = np.where(short, need - dose_vmax * (p["v"] / vk), 0.0)
@@ -654,7 +654,8 @@ class Sweep(RoomPlanner):
             v = best[1]
         seg = np.hypot(*np.diff(tour, axis=0).T) / v
         dose = dose_vmax * (p["v"] / v)
-        short = np.flatnonzero(reach & (dose < need * (1 - 1e-9)))
+        # (deficits below 1e-6 of the need are rounding, and would make the LP ill-posed)
+        short = np.flatnonzero(reach & (dose < need * (1 - 1e-6)))
         dwell = Dwell(np.zeros((0, 2)), np.zeros(0), np.zeros(0))
         n_pass = len(tour)
         if len(short):
