@@ -5,19 +5,28 @@ bring every reachable face (visible from some candidate stop, the free cell cent
 start's region) to the target UV-C dose, fast. ``make_room_planner(name, seed=..., **kw)``
 builds one; ``.plan(grid, start)`` returns a :class:`RoomPlan`.
 
-* ``lower-bound``: the dwell-only LP over all candidate stops, ``min sum t_k`` subject to
-  ``sum_k E_j(p_k) t_k >= H_target`` for every reachable face j, travel ignored. No tour that
-  only dwells at (or drives through) cell centres with this lamp can be faster; a path that
-  passes closer to faces than any cell centre could in principle dip below it.
-* ``conroy``: stop-and-dwell after Conroy, Kroboth, Xie, Yu and Wang (ICRA 2021,
-  "Robot development and path planning for indoor ultraviolet light disinfection"): the same
-  LP picks the stops with t > 0 (with the dose margin), a TSP (OR-Tools routing, open path
-  from the start) orders them over shortest-grid-path distances, the legs are those shortest
-  8-connected grid paths (Dijkstra over free cell centres, no corner cutting) at v_max, and
-  the robot dwells t_k at each stop. Dose while driving is not counted in the plan.
+* ``lower-bound``: a dwell-only LP with travel ignored, ``min sum t_q`` subject to
+  ``sum_q U_j(q) t_q >= H_target`` for every reachable face j, over squares q of the free
+  space (``bound_split`` x ``bound_split`` per free cell) with ``U_j(q)`` an upper bound of
+  face j's irradiance anywhere in q at least the robot's radius from the obstacles. No
+  collision-free trajectory with this lamp is faster, moving or dwelling (proof in
+  :class:`LowerBound`). The same LP over the cell centres only (the first version's bound,
+  ``info["centre_lp_s"]`` of every plan) is not a bound: a lamp passing closer to a face
+  than a cell centre gives it more, and a dense dwell plan 0.3 from the walls beats it.
+* ``conroy``: stop-and-dwell after Conroy, Kroboth, Xie, Yu and Wang (ICRA 2021, "Robot
+  development and path planning for indoor ultraviolet light disinfection"): the dwell LP over
+  the candidate stops (cell centres) picks the stops with t > 0 (with the margin), a TSP
+  (OR-Tools routing, open path from the start) orders them over shortest-grid-path distances,
+  the legs are those shortest 8-connected grid paths (Dijkstra over free cell centres, no corner
+  cutting) at v_max, and the robot dwells t_k at each stop. Dose while driving is not counted in
+  the plan.
 * ``sweep``: a boustrophedon (lawn-mower) route through every reachable cell centre, row by
-  row in alternating directions (gaps joined by shortest grid paths), at the one constant
-  speed that brings every face the route sees to the target (capped at v_max).
+  row in alternating directions (gaps joined by shortest grid paths), driven at one constant
+  speed, then stop-and-dwell (as ``conroy``, from the route's end) for the faces the pass
+  leaves short. ``speed_rule="auto"`` (default) takes the speed, from v_max down by factors
+  of sqrt 2, with the least predicted pass time plus dwell-LP time; ``"cover"`` is the one
+  speed that brings every face the route sees to the target (capped at v_max), no stops:
+  the pure sweep, far slower on rooms maps (one barely seen face sets the speed).
 * ``csa-room`` (ours): viewpoints that the tour must visit, by default a greedy set cover
   (every reachable face gets a stop from which it reaches the target within
   ``cover_dwell_s`` = 10 s of dwell; ``viewpoints="lp"`` takes the LP's stops instead; on
@@ -27,6 +36,15 @@ builds one; ``.plan(grid, start)`` returns a :class:`RoomPlan`.
   that segment, every planner's optimum), the whole tour smoothed by the segmented
   B-spline, and the speed along it set by the dose-optimal LP of :mod:`agents.dose_speed`
   (it may slow down or dwell anywhere), so the dose gathered while driving counts.
+  Tuning (predicted times with theta* legs as a quick proxy, on generated 20 x 20 ``rooms``
+  seeds 101-103 and ``random_blocks`` seeds 101-102, never the bench maps): ``cover_dwell_s`` 7
+  and 14 (and 5 on ``rooms`` seed 101, 30 x 30) pick the same stops as 10 (cell-centre
+  irradiances take few distinct values), 30 and 100 are 1.8x and 2.5x slower (``rooms`` seed
+  101, 30 x 30); ``tsp_improve=100`` changes the time by -0.5..+2.3 % and ``margin=0.02`` gains
+  1.6-1.8 % (a smaller margin leaves more to the closed-loop top-up, whose travel costs more);
+  dropping the viewpoints that a v_max pass over grid legs makes redundant shortens the tour by
+  10-15 % but takes 1.6-1.9x the time (the any-angle legs and the spline pass farther from the
+  faces than grid legs do), so it is not used.
 
 Predicted times ignore turning in place (the polyline tours of ``conroy`` and ``sweep`` turn
 at every corner); ``experiments.room.execute_room`` measures them in physics.
