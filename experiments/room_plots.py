@@ -119,10 +119,8 @@ def make_room_figures(map_spec: Any, out_dir: str | os.PathLike,
     """Run every method on one map and write the room figures (module docstring) to
     ``out_dir``. Sweep is simulated for at most ``sweep_cap_s`` simulated seconds. Returns
     {"files": [...], "rows": {method: row}} (rows without their per-face arrays)."""
-    from types import SimpleNamespace
-
     from agents import make_room_planner
-    from experiments.room import _planner_kwargs, _resolve_map, make_room_env, run_room_job
+    from experiments.room import _planner_kwargs, _resolve_map, execute_room, make_room_env
 
     grid = _resolve_map(map_spec)
     name = grid.name or "map"
@@ -131,24 +129,32 @@ def make_room_figures(map_spec: Any, out_dir: str | os.PathLike,
     curves: dict[str, Any] = {}
     rows: dict[str, Any] = {}
     for m in methods:
-        env_cfg = {"time_limit_s": float(sweep_cap_s)} if m == "sweep" else {}
-        row = run_room_job(SimpleNamespace(method=m, map_spec=grid, seed=seed, params={},
-                                           env=env_cfg))
-        if row.get("executed"):
-            curves[m] = row["curve"]
-            files.append(plot_face_dose(
-                grid, row["dose"], out / f"{name}_dose_{m}.png",
-                trajectory=row["trajectory"],
-                title=f"{m} on {name}: dose after {row['total_time_s']:.0f} s "
-                      f"(coverage {row['room_coverage']:.3f})"))
-            env = make_room_env(grid)
-            plan = make_room_planner(m, seed=seed, **_planner_kwargs(env, {})).plan(grid)
+        env = make_room_env(grid)
+        plan = make_room_planner(m, seed=seed, **_planner_kwargs(env, {})).plan(grid)
+        env.close()
+        row: dict[str, Any] = {"predicted_time_s": plan.total_time_s, "executed": False,
+                               "lower_bound_s": plan.lower_bound_s}
+        if plan.executable and len(plan.tour) >= 2:
+            limit = (float(sweep_cap_s) if m == "sweep"
+                     else max(3600.0, 2.0 * float(plan.total_time_s)))
+            env = make_room_env(grid, {"time_limit_s": limit})
+            res = execute_room(env, plan, seed=seed)
             env.close()
+            row.update({k: res[k] for k in ("success", "time_to_full_coverage_s",
+                                            "total_time_s", "room_coverage", "collisions",
+                                            "top_ups", "top_up_time_s")}, executed=True)
+            curves[m] = res["curve"]
+            files.append(plot_face_dose(
+                grid, res["dose"], out / f"{name}_dose_{m}.png",
+                trajectory=res["trajectory"],
+                title=f"{m} on {name}: dose after {res['total_time_s']:.0f} s "
+                      f"(coverage {res['room_coverage']:.3f})"))
             files.append(plot_tour_speed(grid, plan, out / f"{name}_tour_{m}.png"))
         else:
-            curves[m] = [(row["total_time_s"], 1.0)]
-        rows[m] = {k: v for k, v in row.items()
-                   if k not in ("dose", "curve", "trajectory", "tour")}
+            row.update(success=True, time_to_full_coverage_s=plan.total_time_s,
+                       total_time_s=plan.total_time_s, room_coverage=1.0)
+            curves[m] = [(plan.total_time_s, 1.0)]
+        rows[m] = row
     files.append(plot_coverage_curves(curves, out / f"{name}_coverage.png",
                                       title=f"{name}: reachable faces at the target dose"))
     return {"files": [str(f) for f in files], "rows": rows}
