@@ -116,7 +116,8 @@ class RoomPlan:
         dwell: the stops (points, seconds, arc length).
         total_time_s: predicted mission time = driving + dwell (turning in place ignored).
         coverage: predicted share of the reachable faces at the target dose.
-        lower_bound_s: the dwell-only LP time over all candidate stops (margin 0).
+        lower_bound_s: the true lower bound of :class:`LowerBound` (``info["centre_lp_s"]``
+            holds the cell-centre dwell LP, margin 0, which is not a bound).
         reachable: (T,) bool, the faces that count.
         method, plan_time_s, info: name, planning wall time, method-specific details.
     """
