@@ -5,19 +5,28 @@ bring every reachable face (visible from some candidate stop, the free cell cent
 start's region) to the target UV-C dose, fast. ``make_room_planner(name, seed=..., **kw)``
 builds one; ``.plan(grid, start)`` returns a :class:`RoomPlan`.
 
-* ``lower-bound``: the dwell-only LP over all candidate stops, ``min sum t_k`` subject to
-  ``sum_k E_j(p_k) t_k >= H_target`` for every reachable face j, travel ignored. No tour that
-  only dwells at (or drives through) cell centres with this lamp can be faster; a path that
-  passes closer to faces than any cell centre could in principle dip below it.
-* ``conroy``: stop-and-dwell after Conroy, Kroboth, Xie, Yu and Wang (ICRA 2021,
-  "Robot development and path planning for indoor ultraviolet light disinfection"): the same
-  LP picks the stops with t > 0 (with the dose margin), a TSP (OR-Tools routing, open path
-  from the start) orders them over shortest-grid-path distances, the legs are those shortest
-  8-connected grid paths (Dijkstra over free cell centres, no corner cutting) at v_max, and
-  the robot dwells t_k at each stop. Dose while driving is not counted in the plan.
+* ``lower-bound``: a dwell-only LP with travel ignored, ``min sum t_q`` subject to
+  ``sum_q U_j(q) t_q >= H_target`` for every reachable face j, over squares q of the free
+  space (``bound_split`` x ``bound_split`` per free cell) with ``U_j(q)`` an upper bound of
+  face j's irradiance anywhere in q at least the robot's radius from the obstacles. No
+  collision-free trajectory with this lamp is faster, moving or dwelling (proof in
+  :class:`LowerBound`). The same LP over the cell centres only (the first version's bound,
+  ``info["centre_lp_s"]`` of every plan) is not a bound: a lamp passing closer to a face
+  than a cell centre gives it more, and a dense dwell plan 0.3 from the walls beats it.
+* ``conroy``: stop-and-dwell after Conroy, Kroboth, Xie, Yu and Wang (ICRA 2021, "Robot
+  development and path planning for indoor ultraviolet light disinfection"): the dwell LP over
+  the candidate stops (cell centres) picks the stops with t > 0 (with the margin), a TSP
+  (OR-Tools routing, open path from the start) orders them over shortest-grid-path distances,
+  the legs are those shortest 8-connected grid paths (Dijkstra over free cell centres, no corner
+  cutting) at v_max, and the robot dwells t_k at each stop. Dose while driving is not counted in
+  the plan.
 * ``sweep``: a boustrophedon (lawn-mower) route through every reachable cell centre, row by
-  row in alternating directions (gaps joined by shortest grid paths), at the one constant
-  speed that brings every face the route sees to the target (capped at v_max).
+  row in alternating directions (gaps joined by shortest grid paths), driven at one constant
+  speed, then stop-and-dwell (as ``conroy``, from the route's end) for the faces the pass
+  leaves short. ``speed_rule="auto"`` (default) takes the speed, from v_max down by factors
+  of sqrt 2, with the least predicted pass time plus dwell-LP time; ``"cover"`` is the one
+  speed that brings every face the route sees to the target (capped at v_max), no stops:
+  the pure sweep, far slower on rooms maps (one barely seen face sets the speed).
 * ``csa-room`` (ours): viewpoints that the tour must visit, by default a greedy set cover
   (every reachable face gets a stop from which it reaches the target within
   ``cover_dwell_s`` = 10 s of dwell; ``viewpoints="lp"`` takes the LP's stops instead; on
@@ -27,6 +36,15 @@ builds one; ``.plan(grid, start)`` returns a :class:`RoomPlan`.
   that segment, every planner's optimum), the whole tour smoothed by the segmented
   B-spline, and the speed along it set by the dose-optimal LP of :mod:`agents.dose_speed`
   (it may slow down or dwell anywhere), so the dose gathered while driving counts.
+  Tuning (predicted times with theta* legs as a quick proxy, on generated 20 x 20 ``rooms``
+  seeds 101-103 and ``random_blocks`` seeds 101-102, never the bench maps): ``cover_dwell_s`` 7
+  and 14 (and 5 on ``rooms`` seed 101, 30 x 30) pick the same stops as 10 (cell-centre
+  irradiances take few distinct values), 30 and 100 are 1.8x and 2.5x slower (``rooms`` seed
+  101, 30 x 30); ``tsp_improve=100`` changes the time by -0.5..+2.3 % and ``margin=0.02`` gains
+  1.6-1.8 % (a smaller margin leaves more to the closed-loop top-up, whose travel costs more);
+  dropping the viewpoints that a v_max pass over grid legs makes redundant shortens the tour by
+  10-15 % but takes 1.6-1.9x the time (the any-angle legs and the spline pass farther from the
+  faces than grid legs do), so it is not used.
 
 Predicted times ignore turning in place (the polyline tours of ``conroy`` and ``sweep`` turn
 at every corner); ``experiments.room.execute_room`` measures them in physics.
@@ -34,13 +52,16 @@ at every corner); ``experiments.room.execute_room`` measures them in physics.
 
 from __future__ import annotations
 
+import hashlib
 import math
 import time
+from collections import OrderedDict
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy.sparse import coo_matrix
+from numba import njit
+from scipy.sparse import coo_matrix, csc_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from agents.dose_speed import (
@@ -62,7 +83,11 @@ __all__ = [
     "room_planner_names",
     "open_tsp",
     "grid_graph",
+    "top_up_plan",
 ]
+
+
+_BOUND_CACHE: OrderedDict = OrderedDict()  # (map, start, radius, split, lamp) -> bound
 
 
 @dataclass
@@ -91,7 +116,8 @@ class RoomPlan:
         dwell: the stops (points, seconds, arc length).
         total_time_s: predicted mission time = driving + dwell (turning in place ignored).
         coverage: predicted share of the reachable faces at the target dose.
-        lower_bound_s: the dwell-only LP time over all candidate stops (margin 0).
+        lower_bound_s: the true lower bound of :class:`LowerBound` (``info["centre_lp_s"]``
+            holds the cell-centre dwell LP, margin 0, which is not a bound).
         reachable: (T,) bool, the faces that count.
         method, plan_time_s, info: name, planning wall time, method-specific details.
     """
@@ -223,6 +249,154 @@ def _arc(points: np.ndarray) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(np.hypot(d[:, 0], d[:, 1]))])
 
 
+# ---------------------------------------------------------------------------- true bound
+@njit(cache=True, fastmath=False)
+def _seg_meets_box(mx, my, cx, cy, b0, b1, b2, b3):
+    """Does the closed segment [M, C] meet the closed box [b0, b2] x [b1, b3]?"""
+    if b0 > max(mx, cx) or b2 < min(mx, cx) or b1 > max(my, cy) or b3 < min(my, cy):
+        return False
+    ux = cx - mx
+    uy = cy - my
+    pos = 0
+    neg = 0
+    for bx in (b0, b2):
+        for by in (b1, b3):
+            sgn = ux * (by - my) - uy * (bx - mx)
+            if sgn > 0.0:
+                pos += 1
+            elif sgn < 0.0:
+                neg += 1
+    return not (pos == 4 or neg == 4)
+
+
+@njit(cache=True, fastmath=False)
+def _region_bound_kernel(sq, tgt, own, boxes, r_min, cs, coef, dmin_m, range_m, out_r, out_c,
+                         out_v):
+    """Upper bounds of the irradiance of every target over every square (see
+    :func:`region_irradiance_bound`); returns the number of non-zeros written."""
+    n = 0
+    for q in range(sq.shape[0]):
+        x0 = sq[q, 0]
+        y0 = sq[q, 1]
+        x1 = sq[q, 2]
+        y1 = sq[q, 3]
+        for t in range(tgt.shape[0]):
+            mx = tgt[t, 0]
+            my = tgt[t, 1]
+            nx = tgt[t, 2]
+            ny = tgt[t, 3]
+            # largest u . n over the square (a linear function: at a corner)
+            fmax = max(max((x0 - mx) * nx + (y0 - my) * ny, (x1 - mx) * nx + (y0 - my) * ny),
+                       max((x0 - mx) * nx + (y1 - my) * ny, (x1 - mx) * nx + (y1 - my) * ny))
+            if not fmax > 0.0:
+                continue
+            dx = max(x0 - mx, 0.0, mx - x1)
+            dy = max(y0 - my, 0.0, my - y1)
+            dd = max(math.sqrt(dx * dx + dy * dy), r_min)
+            if dd * cs > range_m:
+                continue
+            # one box that meets all four corner segments occludes the whole square
+            blocked = False
+            for b in range(boxes.shape[0]):
+                if b == own[t]:
+                    continue
+                if (_seg_meets_box(mx, my, x0, y0, boxes[b, 0], boxes[b, 1], boxes[b, 2],
+                                   boxes[b, 3])
+                        and _seg_meets_box(mx, my, x1, y0, boxes[b, 0], boxes[b, 1],
+                                           boxes[b, 2], boxes[b, 3])
+                        and _seg_meets_box(mx, my, x0, y1, boxes[b, 0], boxes[b, 1],
+                                           boxes[b, 2], boxes[b, 3])
+                        and _seg_meets_box(mx, my, x1, y1, boxes[b, 0], boxes[b, 1],
+                                           boxes[b, 2], boxes[b, 3])):
+                    blocked = True
+                    break
+            if blocked:
+                continue
+            d_m = max(dd * cs, dmin_m)
+            out_r[n] = t
+            out_c[n] = q
+            out_v[n] = coef * min(1.0, fmax / dd) / (d_m * d_m)
+            n += 1
+    return n
+
+
+def bound_regions(grid: GridMap, start, robot_radius: float, split: int = 2) -> np.ndarray:
+    """(R, 4) squares [x0, y0, x1, y1] that hold every position of the robot's centre on a
+    collision-free trajectory from ``start``: each free cell of the start's 4-connected region
+    of the map (no robot wider than a corner gap gets out of it) cut into ``split`` x ``split``
+    squares, less the squares whose four corners are all closer than ``robot_radius`` to one
+    obstacle box (the distance to a box is convex, so every point of such a square is)."""
+    lab = grid.components()
+    r0, c0 = grid.cell_of(start)
+    if lab[r0, c0] == 0:
+        raise ValueError("start is not in free space")
+    cells = np.argwhere(lab == lab[r0, c0])
+    h = 1.0 / int(split)
+    off = np.arange(int(split)) * h
+    ox, oy = np.meshgrid(off, off)
+    x0 = (cells[:, 1][:, None] + ox.ravel()[None]).ravel()
+    y0 = (cells[:, 0][:, None] + oy.ravel()[None]).ravel()
+    sq = np.column_stack([x0, y0, x0 + h, y0 + h])
+    boxes = np.asarray(grid.boxes, dtype=float)
+    keep = np.ones(len(sq), dtype=bool)
+    for b in boxes:
+        far = np.zeros(len(sq), dtype=bool)
+        for cx, cy in ((0, 1), (2, 1), (0, 3), (2, 3)):
+            ddx = np.maximum.reduce([b[0] - sq[:, cx], np.zeros(len(sq)), sq[:, cx] - b[2]])
+            ddy = np.maximum.reduce([b[1] - sq[:, cy], np.zeros(len(sq)), sq[:, cy] - b[3]])
+            far |= np.hypot(ddx, ddy) >= robot_radius
+        keep &= far
+    return sq[keep]
+
+
+def region_irradiance_bound(dose_model, regions: np.ndarray, robot_radius: float) -> csc_matrix:
+    """(T, R) sparse U with U[j, q] >= E_j(p) for every lamp position p in square q that is
+    at least ``robot_radius`` from every obstacle box (world units), E being the dose
+    model's irradiance.
+
+    Why it bounds: E = P cos / (4 pi d^2) with cos = (u . n) / |u|, u = p - M. Over the
+    square, u . n is at most its largest corner value f (a linear function) and
+    |u| >= dd = max(dist(M, square), robot_radius) (M lies on its own box, so |p - M| is at
+    least p's distance to that box); so cos <= min(1, f / dd) and d >= max(dd cs, d_floor).
+    f <= 0 means the square is behind the face (E = 0). Occlusion is dropped unless one box
+    (not the face's own) meets all four segments from M to the square's corners; then it
+    meets the segment from M to every point of the square (the union of those segments is
+    the convex hull of M and the square; a convex combination of the four meeting points is
+    a point of the box on the segment to any given point), and the model gives 0 there.
+    """
+    sq = np.ascontiguousarray(regions, dtype=float).reshape(-1, 4)
+    dm = dose_model
+    tgt = np.ascontiguousarray(np.column_stack([dm.targets, dm.normals]), dtype=float)
+    boxes = np.ascontiguousarray(dm.grid.boxes, dtype=float)
+    # own box of each face: the box holding a point just inside its obstacle cell
+    inside = dm.targets - 0.25 * dm.normals
+    own = np.full(len(tgt), -1, dtype=np.int64)
+    for b in range(len(boxes)):
+        hit = ((inside[:, 0] >= boxes[b, 0]) & (inside[:, 0] <= boxes[b, 2])
+               & (inside[:, 1] >= boxes[b, 1]) & (inside[:, 1] <= boxes[b, 3]) & (own < 0))
+        own[hit] = b
+    if (own < 0).any():
+        raise RuntimeError("a face has no own obstacle box")
+    uv = dm.uv
+    chunk = max(1, 2_000_000 // max(len(tgt), 1))
+    rows, cols, vals = [], [], []
+    for a in range(0, len(sq), chunk):
+        part = np.ascontiguousarray(sq[a:a + chunk])
+        cap = len(part) * len(tgt)
+        out_r = np.empty(cap, dtype=np.int64)
+        out_c = np.empty(cap, dtype=np.int64)
+        out_v = np.empty(cap)
+        n = _region_bound_kernel(part, tgt, own, boxes, float(robot_radius),
+                                 float(dm.cell_size), float(uv.power_w) / (4.0 * math.pi),
+                                 float(uv.min_distance_m), float(uv.range_m), out_r, out_c,
+                                 out_v)
+        rows.append(out_r[:n])
+        cols.append(out_c[:n] + a)
+        vals.append(out_v[:n])
+    return csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                      shape=(len(tgt), len(sq)))
+
+
 # ---------------------------------------------------------------------------- planners
 class RoomPlanner:
     """Shared set-up of the room planners (keyword arguments are validated by name)."""
@@ -237,6 +411,7 @@ class RoomPlanner:
         "robot_radius": 0.3,
         "margin": 0.02,
         "tsp_improve": 0,
+        "bound_split": 4,
     }
 
     def __init__(self, seed: int | None = None, **kw: Any) -> None:
@@ -261,6 +436,9 @@ class RoomPlanner:
             v = self.params[k]
             if isinstance(v, bool) or not isinstance(v, int | float) or not v > 0:
                 raise ValueError(f"{k} must be a number > 0, got {v!r}")
+        bs = self.params["bound_split"]
+        if isinstance(bs, bool) or not isinstance(bs, int) or not 1 <= bs <= 8:
+            raise ValueError(f"bound_split must be an int in 1..8, got {bs!r}")
         m = self.params["margin"]
         if isinstance(m, bool) or not isinstance(m, int | float) or not 0 <= m < 1:
             raise ValueError(f"margin must be a number in [0, 1), got {m!r}")
@@ -297,9 +475,37 @@ class RoomPlanner:
         p["lp_info"] = info
         return t
 
+    def _centre_lp(self, p: dict[str, Any]) -> float:
+        """The dwell-only LP over the candidate stops (cell centres), margin 0."""
+        if "centre_lp" not in p:
+            t = self._dwell_lp(p, 0.0)
+            p["centre_lp"] = float(t.sum())
+            p["centre_t"] = t
+        return p["centre_lp"]
+
     def _lower_bound(self, p: dict[str, Any]) -> float:
+        """The true lower bound: the dwell-only LP over squares of free space with the
+        irradiance bounded from above on each square (LowerBound's docstring)."""
         if "lb" not in p:
-            p["lb"] = float(self._dwell_lp(p, 0.0).sum())
+            t0 = time.perf_counter()
+            grid = p["grid"]
+            radius = float(self.params["robot_radius"]) / grid.cell_size
+            split = int(self.params["bound_split"])
+            key = (hashlib.sha256(np.ascontiguousarray(grid.occupancy).tobytes()).hexdigest(),
+                   grid.shape, float(grid.cell_size), p["start"], radius, split, repr(self.uv))
+            hit = _BOUND_CACHE.get(key)
+            if hit is None:
+                sq = bound_regions(grid, p["start"], radius, split)
+                U = region_irradiance_bound(p["dm"], sq, radius).tocsr()
+                req = np.where(p["reachable"], p["target"], 0.0)
+                t, _ = min_time_lp(U, np.zeros(U.shape[1]), req)
+                hit = (float(t.sum()), sq, t)
+                _BOUND_CACHE[key] = hit
+                while len(_BOUND_CACHE) > 8:
+                    _BOUND_CACHE.popitem(last=False)
+            p["lb"] = hit[0]
+            p["lb_regions"] = (hit[1], hit[2])
+            p["lb_time_s"] = time.perf_counter() - t0
         return p["lb"]
 
     def _ordered_stops(self, p: dict[str, Any], t: np.ndarray, eps: float = 1e-6):
@@ -325,6 +531,8 @@ class RoomPlanner:
         out.info.setdefault("n_candidates", int(len(p["stops"])))
         out.info.setdefault("n_reachable", int(p["reachable"].sum()))
         out.info.setdefault("n_faces", int(len(p["reachable"])))
+        out.info.setdefault("centre_lp_s", self._centre_lp(p))
+        out.info.setdefault("lower_bound_time_s", p.get("lb_time_s"))
         return out
 
     def _plan(self, p: dict[str, Any]) -> RoomPlan:  # pragma: no cover - abstract
@@ -332,18 +540,41 @@ class RoomPlanner:
 
 
 class LowerBound(RoomPlanner):
+    """No collision-free trajectory of the robot with this lamp covers the room faster.
+
+    The bound is a dwell-only LP with travel ignored, over regions instead of points: the
+    robot's centre stays in the squares of :func:`bound_regions` (the free cells of its
+    region, each cut into ``bound_split`` x ``bound_split`` squares, at least the robot's
+    radius from every obstacle) and ``U[j, q]`` bounds face j's irradiance from above
+    everywhere in square q (:func:`region_irradiance_bound`). A trajectory that spends
+    ``tau_q`` seconds in square q (each instant counted in one square; the env integrates the
+    dose per physics step, each step's position in some square) gives face j at most
+    ``sum_q U[j, q] tau_q``; covering every reachable face needs that to reach H_target, so
+    ``tau`` is feasible for ``min sum_q tau_q s.t. U tau >= H_target`` and the trajectory's
+    time ``sum_q tau_q`` is at least the LP's optimum. Moving or dwelling, near a wall or not,
+    nothing escapes the bound; driving between squares only adds time.
+
+    The first version's bound was the same LP over the cell centres (``info["centre_lp_s"]``).
+    That is a bound only for a lamp that dwells at cell centres: a lamp that passes closer to
+    a face than a cell centre (down to the robot's radius) gives it more irradiance than any
+    centre can, so a real tour could in principle beat it. It is still reported beside the
+    true bound; the true bound is lower (its squares reach closer to the faces and occlusion
+    is only credited when it is certain).
+    """
+
     name = "lower-bound"
 
     def _plan(self, p):
-        t = self._dwell_lp(p, 0.0)
-        lb = float(t.sum())
+        lb = self._lower_bound(p)
+        sq, t = p["lb_regions"]
         sel = np.flatnonzero(t > 1e-6)
+        centres = 0.5 * (sq[sel, :2] + sq[sel, 2:])
         start = np.array([p["start"]])
         return RoomPlan(
             tour=start, segment_times_s=np.zeros(0),
-            dwell=Dwell(p["stops"][sel], t[sel], np.zeros(len(sel))),
+            dwell=Dwell(centres, t[sel], np.zeros(len(sel))),
             total_time_s=lb, coverage=1.0, lower_bound_s=lb, reachable=p["reachable"],
-            info={"n_stops": int(len(sel)), "executable": False},
+            info={"n_stops": int(len(sel)), "executable": False, "n_regions": int(len(sq))},
         )
 
 
@@ -385,7 +616,7 @@ class Conroy(RoomPlanner):
 
 class Sweep(RoomPlanner):
     name = "sweep"
-    _PARAMS = {"segment_length": 0.1}
+    _PARAMS = {"segment_length": 0.1, "speed_rule": "auto"}
 
     def _plan(self, p):
         lb = self._lower_bound(p)
@@ -407,27 +638,80 @@ class Sweep(RoomPlanner):
             _, pred = dijkstra(g, directed=False, indices=int(a), return_predecessors=True)
             pts.append(stops[_chain(pred, int(a), int(b))][1:])
         tour = _simplify(np.vstack(pts))
-        # the constant speed that covers every face the route sees
+        # the pass: one constant speed along the whole route
         from agents.dose_speed import segment_boundaries
 
         sb, bpts = segment_boundaries(tour, None, float(self.params["segment_length"]))
         A = irradiance_matrix(p["dm"], bpts).tocsr()
         dose_vmax = A @ (np.diff(sb) / p["v"])
         need = p["target"] * (1.0 + float(self.params["margin"]))
-        seen = p["reachable"] & (dose_vmax > 0)
-        ratio = float(np.min(dose_vmax[seen] / need)) if seen.any() else 1.0
-        v = p["v"] * min(1.0, ratio)
+        reach = p["reachable"]
+        seen = reach & (dose_vmax > 0)
+        length = float(_arc(tour)[-1])
+        rule = self.params["speed_rule"]
+        if rule not in ("auto", "cover"):
+            raise ValueError(f"speed_rule must be 'auto' or 'cover', got {rule!r}")
+        v_cover = p["v"] * min(1.0, float(np.min(dose_vmax[seen] / need)) if seen.any() else 1.0)
+        if rule == "cover":
+            v = v_cover
+        else:
+            # fastest predicted mission over a geometric grid of speeds: the pass plus the
+            # dwell LP (travel ignored) for what the pass leaves short
+            best = None
+            for k in range(0, 13):
+                vk = max(p["v"] * 2.0 ** (-k / 2.0), v_cover)
+                short = reach & (dose_vmax * (p["v"] / vk) < need * (1 - 1e-6))
+                extra = 0.0
+                if short.any():
+                    req = np.where(short, need - dose_vmax * (p["v"] / vk), 0.0)
+                    extra = float(min_time_lp(p["G"], np.zeros(p["G"].shape[1]), req)[0].sum())
+                cand = length / vk + extra
+                if best is None or cand < best[0] - 1e-9:
+                    best = (cand, vk)
+                if vk <= v_cover:
+                    break
+            v = best[1]
         seg = np.hypot(*np.diff(tour, axis=0).T) / v
         dose = dose_vmax * (p["v"] / v)
-        cov = float(np.mean(dose[p["reachable"]] >= p["target"]))
+        # (deficits below 1e-6 of the need are rounding, and would make the LP ill-posed)
+        short = np.flatnonzero(reach & (dose < need * (1 - 1e-6)))
+        dwell = Dwell(np.zeros((0, 2)), np.zeros(0), np.zeros(0))
+        n_pass = len(tour)
+        if len(short):
+            tail = top_up_plan(p["grid"], tour[-1], p["dm"], short, need - dose[short],
+                               stops, v_max=p["v"], clearance=float(self.params["clearance"]),
+                               tsp_improve=int(self.params["tsp_improve"]))
+            t_pts = tail.tour
+            gap = np.hypot(*(t_pts[0] - tour[-1]))
+            if gap < 1e-9:
+                t_pts, t_seg = t_pts[1:], tail.segment_times_s
+            else:
+                t_seg = np.concatenate([[gap / p["v"]], tail.segment_times_s])
+            dwell = Dwell(tail.dwell.points, tail.dwell.seconds,
+                          tail.dwell.s + length + (gap if gap >= 1e-9 else 0.0))
+            if len(t_pts):
+                tour = np.vstack([tour, t_pts])
+                seg = np.concatenate([seg, t_seg])
+            dose = dose + tail_dose(p["G"], p["stops"], tail)
+        cov = float(np.mean(dose[reach] >= p["target"] * (1 - 1e-9)))
         return RoomPlan(
-            tour=tour, segment_times_s=seg, dwell=Dwell(np.zeros((0, 2)), np.zeros(0),
-                                                        np.zeros(0)),
-            total_time_s=float(seg.sum()), coverage=cov, lower_bound_s=lb,
-            reachable=p["reachable"],
-            info={"speed_mps": v * p["grid"].cell_size,
-                  "unseen_reachable": np.flatnonzero(p["reachable"] & ~seen).tolist()},
+            tour=tour, segment_times_s=seg, dwell=dwell,
+            total_time_s=float(seg.sum() + dwell.total_s), coverage=cov, lower_bound_s=lb,
+            reachable=reach,
+            info={"speed_mps": v * p["grid"].cell_size, "speed_rule": rule,
+                  "pass_time_s": float(seg[:n_pass - 1].sum()), "n_stops": len(dwell),
+                  "cover_speed_mps": v_cover * p["grid"].cell_size,
+                  "unseen_reachable": np.flatnonzero(reach & ~seen).tolist()},
         )
+
+
+def tail_dose(G, stops: np.ndarray, plan: RoomPlan) -> np.ndarray:
+    """Dose (per face) of a plan's dwell stops alone (stops that are candidate points)."""
+    out = np.zeros(G.shape[0])
+    for pt, sec in zip(plan.dwell.points, plan.dwell.seconds):
+        k = int(np.argmin(np.hypot(stops[:, 0] - pt[0], stops[:, 1] - pt[1])))
+        out += np.asarray(G[:, k].toarray()).ravel() * float(sec)
+    return out
 
 
 def greedy_cover(G, reachable: np.ndarray, target: float, dwell_s: float) -> np.ndarray:
@@ -549,6 +833,69 @@ class CsaRoom(RoomPlanner):
                   "unseen_reachable": np.flatnonzero(reach & ~sp.visible).tolist(),
                   "lp_solve_time_s": sp.info.get("solve_time_s")},
         )
+
+
+def top_up_plan(grid: GridMap, position, dose_model, faces, deficit, stops: np.ndarray, *,
+                v_max: float, clearance: float = 0.4, tsp_improve: int = 0) -> RoomPlan:
+    """A short stop-and-dwell tour that gives ``faces`` the extra dose ``deficit`` (J/m^2).
+
+    The closed-loop top-up of :func:`experiments.room.execute_room`: after a tour is driven,
+    the faces still below the target (measured, so tracking error included) get it here. Same
+    rule as ``conroy`` on the few faces left: the dwell LP ``min sum t_k`` s.t. ``sum_k E_j(p_k)
+    t_k >= deficit_j`` over the candidate ``stops`` (cell centres), the stops with t > 0 in
+    open-TSP order from the candidate nearest to ``position``, shortest grid legs at ``v_max``
+    (world units per second). The tour starts at ``position`` (the robot) unless it is within
+    0.05 of that first candidate; a straight first leg needs to be free at ``clearance``, else
+    the nearest candidate with a free segment is used.
+    """
+    faces = np.asarray(faces, dtype=np.int64).reshape(-1)
+    need = np.asarray(deficit, dtype=float).reshape(-1)
+    if faces.shape != need.shape or not len(faces):
+        raise ValueError("faces and deficit must be non-empty and of the same length")
+    if not np.isfinite(need).all() or need.min() <= 0:
+        raise ValueError("deficit must be finite and > 0")
+    stops = np.asarray(stops, dtype=float).reshape(-1, 2)
+    pos = np.asarray(position, dtype=float).reshape(-1)[:2]
+    G = point_irradiance_matrix(dose_model, stops).tocsr()[faces]
+    t, _ = min_time_lp(G, np.zeros(len(stops)), need)
+    # the first node: the nearest candidate joined to the robot by a free segment
+    d = np.hypot(stops[:, 0] - pos[0], stops[:, 1] - pos[1])
+    first = None
+    for k in np.argsort(d, kind="stable")[:16]:
+        if d[k] < 0.05 or polyline_free(np.array([pos, stops[k]]), grid.boxes, clearance):
+            first = int(k)
+            break
+    if first is None:
+        first = int(np.argmin(d))
+    g, _ = grid_graph(grid, stops)
+    sel = [int(k) for k in np.flatnonzero(t > 1e-6) if k != first]
+    nodes = [first] + sel
+    dist, pred = dijkstra(g, directed=False, indices=nodes, return_predecessors=True)
+    order = open_tsp(dist[:, nodes], 0, improve=int(tsp_improve))
+    pts = [pos[None]] if d[first] >= 0.05 else []
+    pts.append(stops[first][None])
+    s_acc = float(d[first]) if d[first] >= 0.05 else 0.0
+    dwell_pts, dwell_t, dwell_s = [], [], []
+    if t[first] > 1e-6:
+        dwell_pts.append(stops[first])
+        dwell_t.append(t[first])
+        dwell_s.append(s_acc)
+    for a, b in zip(order[:-1], order[1:]):
+        leg = _simplify(stops[_chain(pred[a], nodes[a], nodes[b])])
+        s_acc += float(_arc(leg)[-1])
+        pts.append(leg[1:])
+        dwell_pts.append(stops[nodes[b]])
+        dwell_t.append(t[nodes[b]])
+        dwell_s.append(s_acc)
+    tour = np.vstack(pts)
+    seg = np.hypot(*np.diff(tour, axis=0).T) / float(v_max)
+    dwell = Dwell(np.array(dwell_pts).reshape(-1, 2), np.array(dwell_t), np.array(dwell_s))
+    return RoomPlan(
+        tour=tour, segment_times_s=seg, dwell=dwell,
+        total_time_s=float(seg.sum() + dwell.total_s), coverage=1.0, lower_bound_s=math.nan,
+        reachable=np.zeros(0, dtype=bool), method="top-up",
+        info={"n_stops": len(dwell), "faces": faces.tolist()},
+    )
 
 
 _ROOM_PLANNERS: dict[str, type[RoomPlanner]] = {

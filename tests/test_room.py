@@ -147,7 +147,7 @@ def test_room_planners_plan_collision_free_tours(small_plans):
         assert p.total_time_s > lb
     # conroy dwells exactly the LP time (with its margin) at its stops
     c = plans["conroy"]
-    assert c.dwell.total_s == pytest.approx(1.02 * lb, rel=1e-6)
+    assert c.dwell.total_s == pytest.approx(1.02 * c.info["centre_lp_s"], rel=1e-6)
     tour_s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(c.tour, axis=0).T))])
     for pt, s in zip(c.dwell.points, c.dwell.s):
         k = int(np.argmin(np.abs(tour_s - s)))
@@ -204,3 +204,102 @@ def test_run_room_job_row_has_the_room_columns():
     lb = run_room_job(SimpleNamespace(method="lower-bound", map_spec=_small_room(), seed=0,
                                       params={}, env={}))
     assert lb["executed"] is False and lb["total_time_s"] == pytest.approx(row["lower_bound_s"])
+    assert lb["total_time_s"] < lb["centre_lp_s"]
+
+
+def _full_coverage_maps():
+    from disinfect_env.maps import builtin_maps, rooms
+
+    return {"paper20": builtin_maps()["paper20"],
+            "rooms18": rooms(18, 18, rng=np.random.default_rng(7), room=8)}
+
+
+@pytest.mark.parametrize("map_name", ["paper20", "rooms18"])
+@pytest.mark.parametrize("method", ["conroy", "csa-room"])
+def test_executed_plans_reach_every_reachable_face(map_name, method):
+    """In physics (tracking error and all), the tour plus the closed-loop top-up brings every
+    reachable face to the target dose; the env's own dose is the ground truth. (csa-room's
+    legs by theta* here, only to keep the test fast: the top-up does not depend on them.)"""
+    grid = _full_coverage_maps()[map_name]
+    env = make_room_env(grid)
+    u = env.unwrapped
+    kw = {"leg_planner": "theta*"} if method == "csa-room" else {}
+    from experiments.room import _planner_kwargs
+
+    plan = make_room_planner(method, seed=0, **_planner_kwargs(env, kw)).plan(grid)
+    m = execute_room(env, plan, seed=0)
+    assert m["success"] and m["room_coverage"] == 1.0, (m["coverage_after_tour"], m["top_ups"])
+    assert (m["dose"][u.reachable] >= u.dose_model.uv.target_dose).all()
+    assert m["collisions"] == 0
+    assert m["time_to_full_coverage_s"] <= 1.5 * plan.total_time_s
+    env.close()
+
+
+def test_top_up_completes_an_under_dosing_plan(small_plans):
+    """A conroy plan with its dwell times cut by 60 % leaves faces short; the closed-loop
+    top-up finds them (measured dose) and brings them to the target; without it they stay
+    short."""
+    from dataclasses import replace
+
+    from agents.room import Dwell
+
+    grid, plans = small_plans
+    c = plans["conroy"]
+    cut = replace(c, dwell=Dwell(c.dwell.points, 0.4 * c.dwell.seconds, c.dwell.s))
+    env = make_room_env(grid)
+    off = execute_room(env, cut, seed=0, top_up=0)
+    assert not off["success"] and off["top_ups"] == 0 and off["faces_short"]
+    on = execute_room(env, cut, seed=0)
+    assert on["coverage_after_tour"] == off["room_coverage"] < 1.0
+    assert on["success"] and on["room_coverage"] == 1.0 and 1 <= on["top_ups"] <= 3
+    assert on["top_up_time_s"] > 0 and on["collisions"] == 0
+    with pytest.raises(ValueError, match="top_up"):
+        execute_room(env, cut, seed=0, top_up=-1)
+    env.close()
+
+
+def test_lower_bound_holds_against_exact_irradiance_and_a_dense_dwell_lp():
+    """The region bound U is above the dose model's exact irradiance at every sampled
+    collision-free point of its square, and the bound is below the dwell LP over a dense set
+    of such points (an achievable dwell plan: the best any tour of them could do)."""
+    from agents.dose_speed import min_time_lp, point_irradiance_matrix
+    from agents.room import bound_regions, region_irradiance_bound
+    from disinfect_env.disinfection import DoseModel, SprayConfig, UVConfig
+
+    grid = _small_room()
+    r = 0.3
+    sq = bound_regions(grid, grid.start, r, 2)
+    dm = DoseModel(grid, UVConfig(), SprayConfig())
+    U = region_irradiance_bound(dm, sq, r).toarray()
+    f = (np.arange(5) + 0.5) / 5
+    pts, owner = [], []
+    for q, (x0, y0, x1, y1) in enumerate(sq):
+        for a in f:
+            for b in f:
+                pt = (x0 + a * (x1 - x0), y0 + b * (y1 - y0))
+                pts.append(pt)
+                owner.append(q)
+    pts = np.array(pts)
+    from disinfect_env.geometry import points_distance
+
+    free = points_distance(pts, grid.boxes) >= r
+    pts, owner = pts[free], np.array(owner)[free]
+    E = point_irradiance_matrix(dm, pts).toarray()
+    assert (E <= U[:, owner] * (1 + 1e-12)).all()
+    plan = make_room_planner("lower-bound", bound_split=2).plan(grid)
+    reach = plan.reachable
+    t, _ = min_time_lp(E, np.zeros(len(pts)), np.where(reach, dm.uv.target_dose, 0.0))
+    assert plan.total_time_s <= t.sum()
+    # and the first version's bound (the same LP over cell centres only) is not a bound: the
+    # dense dwell plan, every point of it collision-free, beats it
+    assert t.sum() < plan.info["centre_lp_s"]
+
+
+def test_make_room_figures_writes_the_three_figures(tmp_path):
+    from experiments.room_plots import make_room_figures
+
+    res = make_room_figures(_small_room(), tmp_path, methods=("conroy", "lower-bound"))
+    names = sorted(p.split("/")[-1] for p in res["files"])
+    assert names == ["small_coverage.png", "small_dose_conroy.png", "small_tour_conroy.png"]
+    assert all((tmp_path / n).stat().st_size > 0 for n in names)
+    assert res["rows"]["conroy"]["success"] and not res["rows"]["lower-bound"]["executed"]
