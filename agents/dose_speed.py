@@ -48,6 +48,7 @@ from scipy.sparse import csc_matrix, csr_matrix, diags, hstack, issparse, vstack
 from scipy.sparse import eye as speye
 
 from agents.smoothing import SmoothedPath, SmoothingConfig, smooth_path
+from disinfect_env.checks import check_int, check_positive
 
 __all__ = [
     "MODES",
@@ -65,13 +66,8 @@ MODES = ("min-time", "max-dose")
 
 
 def _positive(name: str, value: Any, *, allow_zero: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
-        raise TypeError(f"{name} must be a number, got {value!r}")
-    v = float(value)
-    if not math.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
-        bound = ">= 0" if allow_zero else "> 0"
-        raise ValueError(f"{name} must be finite and {bound}, got {value!r}")
-    return v
+    # wrong types are a TypeError in this module's contract
+    return check_positive(name, value, allow_zero=allow_zero, wrong_type=TypeError)
 
 
 @dataclass
@@ -173,8 +169,7 @@ def irradiance_matrix(dose_model, points: np.ndarray, n_sub: int = 2) -> csc_mat
     pts = np.asarray(points, dtype=float)
     if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 2:
         raise ValueError(f"points must be an (N + 1 >= 2, 2) array, got shape {pts.shape}")
-    if isinstance(n_sub, bool) or not isinstance(n_sub, int | np.integer) or n_sub < 1:
-        raise ValueError(f"n_sub must be a positive int, got {n_sub!r}")
+    check_int("n_sub", n_sub, 1)
     n_t = int(dose_model.n_targets)
     n = len(pts) - 1
     frac = (np.arange(n_sub) + 0.5) / n_sub

@@ -71,6 +71,7 @@ from agents.dose_speed import (
     point_irradiance_matrix,
 )
 from agents.smoothing import SmoothingConfig, smooth_path
+from disinfect_env.checks import check_int, check_positive, check_real
 from disinfect_env.disinfection import DoseModel, SprayConfig, UVConfig
 from disinfect_env.geometry import polyline_free
 from disinfect_env.maps import GridMap
@@ -433,15 +434,9 @@ class RoomPlanner:
             raise TypeError(f"uv must be a UVConfig, a dict or None, got {type(uv).__name__}")
         self.uv = uv
         for k in ("v_max", "a_max"):
-            v = self.params[k]
-            if isinstance(v, bool) or not isinstance(v, int | float) or not v > 0:
-                raise ValueError(f"{k} must be a number > 0, got {v!r}")
-        bs = self.params["bound_split"]
-        if isinstance(bs, bool) or not isinstance(bs, int) or not 1 <= bs <= 8:
-            raise ValueError(f"bound_split must be an int in 1..8, got {bs!r}")
-        m = self.params["margin"]
-        if isinstance(m, bool) or not isinstance(m, int | float) or not 0 <= m < 1:
-            raise ValueError(f"margin must be a number in [0, 1), got {m!r}")
+            check_positive(k, self.params[k])
+        check_int("bound_split", self.params["bound_split"], 1, 8)
+        check_real("margin", self.params["margin"], 0.0, 1.0, hi_open=True)
 
     # -------------------------------------------------------------- shared problem
     def _setup(self, grid: GridMap, start) -> dict[str, Any]:
@@ -778,7 +773,7 @@ class CsaRoom(RoomPlanner):
         return out
 
     def _tour(self, p, t, leg_planner: str, lb: float) -> RoomPlan:
-        from agents import NoPathError, make_planner
+        from agents.base import NoPathError, make_planner
 
         nodes, order, _, pred, _, _ = self._ordered_stops(p, t)
         stops = p["stops"]

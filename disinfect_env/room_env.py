@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from disinfect_env.checks import check_positive, check_real
 from disinfect_env.env import DisinfectNavEnv
 from disinfect_env.maps import GridMap
 
@@ -122,14 +123,8 @@ class DisinfectRoomEnv(DisinfectNavEnv):
         for k in ("max_episode_steps", "goal_tolerance", "random_start_goal"):
             if k in kwargs:
                 raise TypeError(f"DisinfectRoomEnv does not take {k!r}")
-        if isinstance(coverage_target, bool) or not isinstance(coverage_target, int | float):
-            raise ValueError(f"coverage_target must be a number, got {coverage_target!r}")
-        if not 0.0 < float(coverage_target) <= 1.0:
-            raise ValueError(f"coverage_target must be in (0, 1], got {coverage_target!r}")
-        if isinstance(time_limit_s, bool) or not isinstance(time_limit_s, int | float):
-            raise ValueError(f"time_limit_s must be a number, got {time_limit_s!r}")
-        if not (math.isfinite(time_limit_s) and time_limit_s > 0):
-            raise ValueError(f"time_limit_s must be finite and > 0, got {time_limit_s!r}")
+        check_real("coverage_target", coverage_target, 0.0, 1.0, lo_open=True)
+        check_positive("time_limit_s", time_limit_s)
         from disinfect_env.world import WorldConfig, config_from
 
         world = kwargs.get("world")

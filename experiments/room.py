@@ -11,7 +11,10 @@ row (ROOM_COLUMNS). ``plan_room(map_spec, method, seed=0, plot=None)`` serves
 from __future__ import annotations
 
 import math
+import os
 import time
+from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -26,6 +29,7 @@ __all__ = [
     "make_room_env",
     "execute_room",
     "run_room_job",
+    "make_room_figures",
     "plan_room",
     "room_tracker",
 ]
@@ -301,3 +305,71 @@ def plan_room(map_spec: Any, method: str, seed: int = 0, plot: str | None = None
         plot_tour_speed(grid, plan, plot)
         out["plot"] = str(plot)
     return out
+
+
+def make_room_figures(map_spec: Any, out_dir: str | os.PathLike,
+                      methods: Sequence[str] = ("conroy", "sweep", "csa-room", "lower-bound"),
+                      seed: int = 0, sweep_cap_s: float = 3600.0) -> dict[str, Any]:
+    """Run every method on one map and write the room figures (module docstring) to
+    ``out_dir``. Sweep is simulated for at most ``sweep_cap_s`` simulated seconds. Returns
+    {"files": [...], "rows": {method: row}} (rows without their per-face arrays)."""
+    from experiments.room_plots import plot_coverage_curves, plot_face_dose, plot_tour_speed
+
+    grid = _resolve_map(map_spec)
+    name = grid.name or "map"
+    out = Path(out_dir)
+    files: list[Path] = []
+    curves: dict[str, Any] = {}
+    rows: dict[str, Any] = {}
+    for m in methods:
+        env = make_room_env(grid)
+        plan = make_room_planner(m, seed=seed, **_planner_kwargs(env, {})).plan(grid)
+        env.close()
+        row: dict[str, Any] = {"predicted_time_s": plan.total_time_s, "executed": False,
+                               "lower_bound_s": plan.lower_bound_s}
+        if plan.executable and len(plan.tour) >= 2:
+            limit = (float(sweep_cap_s) if m == "sweep"
+                     else max(3600.0, 2.0 * float(plan.total_time_s)))
+            env = make_room_env(grid, {"time_limit_s": limit})
+            res = execute_room(env, plan, seed=seed)
+            env.close()
+            row.update({k: res[k] for k in ("success", "time_to_full_coverage_s",
+                                            "total_time_s", "room_coverage", "collisions",
+                                            "top_ups", "top_up_time_s")}, executed=True)
+            curves[m] = res["curve"]
+            files.append(plot_face_dose(
+                grid, res["dose"], out / f"{name}_dose_{m}.png",
+                trajectory=res["trajectory"],
+                title=f"{m} on {name}: dose after {res['total_time_s']:.0f} s "
+                      f"(coverage {res['room_coverage']:.3f})"))
+            files.append(plot_tour_speed(grid, plan, out / f"{name}_tour_{m}.png"))
+        else:
+            row.update(success=True, time_to_full_coverage_s=plan.total_time_s,
+                       total_time_s=plan.total_time_s, room_coverage=1.0)
+            curves[m] = [(plan.total_time_s, 1.0)]
+        rows[m] = row
+    files.append(plot_coverage_curves(curves, out / f"{name}_coverage.png",
+                                      title=f"{name}: reachable faces at the target dose"))
+    return {"files": [str(f) for f in files], "rows": rows}
+
+
+def _main(argv: Sequence[str] | None = None) -> int:
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="python -m experiments.room",
+                                 description="figures of the whole-room mission on one map")
+    ap.add_argument("--map", default="paper20")
+    ap.add_argument("--out", default="results/room_figs")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--methods", default="conroy,sweep,csa-room,lower-bound")
+    args = ap.parse_args(argv)
+    res = make_room_figures(args.map, args.out, tuple(args.methods.split(",")), args.seed)
+    for m, r in res["rows"].items():
+        print(f"{m:12s} time to full coverage {r['time_to_full_coverage_s']:.1f} s, "
+              f"coverage {r['room_coverage']:.3f}, predicted {r['predicted_time_s']:.1f} s")
+    print("\n".join(res["files"]))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(_main())

@@ -2,8 +2,8 @@
 method, and a tour coloured by speed with its dwell points sized by time (matplotlib, no
 pyplot state).
 
-``python -m experiments.room_plots --map paper20 --out results/room_figs`` plans and drives
-every room planner on one map (``experiments.room.run_room_job``) and writes the three
+``python -m experiments.room --map paper20 --out results/room_figs`` (``experiments.room.
+make_room_figures``) plans and drives every room planner on one map and writes the three
 figures: ``<map>_coverage.png`` (coverage against time, every method, the lower bound as a
 vertical line), ``<map>_dose_<method>.png`` (the dose on every face after the executed run,
 with the trajectory) and ``<map>_tour_<method>.png`` (the planned tour coloured by speed,
@@ -27,7 +27,7 @@ from disinfect_env.maps import GridMap
 from experiments.drawing import draw_map
 from experiments.drawing import save_png as _save
 
-__all__ = ["plot_face_dose", "plot_coverage_curves", "plot_tour_speed", "make_room_figures"]
+__all__ = ["plot_face_dose", "plot_coverage_curves", "plot_tour_speed"]
 
 
 def _map_fig(grid: GridMap) -> tuple[Figure, Any]:
@@ -105,72 +105,3 @@ def plot_tour_speed(grid: GridMap, plan, out: str | os.PathLike, title: str = ""
     ax.plot(*tour[0], "o", color="#1f77b4", ms=8, mec="k", zorder=5)
     ax.set_title(title or f"{plan.method}: {plan.total_time_s:.0f} s planned")
     return _save(fig, out)
-
-
-def make_room_figures(map_spec: Any, out_dir: str | os.PathLike,
-                      methods: Sequence[str] = ("conroy", "sweep", "csa-room", "lower-bound"),
-                      seed: int = 0, sweep_cap_s: float = 3600.0) -> dict[str, Any]:
-    """Run every method on one map and write the room figures (module docstring) to
-    ``out_dir``. Sweep is simulated for at most ``sweep_cap_s`` simulated seconds. Returns
-    {"files": [...], "rows": {method: row}} (rows without their per-face arrays)."""
-    from agents import make_room_planner
-    from experiments.room import _planner_kwargs, _resolve_map, execute_room, make_room_env
-
-    grid = _resolve_map(map_spec)
-    name = grid.name or "map"
-    out = Path(out_dir)
-    files: list[Path] = []
-    curves: dict[str, Any] = {}
-    rows: dict[str, Any] = {}
-    for m in methods:
-        env = make_room_env(grid)
-        plan = make_room_planner(m, seed=seed, **_planner_kwargs(env, {})).plan(grid)
-        env.close()
-        row: dict[str, Any] = {"predicted_time_s": plan.total_time_s, "executed": False,
-                               "lower_bound_s": plan.lower_bound_s}
-        if plan.executable and len(plan.tour) >= 2:
-            limit = (float(sweep_cap_s) if m == "sweep"
-                     else max(3600.0, 2.0 * float(plan.total_time_s)))
-            env = make_room_env(grid, {"time_limit_s": limit})
-            res = execute_room(env, plan, seed=seed)
-            env.close()
-            row.update({k: res[k] for k in ("success", "time_to_full_coverage_s",
-                                            "total_time_s", "room_coverage", "collisions",
-                                            "top_ups", "top_up_time_s")}, executed=True)
-            curves[m] = res["curve"]
-            files.append(plot_face_dose(
-                grid, res["dose"], out / f"{name}_dose_{m}.png",
-                trajectory=res["trajectory"],
-                title=f"{m} on {name}: dose after {res['total_time_s']:.0f} s "
-                      f"(coverage {res['room_coverage']:.3f})"))
-            files.append(plot_tour_speed(grid, plan, out / f"{name}_tour_{m}.png"))
-        else:
-            row.update(success=True, time_to_full_coverage_s=plan.total_time_s,
-                       total_time_s=plan.total_time_s, room_coverage=1.0)
-            curves[m] = [(plan.total_time_s, 1.0)]
-        rows[m] = row
-    files.append(plot_coverage_curves(curves, out / f"{name}_coverage.png",
-                                      title=f"{name}: reachable faces at the target dose"))
-    return {"files": [str(f) for f in files], "rows": rows}
-
-
-def _main(argv: Sequence[str] | None = None) -> int:
-    import argparse
-
-    ap = argparse.ArgumentParser(prog="python -m experiments.room_plots",
-                                 description="figures of the whole-room mission on one map")
-    ap.add_argument("--map", default="paper20")
-    ap.add_argument("--out", default="results/room_figs")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--methods", default="conroy,sweep,csa-room,lower-bound")
-    args = ap.parse_args(argv)
-    res = make_room_figures(args.map, args.out, tuple(args.methods.split(",")), args.seed)
-    for m, r in res["rows"].items():
-        print(f"{m:12s} time to full coverage {r['time_to_full_coverage_s']:.1f} s, "
-              f"coverage {r['room_coverage']:.3f}, predicted {r['predicted_time_s']:.1f} s")
-    print("\n".join(res["files"]))
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(_main())

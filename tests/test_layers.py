@@ -131,15 +131,8 @@ def test_cycle_finder_finds_a_circle():
     assert _cycles({"a": {"b"}, "b": set()}) == []
 
 
-# Circles left in files another change owned when this test was written; each entry goes with
-# its fix (the test fails on a circle not listed here and on an entry that is no longer one).
-# agents/room.py imports ``from agents import NoPathError, make_planner`` (the package, whose
-# __init__ imports agents.room) where ``from agents.base import ...`` is the direct source.
-_KNOWN_CIRCLES = [["agents", "agents.room"]]
-
-
 def test_no_import_circle():
-    assert _cycles(_graph()) == _KNOWN_CIRCLES
+    assert _cycles(_graph()) == []
 
 
 @pytest.mark.parametrize("src, name, want", [

@@ -296,7 +296,7 @@ def test_lower_bound_holds_against_exact_irradiance_and_a_dense_dwell_lp():
 
 
 def test_make_room_figures_writes_the_three_figures(tmp_path):
-    from experiments.room_plots import make_room_figures
+    from experiments.room import make_room_figures
 
     res = make_room_figures(_small_room(), tmp_path, methods=("conroy", "lower-bound"))
     names = sorted(p.split("/")[-1] for p in res["files"])
