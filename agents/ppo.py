@@ -65,6 +65,14 @@ class PPOConfig:
         n_steps, batch_size, n_epochs, learning_rate, gamma, gae_lambda, clip_range,
             ent_coef: PPO hyper-parameters.
         net_arch: hidden layer sizes of the policy and value networks.
+        log_std_init: initial log standard deviation of the Gaussian policy (SB3's default
+            0.0 is a standard deviation of 1 on actions in [-1, 1]).
+        penalty_warmup: fraction of ``total_timesteps`` over which the contact penalties
+            (``RewardConfig.collision``, ``contact`` and ``proximity``) of the training envs
+            rise linearly from ``penalty_start`` times their value to their full value (0: full
+            from the start). A curriculum: the policy first learns to reach the goal, then to
+            keep clear; evaluation always uses the full reward.
+        penalty_start: the penalties' scale at step 0 of the warm-up, in [0, 1].
         train_maps: generators to train on (``blocks``, ``rooms``, ``maze``), env i uses
             ``train_maps[i % len]``; empty: train on the given map only (``train_ppo(grid)``).
         random_start_goal: random start/goal pairs when training on one given map.
@@ -91,6 +99,9 @@ class PPOConfig:
     clip_range: float = 0.2
     ent_coef: float = 0.0
     net_arch: tuple[int, ...] = (128, 128)
+    log_std_init: float = 0.0
+    penalty_warmup: float = 0.0
+    penalty_start: float = 1.0
     train_maps: tuple[str, ...] = ("blocks", "rooms")
     random_start_goal: bool = True
     max_episode_steps: int | None = 1500
@@ -122,6 +133,13 @@ class PPOConfig:
             if isinstance(v, bool) or not isinstance(v, int | float) or not 0 < v <= 1:
                 raise ValueError(f"PPOConfig.{name} (gamma and gae_lambda) must be in (0, 1], "
                                  f"got {v!r}")
+        for name in ("penalty_warmup", "penalty_start"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not 0 <= v <= 1:
+                raise ValueError(f"PPOConfig.{name} must be in [0, 1], got {v!r}")
+        v = self.log_std_init
+        if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v):
+            raise ValueError(f"PPOConfig.log_std_init must be a finite number, got {v!r}")
         if isinstance(self.ent_coef, bool) or not isinstance(self.ent_coef, int | float) \
                 or self.ent_coef < 0:
             raise ValueError(f"PPOConfig.ent_coef must be a number >= 0, got {self.ent_coef!r}")
@@ -306,6 +324,14 @@ def builtin_tasks(name: str, n: int, offset: int = 0) -> list[tuple[dict, dict]]
              {"seed": TEST_SEED_BASE + offset + k}) for k in range(n)]
 
 
+def penalty_scale(cfg: PPOConfig, steps: int) -> float:
+    """The contact penalties' scale after ``steps`` training steps (``penalty_warmup``)."""
+    warm = cfg.penalty_warmup * cfg.total_timesteps
+    if warm <= 0 or steps >= warm:
+        return 1.0
+    return cfg.penalty_start + (1.0 - cfg.penalty_start) * steps / warm
+
+
 def train_ppo(
     grid: GridMap | None = None,
     env_config: dict | None = None,
@@ -337,6 +363,8 @@ def train_ppo(
     set_random_seed(seed)
     venv = DummyVecEnv([_env_factory(grid, env_config, cfg, i) for i in range(cfg.n_envs)])
     venv.seed(seed)
+    train_envs = [e.unwrapped for e in venv.envs]
+    full_reward = [e.reward_config for e in train_envs]
     if cfg.normalize:
         venv = VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=cfg.gamma)
     model = PPO(
@@ -350,7 +378,7 @@ def train_ppo(
         gae_lambda=cfg.gae_lambda,
         clip_range=cfg.clip_range,
         ent_coef=cfg.ent_coef,
-        policy_kwargs={"net_arch": list(cfg.net_arch)},
+        policy_kwargs={"net_arch": list(cfg.net_arch), "log_std_init": float(cfg.log_std_init)},
         tensorboard_log=cfg.tensorboard_log,
         seed=seed,
         device="cpu",
@@ -388,10 +416,21 @@ def train_ppo(
                 f"{r['success_rate']:.2f} collisions {r['collisions']:.2f} return "
                 f"{r['mean_return']:.1f}")
 
+    def set_penalty_scale(steps: int) -> None:
+        f = penalty_scale(cfg, steps)
+        for e, full in zip(train_envs, full_reward, strict=True):
+            e.reward_config = dataclasses.replace(
+                full, collision=full.collision * f, contact=full.contact * f,
+                proximity=full.proximity * f)
+
     class _Curve(BaseCallback):
         def __init__(self) -> None:
             super().__init__()
             self._next = cfg.eval_every
+
+        def _on_rollout_start(self) -> None:
+            if cfg.penalty_warmup > 0:
+                set_penalty_scale(int(self.num_timesteps))
 
         def _on_step(self) -> bool:
             if cfg.eval_every and self.num_timesteps >= self._next:

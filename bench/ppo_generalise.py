@@ -8,12 +8,16 @@ start/goal, geodesic observation, VecNormalize) for at most ``--timesteps`` step
   agents.ppo.TEST_SEED_BASE; the training envs never use these seeds), and
 * paper20 and rooms30 with random start/goal pairs (25 each),
 
-reporting success rate and mean collisions per episode against the targets (>= 90 % blocks,
->= 70 % rooms, collisions < 0.5). Saves ``results/ppo_generalise/ppo.zip`` with
-``env_kwargs.json``, ``obs_norm.json``, ``curve.json``, ``report.json`` and the learning-curve
-figure ``learning_curve.png``.
+reporting success rate and mean collisions per episode (``info["collisions"]`` at the
+episode's end: pymunk contact episodes, i.e. new contacts, not steps in contact) against the
+targets (>= 90 % blocks, >= 70 % rooms, collisions < 0.5 on both). The training throughput
+(steps/s, evaluation pauses included) and the machine's load (``os.getloadavg``, before and
+after) are printed: the machine may be shared. Saves ``results/ppo_generalise/ppo.zip`` with
+``env_kwargs.json``, ``obs_norm.json``, ``curve.json``, ``report.json`` and the learning
+curves (success rate and collisions per episode against training steps, on held-out
+validation tasks that are not the test tasks) in ``learning_curve.png``.
 
-    python bench/ppo_generalise.py [--timesteps 1000000] [--minutes 30] [--seed 0]
+    python bench/ppo_generalise.py [--timesteps 500000] [--minutes 30] [--seed 0]
     python bench/ppo_generalise.py --eval-only      # re-evaluate the saved policy
 """
 
@@ -22,7 +26,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import sys
 import time
 
 from agents.ppo import builtin_tasks, evaluate_tasks, heldout_tasks, load_ppo, train_ppo
@@ -34,47 +37,56 @@ def _log(msg: str) -> None:
     print(msg, flush=True)
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--timesteps", type=int, default=1_000_000)
-    ap.add_argument("--minutes", type=float, default=30.0, help="training wall-clock cap")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--eval-every", type=int, default=100_000)
-    ap.add_argument("--out", default="results/ppo_generalise")
-    ap.add_argument("--eval-only", action="store_true")
-    ap.add_argument("--quick", action="store_true", help="20k steps, 10 tasks each")
-    a = ap.parse_args()
-    steps = 20_000 if a.quick else a.timesteps
-    n_blocks, n_rooms, n_builtin = (10, 10, 10) if a.quick else (100, 50, 25)
-    os.makedirs(a.out, exist_ok=True)
-    zpath = os.path.join(a.out, "ppo.zip")
-    if a.eval_only:
-        policy = load_ppo(zpath)
-        with open(os.path.join(a.out, "curve.json")) as f:
-            curve = json.load(f)
-        train_s = float("nan")
-    else:
-        t0 = time.perf_counter()
-        policy, curve = train_ppo(None, seed=a.seed, total_timesteps=steps,
-                                  eval_every=max(min(a.eval_every, steps // 4), 1),
-                                  eval_episodes=5, time_budget_s=a.minutes * 60.0,
-                                  checkpoint=zpath, log=_log)
-        train_s = time.perf_counter() - t0
-        done = curve["timesteps"][-1]
-        _log(f"trained {done} steps in {train_s:.0f} s ({done / train_s:.0f} steps/s), "
-             f"budget {steps} steps / {a.minutes:g} min")
-    t1 = time.perf_counter()
-    rows = {
+def _load() -> str:
+    one, five, fifteen = os.getloadavg()
+    return f"load average {one:.2f}, {five:.2f}, {fifteen:.2f} on {os.cpu_count()} cores"
+
+
+def plot_curves(curve: dict, out_png: str, per_generator: int) -> str:
+    """Success rate and collisions per episode against training steps, side by side."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(10, 3.6))
+    ax1, ax2 = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
+    t = curve["timesteps"]
+    ax1.plot(t, curve["success_rate"], "o-", color="C0")
+    ax1.set_ylim(-0.02, 1.02)
+    ax1.set_ylabel("success rate")
+    ax2.plot(t, curve["collisions"], "o-", color="C3")
+    ax2.axhline(0.5, color="0.5", ls="--", lw=1, label="target < 0.5")
+    ax2.set_ylabel("collisions per episode")
+    ax2.legend(fontsize=8)
+    for ax in (ax1, ax2):
+        ax.set_xlabel("training steps")
+        ax.grid(alpha=0.3)
+    fig.suptitle(f"PPO generalist on held-out validation tasks ({per_generator} blocks + "
+                 f"{per_generator} rooms per point)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(out_png, dpi=110)
+    return out_png
+
+
+def protocol_rows(policy, n_blocks: int, n_rooms: int, n_builtin: int) -> dict[str, dict]:
+    """The test sets of the protocol, evaluated with the policy's own env options."""
+    kw = policy.env_kwargs
+    return {
         "blocks (held-out)": evaluate_tasks(policy, heldout_tasks("blocks", n_blocks),
-                                            env_kwargs=policy.env_kwargs),
+                                            env_kwargs=kw),
         "rooms (held-out)": evaluate_tasks(policy, heldout_tasks("rooms", n_rooms),
-                                           env_kwargs=policy.env_kwargs),
+                                           env_kwargs=kw),
         "paper20 random start/goal": evaluate_tasks(policy, builtin_tasks("paper20", n_builtin),
-                                                    env_kwargs=policy.env_kwargs),
+                                                    env_kwargs=kw),
         "rooms30 random start/goal": evaluate_tasks(policy, builtin_tasks("rooms30", n_builtin),
-                                                    env_kwargs=policy.env_kwargs),
+                                                    env_kwargs=kw),
     }
-    _log(f"evaluation: {time.perf_counter() - t1:.0f} s")
+
+
+def print_table(rows: dict[str, dict]) -> bool:
+    """Print the results table; True if the targets are met (success and collisions on the
+    held-out blocks and rooms sets)."""
     _log(f"{'test set':28s} {'n':>4s} {'success':>8s} {'target':>7s} {'collisions':>11s} "
          f"{'mean steps':>11s}")
     ok = True
@@ -88,21 +100,56 @@ def main() -> None:
             ok &= r["success_rate"] >= tgt and r["collisions"] < 0.5
     _log(f"targets (>= 0.90 blocks, >= 0.70 rooms, collisions < 0.5 on both): "
          f"{'met' if ok else 'NOT met'}")
-    _log("learning curve (held-out tasks, 5 per generator; timesteps: success, collisions):")
+    return ok
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--timesteps", type=int, default=500_000)
+    ap.add_argument("--minutes", type=float, default=30.0, help="training wall-clock cap")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--eval-every", type=int, default=50_000)
+    ap.add_argument("--eval-episodes", type=int, default=10,
+                    help="validation tasks per generator per learning-curve point")
+    ap.add_argument("--out", default="results/ppo_generalise")
+    ap.add_argument("--eval-only", action="store_true")
+    ap.add_argument("--quick", action="store_true", help="20k steps, 10 tasks each")
+    a = ap.parse_args()
+    steps = 20_000 if a.quick else a.timesteps
+    n_blocks, n_rooms, n_builtin = (10, 10, 10) if a.quick else (100, 50, 25)
+    os.makedirs(a.out, exist_ok=True)
+    _log(f"start: {_load()}")
+    zpath = os.path.join(a.out, "ppo.zip")
+    if a.eval_only:
+        policy = load_ppo(zpath)
+        with open(os.path.join(a.out, "curve.json")) as f:
+            curve = json.load(f)
+        train_s = float("nan")
+    else:
+        t0 = time.perf_counter()
+        policy, curve = train_ppo(None, seed=a.seed, total_timesteps=steps,
+                                  eval_every=max(min(a.eval_every, steps // 4), 1),
+                                  eval_episodes=a.eval_episodes,
+                                  time_budget_s=a.minutes * 60.0,
+                                  checkpoint=zpath, log=_log)
+        train_s = time.perf_counter() - t0
+        done = curve["timesteps"][-1]
+        _log(f"trained {done} steps in {train_s:.0f} s ({done / train_s:.0f} steps/s, "
+             f"learning-curve evaluations included), budget {steps} steps / {a.minutes:g} min; "
+             f"{_load()}")
+    t1 = time.perf_counter()
+    rows = protocol_rows(policy, n_blocks, n_rooms, n_builtin)
+    _log(f"evaluation: {time.perf_counter() - t1:.0f} s")
+    print_table(rows)
+    _log(f"learning curve (validation tasks, {a.eval_episodes} per generator; "
+         f"timesteps: success, collisions):")
     for t, s, c in zip(curve["timesteps"], curve["success_rate"], curve["collisions"]):
         _log(f"  {t:>8d}: {s:.2f}  {c:.2f}")
     with open(os.path.join(a.out, "report.json"), "w") as f:
         json.dump({"train_time_s": train_s, "results": rows, "curve": curve}, f, indent=1)
-    try:
-        from experiments.plots import plot_learning_curve
-
-        png = plot_learning_curve([{"map": "held-out blocks+rooms", "seed": a.seed,
-                                    "learning_curve": curve}],
-                                  os.path.join(a.out, "learning_curve.png"))
-        _log(f"figure: {png}")
-    except ImportError as e:  # pragma: no cover
-        print(f"no figure: {e}", file=sys.stderr)
-
+    png = plot_curves(curve, os.path.join(a.out, "learning_curve.png"), a.eval_episodes)
+    _log(f"figure: {png}")
+    _log(f"end: {_load()}")
 
 if __name__ == "__main__":
     main()

@@ -13,6 +13,9 @@ Reward (every term is reported in ``info`` under ``reward_<term>``; weights in
       + w_c (coverage(s') - coverage(s))  coverage gain
       - w_x [a new contact began]         collision (a pymunk contact episode starts)
       - w_k dt [in contact]               contact: a small cost per second spent touching
+      - w_q dt clip((m - g) / m, 0, 1)    proximity: a cost per second of coming closer than
+                                          the margin m to an obstacle (g: the gap, m, between
+                                          the robot's body and the nearest obstacle)
       - w_t dt                            time, per second
       + w_g [goal reached]                goal bonus
 
@@ -113,7 +116,7 @@ def observation_names(n_rays: int = 32, geodesic: bool = False) -> list[str]:
 OBSERVATION_NAMES = observation_names(32)
 
 #: The reward terms, in the order they are summed; ``info`` holds ``reward_<term>``.
-REWARD_TERMS = ("progress", "coverage", "collision", "contact", "time", "goal")
+REWARD_TERMS = ("progress", "coverage", "collision", "contact", "proximity", "time", "goal")
 
 #: Keys present in every full ``info`` dict (reset and step).
 INFO_KEYS = (
@@ -216,16 +219,28 @@ class RewardConfig:
 
     The scale: reaching the goal is worth ``goal`` plus ``progress`` per metre of geodesic
     distance covered (potential-based, so it sums to ``progress * (D(start) - D(end))`` over an
-    episode whatever the route); the penalties are per second (time, contact) or per event
-    (collision), so they do not depend on ``control_dt``. With the defaults a run that reaches
-    the goal without contacts ends well above zero, and standing still until the default
-    horizon costs ``time * horizon_s`` (4x the time of the path at v_max): the goal dominates.
+    episode whatever the route); the penalties are per second (time, contact, proximity) or per
+    event (collision), so they do not depend on ``control_dt``. With the defaults a run that
+    reaches the goal without contacts ends well above zero, and standing still until the
+    default horizon costs ``time * horizon_s`` (4x the time of the path at v_max): the goal
+    dominates.
+
+    The proximity cost is the dense warning before a contact: ``proximity`` per second when
+    the robot's body touches an obstacle, falling linearly to 0 at a gap of
+    ``proximity_margin_m``. The gap is the exact distance from the robot-centre path of the
+    step (its closest point to any obstacle square or wall, as ``info["min_clearance"]``)
+    minus ``RobotConfig.radius_m``, in metres: what the lidar's nearest return approximates,
+    without the gaps between rays or the range noise. The default margin (0.15 m) is below
+    the 0.2 m gap on each side of a robot centred in a one-cell (1 m) corridor, so driving
+    down the middle of a corridor is free.
 
     Attributes:
         progress: w_p, reward per metre of geodesic distance gained.
         coverage: w_c, reward per unit of coverage fraction gained (full coverage = w_c).
         collision: w_x, penalty when a new contact begins (a pymunk contact episode).
         contact: w_k, penalty per second spent touching an obstacle.
+        proximity: w_q, penalty per second at zero gap (linear in the gap below the margin).
+        proximity_margin_m: m, the gap (m) below which the proximity cost applies (0: off).
         time: w_t, penalty per second of simulated time.
         goal: w_g, bonus on the step that reaches the goal.
         discount: gamma of the shaping term in (0, 1]; 1 gives w_p (D(s) - D(s')).
@@ -233,8 +248,10 @@ class RewardConfig:
 
     progress: float = 1.0
     coverage: float = 10.0
-    collision: float = 2.0
-    contact: float = 1.0
+    collision: float = 5.0
+    contact: float = 2.0
+    proximity: float = 1.0
+    proximity_margin_m: float = 0.15
     time: float = 0.1
     goal: float = 20.0
     discount: float = 1.0
@@ -393,6 +410,7 @@ class StepEvent(NamedTuple):
     coverage_after: float
     goal_distance: float  # Euclidean, world units, after the step
     success: bool  # within goal_tolerance of the goal after the step
+    gap_m: float = math.inf  # closest body-obstacle gap on the step's path, m (may be < 0)
 
 
 # ============================================================================ kernels
@@ -545,6 +563,13 @@ class _LRU(OrderedDict):
 
     def __reduce__(self):
         return (self.__class__, (self.size,), None, None, iter(self.items()))
+
+
+def _intrusion(gap: float, margin: float) -> float:
+    """(margin - gap) / margin clipped to [0, 1]: 0 at or beyond the margin, 1 at contact."""
+    if margin <= 0.0 or gap >= margin:
+        return 0.0
+    return 1.0 if gap <= 0.0 else (margin - gap) / margin
 
 
 def _wrap_angle(a: float) -> float:
@@ -1013,6 +1038,7 @@ class DisinfectNavEnv(gym.Env):
             "coverage": cfg.coverage * (ev.coverage_after - ev.coverage_before),
             "collision": -cfg.collision if ev.new_contact else 0.0,
             "contact": -cfg.contact * ev.dt if ev.touching else 0.0,
+            "proximity": -cfg.proximity * ev.dt * _intrusion(ev.gap_m, cfg.proximity_margin_m),
             "time": -cfg.time * ev.dt,
             "goal": cfg.goal if ev.success else 0.0,
         }
@@ -1058,7 +1084,7 @@ class DisinfectNavEnv(gym.Env):
         success = goal_d <= self.goal_tolerance
         cs = self.cell_size
         ev = StepEvent(world.control_dt, new_contact, touching, self._last_geo * cs, geo * cs,
-                       self._coverage, cov, goal_d, success)
+                       self._coverage, cov, goal_d, success, (seg - self.radius) * cs)
         self._last_geo = geo
         self._coverage = cov
         terms = self.reward_terms(ev)

@@ -347,6 +347,29 @@ def test_collision_counted_penalised_and_costed():
     assert te and not info["success"] and info["collisions"] == 1 and n_steps == first_pen + 1
 
 
+@pytest.mark.parametrize("x, intrusion", [(5.65, 2.0 / 3.0), (5.4, 0.0), (5.68, 0.13 / 0.15)])
+def test_proximity_cost_is_linear_in_the_gap_below_the_margin(x, intrusion):
+    # wall face at x = 6; radius 0.3 m, cell 1 m: the gap is 6 - 0.3 - x metres
+    occ = np.zeros((6, 10), dtype=np.int8)
+    occ[:, 6] = 1
+    grid = GridMap.from_array(occ, start=(2.5, 2.5), goal=(2.5, 4.5))
+    env = DisinfectNavEnv(grid=grid, uv={"enabled": False})
+    env.reset(seed=0, options={"start": (x, 2.5, 0.0)})
+    cfg = RewardConfig()
+    for _ in range(3):  # standing still: the same gap on every step
+        _, _, _, _, info = env.step(np.zeros(2))
+        assert info["reward_proximity"] == pytest.approx(-cfg.proximity * 0.1 * intrusion,
+                                                         abs=1e-9)
+    # the margin scales it, 0 switches it off
+    for margin, want in ((0.3, (0.3 - (5.7 - x)) / 0.3), (0.0, 0.0)):
+        env = DisinfectNavEnv(grid=grid, uv={"enabled": False},
+                              reward={"proximity": 2.0, "proximity_margin_m": margin})
+        env.reset(seed=0, options={"start": (x, 2.5, 0.0)})
+        _, _, _, _, info = env.step(np.zeros(2))
+        assert info["reward_proximity"] == pytest.approx(-2.0 * 0.1 * min(max(want, 0), 1),
+                                                         abs=1e-9)
+
+
 def test_coverage_reward_sums_to_weighted_coverage():
     env = DisinfectNavEnv(map_name="paper20", reward={"coverage": 3.0})
     env.reset(seed=0, options={"start": (1.5, 3.5)})  # beside the block x in [2, 5]

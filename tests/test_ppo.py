@@ -131,6 +131,32 @@ def test_policy_for_job_trains_once_and_caches(small_map, tmp_path, monkeypatch)
     assert len(calls) == 2 and meta["train_time_s"] == 0.0
 
 
+def test_penalty_warmup_scales_the_training_penalties(small_map, monkeypatch):
+    from disinfect_env.env import DisinfectNavEnv, RewardConfig
+
+    cfg = PPOConfig(total_timesteps=1000, penalty_warmup=0.5, penalty_start=0.2)
+    assert ppo_mod.penalty_scale(cfg, 0) == pytest.approx(0.2)
+    assert ppo_mod.penalty_scale(cfg, 250) == pytest.approx(0.6)
+    assert ppo_mod.penalty_scale(cfg, 500) == 1.0 == ppo_mod.penalty_scale(cfg, 900)
+    assert ppo_mod.penalty_scale(PPOConfig(), 0) == 1.0
+    seen = set()
+    orig = DisinfectNavEnv.reward_terms
+
+    def spy(self, ev):
+        c = self.reward_config
+        seen.add((round(c.collision, 9), round(c.contact, 9), round(c.proximity, 9)))
+        return orig(self, ev)
+
+    monkeypatch.setattr(DisinfectNavEnv, "reward_terms", spy)
+    # two rollouts of 2 x 64 steps: scale 0 at step 0, 0.5 at step 128 (warm-up 256 steps)
+    train_ppo(small_map, seed=0, **{**TINY, "penalty_warmup": 1.0, "penalty_start": 0.0})
+    full = RewardConfig()
+    train_seen = {s for s in seen if s != (full.collision, full.contact, full.proximity)}
+    assert train_seen == {(0.0, 0.0, 0.0), (round(0.5 * full.collision, 9),
+                                            round(0.5 * full.contact, 9),
+                                            round(0.5 * full.proximity, 9))}
+
+
 def test_bad_parameters():
     with pytest.raises(TypeError, match="unknown parameter.*'nope'.*valid: total_timesteps"):
         ppo_config(nope=1)
@@ -142,6 +168,10 @@ def test_bad_parameters():
         PPOConfig(train_maps=("caves",))
     with pytest.raises(ValueError, match="learning_rate"):
         PPOConfig(learning_rate="fast")
+    with pytest.raises(ValueError, match="penalty_warmup"):
+        PPOConfig(penalty_warmup=1.5)
+    with pytest.raises(ValueError, match="log_std_init"):
+        PPOConfig(log_std_init=float("nan"))
     with pytest.raises(FileNotFoundError):
         load_ppo("/nonexistent/ppo.zip")
 
