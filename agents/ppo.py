@@ -100,8 +100,8 @@ class PPOConfig:
     ent_coef: float = 0.0
     net_arch: tuple[int, ...] = (128, 128)
     log_std_init: float = 0.0
-    penalty_warmup: float = 0.0
-    penalty_start: float = 1.0
+    penalty_warmup: float = 0.3
+    penalty_start: float = 0.3
     train_maps: tuple[str, ...] = ("blocks", "rooms")
     random_start_goal: bool = True
     max_episode_steps: int | None = 1500

@@ -323,8 +323,9 @@ class EnvOptions:
                                    "``blocks``, ``rooms`` or ``maze`` (None: fixed map)",
                                    _check_random_maps, "str | None")
     geodesic_observation: bool = _opt(
-        False, "append ``geodesic_distance`` and the direction of the geodesic descent "
-        "(the way round walls) to the observation", _check_bool, "bool")
+        False, "append ``geodesic_distance`` and the direction of the geodesic way (to the "
+        "next cell centre of the shortest path: round walls, clear of corners) to the "
+        "observation", _check_bool, "bool")
     minimal_info: bool = _opt(
         False, "per-step info holds only ``MINIMAL_INFO_KEYS``; the full info comes on the "
         "terminal or truncated step (fast vector envs)", _check_bool, "bool")
@@ -472,36 +473,41 @@ def _fill_obs(x, y, h, gx, gy, dist_scale, speed_n, omega_n, offsets, boxes, max
 
 
 @njit(cache=True, fastmath=False)
-def _geodesic_descent(field, x, y, eps):  # pragma: no cover - jitted
-    """Unit vector of -grad D at (x, y) by central differences of the interpolated field
-    (one-sided where a side has no reachable centre); (0, 0) where it is undefined."""
-    f0 = _interp_field(field, x, y)
-    if f0 < 0.0:
+def _next_centre_direction(field, x, y, gx, gy):  # pragma: no cover - jitted
+    """Unit vector from (x, y) to the centre of the next cell on the shortest 8-connected
+    cell-centre path to the goal: the neighbour of the robot's cell with the least geodesic
+    distance (a diagonal neighbour only if both side cells are reachable, as in the field),
+    or the goal itself from the goal's cell; (0, 0) where undefined (off the field)."""
+    h = field.shape[0]
+    w = field.shape[1]
+    c = int(math.floor(x))
+    r = int(math.floor(y))
+    if r < 0 or r >= h or c < 0 or c >= w or not field[r, c] < math.inf:
         return 0.0, 0.0
-    fxp = _interp_field(field, x + eps, y)
-    fxm = _interp_field(field, x - eps, y)
-    fyp = _interp_field(field, x, y + eps)
-    fym = _interp_field(field, x, y - eps)
-    if fxp >= 0.0 and fxm >= 0.0:
-        gx = (fxp - fxm) / (2.0 * eps)
-    elif fxp >= 0.0:
-        gx = (fxp - f0) / eps
-    elif fxm >= 0.0:
-        gx = (f0 - fxm) / eps
-    else:
-        gx = 0.0
-    if fyp >= 0.0 and fym >= 0.0:
-        gy = (fyp - fym) / (2.0 * eps)
-    elif fyp >= 0.0:
-        gy = (fyp - f0) / eps
-    elif fym >= 0.0:
-        gy = (f0 - fym) / eps
-    else:
-        gy = 0.0
-    norm = math.hypot(gx, gy)
-    if norm < 1e-9:
+    best = field[r, c]
+    tx = gx
+    ty = gy
+    for dr in range(-1, 2):
+        for dc in range(-1, 2):
+            if dr == 0 and dc == 0:
+                continue
+            rr = r + dr
+            cc = c + dc
+            if rr < 0 or rr >= h or cc < 0 or cc >= w:
+                continue
+            if dr != 0 and dc != 0 and not (field[r, cc] < math.inf and field[rr, c] < math.inf):
+                continue
+            v = field[rr, cc]
+            if v < best - 1e-12:
+                best = v
+                tx = cc + 0.5
+                ty = rr + 0.5
+    dx = tx - x
+    dy = ty - y
+    d = math.hypot(dx, dy)
+    if d < 1e-9:
         return 0.0, 0.0
-    return -gx / norm, -gy / norm
+    return dx / d, dy / d
 
 
 def geodesic_distance_field(occupancy: np.ndarray, goal: tuple[float, float]) -> np.ndarray:
@@ -640,26 +646,33 @@ class DisinfectNavEnv(gym.Env):
     ``speed_omega``         [-1, 1]      turn rate / omega_max
     ``geodesic_distance``   [0, 5]       (option) geodesic distance to the goal round the
                                          walls (module docstring), m / 20, clipped at 5
-    ``geodesic_dir_sin``    [-1, 1]      (option) sin of the direction of steepest geodesic
-                                         descent (the way round walls), relative to the heading
+    ``geodesic_dir_sin``    [-1, 1]      (option) sin of the direction, relative to the
+                                         heading, to the centre of the next cell on the
+                                         shortest 8-connected cell-centre path (the neighbour
+                                         of the robot's cell with the least geodesic distance;
+                                         the goal itself from the goal's cell): the way round
+                                         walls, clear of corners
     ``geodesic_dir_cos``    [-1, 1]      (option) its cos (1 = the way is straight ahead); at
                                          the goal or where undefined, the goal's bearing
     ======================  ===========  ======================================================
 
     ## Rewards
     ``r = w_p (D(s) - gamma D(s')) + w_c (coverage' - coverage) - w_x [new contact]
-    - w_k dt [touching] - w_t dt + w_g [goal reached]`` with D the geodesic distance to the
-    goal in metres (module docstring), dt = ``control_dt`` in seconds and the weights of
-    :class:`RewardConfig` (defaults w_p = 1 per m, w_c = 10, w_x = 2 per new contact, w_k = 1 per
-    second touching, w_t = 0.1 per second, w_g = 20, gamma = 1). Each term is in ``info`` as
-    ``reward_progress``, ``reward_coverage``, ``reward_collision`` (<= 0), ``reward_contact``
-    (<= 0), ``reward_time`` (<= 0), ``reward_goal``; they sum to the reward. Scale: reaching
-    the goal earns w_g plus w_p per metre of the start's geodesic distance; standing still
-    until truncation costs w_t times the horizon in seconds (less the dose it gathers); a
-    uniformly random policy pays mostly the contact and time costs. tests/test_env.py checks
-    that following optimal's path beats standing still by ``REWARD_MARGIN`` on both built-in
-    maps and that the mean random-policy return on paper20 lies in ``RANDOM_RETURN_BAND``
-    (-300 to -20 per episode). Subclasses change the reward by overriding
+    - w_k dt [touching] - w_q dt clip((m - g) / m, 0, 1) - w_t dt + w_g [goal reached]`` with
+    D the geodesic distance to the goal in metres (module docstring), dt = ``control_dt`` in
+    seconds, g the gap in metres between the robot's body and the nearest obstacle on the
+    step's path, m = ``proximity_margin_m`` and the weights of :class:`RewardConfig` (defaults
+    w_p = 1 per m, w_c = 10, w_x = 5 per new contact, w_k = 2 per second touching, w_q = 1 per
+    second at zero gap, m = 0.15 m, w_t = 0.1 per second, w_g = 20, gamma = 1). Each term is
+    in ``info`` as ``reward_progress``, ``reward_coverage``, ``reward_collision`` (<= 0),
+    ``reward_contact`` (<= 0), ``reward_proximity`` (<= 0), ``reward_time`` (<= 0),
+    ``reward_goal``; they sum to the reward. Scale: reaching the goal earns w_g plus w_p per
+    metre of the start's geodesic distance; standing still until truncation costs w_t times
+    the horizon in seconds (less the dose it gathers); a uniformly random policy pays mostly
+    the contact, proximity and time costs. tests/test_env.py checks that following optimal's
+    path beats standing still by ``REWARD_MARGIN`` on both built-in maps and that the mean
+    random-policy return on paper20 lies in ``RANDOM_RETURN_BAND`` (-300 to -20 per
+    episode). Subclasses change the reward by overriding
     :meth:`reward_terms` (and ``reward_term_names``) and the episode end by overriding
     :meth:`is_terminated`; both receive a :class:`StepEvent`.
 
@@ -1121,7 +1134,8 @@ class DisinfectNavEnv(gym.Env):
                   lid.max_range, lid.draw_noise(self.np_random), lid.noise_std, obs[: n + 5])
         if self.geodesic_observation:
             obs[n + 5] = min(self._last_geo * scale, GOAL_DISTANCE_CAP)
-            ux, uy = _geodesic_descent(self.distance_field, self._x, self._y, 0.25)
+            ux, uy = _next_centre_direction(self.distance_field, self._x, self._y,
+                                            self.goal[0], self.goal[1])
             if ux == 0.0 and uy == 0.0:
                 obs[n + 6] = obs[n + 1]
                 obs[n + 7] = obs[n + 2]

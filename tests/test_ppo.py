@@ -138,7 +138,7 @@ def test_penalty_warmup_scales_the_training_penalties(small_map, monkeypatch):
     assert ppo_mod.penalty_scale(cfg, 0) == pytest.approx(0.2)
     assert ppo_mod.penalty_scale(cfg, 250) == pytest.approx(0.6)
     assert ppo_mod.penalty_scale(cfg, 500) == 1.0 == ppo_mod.penalty_scale(cfg, 900)
-    assert ppo_mod.penalty_scale(PPOConfig(), 0) == 1.0
+    assert ppo_mod.penalty_scale(PPOConfig(penalty_warmup=0.0), 0) == 1.0
     seen = set()
     orig = DisinfectNavEnv.reward_terms
 
