@@ -8,6 +8,7 @@ agents.ppo.TEST_SEED_BASE), with the same targets. Saves ``results/dqn_generalis
 (with ``env_kwargs.json``, ``dqn_config.json``) and ``report.json``.
 
     python bench/dqn_generalise.py [--timesteps 200000] [--minutes 15] [--seed 0]
+        [--tasks 100 50 25]
 """
 
 from __future__ import annotations
@@ -28,10 +29,14 @@ def main() -> None:
     ap.add_argument("--minutes", type=float, default=15.0, help="training wall-clock cap")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="results/dqn_generalise")
+    ap.add_argument("--tasks", type=int, nargs=3, default=(100, 50, 25),
+                    metavar=("BLOCKS", "ROOMS", "BUILTIN"),
+                    help="test tasks: held-out blocks, held-out rooms, per built-in map (the "
+                         "first n of ppo_generalise's lists)")
     ap.add_argument("--quick", action="store_true", help="10k steps, 10 tasks each")
     a = ap.parse_args()
     steps = 10_000 if a.quick else a.timesteps
-    n_blocks, n_rooms, n_builtin = (10, 10, 10) if a.quick else (100, 50, 25)
+    n_blocks, n_rooms, n_builtin = (10, 10, 10) if a.quick else a.tasks
     os.makedirs(a.out, exist_ok=True)
     _log(f"start: {_load()}")
     t0 = time.perf_counter()

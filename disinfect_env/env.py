@@ -738,7 +738,10 @@ class DisinfectNavEnv(gym.Env):
     ## Version History
     * v0: initial version; the reward scale, the metre-based ``goal_distance``, the
       ``reverse`` discrete action, ``minimal_info``, ``geodesic_observation`` and the honest
-      map-sized horizon came in the RL-usability revision.
+      map-sized horizon came in the RL-usability revision; the ``proximity`` reward term, the
+      larger contact penalties (w_x 2 -> 5, w_k 1 -> 2) and the next-cell-centre
+      ``geodesic_dir`` (before: the steepest descent of the interpolated field, which led into
+      corners) in the collision revision.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 10}

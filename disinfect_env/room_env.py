@@ -90,7 +90,7 @@ class DisinfectRoomEnv(DisinfectNavEnv):
     ``contact`` and ``time`` of :class:`RewardConfig` (penalties per event or per second, as in
     the parent). ``info`` holds ``reward_coverage`` (the sufficiency term),
     ``reward_collision``, ``reward_contact``, ``reward_time``;
-    ``reward_progress`` and ``reward_goal`` are 0.
+    ``reward_progress``, ``reward_proximity`` and ``reward_goal`` are 0.
 
     ## Starting State
     The map's start (or ``reset(options={"start": ..., "heading": ...})``); a map without a
@@ -199,6 +199,7 @@ class DisinfectRoomEnv(DisinfectNavEnv):
         truncated = bool(truncated) and not terminated
         info["reward_progress"] = 0.0
         info["reward_goal"] = 0.0
+        info["reward_proximity"] = 0.0  # not a term of the room reward
         info["reward_coverage"] = r_cov
         reward = r_cov + r_col + r_contact + r_time
         if terminated:
