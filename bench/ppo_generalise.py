@@ -48,6 +48,7 @@ def plot_curves(curve: dict, out_png: str, per_generator: int) -> str:
 
     matplotlib.use("Agg")
     from matplotlib.figure import Figure
+    from matplotlib.ticker import FuncFormatter
 
     fig = Figure(figsize=(10, 3.6))
     ax1, ax2 = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
@@ -60,6 +61,7 @@ def plot_curves(curve: dict, out_png: str, per_generator: int) -> str:
     ax2.set_ylabel("collisions per episode")
     ax2.legend(fontsize=8)
     for ax in (ax1, ax2):
+        ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v / 1e3:.0f}k"))
         ax.set_xlabel("training steps")
         ax.grid(alpha=0.3)
     fig.suptitle(f"PPO generalist on held-out validation tasks ({per_generator} blocks + "
