@@ -53,11 +53,11 @@ _TASK_KEYS = ("map_name", "random_maps", "random_start_goal", "max_episode_steps
 class PPOConfig:
     """Training settings (SB3 names for the PPO hyper-parameters).
 
-    Budgets: the default experiment (``make run``) sets ``total_timesteps = 150000`` in
+    Budgets: the default experiment (``make run``) sets ``total_timesteps = 300000`` in
     ``[params.ppo]`` so the whole sweep stays under 10 minutes (the policy is trained once and
-    shared by every ppo job); ``bench/ppo_generalise.py`` trains up to 1M steps and saves
-    ``results/ppo_generalise/ppo.zip``, which ``pretrained = "results/ppo_generalise/ppo.zip"``
-    puts on the leaderboard instead.
+    shared by every ppo job); ``bench/ppo_generalise.py`` trains up to 500k steps (or 28
+    minutes) and saves ``results/ppo_generalise/ppo.zip``, which
+    ``pretrained = "results/ppo_generalise/ppo.zip"`` puts on the leaderboard instead.
 
     Attributes:
         total_timesteps: environment steps to train for.

@@ -17,7 +17,7 @@ after) are printed: the machine may be shared. Saves ``results/ppo_generalise/pp
 curves (success rate and collisions per episode against training steps, on held-out
 validation tasks that are not the test tasks) in ``learning_curve.png``.
 
-    python bench/ppo_generalise.py [--timesteps 500000] [--minutes 30] [--seed 0]
+    python bench/ppo_generalise.py [--timesteps 500000] [--minutes 28] [--seed 0]
     python bench/ppo_generalise.py --eval-only      # re-evaluate the saved policy
 """
 
@@ -108,7 +108,7 @@ def print_table(rows: dict[str, dict]) -> bool:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--timesteps", type=int, default=500_000)
-    ap.add_argument("--minutes", type=float, default=30.0, help="training wall-clock cap")
+    ap.add_argument("--minutes", type=float, default=28.0, help="training wall-clock cap")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--eval-every", type=int, default=50_000)
     ap.add_argument("--eval-episodes", type=int, default=10,
