@@ -13,6 +13,9 @@ Reward (every term is reported in ``info`` under ``reward_<term>``; weights in
       + w_c (coverage(s') - coverage(s))  coverage gain
       - w_x [a new contact began]         collision (a pymunk contact episode starts)
       - w_k dt [in contact]               contact: a small cost per second spent touching
+      - w_q dt clip((m - g) / m, 0, 1)    proximity: a cost per second of coming closer than
+                                          the margin m to an obstacle (g: the gap, m, between
+                                          the robot's body and the nearest obstacle)
       - w_t dt                            time, per second
       + w_g [goal reached]                goal bonus
 
@@ -114,7 +117,7 @@ def observation_names(n_rays: int = 32, geodesic: bool = False) -> list[str]:
 OBSERVATION_NAMES = observation_names(32)
 
 #: The reward terms, in the order they are summed; ``info`` holds ``reward_<term>``.
-REWARD_TERMS = ("progress", "coverage", "collision", "contact", "time", "goal")
+REWARD_TERMS = ("progress", "coverage", "collision", "contact", "proximity", "time", "goal")
 
 #: Keys present in every full ``info`` dict (reset and step).
 INFO_KEYS = (
@@ -188,16 +191,28 @@ class RewardConfig:
 
     The scale: reaching the goal is worth ``goal`` plus ``progress`` per metre of geodesic
     distance covered (potential-based, so it sums to ``progress * (D(start) - D(end))`` over an
-    episode whatever the route); the penalties are per second (time, contact) or per event
-    (collision), so they do not depend on ``control_dt``. With the defaults a run that reaches
-    the goal without contacts ends well above zero, and standing still until the default
-    horizon costs ``time * horizon_s`` (4x the time of the path at v_max): the goal dominates.
+    episode whatever the route); the penalties are per second (time, contact, proximity) or per
+    event (collision), so they do not depend on ``control_dt``. With the defaults a run that
+    reaches the goal without contacts ends well above zero, and standing still until the
+    default horizon costs ``time * horizon_s`` (4x the time of the path at v_max): the goal
+    dominates.
+
+    The proximity cost is the dense warning before a contact: ``proximity`` per second when
+    the robot's body touches an obstacle, falling linearly to 0 at a gap of
+    ``proximity_margin_m``. The gap is the exact distance from the robot-centre path of the
+    step (its closest point to any obstacle square or wall, as ``info["min_clearance"]``)
+    minus ``RobotConfig.radius_m``, in metres: what the lidar's nearest return approximates,
+    without the gaps between rays or the range noise. The default margin (0.15 m) is below
+    the 0.2 m gap on each side of a robot centred in a one-cell (1 m) corridor, so driving
+    down the middle of a corridor is free.
 
     Attributes:
         progress: w_p, reward per metre of geodesic distance gained.
         coverage: w_c, reward per unit of coverage fraction gained (full coverage = w_c).
         collision: w_x, penalty when a new contact begins (a pymunk contact episode).
         contact: w_k, penalty per second spent touching an obstacle.
+        proximity: w_q, penalty per second at zero gap (linear in the gap below the margin).
+        proximity_margin_m: m, the gap (m) below which the proximity cost applies (0: off).
         time: w_t, penalty per second of simulated time.
         goal: w_g, bonus on the step that reaches the goal.
         discount: gamma of the shaping term in (0, 1]; 1 gives w_p (D(s) - D(s')).
@@ -207,6 +222,8 @@ class RewardConfig:
     coverage: float = 10.0
     collision: float = 2.0
     contact: float = 1.0
+    proximity: float = 0.0
+    proximity_margin_m: float = 0.15
     time: float = 0.1
     goal: float = 20.0
     discount: float = 1.0
@@ -278,8 +295,9 @@ class EnvOptions:
                                    "``blocks``, ``rooms`` or ``maze`` (None: fixed map)",
                                    _check_random_maps, "str | None")
     geodesic_observation: bool = _opt(
-        False, "append ``geodesic_distance`` and the direction of the geodesic descent "
-        "(the way round walls) to the observation", check_bool, "bool")
+        False, "append ``geodesic_distance`` and the direction of the geodesic way (to the "
+        "next cell centre of the shortest path: round walls, clear of corners) to the "
+        "observation", check_bool, "bool")
     minimal_info: bool = _opt(
         False, "per-step info holds only ``MINIMAL_INFO_KEYS``; the full info comes on the "
         "terminal or truncated step (fast vector envs)", check_bool, "bool")
@@ -365,6 +383,7 @@ class StepEvent(NamedTuple):
     coverage_after: float
     goal_distance: float  # Euclidean, world units, after the step
     success: bool  # within goal_tolerance of the goal after the step
+    gap_m: float = math.inf  # closest body-obstacle gap on the step's path, m (may be < 0)
 
 
 # ============================================================================ kernels
@@ -426,35 +445,41 @@ def _fill_obs(x, y, h, gx, gy, dist_scale, speed_n, omega_n, offsets, boxes, max
 
 
 @njit(cache=True, fastmath=False)
-def _slope(fp, fm, f0, eps):  # pragma: no cover - jitted
-    """d/dx from f0 = f(x) and fp, fm = f(x +- eps), a negative sample being unreachable:
-    central where both sides are reachable, one-sided where one is, 0 where none is."""
-    if fp >= 0.0 and fm >= 0.0:
-        return (fp - fm) / (2.0 * eps)
-    if fp >= 0.0:
-        return (fp - f0) / eps
-    if fm >= 0.0:
-        return (f0 - fm) / eps
-    return 0.0
-
-
-@njit(cache=True, fastmath=False)
-def _geodesic_descent(field, x, y, eps):  # pragma: no cover - jitted
-    """Unit vector of -grad D at (x, y) by central differences of the interpolated field
-    (one-sided where a side has no reachable centre); (0, 0) where it is undefined."""
-    f0 = _interp_field(field, x, y)
-    if f0 < 0.0:
+def _next_centre_direction(field, x, y, gx, gy):  # pragma: no cover - jitted
+    """Unit vector from (x, y) to the centre of the next cell on the shortest 8-connected
+    cell-centre path to the goal: the neighbour of the robot's cell with the least geodesic
+    distance (a diagonal neighbour only if both side cells are reachable, as in the field),
+    or the goal itself from the goal's cell; (0, 0) where undefined (off the field)."""
+    h = field.shape[0]
+    w = field.shape[1]
+    c = int(math.floor(x))
+    r = int(math.floor(y))
+    if r < 0 or r >= h or c < 0 or c >= w or not field[r, c] < math.inf:
         return 0.0, 0.0
-    fxp = _interp_field(field, x + eps, y)
-    fxm = _interp_field(field, x - eps, y)
-    fyp = _interp_field(field, x, y + eps)
-    fym = _interp_field(field, x, y - eps)
-    gx = _slope(fxp, fxm, f0, eps)
-    gy = _slope(fyp, fym, f0, eps)
-    norm = math.hypot(gx, gy)
-    if norm < 1e-9:
+    best = field[r, c]
+    tx = gx
+    ty = gy
+    for dr in range(-1, 2):
+        for dc in range(-1, 2):
+            if dr == 0 and dc == 0:
+                continue
+            rr = r + dr
+            cc = c + dc
+            if rr < 0 or rr >= h or cc < 0 or cc >= w:
+                continue
+            if dr != 0 and dc != 0 and not (field[r, cc] < math.inf and field[rr, c] < math.inf):
+                continue
+            v = field[rr, cc]
+            if v < best - 1e-12:
+                best = v
+                tx = cc + 0.5
+                ty = rr + 0.5
+    dx = tx - x
+    dy = ty - y
+    d = math.hypot(dx, dy)
+    if d < 1e-9:
         return 0.0, 0.0
-    return -gx / norm, -gy / norm
+    return dx / d, dy / d
 
 
 def geodesic_distance_field(occupancy: np.ndarray, goal: tuple[float, float]) -> np.ndarray:
@@ -516,6 +541,13 @@ class _LRU(OrderedDict):
 
     def __reduce__(self):
         return (self.__class__, (self.size,), None, None, iter(self.items()))
+
+
+def _intrusion(gap: float, margin: float) -> float:
+    """(margin - gap) / margin clipped to [0, 1]: 0 at or beyond the margin, 1 at contact."""
+    if margin <= 0.0 or gap >= margin:
+        return 0.0
+    return 1.0 if gap <= 0.0 else (margin - gap) / margin
 
 
 def _wrap_angle(a: float) -> float:
@@ -586,26 +618,33 @@ class DisinfectNavEnv(gym.Env):
     ``speed_omega``         [-1, 1]      turn rate / omega_max
     ``geodesic_distance``   [0, 5]       (option) geodesic distance to the goal round the
                                          walls (module docstring), m / 20, clipped at 5
-    ``geodesic_dir_sin``    [-1, 1]      (option) sin of the direction of steepest geodesic
-                                         descent (the way round walls), relative to the heading
+    ``geodesic_dir_sin``    [-1, 1]      (option) sin of the direction, relative to the
+                                         heading, to the centre of the next cell on the
+                                         shortest 8-connected cell-centre path (the neighbour
+                                         of the robot's cell with the least geodesic distance;
+                                         the goal itself from the goal's cell): the way round
+                                         walls, clear of corners
     ``geodesic_dir_cos``    [-1, 1]      (option) its cos (1 = the way is straight ahead); at
                                          the goal or where undefined, the goal's bearing
     ======================  ===========  ======================================================
 
     ## Rewards
     ``r = w_p (D(s) - gamma D(s')) + w_c (coverage' - coverage) - w_x [new contact]
-    - w_k dt [touching] - w_t dt + w_g [goal reached]`` with D the geodesic distance to the
-    goal in metres (module docstring), dt = ``control_dt`` in seconds and the weights of
-    :class:`RewardConfig` (defaults w_p = 1 per m, w_c = 10, w_x = 2 per new contact, w_k = 1 per
-    second touching, w_t = 0.1 per second, w_g = 20, gamma = 1). Each term is in ``info`` as
-    ``reward_progress``, ``reward_coverage``, ``reward_collision`` (<= 0), ``reward_contact``
-    (<= 0), ``reward_time`` (<= 0), ``reward_goal``; they sum to the reward. Scale: reaching
-    the goal earns w_g plus w_p per metre of the start's geodesic distance; standing still
-    until truncation costs w_t times the horizon in seconds (less the dose it gathers); a
-    uniformly random policy pays mostly the contact and time costs. tests/test_env.py checks
-    that following optimal's path beats standing still by ``REWARD_MARGIN`` on both built-in
-    maps and that the mean random-policy return on paper20 lies in ``RANDOM_RETURN_BAND``
-    (-300 to -20 per episode). Subclasses change the reward by overriding
+    - w_k dt [touching] - w_q dt clip((m - g) / m, 0, 1) - w_t dt + w_g [goal reached]`` with
+    D the geodesic distance to the goal in metres (module docstring), dt = ``control_dt`` in
+    seconds, g the gap in metres between the robot's body and the nearest obstacle on the
+    step's path, m = ``proximity_margin_m`` and the weights of :class:`RewardConfig` (defaults
+    w_p = 1 per m, w_c = 10, w_x = 2 per new contact, w_k = 1 per second touching, w_q = 0
+    (opt-in, e.g. 1 per second at zero gap), m = 0.15 m, w_t = 0.1 per second, w_g = 20, gamma = 1). Each term is
+    in ``info`` as ``reward_progress``, ``reward_coverage``, ``reward_collision`` (<= 0),
+    ``reward_contact`` (<= 0), ``reward_proximity`` (<= 0), ``reward_time`` (<= 0),
+    ``reward_goal``; they sum to the reward. Scale: reaching the goal earns w_g plus w_p per
+    metre of the start's geodesic distance; standing still until truncation costs w_t times
+    the horizon in seconds (less the dose it gathers); a uniformly random policy pays mostly
+    the contact, proximity and time costs. tests/test_env.py checks that following optimal's
+    path beats standing still by ``REWARD_MARGIN`` on both built-in maps and that the mean
+    random-policy return on paper20 lies in ``RANDOM_RETURN_BAND`` (-300 to -20 per
+    episode). Subclasses change the reward by overriding
     :meth:`reward_terms` (and ``reward_term_names``) and the episode end by overriding
     :meth:`is_terminated`; both receive a :class:`StepEvent`.
 
@@ -671,7 +710,10 @@ class DisinfectNavEnv(gym.Env):
     ## Version History
     * v0: initial version; the reward scale, the metre-based ``goal_distance``, the
       ``reverse`` discrete action, ``minimal_info``, ``geodesic_observation`` and the honest
-      map-sized horizon came in the RL-usability revision.
+      map-sized horizon came in the RL-usability revision; the ``proximity`` reward term, the
+      larger contact penalties (w_x 2 -> 5, w_k 1 -> 2) and the next-cell-centre
+      ``geodesic_dir`` (before: the steepest descent of the interpolated field, which led into
+      corners) in the collision revision.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 10}
@@ -984,6 +1026,7 @@ class DisinfectNavEnv(gym.Env):
             "coverage": cfg.coverage * (ev.coverage_after - ev.coverage_before),
             "collision": -cfg.collision if ev.new_contact else 0.0,
             "contact": -cfg.contact * ev.dt if ev.touching else 0.0,
+            "proximity": -cfg.proximity * ev.dt * _intrusion(ev.gap_m, cfg.proximity_margin_m),
             "time": -cfg.time * ev.dt,
             "goal": cfg.goal if ev.success else 0.0,
         }
@@ -1029,7 +1072,7 @@ class DisinfectNavEnv(gym.Env):
         success = goal_d <= self.goal_tolerance
         cs = self.cell_size
         ev = StepEvent(world.control_dt, new_contact, touching, self._last_geo * cs, geo * cs,
-                       self._coverage, cov, goal_d, success)
+                       self._coverage, cov, goal_d, success, (seg - self.radius) * cs)
         self._last_geo = geo
         self._coverage = cov
         terms = self.reward_terms(ev)
@@ -1066,7 +1109,8 @@ class DisinfectNavEnv(gym.Env):
                   lid.max_range, lid.draw_noise(self.np_random), lid.noise_std, obs[: n + 5])
         if self.geodesic_observation:
             obs[n + 5] = min(self._last_geo * scale, GOAL_DISTANCE_CAP)
-            ux, uy = _geodesic_descent(self.distance_field, self._x, self._y, 0.25)
+            ux, uy = _next_centre_direction(self.distance_field, self._x, self._y,
+                                            self.goal[0], self.goal[1])
             if ux == 0.0 and uy == 0.0:
                 obs[n + 6] = obs[n + 1]
                 obs[n + 7] = obs[n + 2]
