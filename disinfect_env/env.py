@@ -636,7 +636,8 @@ class DisinfectNavEnv(gym.Env):
     step's path, m = ``proximity_margin_m`` and the weights of :class:`RewardConfig` (defaults
     w_p = 1 per m, w_c = 10, w_x = 2 per new contact, w_k = 1 per second touching, w_q = 0
     (opt-in, e.g. 1 per second at zero gap), m = 0.15 m, w_t = 0.1 per second, w_g = 20,
-    gamma = 1). Each term is in ``info`` as ``reward_progress``, ``reward_coverage``, ``reward_collision`` (<= 0),
+    gamma = 1). Each term is in ``info`` as ``reward_progress``, ``reward_coverage``,
+    ``reward_collision`` (<= 0),
     ``reward_contact`` (<= 0), ``reward_proximity`` (<= 0), ``reward_time`` (<= 0),
     ``reward_goal``; they sum to the reward. Scale: reaching the goal earns w_g plus w_p per
     metre of the start's geodesic distance; standing still until truncation costs w_t times
