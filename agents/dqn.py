@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from agents.ppo import POLICY_ENV_KWARGS, NormalizedPolicy, _write_json, load_ppo
+from disinfect_env.checks import check_int, check_positive, check_real
 
 
 @dataclass(frozen=True)
@@ -58,23 +59,15 @@ class DQNConfig:
     checkpoint: str | None = None
 
     def __post_init__(self) -> None:
+        c = "DQNConfig."
         for name in ("total_timesteps", "buffer_size", "batch_size", "train_freq",
                      "target_update_interval", "n_envs"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise ValueError(f"DQNConfig.{name} must be a positive int, got {v!r}")
+            check_int(c + name, getattr(self, name), 1)
         for name in ("learning_starts", "seed"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
-                raise ValueError(f"DQNConfig.{name} must be an int >= 0, got {v!r}")
-        for name in ("learning_rate",):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int | float) or not v > 0:
-                raise ValueError(f"DQNConfig.{name} must be > 0, got {v!r}")
+            check_int(c + name, getattr(self, name), 0)
+        check_positive(c + "learning_rate", self.learning_rate)
         for name in ("gamma", "exploration_fraction", "exploration_final_eps"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int | float) or not 0 <= v <= 1:
-                raise ValueError(f"DQNConfig.{name} must be in [0, 1], got {v!r}")
+            check_real(c + name, getattr(self, name), 0.0, 1.0)
         if not self.train_maps or isinstance(self.train_maps, str):
             raise ValueError("DQNConfig.train_maps must be a non-empty list of generators")
         object.__setattr__(self, "net_arch", tuple(int(n) for n in self.net_arch))

@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from disinfect_env.checks import check_int, check_positive, check_real, optional
 from disinfect_env.maps import GridMap
 
 #: env.reset(seed=TEST_SEED_BASE + k) draws held-out test task k.
@@ -54,7 +55,7 @@ class PPOConfig:
     """Training settings (SB3 names for the PPO hyper-parameters).
 
     Budgets: the default experiment (``make run``) sets ``total_timesteps = 300000`` in
-    ``[params.ppo]`` so the whole sweep stays under 10 minutes (the policy is trained once and
+    ``[params.ppo]`` to keep the default run short (the policy is trained once and
     shared by every ppo job); ``bench/ppo_generalise.py`` trains up to 500k steps (or 28
     minutes) and saves ``results/ppo_generalise/ppo.zip``, which
     ``pretrained = "results/ppo_generalise/ppo.zip"`` puts on the leaderboard instead.
@@ -115,41 +116,22 @@ class PPOConfig:
     checkpoint: str | None = None
 
     def __post_init__(self) -> None:
+        c = "PPOConfig."
         for name in ("total_timesteps", "n_envs", "n_steps", "batch_size", "n_epochs",
                      "eval_episodes"):
-            v = getattr(self, name)
-            if not isinstance(v, int) or isinstance(v, bool) or v < 1:
-                raise ValueError(f"PPOConfig.{name} must be a positive int, got {v!r}")
+            check_int(c + name, getattr(self, name), 1)
         for name in ("eval_every", "seed"):
-            v = getattr(self, name)
-            if not isinstance(v, int) or isinstance(v, bool) or v < 0:
-                raise ValueError(f"PPOConfig.{name} must be an int >= 0, got {v!r}")
+            check_int(c + name, getattr(self, name), 0)
         for name in ("learning_rate", "clip_range"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int | float) or not v > 0:
-                raise ValueError(f"PPOConfig.{name} must be a number > 0, got {v!r}")
+            check_positive(c + name, getattr(self, name))
         for name in ("gamma", "gae_lambda"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int | float) or not 0 < v <= 1:
-                raise ValueError(f"PPOConfig.{name} (gamma and gae_lambda) must be in (0, 1], "
-                                 f"got {v!r}")
+            check_real(c + name, getattr(self, name), 0.0, 1.0, lo_open=True)
         for name in ("penalty_warmup", "penalty_start"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int | float) or not 0 <= v <= 1:
-                raise ValueError(f"PPOConfig.{name} must be in [0, 1], got {v!r}")
-        v = self.log_std_init
-        if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v):
-            raise ValueError(f"PPOConfig.log_std_init must be a finite number, got {v!r}")
-        if isinstance(self.ent_coef, bool) or not isinstance(self.ent_coef, int | float) \
-                or self.ent_coef < 0:
-            raise ValueError(f"PPOConfig.ent_coef must be a number >= 0, got {self.ent_coef!r}")
-        m = self.max_episode_steps
-        if m is not None and (isinstance(m, bool) or not isinstance(m, int) or m < 1):
-            raise ValueError(f"PPOConfig.max_episode_steps must be a positive int or None, "
-                             f"got {m!r}")
-        t = self.time_budget_s
-        if t is not None and (isinstance(t, bool) or not isinstance(t, int | float) or t <= 0):
-            raise ValueError(f"PPOConfig.time_budget_s must be > 0 or None, got {t!r}")
+            check_real(c + name, getattr(self, name), 0.0, 1.0)
+        check_real(c + "log_std_init", self.log_std_init)
+        check_positive(c + "ent_coef", self.ent_coef, allow_zero=True)
+        optional(lambda n, v: check_int(n, v, 1))(c + "max_episode_steps", self.max_episode_steps)
+        optional(check_positive)(c + "time_budget_s", self.time_budget_s)
         if isinstance(self.train_maps, str):
             raise ValueError("PPOConfig.train_maps must be a list of generator names")
         from disinfect_env.maps import GENERATORS

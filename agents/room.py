@@ -29,22 +29,15 @@ builds one; ``.plan(grid, start)`` returns a :class:`RoomPlan`.
   the pure sweep, far slower on rooms maps (one barely seen face sets the speed).
 * ``csa-room`` (ours): viewpoints that the tour must visit, by default a greedy set cover
   (every reachable face gets a stop from which it reaches the target within
-  ``cover_dwell_s`` = 10 s of dwell; ``viewpoints="lp"`` takes the LP's stops instead; on
-  the tuning maps, ``rooms`` seeds 101 and 102, both rules picked the same stops at 10 s
-  and larger values were slower), the same TSP order, every leg planned by the CSA path
+  ``cover_dwell_s`` = 10 s of dwell; ``viewpoints="lp"`` takes the LP's stops instead), the
+  same TSP order, every leg planned by the CSA path
   planner (``agents.make_planner(leg_planner)``; a leg whose straight segment is free is
   that segment, every planner's optimum), the whole tour smoothed by the segmented
   B-spline, and the speed along it set by the dose-optimal LP of :mod:`agents.dose_speed`
   (it may slow down or dwell anywhere), so the dose gathered while driving counts.
-  Tuning (predicted times with theta* legs as a quick proxy, on generated 20 x 20 ``rooms``
-  seeds 101-103 and ``random_blocks`` seeds 101-102, never the bench maps): ``cover_dwell_s`` 7
-  and 14 (and 5 on ``rooms`` seed 101, 30 x 30) pick the same stops as 10 (cell-centre
-  irradiances take few distinct values), 30 and 100 are 1.8x and 2.5x slower (``rooms`` seed
-  101, 30 x 30); ``tsp_improve=100`` changes the time by -0.5..+2.3 % and ``margin=0.02`` gains
-  1.6-1.8 % (a smaller margin leaves more to the closed-loop top-up, whose travel costs more);
-  dropping the viewpoints that a v_max pass over grid legs makes redundant shortens the tour by
-  10-15 % but takes 1.6-1.9x the time (the any-angle legs and the spline pass farther from the
-  faces than grid legs do), so it is not used.
+  The defaults (``cover_dwell_s``, ``margin``, no TSP local search, no pruning of viewpoints
+  that a v_max pass makes redundant) were chosen on generated ``rooms`` and ``random_blocks``
+  maps, never the bench maps; the README's room section gives the tuning runs.
 
 Predicted times ignore turning in place (the polyline tours of ``conroy`` and ``sweep`` turn
 at every corner); ``experiments.room.execute_room`` measures them in physics.
