@@ -131,6 +131,7 @@ tests run).
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
@@ -146,10 +147,12 @@ from disinfect_env.maps import GridMap, Point
 _FEEDBACK = ("snap", "none")
 _ABANDON = ("replace", "greedy")
 _SCOPES = ("best", "all")
+_GRAPHS = ("auto", "complete", "radius")
 _TILE = 4.0  # tile side of the box index, in cells
 _BRUTE_MAX = 96  # with at most this many boxes a segment is tested against all of them
 _CACHE_MAX = 1 << 23  # slots of the line-of-sight hash table (per query)
 _DENSE_MAX = 8192  # up to this many free centres the line-of-sight cache is two K x K bit planes
+_WIN_MAX_BYTES = 1 << 29  # cap of the window planes of the radius graph (Problem.set_radius)
 _REF_CELLS = 400  # free cells at which D = n_waypoints (a 20x20 map)
 _TUNE_BUDGET = 3000  # evaluations per plan in bench/tune_csa.py
 
@@ -224,6 +227,9 @@ class Scene(NamedTuple):
     free: np.ndarray  # (K, ceil(K/64)) uint64 bit a,b: pair free (both a,b and b,a are set)
     keys: np.ndarray  # (cap,) int64 hash keys a * K + b (a <= b), -1 = empty (K > _DENSE_MAX)
     vals: np.ndarray  # (cap,) int8 line of sight of each key
+    win: int  # window half-width in cells of the window planes (0: none; see _win_bit)
+    wknown: np.ndarray  # (K, words) uint64 window bits of centre min(a, b): pair tested
+    wfree: np.ndarray  # (K, words) uint64 window bits: pair free
     los_s: np.ndarray  # (K,) int8 segment S -> centre: -1 unknown, 0 blocked, 1 free
     los_t: np.ndarray  # (K,) int8 segment centre -> T
     st: bool  # segment S -> T free
@@ -278,6 +284,44 @@ def _quick_blocked(ax, ay, bx, by, occ):  # pragma: no cover - numba
             if 1e-6 < fx < 1.0 - 1e-6 and 1e-6 < fy < 1.0 - 1e-6:
                 return True
     return False
+
+
+@njit(cache=True)
+def _quick_free(ax, ay, bx, by, occ, clearance):  # pragma: no cover - numba
+    """True if every cell that meets the segment's neighbourhood of radius clearance + 2e-6
+    (a superset per cell column: the segment's y-range over the column widened by that
+    radius on every side) is a free cell of the map: every obstacle square is then farther
+    than the clearance from the segment (by more than rounding), and the map's border walls
+    too, so seg_free_nb says free. False means "not decided"."""
+    r = clearance + 2e-6
+    h, w = occ.shape
+    lox = min(ax, bx)
+    hix = max(ax, bx)
+    c0 = int(math.floor(lox - r))
+    c1 = int(math.floor(hix + r))
+    if c0 < 0 or c1 >= w:
+        return False
+    dx = bx - ax
+    dy = by - ay
+    for i in range(c0, c1 + 1):
+        if dx == 0.0:
+            ya = min(ay, by)
+            yb = max(ay, by)
+        else:
+            xa = max(lox, i - r)
+            xb = min(hix, i + 1.0 + r)
+            ya = ay + (xa - ax) / dx * dy
+            yb = ay + (xb - ax) / dx * dy
+            if ya > yb:
+                ya, yb = yb, ya
+        r0 = int(math.floor(ya - r))
+        r1 = int(math.floor(yb + r))
+        if r0 < 0 or r1 >= h:
+            return False
+        for j in range(r0, r1 + 1):
+            if occ[j, i] != 0:
+                return False
+    return True
 
 
 @njit(cache=True)
@@ -356,7 +400,38 @@ def _hash_get(key, keys, vals):  # pragma: no cover - numba
 
 
 @njit(cache=True)
-def _pair_state(a, b, comp, known, free, keys, vals):  # pragma: no cover - numba
+def _win_bit(a, b, row, col, win):  # pragma: no cover - numba
+    """Bit of the centre pair a < b in the window planes of a, or -1 if b is more than
+    ``win`` cells from a in a coordinate (win = 0: always -1). Centres are numbered row-major,
+    so b is in the half window (dr > 0, or dr = 0 and dc > 0): bits 0 .. win - 1 for dr = 0,
+    then rows of 2 win + 1."""
+    dr = row[b] - row[a]
+    dc = col[b] - col[a]
+    if dr > win or dc > win or dc < -win:
+        return -1
+    if dr == 0:
+        return dc - 1
+    return win + (dr - 1) * (2 * win + 1) + dc + win
+
+
+@njit(cache=True)
+def _win_state(a, b, row, col, win, wknown, wfree):  # pragma: no cover - numba
+    """Window-plane line of sight of centres a, b (any order): 1, 0, -1 not yet tested, -2
+    outside the window."""
+    if a > b:
+        a, b = b, a
+    q = _win_bit(a, b, row, col, win)
+    if q < 0:
+        return -2
+    m = np.uint64(1) << np.uint64(q & 63)
+    if wknown[a, q >> 6] & m == 0:
+        return -1
+    return 1 if wfree[a, q >> 6] & m else 0
+
+
+@njit(cache=True)
+def _pair_state(a, b, comp, known, free, keys, vals, row, col, win, wknown,
+                wfree):  # pragma: no cover - numba
     """Cached line of sight of centres a, b: 1 free, 0 blocked, -1 not yet tested."""
     if comp[a] != comp[b]:
         return 0
@@ -367,12 +442,15 @@ def _pair_state(a, b, comp, known, free, keys, vals):  # pragma: no cover - numb
         if known[a, w] & m == 0:
             return -1
         return 1 if free[a, w] & m else 0
+    q = _win_state(a, b, row, col, win, wknown, wfree)
+    if q > -2:
+        return q
     return _hash_get(min(a, b) * k + max(a, b), keys, vals)
 
 
 @njit(cache=True)
-def _local_state(i, j, idx, st, los_s, los_t, comp, known, free, keys,
-                 vals):  # pragma: no cover - numba
+def _local_state(i, j, idx, st, los_s, los_t, comp, known, free, keys, vals, row, col, win,
+                 wknown, wfree):  # pragma: no cover - numba
     """Cached line of sight between local nodes i and j of a nest (see _pair_state)."""
     n = idx.shape[0] + 2
     if i > j:
@@ -383,7 +461,8 @@ def _local_state(i, j, idx, st, los_s, los_t, comp, known, free, keys,
         return los_s[idx[j - 1]]
     if j == n - 1:
         return los_t[idx[i - 1]]
-    return _pair_state(idx[i - 1], idx[j - 1], comp, known, free, keys, vals)
+    return _pair_state(idx[i - 1], idx[j - 1], comp, known, free, keys, vals, row, col, win,
+                       wknown, wfree)
 
 
 @njit(cache=True)
@@ -395,12 +474,27 @@ def _los_pair(a, b, sc):  # pragma: no cover - numba
         return False
     k = sc.cx.shape[0]
     hashed = sc.known.shape[0] != k
-    if hashed and _quick_blocked(sc.cx[a], sc.cy[a], sc.cx[b], sc.cy[b], sc.occ):
-        return False  # decided without the (large, cache-unfriendly) hash table
-    v = _pair_state(a, b, sc.comp, sc.known, sc.free, sc.keys, sc.vals)
-    if v >= 0:
-        return v == 1
-    ok = _seg_free(sc.cx[a], sc.cy[a], sc.cx[b], sc.cy[b], sc)
+    q = _win_bit(a, b, sc.row, sc.col, sc.win) if hashed else -1
+    if q >= 0:
+        m = np.uint64(1) << np.uint64(q & 63)
+        if sc.wknown[a, q >> 6] & m:
+            return sc.wfree[a, q >> 6] & m != 0
+    elif hashed:
+        if _quick_blocked(sc.cx[a], sc.cy[a], sc.cx[b], sc.cy[b], sc.occ):
+            return False  # decided without the (large, cache-unfriendly) hash table
+        v = _hash_get(a * k + b, sc.keys, sc.vals)
+        if v >= 0:
+            return v == 1
+    else:
+        v = _pair_state(a, b, sc.comp, sc.known, sc.free, sc.keys, sc.vals, sc.row, sc.col,
+                        sc.win, sc.wknown, sc.wfree)
+        if v >= 0:
+            return v == 1
+    if hashed and _quick_free(sc.cx[a], sc.cy[a], sc.cx[b], sc.cy[b], sc.occ, sc.clearance):
+        sc.counter[2] += 1
+        ok = True
+    else:
+        ok = _seg_free(sc.cx[a], sc.cy[a], sc.cx[b], sc.cy[b], sc)
     if not hashed:
         for x, y in ((a, b), (b, a)):
             w = y >> 6
@@ -408,11 +502,36 @@ def _los_pair(a, b, sc):  # pragma: no cover - numba
             sc.known[x, w] |= m
             if ok:
                 sc.free[x, w] |= m
+    elif q >= 0:
+        m = np.uint64(1) << np.uint64(q & 63)
+        sc.wknown[a, q >> 6] |= m
+        if ok:
+            sc.wfree[a, q >> 6] |= m
     elif 2 * sc.counter[1] < sc.keys.shape[0]:
         h = _hash_slot(a * k + b, sc.keys)
         sc.keys[h] = a * k + b
         sc.vals[h] = 1 if ok else 0
         sc.counter[1] += 1
+    return ok
+
+
+@njit(cache=True)
+def _win_test(a, b, q, cx, cy, occ, cl, boxes, tile, ntx, nty, tile_ptr, tile_box, stamp,
+              counter, wknown, wfree):  # pragma: no cover - numba
+    """Test centres a < b (window bit q, not yet known) as _los_pair does and record the
+    answer in the window planes. It takes the arrays, not the Scene: a function that passes
+    the Scene on to another call is slow to enter even when it returns early (numba), and
+    this one runs once per new segment in the radius-graph search."""
+    if _quick_free(cx[a], cy[a], cx[b], cy[b], occ, cl):
+        counter[2] += 1
+        ok = True
+    else:
+        ok = _seg_free_k(cx[a], cy[a], cx[b], cy[b], boxes, cl, occ, tile, ntx, nty, tile_ptr,
+                         tile_box, stamp, counter)
+    m = np.uint64(1) << np.uint64(q & 63)
+    wknown[a, q >> 6] |= m
+    if ok:
+        wfree[a, q >> 6] |= m
     return ok
 
 
@@ -538,9 +657,213 @@ def _shortest(idx, sc, dist, prev, done, px, py, hx):  # pragma: no cover - numb
                     prev[v] = u
 
 
+# ---------------------------------------------------------------- radius-graph local search
 @njit(cache=True)
-def _evaluate(nests, sc):  # pragma: no cover - numba
-    """Fitness of every nest (rows of global centre indices), (N,)."""
+def _push(hk, hu, hv, size, key, u, v):  # pragma: no cover - numba
+    """Push entry (key, u, v) on the binary min-heap of edge entries; new size. The arrays
+    have room (the caller sizes them by _bucket_nodes's bound)."""
+    i = size
+    while i > 0:
+        p = (i - 1) >> 1
+        if hk[p] <= key:
+            break
+        hk[i] = hk[p]
+        hu[i] = hu[p]
+        hv[i] = hv[p]
+        i = p
+    hk[i] = key
+    hu[i] = u
+    hv[i] = v
+    return size + 1
+
+
+@njit(cache=True)
+def _pop(hk, hu, hv, size):  # pragma: no cover - numba
+    """Remove the entry of least key; returns (u, v, new size)."""
+    u0 = hu[0]
+    v0 = hv[0]
+    size -= 1
+    key = hk[size]
+    u = hu[size]
+    v = hv[size]
+    i = 0
+    while True:
+        c = 2 * i + 1
+        if c >= size:
+            break
+        if c + 1 < size and hk[c + 1] < hk[c]:
+            c += 1
+        if hk[c] >= key:
+            break
+        hk[i] = hk[c]
+        hu[i] = hu[c]
+        hv[i] = hv[c]
+        i = c
+    if size > 0:
+        hk[i] = key
+        hu[i] = u
+        hv[i] = v
+    return u0, v0, size
+
+
+@njit(cache=True)
+def _bucket(x, radius, nb):  # pragma: no cover - numba
+    b = int(x / radius)
+    return nb - 1 if b > nb - 1 else b
+
+
+@njit(cache=True)
+def _bucket_nodes(idx, sc, radius, px, py, hx, head, nxt, cnt):  # pragma: no cover - numba
+    """Local coordinates (_coords) and the buckets of a nest's nodes: squares of side
+    ``radius``, ``head`` (rows, cols) chain heads, ``nxt`` the chains, ``cnt`` the counts.
+    Returns a bound on the edge entries of one search (sum over nodes of the nodes in the
+    3 x 3 buckets around them)."""
+    n = idx.shape[0] + 2
+    _coords(idx, sc, px, py, hx)
+    nby, nbx = head.shape
+    for i in range(nby):
+        for j in range(nbx):
+            head[i, j] = -1
+            cnt[i, j] = 0
+    for i in range(n):
+        bx = _bucket(px[i], radius, nbx)
+        by = _bucket(py[i], radius, nby)
+        nxt[i] = head[by, bx]
+        head[by, bx] = i
+        cnt[by, bx] += 1
+    bound = 0
+    for i in range(nby):
+        for j in range(nbx):
+            if cnt[i, j]:
+                m = 0
+                for yy in range(max(i - 1, 0), min(i + 2, nby)):
+                    for xx in range(max(j - 1, 0), min(j + 2, nbx)):
+                        m += cnt[yy, xx]
+                bound += cnt[i, j] * m
+    return bound
+
+
+@njit(cache=True)
+def _shortest_radius(idx, sc, radius, dist, prev, done, px, py, hx, head, nxt, hk, hu,
+                     hv):  # pragma: no cover - numba
+    """The local search of :func:`_shortest` on the radius graph: the same nodes, an edge only
+    between two nodes at most ``radius`` apart (buckets from :func:`_bucket_nodes`, which the
+    caller runs first). A* with lazy edge evaluation: closing node u pushes an entry
+    (g(u) + |uv| + h(v), u, v) for each open neighbour v whose edge is not known to be
+    blocked; the line of sight of an entry is tested only when it is popped while v is open,
+    and the first entry of v that passes closes v. With the consistent Euclidean heuristic
+    that first entry is v's shortest distance (every other path to v has an entry of no
+    smaller key), so the length is exact on this graph; the segments tested are those of
+    the popped entries, not of every relaxation. ``hv`` holds v for an entry whose edge is
+    known free, -1 - v for one still to test."""
+    n = idx.shape[0] + 2
+    t = n - 1
+    nby, nbx = head.shape
+    for i in range(n):
+        dist[i] = np.inf
+        prev[i] = -1
+        done[i] = False
+    st, los_s, los_t = sc.st, sc.los_s, sc.los_t
+    comp, known, free = sc.comp, sc.known, sc.free
+    row, col, win, wknown, wfree = sc.row, sc.col, sc.win, sc.wknown, sc.wfree
+    cx, cy, occ, cl, boxes, tile = sc.cx, sc.cy, sc.occ, sc.clearance, sc.boxes, sc.tile
+    ntx, nty, tile_ptr, tile_box, stamp, counter = (sc.ntx, sc.nty, sc.tile_ptr, sc.tile_box,
+                                                    sc.stamp, sc.counter)
+    bits = known.shape[0] == comp.shape[0]
+    dist[0] = 0.0
+    u = 0
+    size = 0
+    while True:
+        done[u] = True
+        if u == t:
+            return dist[t]
+        du = dist[u]
+        bx = _bucket(px[u], radius, nbx)
+        by = _bucket(py[u], radius, nby)
+        for yy in range(max(by - 1, 0), min(by + 2, nby)):
+            for xx in range(max(bx - 1, 0), min(bx + 2, nbx)):
+                v = head[yy, xx]
+                while v >= 0:
+                    if not done[v]:
+                        e = _dist(px[u], py[u], px[v], py[v])
+                        if e <= radius:
+                            if u == 0:
+                                ok = (1 if st else 0) if v == t else los_s[idx[v - 1]]
+                            elif v == t:
+                                ok = los_t[idx[u - 1]]
+                            else:
+                                a = idx[u - 1]
+                                b = idx[v - 1]
+                                if comp[a] != comp[b]:
+                                    ok = 0
+                                elif bits:
+                                    m = np.uint64(1) << np.uint64(b & 63)
+                                    if known[a, b >> 6] & m == 0:
+                                        ok = -1
+                                    else:
+                                        ok = 1 if free[a, b >> 6] & m else 0
+                                else:
+                                    ok = _win_state(a, b, row, col, win, wknown, wfree)
+                            if ok != 0:
+                                size = _push(hk, hu, hv, size, du + e + hx[v], u,
+                                             v if ok == 1 else -1 - v)
+                    v = nxt[v]
+        # the next node to close: the least entry whose node is open and whose edge is free
+        while True:
+            if size == 0:
+                return np.inf
+            pu, pv, size = _pop(hk, hu, hv, size)
+            v = pv if pv >= 0 else -1 - pv
+            if done[v]:
+                continue
+            if pv < 0:
+                q = -1
+                if pu != 0 and v != t and win > 0:
+                    a = min(idx[pu - 1], idx[v - 1])
+                    b = max(idx[pu - 1], idx[v - 1])
+                    q = _win_bit(a, b, row, col, win)
+                if q >= 0:  # a window pair: tested here, without the Scene (_win_test)
+                    if not _win_test(a, b, q, cx, cy, occ, cl, boxes, tile, ntx, nty, tile_ptr,
+                                     tile_box, stamp, counter, wknown, wfree):
+                        continue
+                elif not _node_los(pu, v, idx, sc):
+                    continue
+            dist[v] = dist[pu] + _dist(px[pu], py[pu], px[v], py[v])
+            prev[v] = pu
+            u = v
+            break
+
+
+@njit(cache=True)
+def _radius_work(sc, radius, n):  # pragma: no cover - numba
+    """Scratch arrays of the radius-graph search for nests of n nodes."""
+    h, w = sc.occ.shape
+    shape = (max(1, math.ceil(h / radius)), max(1, math.ceil(w / radius)))
+    cap = 16 * n
+    return (np.empty(shape, dtype=np.int64), np.empty(shape, dtype=np.int64),
+            np.empty(n, dtype=np.int64), np.empty(cap), np.empty(cap, dtype=np.int64),
+            np.empty(cap, dtype=np.int64))
+
+
+@njit(cache=True)
+def _search(idx, sc, radius, dist, prev, done, px, py, hx):  # pragma: no cover - numba
+    """The local search on the complete graph (radius = inf) or on the radius graph."""
+    if radius == np.inf:
+        return _shortest(idx, sc, dist, prev, done, px, py, hx)
+    head, cnt, nxt, hk, hu, hv = _radius_work(sc, radius, idx.shape[0] + 2)
+    bound = _bucket_nodes(idx, sc, radius, px, py, hx, head, nxt, cnt)
+    if bound > hk.shape[0]:
+        hk = np.empty(bound)
+        hu = np.empty(bound, dtype=np.int64)
+        hv = np.empty(bound, dtype=np.int64)
+    return _shortest_radius(idx, sc, radius, dist, prev, done, px, py, hx, head, nxt, hk, hu,
+                            hv)
+
+
+@njit(cache=True)
+def _evaluate(nests, sc, radius):  # pragma: no cover - numba
+    """Fitness of every nest (rows of global centre indices), (N,), on the complete graph
+    (radius = inf) or the radius graph."""
     n_nests, d = nests.shape
     out = np.empty(n_nests)
     dist = np.empty(d + 2)
@@ -549,14 +872,25 @@ def _evaluate(nests, sc):  # pragma: no cover - numba
     px = np.empty(d + 2)
     py = np.empty(d + 2)
     hx = np.empty(d + 2)
+    if radius == np.inf:
+        for i in range(n_nests):
+            out[i] = _shortest(nests[i], sc, dist, prev, done, px, py, hx)
+        return out
+    head, cnt, nxt, hk, hu, hv = _radius_work(sc, radius, d + 2)
     for i in range(n_nests):
-        out[i] = _shortest(nests[i], sc, dist, prev, done, px, py, hx)
+        bound = _bucket_nodes(nests[i], sc, radius, px, py, hx, head, nxt, cnt)
+        if bound > hk.shape[0]:
+            hk = np.empty(bound)
+            hu = np.empty(bound, dtype=np.int64)
+            hv = np.empty(bound, dtype=np.int64)
+        out[i] = _shortest_radius(nests[i], sc, radius, dist, prev, done, px, py, hx, head,
+                                  nxt, hk, hu, hv)
     return out
 
 
 @njit(cache=True)
-def _path_nodes(idx, sc):  # pragma: no cover - numba
-    """(length, used waypoint slots in path order) of one nest."""
+def _path_nodes(idx, sc, radius):  # pragma: no cover - numba
+    """(length, used waypoint slots in path order) of one nest (graph as in _search)."""
     d = idx.shape[0]
     dist = np.empty(d + 2)
     prev = np.empty(d + 2, dtype=np.int64)
@@ -564,7 +898,7 @@ def _path_nodes(idx, sc):  # pragma: no cover - numba
     px = np.empty(d + 2)
     py = np.empty(d + 2)
     hx = np.empty(d + 2)
-    length = _shortest(idx, sc, dist, prev, done, px, py, hx)
+    length = _search(idx, sc, radius, dist, prev, done, px, py, hx)
     slots = np.empty(d, dtype=np.int64)
     m = 0
     if np.isfinite(length):
@@ -610,21 +944,29 @@ def _edge(i, j, idx, sc, stat):  # pragma: no cover - numba
 
 
 @njit(cache=True)
-def _row_states(i, idx, sc, stat):  # pragma: no cover - numba
-    """Row/column i of stat from the line-of-sight caches (-1 where not yet tested)."""
+def _row_states(i, idx, sc, stat, ln, gr):  # pragma: no cover - numba
+    """Row/column i of stat from the line-of-sight caches (-1 where not yet tested); 0 (no
+    edge) for pairs farther apart than the graph radius ``gr`` (inf: the complete graph)."""
     n = idx.shape[0] + 2
     st, los_s, los_t = sc.st, sc.los_s, sc.los_t
     comp, known, free, keys, vals = sc.comp, sc.known, sc.free, sc.keys, sc.vals
+    row, col, win, wknown, wfree = sc.row, sc.col, sc.win, sc.wknown, sc.wfree
     for j in range(n):
-        q = -1 if j == i else _local_state(i, j, idx, st, los_s, los_t, comp, known, free,
-                                           keys, vals)
+        if j == i:
+            q = -1
+        elif ln[i, j] > gr:
+            q = 0
+        else:
+            q = _local_state(i, j, idx, st, los_s, los_t, comp, known, free, keys, vals, row,
+                             col, win, wknown, wfree)
         stat[i, j] = q
         stat[j, i] = q
 
 
 @njit(cache=True)
-def _weights(idx, sc, px, py, ln, stat):  # pragma: no cover - numba
-    """Local coordinates, the length matrix and the cached line-of-sight states of a nest."""
+def _weights(idx, sc, px, py, ln, stat, gr):  # pragma: no cover - numba
+    """Local coordinates, the length matrix and the cached line-of-sight states of a nest
+    (edges of the graph of radius ``gr``)."""
     n = idx.shape[0] + 2
     px[0] = sc.sx
     py[0] = sc.sy
@@ -637,11 +979,11 @@ def _weights(idx, sc, px, py, ln, stat):  # pragma: no cover - numba
         for j in range(n):
             ln[i, j] = _dist(px[i], py[i], px[j], py[j])
     for i in range(n):
-        _row_states(i, idx, sc, stat)
+        _row_states(i, idx, sc, stat, ln, gr)
 
 
 @njit(cache=True)
-def _set_slot(s, c, idx, sc, px, py, ln, stat):  # pragma: no cover - numba
+def _set_slot(s, c, idx, sc, px, py, ln, stat, gr):  # pragma: no cover - numba
     """Put centre c into slot s and refresh row/column s + 1."""
     n = idx.shape[0] + 2
     idx[s] = c
@@ -652,7 +994,7 @@ def _set_slot(s, c, idx, sc, px, py, ln, stat):  # pragma: no cover - numba
         v = _dist(px[i], py[i], px[j], py[j])
         ln[i, j] = v
         ln[j, i] = v
-    _row_states(i, idx, sc, stat)
+    _row_states(i, idx, sc, stat, ln, gr)
 
 
 @njit(cache=True)
@@ -690,10 +1032,12 @@ def _sssp(src, excl, idx, sc, ln, stat, dist, done):  # pragma: no cover - numba
 
 
 @njit(cache=True)
-def _through(cands, count, excl, idx, sc, ds, dt, px, py, out):  # pragma: no cover - numba
+def _through(cands, count, excl, idx, sc, ds, dt, px, py, out,
+             gr):  # pragma: no cover - numba
     """out[q] = shortest S -> T length through centre cands[q] (q < count) added to the nest
     without node ``excl``, given distances ds from S and dt to T in that nest:
-    min_u ds[u] + |u c| + min_v |c v| + dt[v]. Exact: a walk through c splits at c into an
+    min_u ds[u] + |u c| + min_v |c v| + dt[v] over nodes u, v within the graph radius ``gr``
+    of c (inf: the complete graph). Exact: a walk through c splits at c into an
     S -> c and a c -> T part, and a shortest walk is a path. (One call per batch: a call per
     candidate that passes the Scene costs more than the candidate.)"""
     n = idx.shape[0] + 2
@@ -710,8 +1054,9 @@ def _through(cands, count, excl, idx, sc, ds, dt, px, py, out):  # pragma: no co
         for u in range(n - 1):
             if u == excl or not ds[u] < a:
                 continue
-            val = ds[u] + _dist(px[u], py[u], x, y)
-            if val < a:
+            e = _dist(px[u], py[u], x, y)
+            val = ds[u] + e
+            if e <= gr and val < a:
                 if u == 0:
                     q = los_s[c]
                     ok = q == 1 or (q < 0 and _los_start(c, sc))
@@ -736,8 +1081,9 @@ def _through(cands, count, excl, idx, sc, ds, dt, px, py, out):  # pragma: no co
         for v in range(1, n):
             if v == excl or not dt[v] < b:
                 continue
-            val = _dist(x, y, px[v], py[v]) + dt[v]
-            if val < b:
+            e = _dist(x, y, px[v], py[v])
+            val = e + dt[v]
+            if e <= gr and val < b:
                 if v == n - 1:
                     q = los_t[c]
                     ok = q == 1 or (q < 0 and _los_goal(c, sc))
@@ -760,7 +1106,7 @@ def _through(cands, count, excl, idx, sc, ds, dt, px, py, out):  # pragma: no co
 
 
 @njit(cache=True)
-def _candidate_lengths(idx, slot, cands, sc):  # pragma: no cover - numba
+def _candidate_lengths(idx, slot, cands, sc, gr):  # pragma: no cover - numba
     """Fitness of the nest with ``idx[slot]`` replaced by each candidate centre, scored as the
     memetic step does: min(length without the slot, shortest path through c)."""
     n = idx.shape[0] + 2
@@ -771,12 +1117,12 @@ def _candidate_lengths(idx, slot, cands, sc):  # pragma: no cover - numba
     done = np.empty(n, dtype=np.bool_)
     ln = np.empty((n, n))
     stat = np.empty((n, n), dtype=np.int8)
-    _weights(idx, sc, px, py, ln, stat)
+    _weights(idx, sc, px, py, ln, stat, gr)
     e = slot + 1
     _sssp(0, e, idx, sc, ln, stat, ds, done)
     _sssp(n - 1, e, idx, sc, ln, stat, dt, done)
     out = np.empty(cands.shape[0])
-    _through(cands, cands.shape[0], e, idx, sc, ds, dt, px, py, out)
+    _through(cands, cands.shape[0], e, idx, sc, ds, dt, px, py, out, gr)
     return np.minimum(out, ds[n - 1])
 
 
@@ -806,8 +1152,8 @@ def _neighbours(c, sc, radius, out):  # pragma: no cover - numba
 
 
 @njit(cache=True)
-def _best_for_slot(s, spare, idx, sc, cand, m, px, py, ln, stat, ds, dt,
-                   done):  # pragma: no cover - numba
+def _best_for_slot(s, spare, idx, sc, cand, m, px, py, ln, stat, ds, dt, done,
+                   gr):  # pragma: no cover - numba
     """Best (length, target slot, centre) among the moves of slot s to its candidates
     cand[:m] and the inserts of those into slot ``spare`` (-1: none)."""
     n = idx.shape[0] + 2
@@ -819,7 +1165,7 @@ def _best_for_slot(s, spare, idx, sc, cand, m, px, py, ln, stat, ds, dt,
     _sssp(n - 1, e, idx, sc, ln, stat, dt, done)
     base = ds[n - 1]
     out = np.empty(m)
-    _through(cand, m, e, idx, sc, ds, dt, px, py, out)
+    _through(cand, m, e, idx, sc, ds, dt, px, py, out, gr)
     for q in range(m):
         c = cand[q]
         val = min(base, out[q])
@@ -831,7 +1177,7 @@ def _best_for_slot(s, spare, idx, sc, cand, m, px, py, ln, stat, ds, dt,
         e = spare + 1
         _sssp(0, e, idx, sc, ln, stat, ds, done)
         _sssp(n - 1, e, idx, sc, ln, stat, dt, done)
-        _through(cand, m, e, idx, sc, ds, dt, px, py, out)
+        _through(cand, m, e, idx, sc, ds, dt, px, py, out, gr)
         for q in range(m):
             c = cand[q]
             val = out[q]
@@ -843,7 +1189,7 @@ def _best_for_slot(s, spare, idx, sc, cand, m, px, py, ln, stat, ds, dt,
 
 
 @njit(cache=True)
-def _memetic(idx, sc, radius, max_moves, insert, budget):  # pragma: no cover - numba
+def _memetic(idx, sc, radius, max_moves, insert, budget, gr):  # pragma: no cover - numba
     """Waypoint moves of one nest (in place) until no move shortens its path.
 
     The waypoint slots used by the nest's Dijkstra path are visited round-robin in path
@@ -867,12 +1213,12 @@ def _memetic(idx, sc, radius, max_moves, insert, budget):  # pragma: no cover - 
     ln = np.empty((n, n))
     stat = np.empty((n, n), dtype=np.int8)
     cand = np.empty((2 * radius + 1) ** 2, dtype=np.int64)
-    length, slots = _path_nodes(idx, sc)
+    length, slots = _path_nodes(idx, sc, gr)
     evals = 1
     moves = 0
     if not np.isfinite(length) or slots.shape[0] == 0:
         return length, evals, moves
-    _weights(idx, sc, px, py, ln, stat)
+    _weights(idx, sc, px, py, ln, stat, gr)
     used = np.zeros(d, dtype=np.bool_)
     pos = 0
     idle = 0
@@ -892,13 +1238,13 @@ def _memetic(idx, sc, radius, max_moves, insert, budget):  # pragma: no cover - 
         if evals + cost + 1 > budget:
             break
         val, slot, c = _best_for_slot(s, spare, idx, sc, cand, m, px, py, ln, stat, ds, dt,
-                                      done)
+                                      done, gr)
         evals += cost
         applied = False
         if slot >= 0 and val < length - 1e-12:
             old = idx[slot]
-            _set_slot(slot, c, idx, sc, px, py, ln, stat)
-            new_len, new_slots = _path_nodes(idx, sc)
+            _set_slot(slot, c, idx, sc, px, py, ln, stat, gr)
+            new_len, new_slots = _path_nodes(idx, sc, gr)
             evals += 1
             if new_len < length:
                 length = new_len
@@ -907,7 +1253,7 @@ def _memetic(idx, sc, radius, max_moves, insert, budget):  # pragma: no cover - 
                 applied = True
                 idle = 0
             else:  # a float tie between the two summation orders: undo
-                _set_slot(slot, old, idx, sc, px, py, ln, stat)
+                _set_slot(slot, old, idx, sc, px, py, ln, stat, gr)
         if not applied:
             idle += 1
             pos += 1
@@ -943,10 +1289,15 @@ class CSAConfig:
     patience: int | None = None
     max_evaluations: int | None = None
     waypoint_growth: float = 0.5
+    graph: str = "auto"
+    complete_max: int = 128
+    graph_neighbours: float = 24.0
+    time_limit_s: float | None = None
 
     def __post_init__(self) -> None:
         for name, low in (("n_nests", 2), ("n_waypoints", 1), ("max_iter", 1),
-                          ("memetic_radius", 1), ("memetic_max_moves", 0)):
+                          ("memetic_radius", 1), ("memetic_max_moves", 0),
+                          ("complete_max", 1)):
             v = getattr(self, name)
             if not _is_int(v) or v < low:
                 raise ValueError(f"{name} must be an int >= {low}, got {v!r}")
@@ -960,8 +1311,18 @@ class CSAConfig:
         if not (isinstance(self.waypoint_growth, int | float)
                 and 0.0 <= self.waypoint_growth <= 1.0):
             raise ValueError(f"waypoint_growth must be in [0, 1], got {self.waypoint_growth!r}")
+        if not (isinstance(self.graph_neighbours, int | float)
+                and not isinstance(self.graph_neighbours, bool)
+                and math.isfinite(self.graph_neighbours) and self.graph_neighbours > 0):
+            raise ValueError(f"graph_neighbours must be a finite number > 0, got "
+                             f"{self.graph_neighbours!r}")
+        if self.time_limit_s is not None and not (
+                isinstance(self.time_limit_s, int | float)
+                and not isinstance(self.time_limit_s, bool) and self.time_limit_s > 0):
+            raise ValueError(f"time_limit_s must be None or a number > 0, got "
+                             f"{self.time_limit_s!r}")
         for name, allowed in (("feedback", _FEEDBACK), ("abandon", _ABANDON),
-                              ("memetic_scope", _SCOPES)):
+                              ("memetic_scope", _SCOPES), ("graph", _GRAPHS)):
             if getattr(self, name) not in allowed:
                 raise ValueError(f"{name} must be one of {allowed}, got {getattr(self, name)!r}")
         for name in ("memetic", "seed_nest", "memetic_insert"):
@@ -978,6 +1339,17 @@ class CSAConfig:
         """D for a start component of ``free_cells`` cells (module docstring)."""
         grow = (max(free_cells, 1) / _REF_CELLS) ** self.waypoint_growth
         return max(self.n_waypoints, math.ceil(self.n_waypoints * grow))
+
+    def graph_radius(self, free_cells: int, d: int) -> float:
+        """Edge radius of the fitness graph for D = ``d`` waypoints in a start component of
+        ``free_cells`` cells: inf (the complete graph, Sec. 2.3) if ``graph="complete"`` or
+        ``graph="auto"`` and d <= ``complete_max``; else the radius within which a waypoint
+        has ``graph_neighbours`` others on average, sqrt(graph_neighbours * K / (pi d)) cells
+        (at least 1.5, so that neighbouring cells connect). Module docstring."""
+        if self.graph == "complete" or (self.graph == "auto" and d <= self.complete_max):
+            return math.inf
+        r = math.sqrt(self.graph_neighbours * max(free_cells, 1) / (math.pi * max(d, 1)))
+        return max(r, 1.5)
 
 
 # =========================================================================== problem
@@ -1016,6 +1388,7 @@ class _Problem:
         self.goal = goal
         self.boxes = np.ascontiguousarray(grid.boxes, dtype=float)
         self.clearance = float(clearance)
+        self.radius = math.inf  # edge radius of the fitness graph (see set_radius)
         rc = grid.free_cells()
         k = len(rc)
         cell_index = np.full(grid.shape, -1, dtype=np.int64)
@@ -1046,12 +1419,30 @@ class _Problem:
             counter=np.zeros(3, dtype=np.int64),
             known=np.zeros(planes, dtype=np.uint64), free=np.zeros(planes, dtype=np.uint64),
             keys=np.full(cap, -1, dtype=np.int64),
-            vals=np.zeros(cap, dtype=np.int8), los_s=np.full(k, -1, dtype=np.int8),
+            vals=np.zeros(cap, dtype=np.int8), win=0, wknown=np.zeros((1, 1), np.uint64),
+            wfree=np.zeros((1, 1), np.uint64), los_s=np.full(k, -1, dtype=np.int8),
             los_t=np.full(k, -1, dtype=np.int8), st=False,
             sx=float(start[0]), sy=float(start[1]), tx=float(goal[0]), ty=float(goal[1]),
         )
         st = bool(_seg_free(self.sc.sx, self.sc.sy, self.sc.tx, self.sc.ty, self.sc))
         self.sc = self.sc._replace(st=st)
+
+    def set_radius(self, radius: float) -> None:
+        """Rank nests on the graph of edge ``radius`` (inf: complete). On a map of more than
+        _DENSE_MAX free centres a finite radius also allocates the window planes (every
+        centre pair within floor(radius) + 1 cells in both coordinates gets two bits, so the
+        radius graph's lookups skip the hash table), unless they would take more than
+        _WIN_MAX_BYTES."""
+        self.radius = float(radius)
+        k = len(self.sc.cx)
+        if k <= _DENSE_MAX or not math.isfinite(self.radius):
+            return
+        win = int(math.floor(self.radius)) + 1
+        words = (win + win * (2 * win + 1) + 63) // 64
+        if 2 * 8 * k * words > _WIN_MAX_BYTES:
+            return
+        self.sc = self.sc._replace(win=win, wknown=np.zeros((k, words), np.uint64),
+                                   wfree=np.zeros((k, words), np.uint64))
 
     @property
     def los_tests(self) -> int:
@@ -1072,20 +1463,23 @@ class _Problem:
         return pos
 
     def evaluate(self, idx: np.ndarray) -> np.ndarray:
-        """Fitness (Sec. 2.3 local search) of nests ``idx`` (N, D) of centre indices."""
-        return _evaluate(np.ascontiguousarray(idx, dtype=np.int64), self.sc)
+        """Fitness (Sec. 2.3 local search) of nests ``idx`` (N, D) of centre indices, on the
+        graph of radius ``self.radius`` (inf: the complete graph)."""
+        return _evaluate(np.ascontiguousarray(idx, dtype=np.int64), self.sc, self.radius)
 
-    def path_nodes(self, idx: np.ndarray) -> tuple[float, np.ndarray]:
-        return _path_nodes(np.ascontiguousarray(idx, dtype=np.int64), self.sc)
+    def path_nodes(self, idx: np.ndarray, radius: float | None = None) -> tuple[float, np.ndarray]:
+        r = self.radius if radius is None else float(radius)
+        return _path_nodes(np.ascontiguousarray(idx, dtype=np.int64), self.sc, r)
 
     def los_nodes(self, a: int, b: int) -> bool:
         """Line of sight between path nodes: -1 = start, -2 = goal, else a centre index."""
         return bool(_gnode_los(int(a), int(b), self.sc))
 
     def path_points(self, idx: np.ndarray) -> tuple[float, np.ndarray]:
-        """(length, polyline S, used waypoints, T) of one nest, duplicates and collinear
-        points dropped."""
-        length, slots = self.path_nodes(idx)
+        """(length, polyline S, used waypoints, T) of one nest on the complete graph (the
+        paper's local search, whatever graph the search ranks nests by), duplicates and
+        collinear points dropped."""
+        length, slots = self.path_nodes(idx, math.inf)
         used = np.asarray(idx)[slots]
         pts = np.vstack([np.array(self.start, dtype=float)[None], self.coords(used),
                          np.array(self.goal, dtype=float)[None]])
@@ -1151,6 +1545,7 @@ class _CuckooPlanner(BasePlanner):
         cfg = self.config
         if not grid.is_reachable(start, goal):
             raise NoPathError("start and goal lie in different free regions")
+        t_start = time.perf_counter()
         prob = _Problem(grid, start, goal, self.clearance)
         n = cfg.n_nests
         d = cfg.waypoints_for(len(prob.comp_idx))
@@ -1165,6 +1560,7 @@ class _CuckooPlanner(BasePlanner):
                 d = max(d, len(init_idx))
             except NoPathError:  # possible with clearance > 0: the grid graph is poorer
                 init_idx = None
+        prob.set_radius(cfg.graph_radius(len(comp), d))
         idx = comp[rng.integers(len(comp), size=(n, d))]
         if init_idx is not None:
             idx[0, :len(init_idx)] = init_idx
@@ -1177,9 +1573,15 @@ class _CuckooPlanner(BasePlanner):
         sigma = mantegna_sigma(cfg.mu)
         stall = 0
         it = 0
+        stop = "max_iter"
         for step_no in range(1, cfg.max_iter + 1):
             left = budget - counts["evaluations"]
             if left < 1:
+                stop = "max_evaluations"
+                break
+            if (cfg.time_limit_s is not None
+                    and time.perf_counter() - t_start >= cfg.time_limit_s):
+                stop = "time_limit_s"
                 break
             it = step_no
             prev_best = float(pop.fit.min())
@@ -1213,6 +1615,7 @@ class _CuckooPlanner(BasePlanner):
             history.append(best)
             stall = 0 if best < prev_best else stall + 1
             if cfg.patience is not None and stall >= cfg.patience:
+                stop = "patience"
                 break
 
         b = int(np.argmin(pop.fit))
@@ -1229,6 +1632,10 @@ class _CuckooPlanner(BasePlanner):
             **{k: int(v) for k, v in counts.items()},
             "n_nests": n,
             "n_waypoints": d,
+            "graph": "complete" if prob.radius == math.inf else "radius",
+            "graph_radius": None if prob.radius == math.inf else float(prob.radius),
+            "search_fitness": float(pop.fit[b]),
+            "stop": stop,
             "iterations": it,
             "init_fitness": init_fitness,
             "fitness": length,
@@ -1256,7 +1663,7 @@ class _CuckooPlanner(BasePlanner):
             cand = pop.idx[b].copy()
             length, ev, moves = _memetic(cand, pop.prob.sc, cfg.memetic_radius,
                                          cfg.memetic_max_moves, cfg.memetic_insert,
-                                         int(min(left, 2**62)))
+                                         int(min(left, 2**62)), pop.prob.radius)
             counts["evaluations"] += ev
             counts["memetic_evals"] += ev
             counts["memetic_moves"] += moves
@@ -1269,7 +1676,7 @@ class _CuckooPlanner(BasePlanner):
 
 _CSA_KW = """n_nests, n_waypoints, max_iter, pa, alpha0, mu, memetic, seed_nest, feedback,
 abandon, memetic_radius, memetic_scope, memetic_insert, memetic_max_moves, patience,
-max_evaluations, waypoint_growth"""
+max_evaluations, waypoint_growth, graph, complete_max, graph_neighbours, time_limit_s"""
 
 
 def _make_init(defaults: dict[str, Any]):

@@ -146,8 +146,10 @@ def test_same_seed_bit_identical_across_processes(method, params):
 
 
 # ---------------------------------------------------------------- local search and memetic
-def brute_force_fitness(prob: _Problem, idx: np.ndarray, grid: GridMap) -> float:
-    """Sec. 2.3 by the geometry module: shortest S -> T path over {S, wp.., T}."""
+def brute_force_fitness(prob: _Problem, idx: np.ndarray, grid: GridMap,
+                        radius: float = math.inf) -> float:
+    """Sec. 2.3 by the geometry module: shortest S -> T path over {S, wp.., T} (edges at
+    most ``radius`` long: the radius graph)."""
     from scipy.sparse.csgraph import dijkstra
 
     pts = np.vstack([prob.start, prob.coords(idx), prob.goal])
@@ -155,7 +157,8 @@ def brute_force_fitness(prob: _Problem, idx: np.ndarray, grid: GridMap) -> float
     w = np.zeros((n, n))
     for i in range(n):
         for j in range(i + 1, n):
-            if segments_free(pts[i:i + 1], pts[j:j + 1], grid.boxes)[0]:
+            if (math.dist(pts[i], pts[j]) <= radius
+                    and segments_free(pts[i:i + 1], pts[j:j + 1], grid.boxes)[0]):
                 w[i, j] = w[j, i] = math.dist(pts[i], pts[j])
     return float(dijkstra(w, directed=False, indices=0)[n - 1])
 
@@ -186,6 +189,85 @@ def test_fitness_with_the_hash_cache_equals_brute_force(monkeypatch):
         assert np.allclose(prob.evaluate(nests), truth, rtol=1e-12, atol=0)
 
 
+@pytest.mark.parametrize("cache", ["bits", "window", "hash"])
+def test_radius_graph_fitness_equals_brute_force(monkeypatch, cache):
+    # the large-map search (edges at most the graph radius long, lazy A*) under each
+    # line-of-sight cache, forced on a small map, against scipy on the explicit graph
+    if cache != "bits":
+        monkeypatch.setattr(csa_mod, "_DENSE_MAX", 0)
+    if cache == "hash":
+        monkeypatch.setattr(csa_mod, "_WIN_MAX_BYTES", 0)
+    rng = np.random.default_rng(6)
+    grid = random_blocks(16, 16, density=0.3, rng=np.random.default_rng(6))
+    prob = _Problem(grid, grid.start, grid.goal, 0.0)
+    prob.set_radius(4.5)
+    assert (prob.sc.win > 0) == (cache == "window")
+    nests = prob.comp_idx[rng.integers(len(prob.comp_idx), size=(40, 24))]
+    truth = [brute_force_fitness(prob, nest, grid, radius=4.5) for nest in nests]
+    full = [brute_force_fitness(prob, nest, grid) for nest in nests]
+    assert np.isfinite(truth).sum() >= 10 and np.isinf(truth).sum() >= 5
+    assert sum(t > f for t, f in zip(truth, full)) >= 5  # the radius matters on these nests
+    for _ in range(2):  # cold, then from the caches
+        assert np.allclose(prob.evaluate(nests), truth, rtol=1e-12, atol=0)
+    length, slots = prob.path_nodes(nests[0])
+    assert length == pytest.approx(truth[0], rel=1e-12) or (np.isinf(length)
+                                                            and np.isinf(truth[0]))
+
+
+@pytest.mark.parametrize("clearance", [0.0, 0.25, 0.5])
+def test_quick_free_never_frees_a_blocked_segment(clearance):
+    # the large-map shortcut of the segment test may only say "free" where the geometry
+    # rule does; it must decide most free segments (else it would not be a shortcut)
+    grid = random_blocks(40, 40, density=0.3, rng=np.random.default_rng(3))
+    rng = np.random.default_rng(4)
+    centres = grid.free_centers()
+    a = np.vstack([centres[rng.integers(len(centres), size=3000)],
+                   rng.uniform(0, 40, size=(1000, 2))])
+    b = np.clip(a + rng.normal(0, 4, size=a.shape), 0.0, 40.0)
+    b[::2] = centres[rng.integers(len(centres), size=len(b[::2]))]
+    occ = np.ascontiguousarray(grid.occupancy, dtype=np.int8)
+    quick = np.array([csa_mod._quick_free(p[0], p[1], q[0], q[1], occ, clearance)
+                      for p, q in zip(a, b)])
+    truth = segments_free(a, b, grid.boxes, clearance)
+    assert 0.1 < truth.mean() < 0.9
+    assert not np.any(quick & ~truth)
+    assert quick.sum() > 0.5 * truth.sum()
+
+
+def test_graph_radius_rule():
+    cfg = CSAConfig()
+    assert cfg.graph_radius(400, 48) == math.inf  # D <= complete_max: the complete graph
+    assert cfg.graph_radius(49000, 532) == pytest.approx(math.sqrt(24 * 49000 / (math.pi * 532)))
+    assert CSAConfig(graph="complete").graph_radius(49000, 532) == math.inf
+    assert CSAConfig(graph="radius").graph_radius(400, 48) == pytest.approx(
+        math.sqrt(24 * 400 / (math.pi * 48)))
+    assert CSAConfig(graph="radius", graph_neighbours=0.01).graph_radius(400, 48) == 1.5
+
+
+def test_radius_graph_plan_is_valid_and_not_below_optimal():
+    grid = random_blocks(30, 30, density=0.25, rng=np.random.default_rng(3))
+    opt = make_planner("optimal").plan(grid).length
+    for method in ("csa", "csa-memetic"):
+        r = make_planner(method, seed=0, complete_max=8, max_iter=20).plan(grid)
+        info = r.info
+        assert info["graph"] == "radius" and info["graph_radius"] > 1.5
+        assert r.length >= opt - 1e-9
+        # the best nest is returned re-scored on the complete graph: never longer
+        assert r.length <= info["search_fitness"] + 1e-9
+        assert path_is_valid(r.waypoints, grid.boxes, grid.start, grid.goal)
+    small = make_planner("csa", seed=0, max_iter=5).plan(grid)
+    assert small.info["graph"] == "complete" and small.info["graph_radius"] is None
+
+
+def test_time_limit_stops_the_search_and_says_so():
+    grid = GridMap.from_array(np.zeros((10, 10), dtype=int), start=(0.5, 0.5), goal=(9.5, 9.5))
+    r = make_planner("csa", seed=0, max_iter=50, time_limit_s=1e-9).plan(grid)
+    assert r.info["stop"] == "time_limit_s" and r.info["iterations"] == 0
+    assert make_planner("csa", seed=0, max_iter=3).plan(grid).info["stop"] == "max_iter"
+    r = make_planner("csa", seed=0, max_iter=10**6, max_evaluations=40).plan(grid)
+    assert r.info["stop"] == "max_evaluations"
+
+
 @pytest.mark.parametrize("clearance", [0.0, 0.3])
 def test_on_demand_line_of_sight_equals_the_geometry_rule(clearance):
     # > _BRUTE_MAX boxes, so the tiled box index is used; random segments between points
@@ -207,17 +289,21 @@ def test_on_demand_line_of_sight_equals_the_geometry_rule(clearance):
     assert np.array_equal(got, truth)
 
 
-def test_memetic_candidate_scores_equal_full_evaluation():
+@pytest.mark.parametrize("radius", [math.inf, 4.0])
+def test_memetic_candidate_scores_equal_full_evaluation(radius):
+    # on the complete graph and on the radius graph (the memetic step ranks by the same graph
+    # as the fitness)
     rng = np.random.default_rng(0)
     for k in range(10):
         grid = random_blocks(15, 15, 0.25, np.random.default_rng(k))
         prob = _Problem(grid, grid.start, grid.goal, 0.0)
+        prob.set_radius(radius)
         for _ in range(10):
             d = int(rng.integers(2, 30))
             idx = prob.comp_idx[rng.integers(len(prob.comp_idx), size=d)]
             slot = int(rng.integers(d))
             cands = prob.comp_idx[rng.integers(len(prob.comp_idx), size=30)]
-            fast = _candidate_lengths(idx, slot, cands, prob.sc)
+            fast = _candidate_lengths(idx, slot, cands, prob.sc, radius)
             nests = np.repeat(idx[None], len(cands), 0)
             nests[:, slot] = cands
             full = prob.evaluate(nests)
@@ -235,7 +321,7 @@ def test_memetic_never_worsens_and_reaches_optimum_on_open_map():
     prob = _Problem(grid, grid.start, grid.goal, 0.0)
     idx = np.array([prob.cell_index[6, 0], prob.cell_index[6, 6]])  # (0.5,6.5) (6.5,6.5)
     before = prob.evaluate(idx[None])[0]
-    length, evals, moves = _memetic(idx, prob.sc, 3, 100, True, 10**9)
+    length, evals, moves = _memetic(idx, prob.sc, 3, 100, True, 10**9, math.inf)
     assert length < before and moves >= 1 and evals > moves
     assert length == pytest.approx(4 + 2 * math.sqrt(5), abs=1e-12)
     assert prob.evaluate(idx[None])[0] == length  # the nest was changed in place
@@ -350,7 +436,9 @@ def test_unreachable_raises(method):
     {"alpha0": -1.0}, {"alpha0": float("nan")}, {"mu": 2.0}, {"mu": 0.0}, {"memetic": 1},
     {"feedback": "x"}, {"abandon": "x"}, {"memetic_scope": "x"}, {"memetic_radius": 0},
     {"memetic_insert": 1}, {"patience": 0}, {"n_nests": 2.5}, {"seed_nest": "yes"},
-    {"max_evaluations": 2.0}, {"waypoint_growth": 1.5},
+    {"max_evaluations": 2.0}, {"waypoint_growth": 1.5}, {"graph": "sparse"},
+    {"complete_max": 0}, {"graph_neighbours": 0}, {"graph_neighbours": float("inf")},
+    {"time_limit_s": 0}, {"time_limit_s": True},
 ])
 def test_config_rejects_bad_values(bad):
     with pytest.raises(ValueError):
