@@ -41,6 +41,8 @@ shortest one) on the dense graph, O((D+2)^2), and a segment's line of sight is t
 when the segment would improve a tentative distance (an exact shortcut: a segment that
 cannot improve the distance cannot change the result). All N nests are scored by one numba
 kernel. One *fitness evaluation* is one nest scored this way (``info["evaluations"]``).
+On large maps (D > ``complete_max``) the nests are ranked on a radius graph instead (see
+"At scale" below).
 
 Line of sight on demand (no all-pairs matrix)
 ---------------------------------------------
@@ -78,6 +80,47 @@ default ``waypoint_growth = 0.5`` D grows with the map's side, so a map of the s
 a finer resolution (a SLAM map at 0.05 m) keeps about the same waypoints per metre of
 corridor. ``waypoint_growth = 0`` keeps D fixed. ``info["n_waypoints"]`` reports D.
 
+At scale: the radius graph (what changes on large maps, and why)
+-----------------------------------------------------------------
+On the complete graph an evaluation costs O(D^2), and D grows with the map: on a 256x256
+map ``csa`` has D of about 530 (``csa-memetic`` about 360), and a plan of the default budget
+took minutes. So when D exceeds ``complete_max`` (``graph="auto"``, the default) the search
+ranks nests by the same local search on the *radius graph*: the same nodes, an edge only
+between two nodes at most ``R = sqrt(graph_neighbours * K / (pi D))`` cells apart (K the
+free cells of the start's component: with D nodes spread over K cells a node has
+``graph_neighbours`` others within R on average; R >= 1.5, see ``CSAConfig.graph_radius``).
+
+This changes the fitness: a path may only use segments of length <= R, so a nest's
+radius-graph fitness is >= its complete-graph fitness (the paper's), and a nest can be
+infeasible on it while feasible on the complete graph. Everything else of Algorithm 1 is
+unchanged (random nests, Levy flights, Eq. 8, greedy replacement, elitism, the budget), and
+the memetic step ranks on the same graph (its candidate scores stay exact on it). The
+returned path is the best nest re-scored by the paper's own local search on the complete
+graph, so it is never longer than the nest's search fitness (``info["search_fitness"]``)
+and, being a path through cell centres, never shorter than ``optimal``.
+
+The radius-graph search is A* with lazy edge evaluation over square buckets of side R
+(O(D k log D) per evaluation for k neighbours, see ``_shortest_radius``). Line of sight of
+centre pairs within R is cached in per-centre window bit planes (``Problem.set_radius``)
+instead of the hash table, and most segments are decided by two O(length) cell walks
+(``_quick_free``, ``_quick_blocked``) before the exact box test; both shortcuts agree with
+the geometry rule by construction (their docstrings; tests check them against it).
+
+On every map where D <= complete_max nothing changes: the same nests, fitness and result,
+bit for bit. At the defaults that is every start component of up to about 2800 free cells
+for ``csa`` and 6400 for ``csa-memetic`` (paper20, rooms30, the maps of
+bench/planner_quality.py and of the tests). ``graph="complete"`` keeps the complete graph
+at every size, ``graph="radius"`` forces the radius graph. ``graph_neighbours = 24`` was
+chosen by comparing 12, 16 and 24 on generated 256x256 maps of seed 1 (bench/scale.py
+scores seed 0): 24 gave the shortest paths, fewer neighbours were faster.
+
+Anytime stop: ``time_limit_s`` (None: no limit) also ends the search at the first
+iteration boundary after that many seconds of planning, as OMPL's ``solve(time)`` does; the
+best nest so far is returned and ``info["stop"]`` says which condition ended the search
+(``max_iter``, ``max_evaluations``, ``patience`` or ``time_limit_s``). A time limit makes
+the result depend on the machine's speed (it is not reproducible bit for bit), so no
+default sets one; the evaluation budget is the reproducible limit.
+
 Evaluation budget
 -----------------
 ``max_evaluations`` (None: no cap) caps the fitness evaluations: the run stops after
@@ -92,7 +135,8 @@ The memetic step (``csa-memetic`` only)
 A nest is polished by waypoint moves: each waypoint its Dijkstra path uses is tried at every
 free centre within ``memetic_radius`` cells (Chebyshev) and the best strictly shorter
 candidate is applied, until a round over the used waypoints finds nothing (see ``_memetic``;
-candidates are scored exactly in O(D) from two Dijkstra trees of the nest, and each scored
+candidates are scored exactly in O(D) from two Dijkstra trees of the nest (by
+:func:`agents.grid_search.dense_dijkstra` on the nest's weight matrix), and each scored
 candidate counts as one fitness evaluation, as does the re-scoring of an applied move). With
 ``memetic_scope="all"`` every feasible nest is polished once after it changes, with "best"
 only the best nest, each iteration. Polishing never lengthens a nest, so Alg. 1's best
@@ -115,17 +159,19 @@ chosen rows. ``max_iter`` of ``csa`` is set so that its default spends about tha
 
 On large maps a plain CSA needs many waypoints before a random nest holds any path at all
 (the chance that D random centres form a chain of mutually visible points falls with the
-map's area over the area one point sees), and an evaluation costs O(D^2): this is why the
-paper's algorithm is slow on 256x256 cluttered maps (bench/csa_faithful.py --large).
-``csa-memetic`` does not depend on it: its seeded nest is feasible from the start.
+map's area over the area one point sees); on the complete graph an evaluation costs O(D^2),
+which is why large maps use the radius graph (above). ``csa-memetic`` does not depend on
+it: its seeded nest is feasible from the start.
 
 ``result.info``: ``evaluations`` (int, fitness evaluations; ``n_evals`` is the same number),
 ``memetic``, ``seed_nest`` (the configuration), ``best_fitness`` (list: index 0 after
 initialisation and its memetic step, then one entry per iteration; inf while no nest is
 feasible), ``memetic_evals``, ``memetic_moves``, ``levy_accepted``, ``discovered``,
 ``abandoned``, ``n_nests``, ``n_waypoints``, ``iterations``, ``init_fitness`` (the seeded
-nest's fitness before any search, None without one), ``fitness``, ``los_tests`` (segment
-tests run).
+nest's fitness before any search, None without one), ``fitness`` (the returned path's
+length, on the complete graph), ``search_fitness`` (the best nest's fitness on the graph the
+search ranked by), ``graph`` ("complete" or "radius"), ``graph_radius`` (R, None on the
+complete graph), ``stop`` (what ended the search), ``los_tests`` (segment tests run).
 """
 
 from __future__ import annotations
@@ -140,7 +186,7 @@ from numba import njit
 from scipy import ndimage
 
 from agents.base import BasePlanner, NoPathError, register
-from agents.grid_search import dedupe, drop_collinear, grid_cell_path
+from agents.grid_search import dedupe, dense_dijkstra, drop_collinear, grid_cell_path
 from disinfect_env.geometry import CULL_EPS, seg_box_distance_nb, seg_free_nb
 from disinfect_env.maps import GridMap, Point
 
@@ -930,43 +976,35 @@ def _pull(nodes, sc):  # pragma: no cover - numba
 
 
 # ---------------------------------------------------------------- memetic kernels
-# Per nest the memetic step keeps: local coordinates px, py, the dense length matrix ln
-# (n x n) and a status matrix stat (-1 = line of sight not yet tested, 0 = blocked, 1 =
-# free) filled on demand, so only the segments Dijkstra needs are tested.
+# Per nest the memetic step keeps the local coordinates px, py and the dense weight matrix w
+# (n x n): w[i, j] = |ij| if i, j are at most the graph radius apart and see each other,
+# else inf. Its shortest paths are agents.grid_search.dense_dijkstra's.
 @njit(cache=True)
-def _edge(i, j, idx, sc, stat):  # pragma: no cover - numba
-    s = stat[i, j]
-    if s < 0:
-        s = 1 if _node_los(i, j, idx, sc) else 0
-        stat[i, j] = s
-        stat[j, i] = s
-    return s == 1
-
-
-@njit(cache=True)
-def _row_states(i, idx, sc, stat, ln, gr):  # pragma: no cover - numba
-    """Row/column i of stat from the line-of-sight caches (-1 where not yet tested); 0 (no
-    edge) for pairs farther apart than the graph radius ``gr`` (inf: the complete graph)."""
+def _row_weights(i, idx, sc, px, py, w, gr):  # pragma: no cover - numba
+    """Row/column i of w from the line-of-sight caches, testing the pairs not yet known;
+    inf (no edge) for pairs farther apart than the graph radius ``gr`` (inf: the complete
+    graph)."""
     n = idx.shape[0] + 2
     st, los_s, los_t = sc.st, sc.los_s, sc.los_t
     comp, known, free, keys, vals = sc.comp, sc.known, sc.free, sc.keys, sc.vals
     row, col, win, wknown, wfree = sc.row, sc.col, sc.win, sc.wknown, sc.wfree
     for j in range(n):
-        if j == i:
-            q = -1
-        elif ln[i, j] > gr:
-            q = 0
+        e = _dist(px[i], py[i], px[j], py[j])
+        if j == i or e > gr:
+            e = np.inf
         else:
             q = _local_state(i, j, idx, st, los_s, los_t, comp, known, free, keys, vals, row,
                              col, win, wknown, wfree)
-        stat[i, j] = q
-        stat[j, i] = q
+            if q == 0 or (q < 0 and not _node_los(i, j, idx, sc)):
+                e = np.inf
+        w[i, j] = e
+        w[j, i] = e
 
 
 @njit(cache=True)
-def _weights(idx, sc, px, py, ln, stat, gr):  # pragma: no cover - numba
-    """Local coordinates, the length matrix and the cached line-of-sight states of a nest
-    (edges of the graph of radius ``gr``)."""
+def _weights(idx, sc, px, py, w, gr):  # pragma: no cover - numba
+    """Local coordinates and the weight matrix of a nest (edges of the graph of radius
+    ``gr``)."""
     n = idx.shape[0] + 2
     px[0] = sc.sx
     py[0] = sc.sy
@@ -976,59 +1014,26 @@ def _weights(idx, sc, px, py, ln, stat, gr):  # pragma: no cover - numba
         px[i] = sc.cx[idx[i - 1]]
         py[i] = sc.cy[idx[i - 1]]
     for i in range(n):
-        for j in range(n):
-            ln[i, j] = _dist(px[i], py[i], px[j], py[j])
-    for i in range(n):
-        _row_states(i, idx, sc, stat, ln, gr)
+        _row_weights(i, idx, sc, px, py, w, gr)
 
 
 @njit(cache=True)
-def _set_slot(s, c, idx, sc, px, py, ln, stat, gr):  # pragma: no cover - numba
+def _set_slot(s, c, idx, sc, px, py, w, gr):  # pragma: no cover - numba
     """Put centre c into slot s and refresh row/column s + 1."""
-    n = idx.shape[0] + 2
     idx[s] = c
     i = s + 1
     px[i] = sc.cx[c]
     py[i] = sc.cy[c]
-    for j in range(n):
-        v = _dist(px[i], py[i], px[j], py[j])
-        ln[i, j] = v
-        ln[j, i] = v
-    _row_states(i, idx, sc, stat, ln, gr)
+    _row_weights(i, idx, sc, px, py, w, gr)
 
 
 @njit(cache=True)
-def _sssp(src, excl, idx, sc, ln, stat, dist, done):  # pragma: no cover - numba
-    """Dense Dijkstra from S (src = 0) or from T (src = n-1) with node ``excl`` removed (-1:
+def _sssp(src, excl, w, dist, parent, done):  # pragma: no cover - numba
+    """Distances from S (src = 0) or from T (src = n-1) with node ``excl`` removed (-1:
     none). The other terminal is a sink (entered, never left), so the distances are those of
     S -> slots* paths (resp. slots* -> T paths), as in the fitness."""
-    n = ln.shape[0]
-    sink = n - 1 if src == 0 else 0
-    for i in range(n):
-        dist[i] = np.inf
-        done[i] = False
-    if excl >= 0:
-        done[excl] = True
-    dist[src] = 0.0
-    while True:
-        u = -1
-        best = np.inf
-        for v in range(n):
-            if not done[v] and dist[v] < best:
-                best = dist[v]
-                u = v
-        if u == -1:
-            return
-        done[u] = True
-        if u == sink:
-            continue
-        du = dist[u]
-        for v in range(n):
-            if not done[v]:
-                x = du + ln[u, v]
-                if x < dist[v] and (stat[u, v] == 1
-                                    or (stat[u, v] < 0 and _edge(u, v, idx, sc, stat))):
-                    dist[v] = x
+    n = w.shape[0]
+    dense_dijkstra(w, src, n - 1 if src == 0 else 0, excl, dist, parent, done)
 
 
 @njit(cache=True)
@@ -1115,12 +1120,12 @@ def _candidate_lengths(idx, slot, cands, sc, gr):  # pragma: no cover - numba
     ds = np.empty(n)
     dt = np.empty(n)
     done = np.empty(n, dtype=np.bool_)
-    ln = np.empty((n, n))
-    stat = np.empty((n, n), dtype=np.int8)
-    _weights(idx, sc, px, py, ln, stat, gr)
+    parent = np.empty(n, dtype=np.int64)
+    w = np.empty((n, n))
+    _weights(idx, sc, px, py, w, gr)
     e = slot + 1
-    _sssp(0, e, idx, sc, ln, stat, ds, done)
-    _sssp(n - 1, e, idx, sc, ln, stat, dt, done)
+    _sssp(0, e, w, ds, parent, done)
+    _sssp(n - 1, e, w, dt, parent, done)
     out = np.empty(cands.shape[0])
     _through(cands, cands.shape[0], e, idx, sc, ds, dt, px, py, out, gr)
     return np.minimum(out, ds[n - 1])
@@ -1152,7 +1157,7 @@ def _neighbours(c, sc, radius, out):  # pragma: no cover - numba
 
 
 @njit(cache=True)
-def _best_for_slot(s, spare, idx, sc, cand, m, px, py, ln, stat, ds, dt, done,
+def _best_for_slot(s, spare, idx, sc, cand, m, px, py, w, ds, dt, done, parent,
                    gr):  # pragma: no cover - numba
     """Best (length, target slot, centre) among the moves of slot s to its candidates
     cand[:m] and the inserts of those into slot ``spare`` (-1: none)."""
@@ -1161,8 +1166,8 @@ def _best_for_slot(s, spare, idx, sc, cand, m, px, py, ln, stat, ds, dt, done,
     best_slot = -1
     best_c = -1
     e = s + 1
-    _sssp(0, e, idx, sc, ln, stat, ds, done)
-    _sssp(n - 1, e, idx, sc, ln, stat, dt, done)
+    _sssp(0, e, w, ds, parent, done)
+    _sssp(n - 1, e, w, dt, parent, done)
     base = ds[n - 1]
     out = np.empty(m)
     _through(cand, m, e, idx, sc, ds, dt, px, py, out, gr)
@@ -1175,8 +1180,8 @@ def _best_for_slot(s, spare, idx, sc, cand, m, px, py, ln, stat, ds, dt, done,
             best_c = c
     if spare >= 0:
         e = spare + 1
-        _sssp(0, e, idx, sc, ln, stat, ds, done)
-        _sssp(n - 1, e, idx, sc, ln, stat, dt, done)
+        _sssp(0, e, w, ds, parent, done)
+        _sssp(n - 1, e, w, dt, parent, done)
         _through(cand, m, e, idx, sc, ds, dt, px, py, out, gr)
         for q in range(m):
             c = cand[q]
@@ -1210,15 +1215,15 @@ def _memetic(idx, sc, radius, max_moves, insert, budget, gr):  # pragma: no cove
     ds = np.empty(n)
     dt = np.empty(n)
     done = np.empty(n, dtype=np.bool_)
-    ln = np.empty((n, n))
-    stat = np.empty((n, n), dtype=np.int8)
+    parent = np.empty(n, dtype=np.int64)
+    w = np.empty((n, n))
     cand = np.empty((2 * radius + 1) ** 2, dtype=np.int64)
     length, slots = _path_nodes(idx, sc, gr)
     evals = 1
     moves = 0
     if not np.isfinite(length) or slots.shape[0] == 0:
         return length, evals, moves
-    _weights(idx, sc, px, py, ln, stat, gr)
+    _weights(idx, sc, px, py, w, gr)
     used = np.zeros(d, dtype=np.bool_)
     pos = 0
     idle = 0
@@ -1237,13 +1242,13 @@ def _memetic(idx, sc, radius, max_moves, insert, budget, gr):  # pragma: no cove
         cost = m * (2 if spare >= 0 else 1)
         if evals + cost + 1 > budget:
             break
-        val, slot, c = _best_for_slot(s, spare, idx, sc, cand, m, px, py, ln, stat, ds, dt,
-                                      done, gr)
+        val, slot, c = _best_for_slot(s, spare, idx, sc, cand, m, px, py, w, ds, dt, done,
+                                      parent, gr)
         evals += cost
         applied = False
         if slot >= 0 and val < length - 1e-12:
             old = idx[slot]
-            _set_slot(slot, c, idx, sc, px, py, ln, stat, gr)
+            _set_slot(slot, c, idx, sc, px, py, w, gr)
             new_len, new_slots = _path_nodes(idx, sc, gr)
             evals += 1
             if new_len < length:
@@ -1253,7 +1258,7 @@ def _memetic(idx, sc, radius, max_moves, insert, budget, gr):  # pragma: no cove
                 applied = True
                 idle = 0
             else:  # a float tie between the two summation orders: undo
-                _set_slot(slot, old, idx, sc, px, py, ln, stat, gr)
+                _set_slot(slot, old, idx, sc, px, py, w, gr)
         if not applied:
             idle += 1
             pos += 1

@@ -54,7 +54,8 @@ Speed
 Dijkstra and A* run in one numba kernel over CSR arrays (:func:`csr_search`, a binary heap
 with the (f, g, node) order of the first version's heapq, so the same paths); segment tests
 go through a bucket index over the boxes (:func:`box_index`, same verdicts as the full scan).
-:func:`dense_dijkstra` is the dense-matrix kernel shared with other modules.
+:func:`dense_dijkstra` is the dense-matrix kernel shared with other modules (the small-map
+visibility-graph search here, and the memetic step of agents/csa.py).
 
 Line of sight between centres (:class:`VisibilityCache`)
 --------------------------------------------------------

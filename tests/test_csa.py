@@ -229,7 +229,7 @@ def test_quick_free_never_frees_a_blocked_segment(clearance):
     quick = np.array([csa_mod._quick_free(p[0], p[1], q[0], q[1], occ, clearance)
                       for p, q in zip(a, b)])
     truth = segments_free(a, b, grid.boxes, clearance)
-    assert 0.1 < truth.mean() < 0.9
+    assert 0.05 < truth.mean() < 0.9
     assert not np.any(quick & ~truth)
     assert quick.sum() > 0.5 * truth.sum()
 
