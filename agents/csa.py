@@ -790,8 +790,8 @@ def _bucket_nodes(idx, sc, radius, px, py, hx, head, nxt, cnt):  # pragma: no co
 
 
 @njit(cache=True)
-def _shortest_radius(idx, sc, radius, dist, prev, done, px, py, hx, head, nxt, hk, hu,
-                     hv):  # pragma: no cover - numba
+def _shortest_radius(idx, sc, radius, dist, prev, done, px, py, hx, head, nxt, hk, hu, hv,
+                     gv):  # pragma: no cover - numba
     """The local search of :func:`_shortest` on the radius graph: the same nodes, an edge only
     between two nodes at most ``radius`` apart (buckets from :func:`_bucket_nodes`, which the
     caller runs first). A* with lazy edge evaluation: closing node u pushes an entry
@@ -801,7 +801,8 @@ def _shortest_radius(idx, sc, radius, dist, prev, done, px, py, hx, head, nxt, h
     that first entry is v's shortest distance (every other path to v has an entry of no
     smaller key), so the length is exact on this graph; the segments tested are those of
     the popped entries, not of every relaxation. ``hv`` holds v for an entry whose edge is
-    known free, -1 - v for one still to test."""
+    known free, -1 - v for one still to test. ``gv[v]`` is the least g of v's entries known
+    free: an entry of no smaller g is not pushed (v is closed by then, at that g)."""
     n = idx.shape[0] + 2
     t = n - 1
     nby, nbx = head.shape
@@ -809,6 +810,7 @@ def _shortest_radius(idx, sc, radius, dist, prev, done, px, py, hx, head, nxt, h
         dist[i] = np.inf
         prev[i] = -1
         done[i] = False
+        gv[i] = np.inf
     st, los_s, los_t = sc.st, sc.los_s, sc.los_t
     comp, known, free = sc.comp, sc.known, sc.free
     row, col, win, wknown, wfree = sc.row, sc.col, sc.win, sc.wknown, sc.wfree
@@ -850,8 +852,11 @@ def _shortest_radius(idx, sc, radius, dist, prev, done, px, py, hx, head, nxt, h
                                         ok = 1 if free[a, b >> 6] & m else 0
                                 else:
                                     ok = _win_state(a, b, row, col, win, wknown, wfree)
-                            if ok != 0:
-                                size = _push(hk, hu, hv, size, du + e + hx[v], u,
+                            g = du + e
+                            if ok != 0 and g < gv[v]:
+                                if ok == 1:
+                                    gv[v] = g
+                                size = _push(hk, hu, hv, size, g + hx[v], u,
                                              v if ok == 1 else -1 - v)
                     v = nxt[v]
         # the next node to close: the least entry whose node is open and whose edge is free
@@ -888,7 +893,7 @@ def _radius_work(sc, radius, n):  # pragma: no cover - numba
     cap = 16 * n
     return (np.empty(shape, dtype=np.int64), np.empty(shape, dtype=np.int64),
             np.empty(n, dtype=np.int64), np.empty(cap), np.empty(cap, dtype=np.int64),
-            np.empty(cap, dtype=np.int64))
+            np.empty(cap, dtype=np.int64), np.empty(n))
 
 
 @njit(cache=True)
@@ -896,14 +901,14 @@ def _search(idx, sc, radius, dist, prev, done, px, py, hx):  # pragma: no cover 
     """The local search on the complete graph (radius = inf) or on the radius graph."""
     if radius == np.inf:
         return _shortest(idx, sc, dist, prev, done, px, py, hx)
-    head, cnt, nxt, hk, hu, hv = _radius_work(sc, radius, idx.shape[0] + 2)
+    head, cnt, nxt, hk, hu, hv, gv = _radius_work(sc, radius, idx.shape[0] + 2)
     bound = _bucket_nodes(idx, sc, radius, px, py, hx, head, nxt, cnt)
     if bound > hk.shape[0]:
         hk = np.empty(bound)
         hu = np.empty(bound, dtype=np.int64)
         hv = np.empty(bound, dtype=np.int64)
     return _shortest_radius(idx, sc, radius, dist, prev, done, px, py, hx, head, nxt, hk, hu,
-                            hv)
+                            hv, gv)
 
 
 @njit(cache=True)
@@ -922,7 +927,7 @@ def _evaluate(nests, sc, radius):  # pragma: no cover - numba
         for i in range(n_nests):
             out[i] = _shortest(nests[i], sc, dist, prev, done, px, py, hx)
         return out
-    head, cnt, nxt, hk, hu, hv = _radius_work(sc, radius, d + 2)
+    head, cnt, nxt, hk, hu, hv, gv = _radius_work(sc, radius, d + 2)
     for i in range(n_nests):
         bound = _bucket_nodes(nests[i], sc, radius, px, py, hx, head, nxt, cnt)
         if bound > hk.shape[0]:
@@ -930,7 +935,7 @@ def _evaluate(nests, sc, radius):  # pragma: no cover - numba
             hu = np.empty(bound, dtype=np.int64)
             hv = np.empty(bound, dtype=np.int64)
         out[i] = _shortest_radius(nests[i], sc, radius, dist, prev, done, px, py, hx, head,
-                                  nxt, hk, hu, hv)
+                                  nxt, hk, hu, hv, gv)
     return out
 
 

@@ -20,6 +20,11 @@ generator's own far-apart start/goal pair, clearance 0):
   (resets included), with the exact dose model (``uv.range_m`` = inf, the default) and with
   the documented 10 m cut-off; paper20 (default config) is the reference row.
 
+A summary table gives ``csa`` and ``csa-memetic`` on each map: plan time, length / the
+``optimal`` length of the same run, D, the graph the search ranked nests by (complete or
+radius R, agents/csa.py "At scale"), evaluations, and the best nest's search fitness /
+optimal.
+
 Run: ``python bench/scale.py`` (about 10 min on 2 shared cores; ``--quick``: 64 and 128
 only, shorter caps; ``--sizes 64 256``; ``--cap 30``).
 """
@@ -100,10 +105,16 @@ def run_capped(fn, cap: float) -> dict:
     return pickle.loads(b"".join(chunks))
 
 
+CSA_INFO = ("n_waypoints", "graph", "graph_radius", "evaluations", "search_fitness")
+
+
 def plan_job(name: str, grid: GridMap):
     def fn():
         res = make_planner(name, seed=0).plan(grid)
-        return {"status": "ok", "time_s": res.plan_time_s, "length": res.length}
+        out = {"status": "ok", "time_s": res.plan_time_s, "length": res.length}
+        if name.startswith("csa"):
+            out["csa"] = {k: res.info[k] for k in CSA_INFO}
+        return out
 
     return fn
 
@@ -209,22 +220,30 @@ def main() -> None:
           f"{'length':>10}")
     ref_rows = []
     env_rows = []
+    csa_rows = []
     for n in sizes:
         for kind in ("blocks", "rooms"):
             grid = make_map(kind, n)
             label = f"{kind}{n}"
             free = int((grid.occupancy == 0).sum())
+            outs = {}
             for name in names:
                 if name in timed_out[kind]:
                     print(f"{label:<12}{free:>7}  {name:<11}{'skip':<9}{'':>9}{'':>9}{'':>10}")
                     continue
                 out = run_capped(plan_job(name, grid), cap)
+                outs[name] = out
                 if out["status"] == "timeout":
                     timed_out[kind].add(name)
                 ln = out.get("length", math.nan)
                 print(f"{label:<12}{free:>7}  {name:<11}{out['status']:<9}"
                       f"{out.get('time_s', math.nan):>9.3f}{out.get('peak_mb', math.nan):>9.1f}"
                       f"{ln:>10.2f}" + (f"  {out['note']}" if "note" in out else ""))
+            opt = outs.get("optimal", {})
+            for name in ("csa", "csa-memetic"):
+                if name in outs:
+                    csa_rows.append((label, name, outs[name], opt.get("length", math.nan)
+                                     if opt.get("status") == "ok" else math.nan))
             t_sp, len_sp = best_of(lambda g=grid: scipy_grid_dijkstra(g))
             len_sp = len_sp[1]
             t_d, rd = best_of(lambda g=grid: make_planner("dijkstra").plan(g))
@@ -241,6 +260,21 @@ def main() -> None:
         agree = abs(l_sp - l_d) < 1e-9 * max(1.0, l_sp) and abs(l_sp - l_a) < 1e-9 * max(1, l_sp)
         print(f"{label:<12}{t_sp:>9.4f}{t_d:>11.4f}{t_d / t_sp:>7.2f}{t_a:>9.4f}{t_a / t_sp:>7.2f}"
               f"  {agree}")
+    print("\ncsa and csa-memetic: plan time and length / optimal (same map, same run); D "
+          "waypoints, the graph the search ranks nests by (radius R in cells) and the "
+          "evaluations")
+    print(f"{'map':<12}{'planner':<13}{'status':<9}{'time_s':>8}{'vs_opt':>8}{'D':>6}"
+          f"{'graph':>10}{'R':>7}{'evals':>7}{'search/opt':>11}")
+    for label, name, out, opt_len in csa_rows:
+        c = out.get("csa")
+        if c is None:
+            print(f"{label:<12}{name:<13}{out['status']:<9}{out.get('time_s', math.nan):>8.2f}")
+            continue
+        r = c["graph_radius"]
+        print(f"{label:<12}{name:<13}{out['status']:<9}{out['time_s']:>8.2f}"
+              f"{out['length'] / opt_len:>8.4f}{c['n_waypoints']:>6}{c['graph']:>10}"
+              f"{'-' if r is None else f'{r:.1f}':>7}{c['evaluations']:>7}"
+              f"{c['search_fitness'] / opt_len:>11.4f}")
     ref = run_capped(env_job("paper20", None, env_seconds), 60.0)
     print("\nenv DisinfectNav-v0: first reset on the map and steps/s (random actions)")
     print(f"{'map':<12}{'reset_s':>9}{'steps/s':>10}{'vs paper20':>11}"
