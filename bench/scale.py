@@ -216,7 +216,7 @@ def main() -> None:
     print(f"warmed-up process: {current_rss_mb():.0f} MB resident")
     print(f"planners: {', '.join(names)}; cap {cap:g} s per run; clearance 0; seed 0\n")
     timed_out: dict[str, set] = {"blocks": set(), "rooms": set()}
-    print(f"{'map':<12}{'free':>7}  {'planner':<11}{'status':<9}{'time_s':>9}{'peak_MB':>9}"
+    print(f"{'map':<12}{'free':>7}  {'planner':<12}{'status':<9}{'time_s':>9}{'peak_MB':>9}"
           f"{'length':>10}")
     ref_rows = []
     env_rows = []
@@ -229,14 +229,14 @@ def main() -> None:
             outs = {}
             for name in names:
                 if name in timed_out[kind]:
-                    print(f"{label:<12}{free:>7}  {name:<11}{'skip':<9}{'':>9}{'':>9}{'':>10}")
+                    print(f"{label:<12}{free:>7}  {name:<12}{'skip':<9}{'':>9}{'':>9}{'':>10}")
                     continue
                 out = run_capped(plan_job(name, grid), cap)
                 outs[name] = out
                 if out["status"] == "timeout":
                     timed_out[kind].add(name)
                 ln = out.get("length", math.nan)
-                print(f"{label:<12}{free:>7}  {name:<11}{out['status']:<9}"
+                print(f"{label:<12}{free:>7}  {name:<12}{out['status']:<9}"
                       f"{out.get('time_s', math.nan):>9.3f}{out.get('peak_mb', math.nan):>9.1f}"
                       f"{ln:>10.2f}" + (f"  {out['note']}" if "note" in out else ""))
             opt = outs.get("optimal", {})
