@@ -187,6 +187,7 @@ from scipy import ndimage
 
 from agents.base import BasePlanner, NoPathError, register
 from agents.grid_search import dedupe, dense_dijkstra, drop_collinear, grid_cell_path
+from disinfect_env.checks import check_bool, check_int, check_positive, check_real, optional
 from disinfect_env.geometry import CULL_EPS, seg_box_distance_nb, seg_free_nb
 from disinfect_env.maps import GridMap, Point
 
@@ -1273,10 +1274,6 @@ def _memetic(idx, sc, radius, max_moves, insert, budget, gr):  # pragma: no cove
 
 
 # =========================================================================== config
-def _is_int(v: Any) -> bool:
-    return isinstance(v, int | np.integer) and not isinstance(v, bool | np.bool_)
-
-
 @dataclass(frozen=True)
 class CSAConfig:
     """Parameters of the cuckoo search (the module docstring explains each one). The
@@ -1308,42 +1305,22 @@ class CSAConfig:
         for name, low in (("n_nests", 2), ("n_waypoints", 1), ("max_iter", 1),
                           ("memetic_radius", 1), ("memetic_max_moves", 0),
                           ("complete_max", 1)):
-            v = getattr(self, name)
-            if not _is_int(v) or v < low:
-                raise ValueError(f"{name} must be an int >= {low}, got {v!r}")
-        if not (isinstance(self.pa, int | float) and 0.0 <= self.pa <= 1.0):
-            raise ValueError(f"pa must be in [0, 1], got {self.pa!r}")
-        if not (isinstance(self.alpha0, int | float) and math.isfinite(self.alpha0)
-                and self.alpha0 >= 0):
-            raise ValueError(f"alpha0 must be a finite number >= 0, got {self.alpha0!r}")
-        if not (isinstance(self.mu, int | float) and 0.0 < self.mu < 2.0):
-            raise ValueError(f"mu must be in (0, 2) for Mantegna's method, got {self.mu!r}")
-        if not (isinstance(self.waypoint_growth, int | float)
-                and 0.0 <= self.waypoint_growth <= 1.0):
-            raise ValueError(f"waypoint_growth must be in [0, 1], got {self.waypoint_growth!r}")
-        if not (isinstance(self.graph_neighbours, int | float)
-                and not isinstance(self.graph_neighbours, bool)
-                and math.isfinite(self.graph_neighbours) and self.graph_neighbours > 0):
-            raise ValueError(f"graph_neighbours must be a finite number > 0, got "
-                             f"{self.graph_neighbours!r}")
-        if self.time_limit_s is not None and not (
-                isinstance(self.time_limit_s, int | float)
-                and not isinstance(self.time_limit_s, bool) and self.time_limit_s > 0):
-            raise ValueError(f"time_limit_s must be None or a number > 0, got "
-                             f"{self.time_limit_s!r}")
+            check_int(name, getattr(self, name), low)
+        check_real("pa", self.pa, 0.0, 1.0)
+        check_positive("alpha0", self.alpha0, allow_zero=True)
+        check_real("mu (Mantegna's method)", self.mu, 0.0, 2.0, lo_open=True, hi_open=True)
+        check_real("waypoint_growth", self.waypoint_growth, 0.0, 1.0)
+        check_positive("graph_neighbours", self.graph_neighbours)
+        optional(check_positive)("time_limit_s", self.time_limit_s)
         for name, allowed in (("feedback", _FEEDBACK), ("abandon", _ABANDON),
                               ("memetic_scope", _SCOPES), ("graph", _GRAPHS)):
             if getattr(self, name) not in allowed:
                 raise ValueError(f"{name} must be one of {allowed}, got {getattr(self, name)!r}")
         for name in ("memetic", "seed_nest", "memetic_insert"):
-            if not isinstance(getattr(self, name), bool | np.bool_):
-                raise ValueError(f"{name} must be a bool, got {getattr(self, name)!r}")
-        if self.patience is not None and (not _is_int(self.patience) or self.patience < 1):
-            raise ValueError(f"patience must be a positive int or None, got {self.patience!r}")
-        if self.max_evaluations is not None and (
-                not _is_int(self.max_evaluations) or self.max_evaluations < self.n_nests):
-            raise ValueError(f"max_evaluations must be None or an int >= n_nests "
-                             f"({self.n_nests}), got {self.max_evaluations!r}")
+            check_bool(name, getattr(self, name))
+        optional(lambda n, v: check_int(n, v, 1))("patience", self.patience)
+        optional(lambda n, v: check_int(n, v, self.n_nests))(
+            "max_evaluations (at least n_nests)", self.max_evaluations)
 
     def waypoints_for(self, free_cells: int) -> int:
         """D for a start component of ``free_cells`` cells (module docstring)."""
