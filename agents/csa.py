@@ -1043,6 +1043,20 @@ def _sssp(src, excl, w, dist, parent, done):  # pragma: no cover - numba
 
 
 @njit(cache=True)
+def _bits_state(e, c, comp, bits, known, free):  # pragma: no cover - numba
+    """Cached line of sight of centres e, c in the bit planes (row e): 0 across components,
+    1 / 0 when tested, -1 not yet tested or no bit planes (``bits`` False)."""
+    if comp[e] != comp[c]:
+        return 0
+    if not bits:
+        return -1
+    m = np.uint64(1) << np.uint64(c & 63)
+    if known[e, c >> 6] & m == 0:
+        return -1
+    return 1 if free[e, c >> 6] & m else 0
+
+
+@njit(cache=True)
 def _through(cands, count, excl, idx, sc, ds, dt, px, py, out,
              gr):  # pragma: no cover - numba
     """out[q] = shortest S -> T length through centre cands[q] (q < count) added to the nest
@@ -1073,16 +1087,7 @@ def _through(cands, count, excl, idx, sc, ds, dt, px, py, out,
                     ok = q == 1 or (q < 0 and _los_start(c, sc))
                 else:
                     e = idx[u - 1]
-                    if comp[e] != comp[c]:
-                        q = 0
-                    elif bits:
-                        m = np.uint64(1) << np.uint64(c & 63)
-                        if known[e, c >> 6] & m == 0:
-                            q = -1
-                        else:
-                            q = 1 if free[e, c >> 6] & m else 0
-                    else:
-                        q = -1
+                    q = _bits_state(e, c, comp, bits, known, free)
                     ok = q == 1 or (q < 0 and _los_pair(e, c, sc))
                 if ok:
                     a = val
@@ -1100,16 +1105,7 @@ def _through(cands, count, excl, idx, sc, ds, dt, px, py, out,
                     ok = q == 1 or (q < 0 and _los_goal(c, sc))
                 else:
                     e = idx[v - 1]
-                    if comp[e] != comp[c]:
-                        q = 0
-                    elif bits:
-                        m = np.uint64(1) << np.uint64(c & 63)
-                        if known[e, c >> 6] & m == 0:
-                            q = -1
-                        else:
-                            q = 1 if free[e, c >> 6] & m else 0
-                    else:
-                        q = -1
+                    q = _bits_state(e, c, comp, bits, known, free)
                     ok = q == 1 or (q < 0 and _los_pair(e, c, sc))
                 if ok:
                     b = val

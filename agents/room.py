@@ -566,6 +566,31 @@ class LowerBound(RoomPlanner):
         )
 
 
+def _stop_tour(stops, t, nodes, order, pred, pts: list, s0: float, v: float):
+    """(tour, segment times, Dwell) of a stop-and-dwell tour: ``pts`` (the tour so far, ending
+    at the first stop ``nodes[order[0]]``, at arc length ``s0``), then the shortest grid legs
+    (``pred`` from the Dijkstra over ``nodes``) through the stops in ``order``, driven at ``v``,
+    dwelling ``t[k]`` at each stop (at the first only where t > 0)."""
+    first = nodes[order[0]]
+    s_acc = s0
+    dwell_pts, dwell_t, dwell_s = [], [], []
+    if t[first] > 1e-6:
+        dwell_pts.append(stops[first])
+        dwell_t.append(t[first])
+        dwell_s.append(s_acc)
+    for a, b in zip(order[:-1], order[1:]):
+        leg = _simplify(stops[_chain(pred[a], nodes[a], nodes[b])])
+        s_acc += float(_arc(leg)[-1])
+        pts.append(leg[1:])
+        dwell_pts.append(stops[nodes[b]])
+        dwell_t.append(t[nodes[b]])
+        dwell_s.append(s_acc)
+    tour = np.vstack(pts)
+    seg = np.hypot(*np.diff(tour, axis=0).T) / v
+    return tour, seg, Dwell(np.array(dwell_pts).reshape(-1, 2), np.array(dwell_t),
+                            np.array(dwell_s))
+
+
 class Conroy(RoomPlanner):
     name = "conroy"
 
@@ -574,25 +599,8 @@ class Conroy(RoomPlanner):
         t = self._dwell_lp(p, float(self.params["margin"]))
         nodes, order, _, pred, _, _ = self._ordered_stops(p, t)
         stops = p["stops"]
-        pts = [stops[nodes[order[0]]][None]]
-        dwell_pts, dwell_t, dwell_s = [], [], []
-        s_acc = 0.0
-        first = nodes[order[0]]
-        if t[first] > 1e-6:
-            dwell_pts.append(stops[first])
-            dwell_t.append(t[first])
-            dwell_s.append(0.0)
-        for a, b in zip(order[:-1], order[1:]):
-            chain = _chain(pred[a], nodes[a], nodes[b])
-            leg = _simplify(stops[chain])
-            s_acc += float(_arc(leg)[-1])
-            pts.append(leg[1:])
-            dwell_pts.append(stops[nodes[b]])
-            dwell_t.append(t[nodes[b]])
-            dwell_s.append(s_acc)
-        tour = np.vstack(pts)
-        seg = np.hypot(*np.diff(tour, axis=0).T) / p["v"]
-        dwell = Dwell(np.array(dwell_pts).reshape(-1, 2), np.array(dwell_t), np.array(dwell_s))
+        tour, seg, dwell = _stop_tour(stops, t, nodes, order, pred,
+                                      [stops[nodes[order[0]]][None]], 0.0, p["v"])
         return RoomPlan(
             tour=tour, segment_times_s=seg, dwell=dwell,
             total_time_s=float(seg.sum() + dwell.total_s), coverage=1.0, lower_bound_s=lb,
@@ -862,22 +870,8 @@ def top_up_plan(grid: GridMap, position, dose_model, faces, deficit, stops: np.n
     order = open_tsp(dist[:, nodes], 0, improve=int(tsp_improve))
     pts = [pos[None]] if d[first] >= 0.05 else []
     pts.append(stops[first][None])
-    s_acc = float(d[first]) if d[first] >= 0.05 else 0.0
-    dwell_pts, dwell_t, dwell_s = [], [], []
-    if t[first] > 1e-6:
-        dwell_pts.append(stops[first])
-        dwell_t.append(t[first])
-        dwell_s.append(s_acc)
-    for a, b in zip(order[:-1], order[1:]):
-        leg = _simplify(stops[_chain(pred[a], nodes[a], nodes[b])])
-        s_acc += float(_arc(leg)[-1])
-        pts.append(leg[1:])
-        dwell_pts.append(stops[nodes[b]])
-        dwell_t.append(t[nodes[b]])
-        dwell_s.append(s_acc)
-    tour = np.vstack(pts)
-    seg = np.hypot(*np.diff(tour, axis=0).T) / float(v_max)
-    dwell = Dwell(np.array(dwell_pts).reshape(-1, 2), np.array(dwell_t), np.array(dwell_s))
+    s0 = float(d[first]) if d[first] >= 0.05 else 0.0
+    tour, seg, dwell = _stop_tour(stops, t, nodes, order, pred, pts, s0, float(v_max))
     return RoomPlan(
         tour=tour, segment_times_s=seg, dwell=dwell,
         total_time_s=float(seg.sum() + dwell.total_s), coverage=1.0, lower_bound_s=math.nan,
