@@ -47,7 +47,7 @@ from numba import njit
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from disinfect_env.checks import check_bool, check_int, check_positive, optional
+from disinfect_env.checks import check_bool, check_int, check_positive, is_real, optional
 from disinfect_env.disinfection import DoseModel, SprayConfig, UVConfig
 from disinfect_env.geometry import seg_boxes_distance_nb
 from disinfect_env.lidar import Lidar, LidarConfig, scan_kernel
@@ -145,14 +145,9 @@ _OPTION_KEYS = ("map", "start", "goal", "heading")
 
 
 # ============================================================================ checks
-def _is_real(v: object) -> bool:
-    return not isinstance(v, bool | np.bool_) and isinstance(v, int | float | np.integer
-                                                              | np.floating)
-
-
 def _as_real(name: str, v: object) -> float:
     """A real number (not a bool, string, complex or None), as float; ValueError naming it."""
-    if not _is_real(v):
+    if not is_real(v):
         raise ValueError(f"{name} must be a real number, got {v!r} ({type(v).__name__})")
     return float(v)
 
@@ -163,7 +158,7 @@ def _as_xy(name: str, v: object, allow_heading: bool = False) -> tuple[float, ..
         raise ValueError(f"{name} must be a pair of numbers (x, y), got {v!r}")
     arr = np.asarray(v, dtype=object).reshape(-1)
     sizes = (2, 3) if allow_heading else (2,)
-    if arr.size not in sizes or not all(_is_real(a) for a in arr):
+    if arr.size not in sizes or not all(is_real(a) for a in arr):
         what = "(x, y) or (x, y, heading)" if allow_heading else "(x, y)"
         raise ValueError(f"{name} must be {what} of real numbers, got {v!r}")
     out = tuple(float(a) for a in arr)
@@ -1001,7 +996,7 @@ class DisinfectNavEnv(gym.Env):
             raise ValueError(f"action must be real numbers, got dtype {action.dtype}")
         if not isinstance(action, np.ndarray):
             seq = action if isinstance(action, list | tuple) else None
-            if seq is None or not all(_is_real(a) for a in seq):
+            if seq is None or not all(is_real(a) for a in seq):
                 raise ValueError(f"action must be a pair of real numbers, got {action!r}")
         a = np.asarray(action, dtype=np.float64)
         if a.shape != (2,):
