@@ -477,6 +477,20 @@ def _win_state(a, b, row, col, win, wknown, wfree):  # pragma: no cover - numba
 
 
 @njit(cache=True)
+def _bits_state(e, c, comp, bits, known, free):  # pragma: no cover - numba
+    """Cached line of sight of centres e, c in the bit planes (row e): 0 across components,
+    1 / 0 when tested, -1 not yet tested or no bit planes (``bits`` False)."""
+    if comp[e] != comp[c]:
+        return 0
+    if not bits:
+        return -1
+    m = np.uint64(1) << np.uint64(c & 63)
+    if known[e, c >> 6] & m == 0:
+        return -1
+    return 1 if free[e, c >> 6] & m else 0
+
+
+@njit(cache=True)
 def _pair_state(a, b, comp, known, free, keys, vals, row, col, win, wknown,
                 wfree):  # pragma: no cover - numba
     """Cached line of sight of centres a, b: 1 free, 0 blocked, -1 not yet tested."""
@@ -632,8 +646,8 @@ def _node_los(i, j, idx, sc):  # pragma: no cover - numba
 
 
 @njit(cache=True)
-def _coords(idx, sc, px, py, hx):  # pragma: no cover - numba
-    """Local coordinates of a nest's nodes and their Euclidean distance to T."""
+def _node_coords(idx, sc, px, py):  # pragma: no cover - numba
+    """Local coordinates of a nest's nodes: 0 = S, 1..D the waypoints, D + 1 = T."""
     n = idx.shape[0] + 2
     px[0] = sc.sx
     py[0] = sc.sy
@@ -642,7 +656,13 @@ def _coords(idx, sc, px, py, hx):  # pragma: no cover - numba
     for i in range(1, n - 1):
         px[i] = sc.cx[idx[i - 1]]
         py[i] = sc.cy[idx[i - 1]]
-    for i in range(n):
+
+
+@njit(cache=True)
+def _coords(idx, sc, px, py, hx):  # pragma: no cover - numba
+    """Local coordinates of a nest's nodes and their Euclidean distance to T."""
+    _node_coords(idx, sc, px, py)
+    for i in range(idx.shape[0] + 2):
         hx[i] = _dist(px[i], py[i], sc.tx, sc.ty)
 
 
@@ -680,25 +700,14 @@ def _shortest(idx, sc, dist, prev, done, px, py, hx):  # pragma: no cover - numb
                 continue
             w = du + _dist(px[u], py[u], px[v], py[v])
             if w < dist[v]:
-                # the cached state (_local_state written out: a call per relaxation with
-                # array arguments costs more than the lookup in numba)
+                # the cached state (in hash mode -1: _los_pair rejects cheaply before the
+                # table)
                 if u == 0:
                     ok = (1 if st else 0) if v == t else los_s[idx[v - 1]]
                 elif v == t:
                     ok = los_t[idx[u - 1]]
                 else:
-                    a = idx[u - 1]
-                    b = idx[v - 1]
-                    if comp[a] != comp[b]:
-                        ok = 0
-                    elif bits:
-                        m = np.uint64(1) << np.uint64(b & 63)
-                        if known[a, b >> 6] & m == 0:
-                            ok = -1
-                        else:
-                            ok = 1 if free[a, b >> 6] & m else 0
-                    else:
-                        ok = -1  # hash mode: _los_pair rejects cheaply before the table
+                    ok = _bits_state(idx[u - 1], idx[v - 1], comp, bits, known, free)
                 if ok == 1 or (ok < 0 and _node_los(u, v, idx, sc)):
                     dist[v] = w
                     prev[v] = u
@@ -1011,15 +1020,8 @@ def _row_weights(i, idx, sc, px, py, w, gr):  # pragma: no cover - numba
 def _weights(idx, sc, px, py, w, gr):  # pragma: no cover - numba
     """Local coordinates and the weight matrix of a nest (edges of the graph of radius
     ``gr``)."""
-    n = idx.shape[0] + 2
-    px[0] = sc.sx
-    py[0] = sc.sy
-    px[n - 1] = sc.tx
-    py[n - 1] = sc.ty
-    for i in range(1, n - 1):
-        px[i] = sc.cx[idx[i - 1]]
-        py[i] = sc.cy[idx[i - 1]]
-    for i in range(n):
+    _node_coords(idx, sc, px, py)
+    for i in range(idx.shape[0] + 2):
         _row_weights(i, idx, sc, px, py, w, gr)
 
 
@@ -1040,20 +1042,6 @@ def _sssp(src, excl, w, dist, parent, done):  # pragma: no cover - numba
     S -> slots* paths (resp. slots* -> T paths), as in the fitness."""
     n = w.shape[0]
     dense_dijkstra(w, src, n - 1 if src == 0 else 0, excl, dist, parent, done)
-
-
-@njit(cache=True)
-def _bits_state(e, c, comp, bits, known, free):  # pragma: no cover - numba
-    """Cached line of sight of centres e, c in the bit planes (row e): 0 across components,
-    1 / 0 when tested, -1 not yet tested or no bit planes (``bits`` False)."""
-    if comp[e] != comp[c]:
-        return 0
-    if not bits:
-        return -1
-    m = np.uint64(1) << np.uint64(c & 63)
-    if known[e, c >> 6] & m == 0:
-        return -1
-    return 1 if free[e, c >> 6] & m else 0
 
 
 @njit(cache=True)
