@@ -22,7 +22,7 @@ import numpy as np
 
 import disinfect_env.disinfection as dis
 from disinfect_env.disinfection import DoseModel, SprayConfig, UVConfig
-from disinfect_env.maps import GridMap, builtin_maps
+from disinfect_env.maps import GridMap, builtin_maps, rooms
 
 
 def time_calls(model: DoseModel, batches: np.ndarray, dt: float, min_time: float) -> float:
@@ -82,6 +82,57 @@ def sweep_model(grid: GridMap, uv: UVConfig, spray: SprayConfig) -> DoseModel:
         dis._GEOMETRY_CACHE, dis._Geometry.MAX_BUILD = saved
 
 
+def lists_model(grid: GridMap, uv: UVConfig, spray: SprayConfig, cull: bool) -> DoseModel:
+    """A model with its own candidate lists, with or without the shadow cull."""
+    saved = dis._GEOMETRY_CACHE
+    dis._GEOMETRY_CACHE = OrderedDict()
+    try:
+        model = DoseModel(grid, uv, spray)
+    finally:
+        dis._GEOMETRY_CACHE = saved
+    model._geo.shadow_cull = cull
+    return model
+
+
+def shadow_cull_rows(rng: np.random.Generator, min_time: float, large: bool) -> None:
+    """Candidate lists with the shadow cull (targets that one box hides from a whole cell
+    leave its list) against the same lists without it and against the column sweep (no
+    lists, every target every call): the first walk through the map, cell builds included,
+    then the CPU time per call once every cell is built, and the number of active targets
+    per cell. The doses of the three must be equal bit for bit."""
+    dt = 1.0 / 60.0
+    print("\nshadow cull (walk stream of 512 calls, UV only, exact dose model): first pass "
+          "with cell builds, s; then us per call")
+    print(f"{'map':10s} {'T':>6s} {'B':>5s} {'active/cell':>11s} {'culled':>7s}  "
+          f"{'1st cull':>8s} {'no cull':>8s} {'sweep':>8s}  {'us cull':>8s} {'no cull':>8s} "
+          f"{'sweep':>9s}  {'no cull/cull':>12s} {'sweep/cull':>10s}  equal")
+    grids = {n: builtin_maps()[n] for n in ("paper20", "rooms30")}
+    if large:
+        grids["ward200"] = builtin_maps()["ward200"]
+        grids["rooms256"] = rooms(256, 256, rng=np.random.default_rng(7))
+    for name, grid in grids.items():
+        batches = walk(grid, rng, 512)
+        models = {"cull": lists_model(grid, UVConfig(), SprayConfig(), True),
+                  "no cull": lists_model(grid, UVConfig(), SprayConfig(), False),
+                  "sweep": sweep_model(grid, UVConfig(), SprayConfig())}
+        first = {}
+        for k, m in models.items():
+            t0 = time.process_time()
+            for b in batches:
+                m.accumulate(b, dt)
+            first[k] = time.process_time() - t0
+        equal = all(np.array_equal(models["cull"].dose, m.dose) for m in models.values())
+        act = {k: models[k]._geo.n_act / max(models[k]._geo.n_slots - 1, 1)
+               for k in ("cull", "no cull")}
+        sub = batches if name in ("paper20", "rooms30") else batches[:64]
+        t = {k: time_calls(m, sub, dt, min_time) for k, m in models.items()}
+        print(f"{name:10s} {models['cull'].n_targets:6d} {len(grid.boxes):5d} "
+              f"{act['cull']:11.0f} {1 - act['cull'] / act['no cull']:6.0%}  "
+              f"{first['cull']:8.2f} {first['no cull']:8.2f} {first['sweep']:8.2f}  "
+              f"{t['cull'] * 1e6:8.1f} {t['no cull'] * 1e6:8.1f} {t['sweep'] * 1e6:9.1f}  "
+              f"{t['no cull'] / t['cull']:11.2f}x {t['sweep'] / t['cull']:9.1f}x  {equal}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="short run")
@@ -120,6 +171,7 @@ def main() -> None:
                       f"{len(grid.boxes):3d}  {t_fast * 1e6:7.2f} {t_sweep * 1e6:7.2f} "
                       f"{t_ref * 1e6:9.0f}  {t_sweep / t_fast:10.1f}x {t_ref / t_fast:10.0f}x"
                       f"  {diff:.1e}")
+    shadow_cull_rows(rng, min_time, large=not args.quick)
 
 
 if __name__ == "__main__":

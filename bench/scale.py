@@ -206,6 +206,8 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--sizes", type=int, nargs="*", default=None)
     ap.add_argument("--cap", type=float, default=None, help="per-planner cap, s")
+    ap.add_argument("--env-only", action="store_true",
+                    help="only the env rows (first reset and steps/s), no planners")
     args = ap.parse_args()
     sizes = args.sizes or ([64, 128] if args.quick else [64, 128, 256, 512])
     cap = args.cap or (8.0 if args.quick else 15.0)
@@ -227,6 +229,11 @@ def main() -> None:
             label = f"{kind}{n}"
             free = int((grid.occupancy == 0).sum())
             outs = {}
+            if args.env_only:
+                env_rows.append((label, run_capped(env_job(grid, None, env_seconds), 60.0),
+                                 run_capped(env_job(grid, {"range_m": 10.0}, env_seconds),
+                                            60.0)))
+                continue
             for name in names:
                 if name in timed_out[kind]:
                     print(f"{label:<12}{free:>7}  {name:<12}{'skip':<9}{'':>9}{'':>9}{'':>10}")

@@ -251,6 +251,7 @@ class CellLists(NamedTuple):
 
 _SWEEP = 0  # slot of lamps outside the map and of cells without candidate lists
 _SWEEP_EPS = 1e-6  # outward margin of the sweep's (superset) row ranges, world units
+_SHADOW_EPS = 1e-6  # inward margin of the boxes that prove a target shadowed from a cell
 
 
 @njit(cache=True, fastmath=False)
@@ -343,21 +344,42 @@ def _blocked_sweep(lx, ly, mx, my, ux, uy, own_r, own_c, occ, boxes):
 
 
 @njit(cache=True, fastmath=False)
-def _build_cell(x0, y0, geo, reach, bidx, out_ptr, out_idx, out_act, stamp):
+def _shadows_cell(mx, my, fx, fy, bx0, by0, bx1, by1):
+    """True if the box shrunk by _SHADOW_EPS meets the closed segment from each corner
+    (fx[i], fy[i]) of a cell F to M. The set of lamps L whose segment [L, M] meets a convex
+    box is convex (if b1 lies on [L1, M] and b2 on [L2, M], a convex combination of b1 and
+    b2 lies on [L, M] for every L on [L1, L2]), so then every segment from F to M passes
+    through the box at depth at least _SHADOW_EPS: M is never lit from F, and the kernels'
+    own (rounded) test would say blocked at every lamp position of F as well."""
+    e = _SHADOW_EPS
+    if bx1 - bx0 <= 2.0 * e or by1 - by0 <= 2.0 * e:
+        return False
+    for i in range(4):
+        ux = fx[i] - mx
+        uy = fy[i] - my
+        if not _meets_box(mx, my, ux, uy, min(mx, fx[i]), max(mx, fx[i]), min(my, fy[i]),
+                          max(my, fy[i]), bx0 + e, by0 + e, bx1 - e, by1 - e):
+            return False
+    return True
+
+
+@njit(cache=True, fastmath=False)
+def _build_cell(x0, y0, geo, reach, bidx, out_ptr, out_idx, out_act, stamp, cull):
     """Occluder candidates of every target for lamps in the closed cell F = [x0, x0+1] x
     [y0, y0+1].
 
     Any segment from a point of F to M lies in hull(F + {M}). A box is kept unless it is the
     target's own box or a certificate shows it disjoint from that hull: it does not reach into
     the open half-plane in front of the target (there the segment lives, but for M, which the
-    box does not contain), its bounding box misses the hull's, or a line through M and a
-    corner of F has F on one closed side and the box strictly on the other. Targets whose face
-    F lies wholly behind get no candidates (they are never lit from F), nor do targets farther
-    than ``reach`` (world units) from F; the others are listed in ``out_act``, and entry a
-    gets the candidates out_idx[out_ptr[a]:out_ptr[a + 1]]. The boxes are gathered from the
-    bucket index ``bidx`` over the hull's bounding box (every box meeting it is listed in a
-    bucket it overlaps; ``stamp`` removes repeats). All quantities are small dyadic
-    numbers, so these tests are exact. Returns the numbers of candidates and of active
+    box does not contain), its bounding box misses the hull's, or a line through M and a corner
+    of F has F on one closed side and the box strictly on the other. Targets whose face F lies
+    wholly behind get no candidates (they are never lit from F), nor do targets farther than
+    ``reach`` (world units) from F, nor targets that one candidate box shadows from all of F
+    (:func:`_shadows_cell`: exact, so the doses are unchanged); the others are listed in
+    ``out_act``, and entry a gets the candidates out_idx[out_ptr[a]:out_ptr[a + 1]]. The boxes
+    are gathered from the bucket index ``bidx`` over the hull's bounding box (every box meeting
+    it is listed in a bucket it overlaps; ``stamp`` removes repeats). All quantities are small
+    dyadic numbers, so these tests are exact. Returns the numbers of candidates and of active
     targets written.
     """
     tgt = geo.tgt
@@ -394,6 +416,8 @@ def _build_cell(x0, y0, geo, reach, bidx, out_ptr, out_idx, out_act, stamp):
         if not front:
             continue
         out_act[n_act] = t
+        n_start = n
+        shadowed = False
         level = mx * nx + my * ny
         hx0 = min(x0, mx)
         hx1 = max(x1, mx)
@@ -403,7 +427,7 @@ def _build_cell(x0, y0, geo, reach, bidx, out_ptr, out_idx, out_act, stamp):
         i1 = min(max(int(math.floor((hx1 - ox) / bs)), 0), nbx - 1)
         j0 = min(max(int(math.floor((hy0 - oy) / bs)), 0), nby - 1)
         j1 = min(max(int(math.floor((hy1 - oy) / bs)), 0), nby - 1)
-        mark = n_act + 1
+        mark = t + 1  # stamps of this target (reset by the caller per cell)
         for bj in range(j0, j1 + 1):
             for bi in range(i0, i1 + 1):
                 q = bj * nbx + bi
@@ -445,13 +469,22 @@ def _build_cell(x0, y0, geo, reach, bidx, out_ptr, out_idx, out_act, stamp):
                             separated = True
                             break
                     if not separated:
+                        if cull and _shadows_cell(mx, my, fx, fy, bx0, by0, bx1, by1):
+                            shadowed = True
+                            break
                         if n >= out_idx.shape[0]:
                             return -1, n_act  # buffer full: the caller grows it and retries
                         out_idx[n] = b
                         n += 1
+                if shadowed:
+                    break
+            if shadowed:
+                break
+        if shadowed:
+            n = n_start  # never lit from F: not active, its candidates dropped
+            continue
         n_act += 1
         out_ptr[n_act] = n
-        # the stamp of the next target differs (mark = n_act + 1), no reset needed
     return n, n_act
 
 
@@ -823,7 +856,15 @@ class _Geometry:
     """
 
     MEMORY_BYTES = 1 << 25
-    MAX_BUILD = 2_000_000
+    # Measured (bench/dose_model.py; build, one cell, exact dose): about 10 ms at 256^2
+    # (23k targets, 2k boxes) and 60-90 ms at 512^2 (85k targets, 7-11k boxes), against the
+    # column sweep's 25-60 ms per control step there (every target, every step). A cell is
+    # built once and the shadow cull keeps its lists short, so lists win from 256^2 up; the
+    # limit is kept for maps far beyond that.
+    MAX_BUILD = 4_000_000_000
+    # drop the targets one box shadows from the whole cell (exact; False only to measure
+    # what it saves, bench/dose_model.py)
+    shadow_cull = True
 
     def __init__(self, grid: GridMap, reach: float = math.inf) -> None:
         self.mid, self.nrm, self.cells = edge_targets(grid.occupancy)
@@ -889,7 +930,8 @@ class _Geometry:
             while True:
                 self._stamp[:] = 0
                 n, n_act = _build_cell(float(c), float(r), self.geo, self.reach, self.index,
-                                       self._ptr, self._idx, self._act, self._stamp)
+                                       self._ptr, self._idx, self._act, self._stamp,
+                                       self.shadow_cull)
                 if n >= 0:
                     break
                 self._idx = np.empty(2 * len(self._idx), dtype=np.int32)  # full: retry bigger

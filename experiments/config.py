@@ -438,12 +438,7 @@ class ExperimentConfig:
                     "list each map once"
                 )
             hashes[m.map_hash] = m.name
-        labels = [m.label for m in self.methods]
-        dup_labels = sorted({n for n in labels if labels.count(n) > 1})
-        if dup_labels:
-            raise ConfigError(
-                f"method label(s) {dup_labels} used twice; give each variant its own label"
-            )
+        _check_labels(self.methods, names)
         for m in self.methods:
             if m.maps is not None:
                 missing = [n for n in m.maps if n not in names]
@@ -492,6 +487,34 @@ class ExperimentConfig:
             "timeout_s": self.timeout_s,
             "cold_start": self.cold_start,
         }
+
+
+def _check_labels(methods: tuple[MethodEntry, ...], map_names: list[str]) -> None:
+    """A label names one method. It may be given in several tables (e.g. fewer seeds on a
+    large map) only if every one of them lists its ``maps`` and no map is in two of them,
+    so that (label, map) still picks one table."""
+    by_label: dict[str, list[MethodEntry]] = {}
+    for m in methods:
+        by_label.setdefault(m.label, []).append(m)
+    for label, entries in by_label.items():
+        if len(entries) == 1:
+            continue
+        methods_of = sorted({e.method for e in entries})
+        if len(methods_of) > 1:
+            raise ConfigError(f"method label {label!r} names different methods {methods_of}; "
+                              "give each variant its own label")
+        if any(e.maps is None for e in entries):
+            raise ConfigError(
+                f"method label {label!r} used twice; give each variant its own label, or give "
+                "every table of it a disjoint maps = [...]"
+            )
+        seen: dict[str, int] = {}
+        for e in entries:
+            for n in e.maps or ():
+                if n in seen:
+                    raise ConfigError(f"method label {label!r} is given twice on map {n!r}; "
+                                      "its tables' maps must be disjoint")
+                seen[n] = 1
 
 
 def _check_seeds(seeds: Any, where: str) -> None:

@@ -22,6 +22,9 @@ from agents import NoPathError, PlanResult, make_planner, planner_names
 from disinfect_env.geometry import path_is_valid
 from disinfect_env.maps import random_blocks
 
+# one worker computes the module fixtures below (every test here reads them) under pytest -n
+pytestmark = pytest.mark.xdist_group("comparator-properties")
+
 N_MAPS = 200
 BUDGETS = {
     "pso": {"n_particles": 20, "iterations": 50},

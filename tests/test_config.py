@@ -152,6 +152,29 @@ def test_executors_default_and_method_override_and_seeds_per_method():
     assert len(ppo) == 4 and {(j.kind, j.executor) for j in ppo} == {("learner", "policy")}
 
 
+def test_one_label_in_tables_with_disjoint_maps_gets_seeds_per_map():
+    cfg = config_from_dict(base(
+        maps=["paper20", "rooms30"], seeds=[0, 1, 2], executors=["raw"],
+        methods=[{"method": "csa", "maps": ["paper20"]},
+                 {"method": "csa", "maps": ["rooms30"], "seeds": [0]}],
+    ))
+    got = sorted((j.label, j.map_name, j.seed) for j in expand_jobs(cfg))
+    assert got == [("csa", "paper20", 0), ("csa", "paper20", 1), ("csa", "paper20", 2),
+                   ("csa", "rooms30", 0)]
+
+
+@pytest.mark.parametrize("methods, match", [
+    ([{"method": "csa", "maps": ["paper20"]}, {"method": "csa"}], "csa.*used twice"),
+    ([{"method": "csa", "maps": ["paper20"]}, {"method": "csa", "maps": ["paper20"]}],
+     "given twice on map 'paper20'"),
+    ([{"label": "x", "method": "csa", "maps": ["paper20"]},
+      {"label": "x", "method": "prm", "maps": ["rooms30"]}], "different methods"),
+])
+def test_one_label_in_several_tables_needs_disjoint_maps(methods, match):
+    with pytest.raises(ConfigError, match=match):
+        config_from_dict(base(maps=["paper20", "rooms30"], methods=methods))
+
+
 def test_jobs_that_differ_only_in_executor_share_a_plan():
     jobs = expand_jobs(config_from_dict(base(methods=["astar", "dijkstra"])))
     groups: dict[str, set] = {}

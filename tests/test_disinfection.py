@@ -30,11 +30,13 @@ def grid_with(cells: list[tuple[int, int]], h: int = 12, w: int = 12, cell_size:
 
 
 OCCLUSION_MODES = {
-    # the kernel's two exact occlusion paths: per-cell candidate lists, the column sweep over
-    # the grid, and a memory budget so small that most cells fall back to the sweep
+    # the kernel's two exact occlusion paths: per-cell candidate lists (with and without
+    # the shadow cull), the column sweep over the grid, and a memory budget so small that
+    # most cells fall back to the sweep
     "lists": {},
+    "no-cull": {"shadow_cull": False},
     "sweep": {"lists": False},
-    "budget": {"MEMORY_BYTES": 2500},
+    "budget": {"MEMORY_BYTES": 1000},
 }
 
 
@@ -392,6 +394,33 @@ def test_spray_line_of_sight_option():
 
 
 # ---------------------------------------------------------------- kernel vs reference
+def test_shadow_cull_drops_exactly_the_targets_a_wall_hides_from_the_whole_cell():
+    # a full-height wall at column 3 between the lamp's cell (row 2, column 1) and a block at
+    # column 5: the block's west face is hidden from every point of the cell by the wall
+    occ = np.zeros((5, 7), dtype=int)
+    occ[:, 3] = 1
+    occ[2, 5] = 1
+    g = GridMap.from_array(occ)
+    active = {}
+    for cull in (True, False):
+        geo = dis._Geometry(g)
+        geo.shadow_cull = cull
+        geo.prepare(1.5, 2.5)
+        s = geo.slot[2 * g.width + 1]
+        active[cull] = set(geo.act[geo.act_rng[s, 0]:geo.act_rng[s, 1]].tolist())
+    model = DoseModel(g)
+    hidden = target_index(model, (5.0, 2.5), (-1.0, 0.0))
+    wall_face = target_index(model, (3.0, 2.5), (-1.0, 0.0))
+    assert hidden in active[False] and hidden not in active[True]
+    assert wall_face in active[True]
+    # everything culled is behind the wall (x > 4), and the numpy reference never lights it
+    ref = DoseModel(g, backend="numpy")
+    corners = [(1.0, 2.0), (2.0, 2.0), (1.0, 3.0), (2.0, 3.0), (1.5, 2.5)]
+    for t in active[False] - active[True]:
+        assert model.targets[t][0] > 4.0
+        assert not any(ref.visible(p)[t] for p in corners)
+
+
 def test_fast_kernel_equals_numpy_reference_on_random_maps():
     rng = np.random.default_rng(2024)
     slots: dict[str, list[np.ndarray]] = {mode: [] for mode in OCCLUSION_MODES}
@@ -432,7 +461,8 @@ def test_fast_kernel_equals_numpy_reference_on_random_maps():
         visited = np.concatenate(arrays)
         visited = visited[visited >= 0]
         n_sweep = np.count_nonzero(visited == dis._SWEEP)
-        expected = {"lists": n_sweep == 0, "sweep": n_sweep == len(visited),
+        expected = {"lists": n_sweep == 0, "no-cull": n_sweep == 0,
+                    "sweep": n_sweep == len(visited),
                     "budget": 0 < n_sweep < len(visited)}
         assert expected[mode], (mode, n_sweep, len(visited))
 

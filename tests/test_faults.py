@@ -106,9 +106,12 @@ def test_second_run_on_a_directory_in_use_names_the_holder_and_leaves_it_alone(t
     cfg = config_file(tmp_path, seeds=range(4))
     out = tmp_path / "out"
     started = tmp_path / "started"
+    gate = tmp_path / "gate"  # the first run's first job holds until this file exists
     first = cli("run", "--config", str(cfg), "--out", str(out), "--quiet", "--no-plots",
                 "--workers", "1", "--job-fn", "test_runner:slow_job",
-                env_extra={"FAKE_JOB_SLEEP": "5.0", "FAKE_JOB_STARTED": str(started)})
+                env_extra={"FAKE_JOB_SLEEP": "0", "FAKE_JOB_STARTED": str(started),
+                           "FAKE_JOB_GATE": str(gate)})
+    waiter = None
     try:
         deadline = time.monotonic() + 120
         while not started.exists():
@@ -127,16 +130,22 @@ def test_second_run_on_a_directory_in_use_names_the_holder_and_leaves_it_alone(t
         assert f"in use by process {first.pid}" in err and "--wait" in err
         assert live.exists() and dead.exists()  # the refused run touched nothing
         # --wait waits for the first run, then resumes from its rows: nothing left to do
-        rc, stdout, err = run_cli("run", "--config", str(cfg), "--out", str(out), "--quiet",
-                                  "--no-plots", "--wait", "--job-fn",
-                                  "test_runner:slow_job", timeout=300)
-        assert rc == 0, err
+        waiter = cli("run", "--config", str(cfg), "--out", str(out), "--quiet", "--no-plots",
+                     "--wait", "--job-fn", "test_runner:slow_job")
+        time.sleep(3.0)  # let it start and block on the lock
+        assert waiter.poll() is None, waiter.communicate()
+        assert first.poll() is None  # the first run still holds its first job
+        gate.write_text("go")
+        stdout, err = waiter.communicate(timeout=300)
+        assert waiter.returncode == 0, err
         assert first.wait(timeout=60) == 0, first.stderr.read()
         assert "8 jobs: 0 run, 8 resumed" in stdout
     finally:
-        if first.poll() is None:
-            first.kill()
-            first.wait()
+        gate.write_text("go")
+        for p in (first, waiter):
+            if p is not None and p.poll() is None:
+                p.kill()
+                p.wait()
     # the --wait run got the lock when the first run released it: the dead writer's temp
     # file went then; the first run's own one only once that process had gone (it may
     # still have been printing its leaderboard), which a later run sees

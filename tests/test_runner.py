@@ -83,6 +83,11 @@ def slow_job(job) -> dict:
     if started:
         with open(started, "a") as f:
             f.write(f"{job.key}\n")
+    gate = os.environ.get("FAKE_JOB_GATE")
+    if gate:  # hold the job until the test creates this file (at most 5 minutes)
+        deadline = time.monotonic() + 300
+        while not os.path.exists(gate) and time.monotonic() < deadline:
+            time.sleep(0.02)
     time.sleep(float(os.environ.get("FAKE_JOB_SLEEP", "0.3")))
     return fake_job(job)
 
