@@ -2,8 +2,9 @@
 
 The UV-C dose a face receives from a lamp moving along a fixed path is linear in the time the
 lamp spends on each piece of the path (the dose model of :mod:`disinfect_env.disinfection`:
-``H = sum_k E(L_k) dt``). Cut the path into N short segments of length ``l_i`` (default 0.1
-world units) and let ``t_i`` be the time spent on segment i; then
+``H = sum_k E(L_k) dt``). Cut the path into N short segments of length ``l_i`` (default
+0.1 m: 0.1 world units on a 1 m grid, 1 on a 0.1 m one) and let ``t_i`` be the time spent
+on segment i; then
 
     H_j = sum_i A[j, i] t_i,     A[j, i] = mean irradiance of face j over segment i  [W/m^2]
 
@@ -51,6 +52,7 @@ from agents.smoothing import SmoothedPath, SmoothingConfig, smooth_path
 from disinfect_env.checks import check_int, check_positive
 
 __all__ = [
+    "SEGMENT_M",
     "MODES",
     "SpeedPlan",
     "segment_boundaries",
@@ -63,6 +65,8 @@ __all__ = [
 ]
 
 MODES = ("min-time", "max-dose")
+# default LP segment length, metres (0.1 world units on the paper's 1 m grids)
+SEGMENT_M = 0.1
 
 
 def _positive(name: str, value: Any, *, allow_zero: bool = False) -> float:
@@ -364,7 +368,7 @@ def dose_optimal_profile(
     a_max: float,
     mode: str = "min-time",
     time_budget_s: float | None = None,
-    segment_length: float = 0.1,
+    segment_length: float | None = None,
     margin: float = 0.02,
     dwell_ratio: float = 0.1,
     n_sub: int = 2,
@@ -377,7 +381,9 @@ def dose_optimal_profile(
         dose_model: a :class:`disinfect_env.disinfection.DoseModel` (its map, lamp and target).
         v_max, a_max: speed (world units/s) and acceleration (world units/s^2) limits.
         mode: ``"min-time"`` or ``"max-dose"`` (then ``time_budget_s`` is required).
-        segment_length: LP segment length, world units.
+        segment_length: LP segment length, world units (None: :data:`SEGMENT_M` metres,
+            i.e. ``SEGMENT_M / cell_size``, so the LP's size follows the path's length in
+            metres, not the map's resolution).
         margin: min-time asks for (1 + margin) H_target on every visible face.
         dwell_ratio: a segment slower than dwell_ratio * v_max becomes a stop at its midpoint.
         n_sub: irradiance sample points per segment.
@@ -392,6 +398,8 @@ def dose_optimal_profile(
     dwell_ratio = _positive("dwell_ratio", dwell_ratio)
     if dwell_ratio >= 1:
         raise ValueError(f"dwell_ratio must be < 1, got {dwell_ratio}")
+    if segment_length is None:
+        segment_length = SEGMENT_M / float(dose_model.cell_size)
     if isinstance(path, SmoothedPath):
         sb, pts = segment_boundaries(path.points, path.s, segment_length)
     else:
@@ -459,7 +467,7 @@ def make_dose_optimal_tracker(
     mode: str = "min-time",
     time_budget_s: float | None = None,
     *,
-    segment_length: float = 0.1,
+    segment_length: float | None = None,
     margin: float = 0.02,
     dwell_ratio: float = 0.1,
     smooth: bool = True,

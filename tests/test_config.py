@@ -71,23 +71,28 @@ def test_default_config_runs_every_planner_under_every_executor():
 
     cfg = load_config(None)
     assert cfg.name == "default"
-    assert [m.label for m in cfg.methods] == ALL_METHODS
-    assert sorted(m.name for m in cfg.maps) == ["paper20", "rooms30"]
+    assert list(dict.fromkeys(m.label for m in cfg.methods)) == ALL_METHODS
+    assert [m.name for m in cfg.maps] == ["paper20", "rooms30", "ward200"]
     assert cfg.executors == DEFAULT_EXECUTORS
     jobs = expand_jobs(cfg)
     assert len({j.key for j in jobs}) == len(jobs)
     for m in ALL_METHODS:
         mine = [j for j in jobs if j.method == m]
-        seeds = {j.seed for j in mine}
         if m == "ppo":
             assert {j.executor for j in mine} == {"policy"} and mine[0].kind == "learner"
+            assert sorted((j.map_name, j.seed) for j in mine) == [
+                ("paper20", 0), ("paper20", 1), ("paper20", 2), ("rooms30", 0), ("rooms30", 1),
+                ("rooms30", 2), ("ward200", 0)]
             continue
         assert m in planner_names() and mine[0].kind == "planner"
-        assert len(seeds) == (1 if m in DETERMINISTIC else 3), m
+        seeds = [0] if m in DETERMINISTIC else [0, 1, 2]
+        # the small maps: every seed; ward200: seed 0 (pso-dls: not there)
+        runs = [(mp, s) for mp in ("paper20", "rooms30") for s in seeds]
+        if m != "pso-dls":
+            runs.append(("ward200", 0))
         # every (map, seed) of a planner runs under every executor, nothing else
         assert sorted((j.map_name, j.seed, j.executor) for j in mine) == sorted(
-            (mp, s, e) for mp in ("paper20", "rooms30") for s in seeds
-            for e in DEFAULT_EXECUTORS)
+            (mp, s, e) for mp, s in runs for e in DEFAULT_EXECUTORS), m
 
 
 @needs_algos

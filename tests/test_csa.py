@@ -95,7 +95,9 @@ MAPS = {
 
 @pytest.mark.parametrize("name", list(MAPS))
 @pytest.mark.parametrize(("method", "params"), [
-    ("csa", {}), ("csa-memetic", {}), ("csa-memetic", {"seed_nest": False}),
+    # the memetic variants at a third of their iterations: the invariants do not need more
+    ("csa", {}), ("csa-memetic", {"max_iter": 20}),
+    ("csa-memetic", {"seed_nest": False, "max_iter": 20}),
     ("csa", {"feedback": "none", "abandon": "greedy"})])
 def test_best_fitness_monotone_and_path_valid(name, method, params):
     grid = MAPS[name]
