@@ -48,7 +48,7 @@ from scipy.optimize import linprog
 from scipy.sparse import csc_matrix, csr_matrix, diags, hstack, issparse, vstack
 from scipy.sparse import eye as speye
 
-from agents.smoothing import SmoothedPath, SmoothingConfig, smooth_path
+from agents.smoothing import SmoothedPath, smooth_path
 from disinfect_env.checks import check_int, check_positive
 
 __all__ = [
@@ -485,7 +485,13 @@ def make_dose_optimal_tracker(
     """
     from dataclasses import replace
 
-    from agents.tracking import PathTracker, ProfileTracker, TrackerConfig, polyline_samples
+    from agents.tracking import (
+        PathTracker,
+        ProfileTracker,
+        TrackerConfig,
+        polyline_samples,
+        smoothing_config,
+    )
 
     u = env.unwrapped
     cfg = TrackerConfig(**{"adaptive_speed": False, "smooth": smooth, **(tracker or {})})
@@ -494,8 +500,8 @@ def make_dose_optimal_tracker(
         raise ValueError(f"waypoints must be a (K >= 2, 2) array, got shape {wp.shape}")
     cell = float(u.grid.cell_size)
     if cfg.smooth:
-        sc = SmoothingConfig(kmax=cfg.kmax, c=cfg.c, clearance=u.clearance)
-        path = smooth_path(wp, sc, boxes=u.grid.boxes)
+        path = smooth_path(wp, smoothing_config(cfg, u.grid.cell_size, u.clearance),
+                           boxes=u.grid.boxes)
     else:
         path = polyline_samples(wp)
     v_max = float(u.robot_config.v_max) / cell

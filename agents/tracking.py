@@ -36,19 +36,21 @@ from disinfect_env.geometry import points_distance
 
 @dataclass(frozen=True)
 class TrackerConfig:
-    """How a path is executed. Distances in world units (cells) unless marked ``_m``.
+    """How a path is executed. Lengths in metres (on the paper's 1 m grids, metres and world
+    units coincide; on a 0.1 m grid the tracker converts, so a robot keeps its physical
+    lookahead and turning radius at any map resolution).
 
     Attributes:
         smooth: smooth the corners with the segmented cubic B-spline.
         adaptive_speed: adaptive speed profile and live lidar slow-down; else constant v_max.
-        kmax: curvature bound for the smoother, 1/world unit (> 0).
+        kmax: curvature bound for the smoother, 1/m (> 0).
         c: smoothing length ratio d1/d2 (0 < c <= 1).
         corner_speed_ratio: corner speed as a fraction of v_max.
         v_min_ratio: floor of the proximity slow-down as a fraction of v_max.
         d_slow_m: surface clearance (metres) below which the robot slows down.
         a_max: acceleration and braking limit of the profile, m/s^2.
-        lookahead: pure-pursuit lookahead distance on a smoothed path.
-        lookahead_raw: lookahead on an unsmoothed polyline (short, so corners are not cut).
+        lookahead: pure-pursuit lookahead distance on a smoothed path, m.
+        lookahead_raw: lookahead on an unsmoothed polyline, m (short, so corners are not cut).
         rotate_in_place_deg: heading error above which the robot turns in place.
         heading_gain: omega = gain * alpha while turning in place (rad/s per rad).
     """
@@ -75,6 +77,12 @@ class TrackerConfig:
             raise ValueError("v_min_ratio must be <= corner_speed_ratio")
         check_real("TrackerConfig.rotate_in_place_deg", self.rotate_in_place_deg, 0.0, 180.0,
                    lo_open=True, hi_open=True)
+
+
+def smoothing_config(config: TrackerConfig, cell_size: float, clearance: float):
+    """The smoother's settings in world units: ``config.kmax`` (1/m) times the cell size."""
+    return SmoothingConfig(kmax=float(config.kmax) * float(cell_size), c=config.c,
+                           clearance=clearance)
 
 
 def polyline_samples(waypoints: np.ndarray, step: float = 0.05) -> SmoothedPath:
@@ -123,7 +131,7 @@ class PathTracker:
         self._lidar_distance = lidar_distance
         wp = np.asarray(waypoints, dtype=float)
         if config.smooth:
-            sc = SmoothingConfig(kmax=config.kmax, c=config.c, clearance=clearance)
+            sc = smoothing_config(config, self.cell_size, clearance)
             self.path = smooth_path(wp, sc, boxes=boxes)
         else:
             self.path = polyline_samples(wp)
@@ -142,7 +150,8 @@ class PathTracker:
         self.speeds = speed_profile(
             self.path, self.speed_config, clearance=surface, adaptive=config.adaptive_speed
         )
-        self.lookahead = config.lookahead if config.smooth else config.lookahead_raw
+        lookahead_m = config.lookahead if config.smooth else config.lookahead_raw
+        self.lookahead = lookahead_m / self.cell_size
         self._pose: np.ndarray | None = None
         self._index = 0
 
@@ -298,7 +307,8 @@ class ProfileTracker(PathTracker):
         self.speeds = self.v_seg[k]
         self.speed_config = None
         self.surface_clearance = None
-        self.lookahead = config.lookahead if config.smooth else config.lookahead_raw
+        lookahead_m = config.lookahead if config.smooth else config.lookahead_raw
+        self.lookahead = lookahead_m / self.cell_size
         step = float(np.median(np.diff(path.s))) if len(path.s) > 1 else 1.0
         # progress may advance at most what the robot can drive in two control steps (plus a
         # sample), so it never jumps to a later part of the path that passes close by

@@ -152,3 +152,29 @@ def test_profile_tracker_follows_speeds_and_dwells():
     assert np.hypot(*(info["pose"][:2] - [11.5, 2.5])) < 0.05
     with pytest.raises(ValueError, match="v_seg"):
         ProfileTracker.for_env(env, path, s_knots, np.array([0.5, 0.0]))
+
+
+@pytest.mark.parametrize("executor", ["raw", "spline", "adaptive"])
+def test_execution_is_the_same_in_metres_at_any_map_resolution(executor):
+    # paper20 at 1 m cells and the same room at 0.5 m cells (every cell split in four): the
+    # same physical path takes the same time and length in metres under the same executor
+    occ = np.asarray(builtin_maps()["paper20"].occupancy)
+    # start and goal a metre or more from every obstacle (the env inflates the grid by the
+    # robot's radius in whole cells, which differs between the two resolutions at a wall)
+    probe = GridMap.from_array(occ)
+    centres = probe.free_centers()
+    roomy = centres[points_distance(centres, probe.boxes) >= 1.0]
+    start, goal = roomy[0], roomy[-1]
+    g1 = GridMap.from_array(occ, start=tuple(start), goal=tuple(goal))
+    g2 = GridMap.from_array(np.kron(occ, np.ones((2, 2), dtype=int)), start=tuple(2 * start),
+                            goal=tuple(2 * goal), cell_size=0.5)
+    wp = make_planner("optimal", clearance=make_env(g1).unwrapped.clearance).plan(g1).waypoints
+    out = {}
+    for g, scale in ((g1, 1.0), (g2, 2.0)):
+        env = make_env(g)
+        ep, _ = execute_path(env, wp * scale, seed=0, executor=executor)
+        assert ep.info["success"] and ep.info["collisions"] == 0
+        length_m = float(np.hypot(*np.diff(ep.trajectory, axis=0).T).sum()) * g.cell_size
+        out[scale] = (ep.info["time_s"], length_m)
+    (t1, l1), (t2, l2) = out[1.0], out[2.0]
+    assert t2 == pytest.approx(t1, rel=0.03) and l2 == pytest.approx(l1, rel=0.02)
