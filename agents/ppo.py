@@ -56,7 +56,7 @@ class PPOConfig:
 
     Budgets: the default experiment (``make run``) sets ``total_timesteps = 300000`` in
     ``[params.ppo]`` to keep the default run short (the policy is trained once and
-    shared by every ppo job); ``bench/ppo_generalise.py`` trains up to 500k steps (or 28
+    shared by every ppo job); ``bench/ppo_generalise.py`` trains up to 1M steps (or 28
     minutes) and saves ``results/ppo_generalise/ppo.zip``, which
     ``pretrained = "results/ppo_generalise/ppo.zip"`` puts on the leaderboard instead.
 

@@ -17,7 +17,7 @@ after) are printed: the machine may be shared. Saves ``results/ppo_generalise/pp
 curves (success rate and collisions per episode against training steps, on held-out
 validation tasks that are not the test tasks) in ``learning_curve.png``.
 
-    python bench/ppo_generalise.py [--timesteps 500000] [--minutes 28] [--seed 0]
+    python bench/ppo_generalise.py [--timesteps 1000000] [--minutes 28] [--seed 0]
     python bench/ppo_generalise.py --eval-only      # re-evaluate the saved policy
 """
 
@@ -107,7 +107,7 @@ def print_table(rows: dict[str, dict]) -> bool:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--timesteps", type=int, default=500_000)
+    ap.add_argument("--timesteps", type=int, default=1_000_000)
     ap.add_argument("--minutes", type=float, default=28.0, help="training wall-clock cap")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--eval-every", type=int, default=50_000)
@@ -116,6 +116,10 @@ def main() -> None:
     ap.add_argument("--out", default="results/ppo_generalise")
     ap.add_argument("--eval-only", action="store_true")
     ap.add_argument("--quick", action="store_true", help="20k steps, 10 tasks each")
+    ap.add_argument("--env", default="{}", metavar="JSON",
+                    help='env config overrides for training, e.g. \'{"reward": {"collision": 5}}\'')
+    ap.add_argument("--ppo", default="{}", metavar="JSON",
+                    help='PPOConfig overrides, e.g. \'{"penalty_warmup": 0.3}\'')
     a = ap.parse_args()
     steps = 20_000 if a.quick else a.timesteps
     n_blocks, n_rooms, n_builtin = (10, 10, 10) if a.quick else (100, 50, 25)
@@ -129,7 +133,11 @@ def main() -> None:
         train_s = float("nan")
     else:
         t0 = time.perf_counter()
-        policy, curve = train_ppo(None, seed=a.seed, total_timesteps=steps,
+        env_cfg, ppo_kw = json.loads(a.env), json.loads(a.ppo)
+        if env_cfg or ppo_kw:
+            _log(f"overrides: env {env_cfg}, PPOConfig {ppo_kw}")
+        policy, curve = train_ppo(None, env_config=env_cfg, **ppo_kw, seed=a.seed,
+                                  total_timesteps=steps,
                                   eval_every=max(min(a.eval_every, steps // 4), 1),
                                   eval_episodes=a.eval_episodes,
                                   time_budget_s=a.minutes * 60.0,
