@@ -72,25 +72,17 @@ def walk(grid: GridMap, rng: np.random.Generator, n_calls: int) -> np.ndarray:
     return out.reshape(n_calls, 4, 2)
 
 
-def sweep_model(grid: GridMap, uv: UVConfig, spray: SprayConfig) -> DoseModel:
-    """A model whose kernel uses the column sweep only (no candidate lists)."""
-    saved = dis._GEOMETRY_CACHE, dis._Geometry.MAX_BUILD
-    dis._GEOMETRY_CACHE, dis._Geometry.MAX_BUILD = OrderedDict(), 0
-    try:
-        return DoseModel(grid, uv, spray)
-    finally:
-        dis._GEOMETRY_CACHE, dis._Geometry.MAX_BUILD = saved
-
-
-def lists_model(grid: GridMap, uv: UVConfig, spray: SprayConfig, cull: bool) -> DoseModel:
-    """A model with its own candidate lists, with or without the shadow cull."""
+def own_model(grid: GridMap, uv: UVConfig, spray: SprayConfig, **geometry) -> DoseModel:
+    """A model with its own (uncached) geometry, its attributes set from ``geometry``:
+    ``lists=False`` for the column sweep only, ``shadow_cull=False`` for lists without it."""
     saved = dis._GEOMETRY_CACHE
     dis._GEOMETRY_CACHE = OrderedDict()
     try:
         model = DoseModel(grid, uv, spray)
     finally:
         dis._GEOMETRY_CACHE = saved
-    model._geo.shadow_cull = cull
+    for name, value in geometry.items():
+        setattr(model._geo, name, value)
     return model
 
 
@@ -112,9 +104,10 @@ def shadow_cull_rows(rng: np.random.Generator, min_time: float, large: bool) -> 
         grids["rooms256"] = rooms(256, 256, rng=np.random.default_rng(7))
     for name, grid in grids.items():
         batches = walk(grid, rng, 512)
-        models = {"cull": lists_model(grid, UVConfig(), SprayConfig(), True),
-                  "no cull": lists_model(grid, UVConfig(), SprayConfig(), False),
-                  "sweep": sweep_model(grid, UVConfig(), SprayConfig())}
+        uv, spray = UVConfig(), SprayConfig()
+        models = {"cull": own_model(grid, uv, spray),
+                  "no cull": own_model(grid, uv, spray, shadow_cull=False),
+                  "sweep": own_model(grid, uv, spray, lists=False)}
         first = {}
         for k, m in models.items():
             t0 = time.process_time()
@@ -156,7 +149,7 @@ def main() -> None:
             for spray_on in (False, True):
                 spray = SprayConfig(enabled=spray_on)
                 fast = DoseModel(grid, uv, spray)
-                sweep = sweep_model(grid, uv, spray)
+                sweep = own_model(grid, uv, spray, lists=False)
                 ref = DoseModel(grid, uv, spray, backend="numpy")
                 for b in batches[:6]:
                     for m in (fast, sweep, ref):

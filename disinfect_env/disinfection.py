@@ -856,11 +856,11 @@ class _Geometry:
     """
 
     MEMORY_BYTES = 1 << 25
-    # Measured (bench/dose_model.py; build, one cell, exact dose): about 10 ms at 256^2
-    # (23k targets, 2k boxes) and 60-90 ms at 512^2 (85k targets, 7-11k boxes), against the
-    # column sweep's 25-60 ms per control step there (every target, every step). A cell is
-    # built once and the shadow cull keeps its lists short, so lists win from 256^2 up; the
-    # limit is kept for maps far beyond that.
+    # With the shadow cull, building a cell's lists costs about 10 ms at 256^2 (23k targets,
+    # 2k boxes) and 60-90 ms at 512^2, once per cell, against the column sweep's 25-60 ms at
+    # every control step there; bench/dose_model.py shows the whole effect on rooms256 (a
+    # first walk with every cell built: 0.8 s with lists, 12.8 s with the sweep). So lists
+    # are on up to maps far beyond 512^2.
     MAX_BUILD = 4_000_000_000
     # drop the targets one box shadows from the whole cell (exact; False only to measure
     # what it saves, bench/dose_model.py)

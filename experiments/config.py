@@ -438,7 +438,7 @@ class ExperimentConfig:
                     "list each map once"
                 )
             hashes[m.map_hash] = m.name
-        _check_labels(self.methods, names)
+        _check_labels(self.methods)
         for m in self.methods:
             if m.maps is not None:
                 missing = [n for n in m.maps if n not in names]
@@ -489,7 +489,7 @@ class ExperimentConfig:
         }
 
 
-def _check_labels(methods: tuple[MethodEntry, ...], map_names: list[str]) -> None:
+def _check_labels(methods: tuple[MethodEntry, ...]) -> None:
     """A label names one method. It may be given in several tables (e.g. fewer seeds on a
     large map) only if every one of them lists its ``maps`` and no map is in two of them,
     so that (label, map) still picks one table."""
@@ -508,13 +508,13 @@ def _check_labels(methods: tuple[MethodEntry, ...], map_names: list[str]) -> Non
                 f"method label {label!r} used twice; give each variant its own label, or give "
                 "every table of it a disjoint maps = [...]"
             )
-        seen: dict[str, int] = {}
+        seen: set[str] = set()
         for e in entries:
             for n in e.maps or ():
                 if n in seen:
                     raise ConfigError(f"method label {label!r} is given twice on map {n!r}; "
                                       "its tables' maps must be disjoint")
-                seen[n] = 1
+                seen.add(n)
 
 
 def _check_seeds(seeds: Any, where: str) -> None:
