@@ -31,7 +31,7 @@ import hashlib
 import json
 import os
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -43,6 +43,8 @@ from disinfect_env.maps import GridMap
 TEST_SEED_BASE = 1_000_000
 #: the env options every ppo policy is trained and evaluated with (observation layout)
 POLICY_ENV_KWARGS = {"geodesic_observation": True}
+#: PPOConfig.train_reward's default: RewardConfig overrides for the training envs only
+TRAIN_REWARD = {"collision": 5.0, "contact": 2.0, "proximity": 1.0, "proximity_margin_m": 0.25}
 #: keys of a job's [env] table that describe the task, not the robot/sensor (not used for
 #: training, which draws its own tasks)
 _TASK_KEYS = ("map_name", "random_maps", "random_start_goal", "max_episode_steps",
@@ -74,6 +76,14 @@ class PPOConfig:
             from the start). A curriculum: the policy first learns to reach the goal, then to
             keep clear; evaluation always uses the full reward.
         penalty_start: the penalties' scale at step 0 of the warm-up, in [0, 1].
+        train_reward: ``RewardConfig`` fields that the training envs override (the reward
+            the learner is shaped with). Evaluation, the leaderboard and ``env_kwargs.json``
+            keep the task's own reward; success and collisions do not depend on it. The
+            default (collision 5 per new contact, contact 2 per second, proximity 1 per
+            second at zero gap falling to 0 at a 0.25 m gap, with ``penalty_warmup`` 0.3)
+            was chosen with ``bench/ppo_generalise.py`` on its random training and
+            validation maps (never the built-in maps), against the env's default reward,
+            which leaves 1.2-2.5 contacts per held-out episode (README, PPO).
         train_maps: generators to train on (``blocks``, ``rooms``, ``maze``), env i uses
             ``train_maps[i % len]``; empty: train on the given map only (``train_ppo(grid)``).
         random_start_goal: random start/goal pairs when training on one given map.
@@ -101,8 +111,9 @@ class PPOConfig:
     ent_coef: float = 0.0
     net_arch: tuple[int, ...] = (128, 128)
     log_std_init: float = 0.0
-    penalty_warmup: float = 0.0
+    penalty_warmup: float = 0.3
     penalty_start: float = 0.3
+    train_reward: dict[str, float] = field(default_factory=lambda: dict(TRAIN_REWARD))
     train_maps: tuple[str, ...] = ("blocks", "rooms")
     random_start_goal: bool = True
     max_episode_steps: int | None = 1500
@@ -144,7 +155,25 @@ class PPOConfig:
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"PPOConfig.{name} must be a bool")
         object.__setattr__(self, "net_arch", tuple(int(n) for n in self.net_arch))
+        object.__setattr__(self, "train_reward", _check_train_reward(self.train_reward))
         object.__setattr__(self, "train_maps", tuple(self.train_maps))
+
+
+def _check_train_reward(v: Any) -> dict[str, float]:
+    from disinfect_env.env import RewardConfig
+
+    if not isinstance(v, dict):
+        raise ValueError("PPOConfig.train_reward must be a table of RewardConfig fields, got "
+                         f"{type(v).__name__}")
+    valid = [f.name for f in dataclasses.fields(RewardConfig)]
+    out = {}
+    for k, x in v.items():
+        if k not in valid:
+            raise ValueError(f"PPOConfig.train_reward: unknown RewardConfig field {k!r} "
+                             f"(valid: {', '.join(valid)})")
+        out[k] = check_real(f"PPOConfig.train_reward.{k}", x)
+    RewardConfig(**out)  # its own range checks
+    return out
 
 
 def ppo_config(**params: Any) -> PPOConfig:
@@ -346,6 +375,8 @@ def train_ppo(
     venv = DummyVecEnv([_env_factory(grid, env_config, cfg, i) for i in range(cfg.n_envs)])
     venv.seed(seed)
     train_envs = [e.unwrapped for e in venv.envs]
+    for e in train_envs:
+        e.reward_config = dataclasses.replace(e.reward_config, **cfg.train_reward)
     full_reward = [e.reward_config for e in train_envs]
     if cfg.normalize:
         venv = VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=cfg.gamma)

@@ -81,7 +81,7 @@ from scipy import ndimage
 
 from agents.base import BasePlanner, NoPathError, register
 from disinfect_env.checks import check_int, check_real
-from disinfect_env.geometry import points_distance, segment_distances
+from disinfect_env.geometry import points_distance, segments_free_nb
 from disinfect_env.maps import GridMap, Point
 
 __all__ = ["AnnealedRoulette", "ConstantInertia", "GlobalBest", "NLIPSOPlanner",
@@ -126,7 +126,7 @@ class _Problem:
 
     def __init__(self, grid: GridMap, start: Point, goal: Point, clearance: float) -> None:
         self.W, self.H = grid.width, grid.height
-        self.boxes = np.asarray(grid.boxes, dtype=float)
+        self.boxes = np.ascontiguousarray(grid.boxes, dtype=float)
         self.clearance = clearance
         cells = grid.free_cells()
         centres = grid.free_centers()
@@ -166,7 +166,9 @@ class _Problem:
 
     def _compute(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         p0, p1 = self.nodes[a], self.nodes[b]
-        free = segment_distances(p0, p1, self.boxes) > self.clearance
+        # the geometry rule's compiled test (distance > clearance; the same decisions as
+        # segment_distances, tests/test_geometry.py)
+        free = segments_free_nb(p0, p1, self.boxes, float(self.clearance))
         cost = np.zeros(len(a))
         hit = ~free & (a != b)
         if hit.any():

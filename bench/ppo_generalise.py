@@ -117,9 +117,12 @@ def main() -> None:
     ap.add_argument("--eval-only", action="store_true")
     ap.add_argument("--quick", action="store_true", help="20k steps, 10 tasks each")
     ap.add_argument("--env", default="{}", metavar="JSON",
-                    help='env config overrides for training, e.g. \'{"reward": {"collision": 5}}\'')
+                    help="env config overrides (robot, lidar, ...) for training and test, "
+                         'e.g. \'{"robot": {"v_max": 0.4}}\'')
     ap.add_argument("--ppo", default="{}", metavar="JSON",
-                    help='PPOConfig overrides, e.g. \'{"penalty_warmup": 0.3}\'')
+                    help="PPOConfig overrides, e.g. the training reward: "
+                         '\'{"train_reward": {"collision": 10}}\' (the env\'s own reward: '
+                         '\'{"train_reward": {}, "penalty_warmup": 0}\')')
     a = ap.parse_args()
     steps = 20_000 if a.quick else a.timesteps
     n_blocks, n_rooms, n_builtin = (10, 10, 10) if a.quick else (100, 50, 25)

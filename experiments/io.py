@@ -17,6 +17,7 @@ import fcntl
 import json
 import os
 import re
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -119,7 +120,7 @@ class LockedError(RuntimeError):
 class DirLock:
     """Exclusive lock on a run directory (``DIR/.lock``, ``flock``), used as a context
     manager. ``wait=False`` raises :class:`LockedError` naming the holder's PID at once;
-    ``wait=True`` blocks until the holder is done."""
+    ``wait=True`` blocks until the holder is done, saying once on stderr whom it waits for."""
 
     def __init__(self, directory: str | os.PathLike, wait: bool = False) -> None:
         self.path = Path(directory) / ".lock"
@@ -136,13 +137,18 @@ class DirLock:
     def acquire(self) -> None:
         fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
         try:
-            flags = fcntl.LOCK_EX | (0 if self.wait else fcntl.LOCK_NB)
             try:
-                fcntl.flock(fd, flags)
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except OSError as e:
-                if e.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+                if e.errno not in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+                    raise
+                if not self.wait:
                     raise LockedError(self.path, self.holder()) from None
-                raise
+                pid = self.holder()
+                who = f"process {pid}" if pid is not None else "another process"
+                print(f"disinfect: {self.path.parent} is in use by {who}; waiting for it",
+                      file=sys.stderr, flush=True)
+                fcntl.flock(fd, fcntl.LOCK_EX)
             os.ftruncate(fd, 0)
             os.write(fd, f"{os.getpid()}\n".encode())
         except BaseException:

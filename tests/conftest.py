@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -23,3 +25,18 @@ def pytest_configure(config) -> None:
              for part in ("csa", "rest")]
     for p in procs:
         p.wait()
+
+
+@pytest.fixture(scope="session")
+def local_ray():
+    """One local Ray for this test process, started as the runner starts its own
+    (``experiments.runner.ray_init``: loopback only, 2 CPUs) and shared by the Ray tests,
+    which are all in the xdist group "ray": one start-up (several seconds) instead of one per
+    test. The runner leaves a Ray it did not start running."""
+    import ray
+
+    from experiments.runner import ray_init
+
+    ray_init(2)
+    yield ray
+    ray.shutdown()

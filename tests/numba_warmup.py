@@ -5,7 +5,7 @@ worker (and every subprocess a test starts) would compile the kernels it meets f
 about 110 s of compilation per process, most of it the same work twice. Two processes, one per
 core, compile everything once instead (csa's kernels take about as long as all the rest):
 
-    python -m tests.numba_warmup csa      # csa and csa-memetic
+    python -m tests.numba_warmup csa      # csa, csa-memetic and pso-dls (csa's kernels)
     python -m tests.numba_warmup rest     # the other planners, room planners, env, dose model
 
 On a warm cache each part only imports and runs a few tiny plans (a few seconds).
@@ -23,7 +23,9 @@ def warm(part: str) -> None:
     from disinfect_env.maps import random_blocks
 
     grid = random_blocks(24, 24, density=0.3, rng=np.random.default_rng(0))
-    heavy = ("csa", "csa-memetic")
+    # pso-dls evaluates its particles with csa's fitness kernels: in the other part it would
+    # compile them a second time (measured: about 45 s of the other part's compile time)
+    heavy = ("csa", "csa-memetic", "pso-dls")
     names = heavy if part == "csa" else [n for n in planner_names() if n not in heavy]
     for name in names:
         try:

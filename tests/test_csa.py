@@ -133,18 +133,31 @@ def test_same_seed_same_path_different_seeds_differ():
     assert len(runs) > 1  # the seed is used
 
 
-@pytest.mark.parametrize(("method", "params"), [("csa", {}), ("csa-memetic", {"max_iter": 10})])
-def test_same_seed_bit_identical_across_processes(method, params):
+# the three Dijkstra-fitness searches, planned in two fresh processes at once (one start-up
+# each, not one per planner) and here: bit for bit the same paths and evaluation counts
+CROSS_PROCESS = [("csa", {"max_iter": 60}), ("csa-memetic", {"max_iter": 10}),
+                 ("pso-dls", {"iterations": 40})]
+
+
+def test_same_seed_bit_identical_across_processes():
     code = (
-        "import numpy as np;from agents import make_planner;"
-        "from disinfect_env.maps import builtin_maps;"
-        f"r=make_planner({method!r},seed=3,**{params!r}).plan(builtin_maps()['rooms30']);"
-        "print(r.waypoints.tobytes().hex(), r.info['evaluations'])"
+        "from agents import make_planner;from disinfect_env.maps import builtin_maps;"
+        f"g=builtin_maps()['rooms30']\nfor m,p in {CROSS_PROCESS!r}:\n"
+        " r=make_planner(m,seed=3,**p).plan(g);print(r.waypoints.tobytes().hex(),"
+        "r.info['evaluations'])"
     )
-    out = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          check=True).stdout for _ in range(2)]
-    here = make_planner(method, seed=3, **params).plan(builtin_maps()["rooms30"])
-    assert out[0] == out[1] == f"{here.waypoints.tobytes().hex()} {here.info['evaluations']}\n"
+    procs = [subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    out = []
+    for p in procs:
+        stdout, err = p.communicate(timeout=300)
+        assert p.returncode == 0, err
+        out.append(stdout)
+    here = ""
+    for method, params in CROSS_PROCESS:
+        r = make_planner(method, seed=3, **params).plan(builtin_maps()["rooms30"])
+        here += f"{r.waypoints.tobytes().hex()} {r.info['evaluations']}\n"
+    assert out[0] == out[1] == here
 
 
 # ---------------------------------------------------------------- local search and memetic
@@ -156,12 +169,11 @@ def brute_force_fitness(prob: _Problem, idx: np.ndarray, grid: GridMap,
 
     pts = np.vstack([prob.start, prob.coords(idx), prob.goal])
     n = len(pts)
+    i, j = np.triu_indices(n, 1)  # every pair once, all segments in one geometry call
+    d = np.hypot(*(pts[j] - pts[i]).T)
+    ok = (d <= radius) & segments_free(pts[i], pts[j], grid.boxes)
     w = np.zeros((n, n))
-    for i in range(n):
-        for j in range(i + 1, n):
-            if (math.dist(pts[i], pts[j]) <= radius
-                    and segments_free(pts[i:i + 1], pts[j:j + 1], grid.boxes)[0]):
-                w[i, j] = w[j, i] = math.dist(pts[i], pts[j])
+    w[i[ok], j[ok]] = w[j[ok], i[ok]] = d[ok]
     return float(dijkstra(w, directed=False, indices=0)[n - 1])
 
 

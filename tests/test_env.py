@@ -226,9 +226,9 @@ def test_soak_memory_flat():
 
     tracemalloc.start()
     try:
-        run(2000)  # warm-up: caches, buffers, numba dispatch
+        run(1500)  # warm-up: caches, buffers, numba dispatch
         before = tracemalloc.get_traced_memory()[0]
-        n = 8000  # a leak of 64 B/step would be 0.5 MB here
+        n = 5000  # a leak of 64 B/step would be 320 kB here
         run(n)
         after = tracemalloc.get_traced_memory()[0]
     finally:

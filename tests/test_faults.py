@@ -14,6 +14,7 @@ import errno
 import importlib.util
 import json
 import os
+import select
 import signal
 import subprocess
 import sys
@@ -132,7 +133,12 @@ def test_second_run_on_a_directory_in_use_names_the_holder_and_leaves_it_alone(t
         # --wait waits for the first run, then resumes from its rows: nothing left to do
         waiter = cli("run", "--config", str(cfg), "--out", str(out), "--quiet", "--no-plots",
                      "--wait", "--job-fn", "test_runner:slow_job")
-        time.sleep(3.0)  # let it start and block on the lock
+        # it says whom it waits for, once, and blocks on the lock
+        ready, _, _ = select.select([waiter.stderr], [], [], 120)
+        assert ready, "the --wait run said nothing within 120 s"
+        line = waiter.stderr.readline()
+        assert line == f"disinfect: {out} is in use by process {first.pid}; waiting for it\n"
+        time.sleep(0.5)
         assert waiter.poll() is None, waiter.communicate()
         assert first.poll() is None  # the first run still holds its first job
         gate.write_text("go")
@@ -199,27 +205,24 @@ def test_timeout_is_a_config_key_with_a_generous_default_and_makes_an_error_row(
 
 @pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="ray not installed")
 @pytest.mark.xdist_group("ray")  # one local Ray at a time under pytest -n
-def test_timeout_on_the_ray_backend_and_local_ray_binds_loopback(tmp_path):
-    import ray
+def test_timeout_on_the_ray_backend_and_local_ray_binds_loopback(tmp_path, local_ray):
     import ray.cloudpickle
     import test_runner
 
-    from experiments.runner import _ray_init_kwargs, ray_init, run
+    from experiments.runner import _ray_init_kwargs, run
 
+    ray = local_ray  # started by experiments.runner.ray_init (conftest.py)
     assert "_node_ip_address" not in _ray_init_kwargs(2, "10.0.0.1:6379", True)
     ray.cloudpickle.register_pickle_by_value(test_runner)
-    ray_init(2)
-    try:
-        addrs = {n["NodeManagerAddress"] for n in ray.nodes()}
-        assert addrs == {"127.0.0.1"}
-        listening = _listening_addresses(_descendants(os.getpid()))
-        assert listening, "found no listening socket of the Ray processes"
-        assert all(a in ("127.0.0.1", "[::ffff:127.0.0.1]") for a in listening), listening
-        cfg = config_file(tmp_path, seeds=[0, 1], extra="timeout_s = 1.0\n")
-        run(cfg, tmp_path / "out", workers=2, backend="ray", quiet=True,
-            job_fn=test_runner.sleepy_job)
-    finally:
-        ray.shutdown()
+    addrs = {n["NodeManagerAddress"] for n in ray.nodes()}
+    assert addrs == {"127.0.0.1"}
+    listening = _listening_addresses(_descendants(os.getpid()))
+    assert listening, "found no listening socket of the Ray processes"
+    assert all(a in ("127.0.0.1", "[::ffff:127.0.0.1]") for a in listening), listening
+    cfg = config_file(tmp_path, seeds=[0, 1], extra="timeout_s = 1.0\n")
+    run(cfg, tmp_path / "out", workers=2, backend="ray", quiet=True,
+        job_fn=test_runner.sleepy_job)
+    assert ray.is_initialized()  # the runner leaves a Ray it did not start alone
     errors = [json.loads(p.read_text())["error"] for p in rows_of(tmp_path / "out").values()]
     assert sorted(e["type"] for e in errors if e) == ["JobTimeout", "JobTimeout"]
 

@@ -150,11 +150,12 @@ def test_penalty_warmup_scales_the_training_penalties(small_map, monkeypatch):
     monkeypatch.setattr(DisinfectNavEnv, "reward_terms", spy)
     # two rollouts of 2 x 64 steps: scale 0 at step 0, 0.5 at step 128 (warm-up 256 steps)
     train_ppo(small_map, seed=0, **{**TINY, "penalty_warmup": 1.0, "penalty_start": 0.0})
-    full = RewardConfig()
-    train_seen = {s for s in seen if s != (full.collision, full.contact, full.proximity)}
-    assert train_seen == {(0.0, 0.0, 0.0), (round(0.5 * full.collision, 9),
-                                            round(0.5 * full.contact, 9),
-                                            round(0.5 * full.proximity, 9))}
+    task = RewardConfig()  # the evaluation envs keep the task's reward
+    full = ppo_mod.TRAIN_REWARD  # the training envs' reward at the end of the warm-up
+    train_seen = {s for s in seen if s != (task.collision, task.contact, task.proximity)}
+    assert train_seen == {(0.0, 0.0, 0.0), (round(0.5 * full["collision"], 9),
+                                            round(0.5 * full["contact"], 9),
+                                            round(0.5 * full["proximity"], 9))}
 
 
 def test_bad_parameters():
@@ -170,6 +171,14 @@ def test_bad_parameters():
         PPOConfig(learning_rate="fast")
     with pytest.raises(ValueError, match="penalty_warmup"):
         PPOConfig(penalty_warmup=1.5)
+    with pytest.raises(ValueError, match="train_reward: unknown RewardConfig field 'nope'"):
+        PPOConfig(train_reward={"nope": 1.0})
+    with pytest.raises(ValueError, match="RewardConfig.collision must be finite and >= 0"):
+        PPOConfig(train_reward={"collision": -1.0})
+    with pytest.raises(ValueError, match="train_reward.contact must be a number"):
+        PPOConfig(train_reward={"contact": "high"})
+    with pytest.raises(ValueError, match="train_reward must be a table"):
+        PPOConfig(train_reward=5)
     with pytest.raises(ValueError, match="log_std_init"):
         PPOConfig(log_std_init=float("nan"))
     with pytest.raises(FileNotFoundError):

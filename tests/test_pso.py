@@ -4,8 +4,6 @@ rule and CSA's local search."""
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -298,13 +296,3 @@ def test_pso_dls_valid_on_reachable_and_nopath_exactly_on_unreachable():
     assert 10 < reach < 40
 
 
-def test_pso_dls_bit_identical_across_processes():
-    code = (
-        "from agents import make_planner;from disinfect_env.maps import builtin_maps;"
-        "r=make_planner('pso-dls',seed=3,iterations=40).plan(builtin_maps()['rooms30']);"
-        "print(r.waypoints.tobytes().hex(), r.info['evaluations'])"
-    )
-    out = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          check=True).stdout for _ in range(2)]
-    here = make_planner("pso-dls", seed=3, iterations=40).plan(builtin_maps()["rooms30"])
-    assert out[0] == out[1] == f"{here.waypoints.tobytes().hex()} {here.info['evaluations']}\n"

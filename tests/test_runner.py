@@ -403,7 +403,7 @@ def test_ctrl_c_stops_running_jobs_instead_of_waiting_for_them(tmp_path):
 # ----------------------------------------------------------------------------- ray
 @pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="ray not installed")
 @pytest.mark.xdist_group("ray")  # one local Ray at a time under pytest -n
-def test_local_and_ray_backends_give_identical_rows(tmp_path, monkeypatch):
+def test_local_and_ray_backends_give_identical_rows(tmp_path, local_ray):
     import ray.cloudpickle
 
     # Ray workers do not share pytest's sys.path: ship this module's functions by value
