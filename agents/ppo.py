@@ -44,7 +44,7 @@ TEST_SEED_BASE = 1_000_000
 #: the env options every ppo policy is trained and evaluated with (observation layout)
 POLICY_ENV_KWARGS = {"geodesic_observation": True}
 #: PPOConfig.train_reward's default: RewardConfig overrides for the training envs only
-TRAIN_REWARD = {"collision": 5.0, "contact": 2.0, "proximity": 1.0, "proximity_margin_m": 0.25}
+TRAIN_REWARD = {"collision": 5.0, "contact": 2.0, "proximity": 1.0}
 #: keys of a job's [env] table that describe the task, not the robot/sensor (not used for
 #: training, which draws its own tasks)
 _TASK_KEYS = ("map_name", "random_maps", "random_start_goal", "max_episode_steps",
@@ -80,10 +80,10 @@ class PPOConfig:
             the learner is shaped with). Evaluation, the leaderboard and ``env_kwargs.json``
             keep the task's own reward; success and collisions do not depend on it. The
             default (collision 5 per new contact, contact 2 per second, proximity 1 per
-            second at zero gap falling to 0 at a 0.25 m gap, with ``penalty_warmup`` 0.3)
-            was chosen with ``bench/ppo_generalise.py`` on its random training and
-            validation maps (never the built-in maps), against the env's default reward,
-            which leaves 1.2-2.5 contacts per held-out episode (README, PPO).
+            second at zero gap, with ``penalty_warmup`` 0.3) was chosen with
+            ``bench/ppo_generalise.py`` on generated maps (never the built-in maps) among
+            the variants in the README, and confirmed on a second draw of test tasks; the
+            env's default reward leaves 1.2-2.5 contacts per held-out episode.
         train_maps: generators to train on (``blocks``, ``rooms``, ``maze``), env i uses
             ``train_maps[i % len]``; empty: train on the given map only (``train_ppo(grid)``).
         random_start_goal: random start/goal pairs when training on one given map.
@@ -292,7 +292,8 @@ def _env_factory(grid: GridMap | None, env_config: dict, cfg: PPOConfig, rank: i
 def evaluate_tasks(policy, tasks: list[tuple[dict, dict]], env_config: dict | None = None,
                    env_kwargs: dict | None = None,
                    max_episode_steps: int | None = None) -> dict[str, float]:
-    """Success rate, mean collisions, mean return and mean steps of deterministic episodes.
+    """Success rate, mean collisions (new contacts per episode), the share of episodes with
+    any contact, mean return and mean steps of deterministic episodes.
 
     ``tasks``: (env options, reset kwargs) pairs; envs are built once per distinct options.
     ``max_episode_steps``: None keeps each env's own (map-sized) horizon.
@@ -319,6 +320,7 @@ def evaluate_tasks(policy, tasks: list[tuple[dict, dict]], env_config: dict | No
     for e in envs.values():
         e.close()
     return {"success_rate": float(np.mean(succ)), "collisions": float(np.mean(coll)),
+            "contact_share": float(np.mean(np.asarray(coll) > 0)),
             "mean_return": float(np.mean(ret)), "mean_steps": float(np.mean(steps)),
             "n": len(tasks)}
 

@@ -9,12 +9,14 @@ start/goal, geodesic observation, VecNormalize) for at most ``--timesteps`` step
 * paper20 and rooms30 with random start/goal pairs (25 each),
 
 reporting success rate and mean collisions per episode (``info["collisions"]`` at the
-episode's end: pymunk contact episodes, i.e. new contacts, not steps in contact) against the
-targets (>= 90 % blocks, >= 70 % rooms, collisions < 0.5 on both). The training throughput
-(steps/s, evaluation pauses included) and the machine's load (``os.getloadavg``, before and
-after) are printed: the machine may be shared. Saves ``results/ppo_generalise/ppo.zip`` with
-``env_kwargs.json``, ``obs_norm.json``, ``curve.json``, ``report.json`` and the learning
-curves (success rate and collisions per episode against training steps, on held-out
+episode's end: pymunk contact episodes, i.e. new contacts, not steps in contact; a robot
+that scrapes along a wall can make dozens in one episode, so the share of episodes with any
+contact is printed beside it) against the targets (>= 90 % blocks, >= 70 % rooms,
+collisions < 0.5 on both). The training throughput (steps/s, evaluation pauses included)
+and the machine's load (``os.getloadavg``, before and after) are printed: the machine may
+be shared. Saves ``results/ppo_generalise/ppo.zip`` with ``env_kwargs.json``,
+``obs_norm.json``, ``curve.json``, ``report.json`` and the learning curves (success rate and
+collisions per episode against training steps, on held-out
 validation tasks that are not the test tasks) in ``learning_curve.png``.
 
     python bench/ppo_generalise.py [--timesteps 1000000] [--minutes 28] [--seed 0]
@@ -71,18 +73,20 @@ def plot_curves(curve: dict, out_png: str, per_generator: int) -> str:
     return out_png
 
 
-def protocol_rows(policy, n_blocks: int, n_rooms: int, n_builtin: int) -> dict[str, dict]:
-    """The test sets of the protocol, evaluated with the policy's own env options."""
+def protocol_rows(policy, n_blocks: int, n_rooms: int, n_builtin: int,
+                  offset: int = 0) -> dict[str, dict]:
+    """The test sets of the protocol, evaluated with the policy's own env options.
+    ``offset``: another draw of test tasks (reset seeds TEST_SEED_BASE + offset + k)."""
     kw = policy.env_kwargs
     return {
-        "blocks (held-out)": evaluate_tasks(policy, heldout_tasks("blocks", n_blocks),
+        "blocks (held-out)": evaluate_tasks(policy, heldout_tasks("blocks", n_blocks, offset),
                                             env_kwargs=kw),
-        "rooms (held-out)": evaluate_tasks(policy, heldout_tasks("rooms", n_rooms),
+        "rooms (held-out)": evaluate_tasks(policy, heldout_tasks("rooms", n_rooms, offset),
                                            env_kwargs=kw),
-        "paper20 random start/goal": evaluate_tasks(policy, builtin_tasks("paper20", n_builtin),
-                                                    env_kwargs=kw),
-        "rooms30 random start/goal": evaluate_tasks(policy, builtin_tasks("rooms30", n_builtin),
-                                                    env_kwargs=kw),
+        "paper20 random start/goal": evaluate_tasks(
+            policy, builtin_tasks("paper20", n_builtin, offset), env_kwargs=kw),
+        "rooms30 random start/goal": evaluate_tasks(
+            policy, builtin_tasks("rooms30", n_builtin, offset), env_kwargs=kw),
     }
 
 
@@ -90,14 +94,15 @@ def print_table(rows: dict[str, dict]) -> bool:
     """Print the results table; True if the targets are met (success and collisions on the
     held-out blocks and rooms sets)."""
     _log(f"{'test set':28s} {'n':>4s} {'success':>8s} {'target':>7s} {'collisions':>11s} "
-         f"{'mean steps':>11s}")
+         f"{'with contact':>12s} {'mean steps':>11s}")
     ok = True
     for name, r in rows.items():
         kind = name.split()[0]
         tgt = TARGETS.get(kind)
         t = f"{tgt:.2f}" if tgt is not None else "-"
+        share = r.get("contact_share", float("nan"))
         _log(f"{name:28s} {r['n']:4d} {r['success_rate']:8.2f} {t:>7s} {r['collisions']:11.2f} "
-             f"{r['mean_steps']:11.0f}")
+             f"{share:12.2f} {r['mean_steps']:11.0f}")
         if tgt is not None:
             ok &= r["success_rate"] >= tgt and r["collisions"] < 0.5
     _log(f"targets (>= 0.90 blocks, >= 0.70 rooms, collisions < 0.5 on both): "
@@ -115,6 +120,11 @@ def main() -> None:
                     help="validation tasks per generator per learning-curve point")
     ap.add_argument("--out", default="results/ppo_generalise")
     ap.add_argument("--eval-only", action="store_true")
+    ap.add_argument("--test-offset", type=int, default=0,
+                    help="evaluate on another draw of test tasks (reset seeds from "
+                         "TEST_SEED_BASE + OFFSET; the validation tasks are at +500000): a "
+                         "confirmation set for a setting chosen on the default test draw; "
+                         "the report goes to report_offset<OFFSET>.json")
     ap.add_argument("--quick", action="store_true", help="20k steps, 10 tasks each")
     ap.add_argument("--env", default="{}", metavar="JSON",
                     help="env config overrides (robot, lidar, ...) for training and test, "
@@ -151,14 +161,17 @@ def main() -> None:
              f"learning-curve evaluations included), budget {steps} steps / {a.minutes:g} min; "
              f"{_load()}")
     t1 = time.perf_counter()
-    rows = protocol_rows(policy, n_blocks, n_rooms, n_builtin)
+    if not 0 <= a.test_offset <= 400_000 - 100:
+        ap.error("--test-offset must be in [0, 399900] (the validation tasks start at 500000)")
+    rows = protocol_rows(policy, n_blocks, n_rooms, n_builtin, a.test_offset)
     _log(f"evaluation: {time.perf_counter() - t1:.0f} s")
     print_table(rows)
     _log(f"learning curve (validation tasks, {a.eval_episodes} per generator; "
          f"timesteps: success, collisions):")
     for t, s, c in zip(curve["timesteps"], curve["success_rate"], curve["collisions"]):
         _log(f"  {t:>8d}: {s:.2f}  {c:.2f}")
-    with open(os.path.join(a.out, "report.json"), "w") as f:
+    name = "report.json" if a.test_offset == 0 else f"report_offset{a.test_offset}.json"
+    with open(os.path.join(a.out, name), "w") as f:
         json.dump({"train_time_s": train_s, "results": rows, "curve": curve}, f, indent=1)
     png = plot_curves(curve, os.path.join(a.out, "learning_curve.png"), a.eval_episodes)
     _log(f"figure: {png}")
