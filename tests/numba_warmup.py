@@ -47,6 +47,14 @@ def warm(part: str) -> None:
     env.reset(seed=0, options={"map": random_blocks(64, 64, rng=np.random.default_rng(1))})
     for _ in range(5):
         env.step(env.action_space.sample())
+    # the PPO policies' geodesic observation, and the all-pairs reference of the optimal tests
+    env = gym.make("DisinfectNav-v0", geodesic_observation=True).unwrapped
+    env.reset(seed=0)
+    for _ in range(5):
+        env.step(env.action_space.sample())
+    from agents.grid_search import optimal_path_all_pairs
+
+    optimal_path_all_pairs(grid, grid.start, grid.goal, 0.0)
     small = random_blocks(10, 10, density=0.2, rng=np.random.default_rng(2))
     for name in ("conroy", "lower-bound"):
         try:
