@@ -41,6 +41,8 @@ from disinfect_env.maps import GridMap
 
 #: env.reset(seed=TEST_SEED_BASE + k) draws held-out test task k.
 TEST_SEED_BASE = 1_000_000
+#: the learning curve's validation tasks are TEST_SEED_BASE + VALIDATION_OFFSET + k
+VALIDATION_OFFSET = 500_000
 #: the env options every ppo policy is trained and evaluated with (observation layout)
 POLICY_ENV_KWARGS = {"geodesic_observation": True}
 #: PPOConfig.train_reward's default: RewardConfig overrides for the training envs only
@@ -160,20 +162,13 @@ class PPOConfig:
 
 
 def _check_train_reward(v: Any) -> dict[str, float]:
+    """The overrides as a plain dict, validated as the env validates a [reward] table."""
     from disinfect_env.env import RewardConfig
+    from disinfect_env.world import config_from
 
-    if not isinstance(v, dict):
-        raise ValueError("PPOConfig.train_reward must be a table of RewardConfig fields, got "
-                         f"{type(v).__name__}")
-    valid = [f.name for f in dataclasses.fields(RewardConfig)]
-    out = {}
-    for k, x in v.items():
-        if k not in valid:
-            raise ValueError(f"PPOConfig.train_reward: unknown RewardConfig field {k!r} "
-                             f"(valid: {', '.join(valid)})")
-        out[k] = check_real(f"PPOConfig.train_reward.{k}", x)
-    RewardConfig(**out)  # its own range checks
-    return out
+    cfg = config_from(RewardConfig, v, "PPOConfig.train_reward")
+    keys = v if isinstance(v, dict) else [f.name for f in dataclasses.fields(RewardConfig)]
+    return {k: float(getattr(cfg, k)) for k in keys}
 
 
 def ppo_config(**params: Any) -> PPOConfig:
@@ -410,7 +405,7 @@ def train_ppo(
 
     if grid is None:
         eval_tasks = [t for k in cfg.train_maps for t in heldout_tasks(k, cfg.eval_episodes,
-                                                                        offset=500_000)]
+                                                                        offset=VALIDATION_OFFSET)]
     else:
         eval_tasks = [({"grid": grid, "random_start_goal": cfg.random_start_goal},
                        {"seed": 10_000 + seed + k}) for k in range(cfg.eval_episodes)]

@@ -30,7 +30,14 @@ import json
 import os
 import time
 
-from agents.ppo import builtin_tasks, evaluate_tasks, heldout_tasks, load_ppo, train_ppo
+from agents.ppo import (
+    VALIDATION_OFFSET,
+    builtin_tasks,
+    evaluate_tasks,
+    heldout_tasks,
+    load_ppo,
+    train_ppo,
+)
 
 TARGETS = {"blocks": 0.90, "rooms": 0.70}
 
@@ -100,9 +107,8 @@ def print_table(rows: dict[str, dict]) -> bool:
         kind = name.split()[0]
         tgt = TARGETS.get(kind)
         t = f"{tgt:.2f}" if tgt is not None else "-"
-        share = r.get("contact_share", float("nan"))
         _log(f"{name:28s} {r['n']:4d} {r['success_rate']:8.2f} {t:>7s} {r['collisions']:11.2f} "
-             f"{share:12.2f} {r['mean_steps']:11.0f}")
+             f"{r['contact_share']:12.2f} {r['mean_steps']:11.0f}")
         if tgt is not None:
             ok &= r["success_rate"] >= tgt and r["collisions"] < 0.5
     _log(f"targets (>= 0.90 blocks, >= 0.70 rooms, collisions < 0.5 on both): "
@@ -122,8 +128,9 @@ def main() -> None:
     ap.add_argument("--eval-only", action="store_true")
     ap.add_argument("--test-offset", type=int, default=0,
                     help="evaluate on another draw of test tasks (reset seeds from "
-                         "TEST_SEED_BASE + OFFSET; the validation tasks are at +500000): a "
-                         "confirmation set for a setting chosen on the default test draw; "
+                         f"TEST_SEED_BASE + OFFSET; the validation tasks are at "
+                         f"+{VALIDATION_OFFSET}): a confirmation set for a setting chosen "
+                         "on the default test draw; "
                          "the report goes to report_offset<OFFSET>.json")
     ap.add_argument("--quick", action="store_true", help="20k steps, 10 tasks each")
     ap.add_argument("--env", default="{}", metavar="JSON",
@@ -136,6 +143,9 @@ def main() -> None:
     a = ap.parse_args()
     steps = 20_000 if a.quick else a.timesteps
     n_blocks, n_rooms, n_builtin = (10, 10, 10) if a.quick else (100, 50, 25)
+    if not 0 <= a.test_offset <= VALIDATION_OFFSET - n_blocks:
+        ap.error(f"--test-offset must be in [0, {VALIDATION_OFFSET - n_blocks}]: the "
+                 f"validation tasks start at {VALIDATION_OFFSET}")
     os.makedirs(a.out, exist_ok=True)
     _log(f"start: {_load()}")
     zpath = os.path.join(a.out, "ppo.zip")
@@ -161,8 +171,6 @@ def main() -> None:
              f"learning-curve evaluations included), budget {steps} steps / {a.minutes:g} min; "
              f"{_load()}")
     t1 = time.perf_counter()
-    if not 0 <= a.test_offset <= 400_000 - 100:
-        ap.error("--test-offset must be in [0, 399900] (the validation tasks start at 500000)")
     rows = protocol_rows(policy, n_blocks, n_rooms, n_builtin, a.test_offset)
     _log(f"evaluation: {time.perf_counter() - t1:.0f} s")
     print_table(rows)

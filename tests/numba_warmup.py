@@ -54,7 +54,10 @@ def warm(part: str) -> None:
         env.step(env.action_space.sample())
     from agents.grid_search import optimal_path_all_pairs
 
-    optimal_path_all_pairs(grid, grid.start, grid.goal, 0.0)
+    try:
+        optimal_path_all_pairs(grid, grid.start, grid.goal, 0.0)
+    except Exception:  # noqa: BLE001 - warming only
+        pass
     small = random_blocks(10, 10, density=0.2, rng=np.random.default_rng(2))
     for name in ("conroy", "lower-bound"):
         try:

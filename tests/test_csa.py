@@ -153,9 +153,9 @@ def test_same_seed_bit_identical_across_processes():
         stdout, err = p.communicate(timeout=300)
         assert p.returncode == 0, err
         out.append(stdout)
-    here = ""
+    here, grid = "", builtin_maps()["rooms30"]
     for method, params in CROSS_PROCESS:
-        r = make_planner(method, seed=3, **params).plan(builtin_maps()["rooms30"])
+        r = make_planner(method, seed=3, **params).plan(grid)
         here += f"{r.waypoints.tobytes().hex()} {r.info['evaluations']}\n"
     assert out[0] == out[1] == here
 

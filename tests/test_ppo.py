@@ -171,13 +171,13 @@ def test_bad_parameters():
         PPOConfig(learning_rate="fast")
     with pytest.raises(ValueError, match="penalty_warmup"):
         PPOConfig(penalty_warmup=1.5)
-    with pytest.raises(ValueError, match="train_reward: unknown RewardConfig field 'nope'"):
+    with pytest.raises(ValueError, match="unknown key 'nope' in PPOConfig.train_reward"):
         PPOConfig(train_reward={"nope": 1.0})
     with pytest.raises(ValueError, match="RewardConfig.collision must be finite and >= 0"):
         PPOConfig(train_reward={"collision": -1.0})
-    with pytest.raises(ValueError, match="train_reward.contact must be a number"):
+    with pytest.raises(ValueError, match="RewardConfig.contact must be a real number"):
         PPOConfig(train_reward={"contact": "high"})
-    with pytest.raises(ValueError, match="train_reward must be a table"):
+    with pytest.raises(ValueError, match="PPOConfig.train_reward must be a RewardConfig or a dict"):
         PPOConfig(train_reward=5)
     with pytest.raises(ValueError, match="log_std_init"):
         PPOConfig(log_std_init=float("nan"))
