@@ -86,6 +86,16 @@ class PPOConfig:
             ``bench/ppo_generalise.py`` on generated maps (never the built-in maps) among
             the variants in the README, and confirmed on a second draw of test tasks; the
             env's default reward leaves 1.2-2.5 contacts per held-out episode.
+        shield: put the lidar speed shield of :mod:`agents.shield` between the policy and
+            the robot, in training (``ShieldWrapper`` around each training env) and in the
+            saved policy's ``predict`` (``shield.json``): the speed command is capped so the
+            robot can brake before the nearest lidar return on its way; the turn rate is
+            never changed. Continuous actions only.
+        shield_stop_margin_m, shield_side_margin_m: the shield's distance left when braked
+            and extra half-width of the swept body (``SpeedShield``).
+        shield_penalty: training reward cost per second per unit of speed command the
+            shield took away (``ShieldWrapper``); without it a deterministic policy can ask
+            for a blocked speed forever (it reverses into a wall and stays).
         train_maps: generators to train on (``blocks``, ``rooms``, ``maze``), env i uses
             ``train_maps[i % len]``; empty: train on the given map only (``train_ppo(grid)``).
         random_start_goal: random start/goal pairs when training on one given map.
@@ -116,6 +126,10 @@ class PPOConfig:
     penalty_warmup: float = 0.3
     penalty_start: float = 0.3
     train_reward: dict[str, float] = field(default_factory=lambda: dict(TRAIN_REWARD))
+    shield: bool = False
+    shield_stop_margin_m: float = 0.05
+    shield_side_margin_m: float = 0.05
+    shield_penalty: float = 1.0
     train_maps: tuple[str, ...] = ("blocks", "rooms")
     random_start_goal: bool = True
     max_episode_steps: int | None = 1500
@@ -153,7 +167,10 @@ class PPOConfig:
             if k not in GENERATORS:
                 raise ValueError(f"PPOConfig.train_maps: unknown generator {k!r} (known: "
                                  f"{', '.join(GENERATORS)})")
-        for name in ("normalize", "random_start_goal"):
+        for name in ("shield_stop_margin_m", "shield_side_margin_m"):
+            check_real(c + name, getattr(self, name), 0.0, 1.0)
+        check_positive(c + "shield_penalty", self.shield_penalty, allow_zero=True)
+        for name in ("normalize", "random_start_goal", "shield"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"PPOConfig.{name} must be a bool")
         object.__setattr__(self, "net_arch", tuple(int(n) for n in self.net_arch))
@@ -189,8 +206,10 @@ class NormalizedPolicy:
 
     def __init__(self, model, obs_mean: np.ndarray | None = None,
                  obs_var: np.ndarray | None = None, clip_obs: float = 10.0,
-                 epsilon: float = 1e-8, env_kwargs: dict | None = None) -> None:
+                 epsilon: float = 1e-8, env_kwargs: dict | None = None,
+                 shield=None) -> None:
         self.model = model
+        self.shield = shield  # an agents.shield.SpeedShield applied to predict's actions
         self.obs_mean = None if obs_mean is None else np.asarray(obs_mean, dtype=np.float64)
         self.obs_var = None if obs_var is None else np.asarray(obs_var, dtype=np.float64)
         self.clip_obs = float(clip_obs)
@@ -205,8 +224,12 @@ class NormalizedPolicy:
         return np.clip(z, -self.clip_obs, self.clip_obs).astype(np.float32)
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
-        return self.model.predict(self.normalize(observation), state=state,
-                                  episode_start=episode_start, deterministic=deterministic)
+        action, state = self.model.predict(self.normalize(observation), state=state,
+                                           episode_start=episode_start,
+                                           deterministic=deterministic)
+        if self.shield is not None:
+            action = self.shield.filter(observation, action)
+        return action, state
 
     def save(self, path: str) -> None:
         """Save to ``path`` (``.../ppo.zip``) with obs_norm.json and env_kwargs.json beside it."""
@@ -218,6 +241,11 @@ class NormalizedPolicy:
             "clip_obs": self.clip_obs, "epsilon": self.epsilon}
         _write_json(os.path.join(d, "obs_norm.json"), norm)
         _write_json(os.path.join(d, "env_kwargs.json"), self.env_kwargs)
+        shield_path = os.path.join(d, "shield.json")
+        if self.shield is not None:
+            _write_json(shield_path, self.shield.to_json())
+        elif os.path.exists(shield_path):
+            os.remove(shield_path)
 
 
 def _write_json(path: str, obj: Any) -> None:
@@ -250,10 +278,16 @@ def load_ppo(path: str, algo: str = "ppo") -> NormalizedPolicy:
     if os.path.exists(os.path.join(d, "env_kwargs.json")):
         with open(os.path.join(d, "env_kwargs.json")) as f:
             kw = json.load(f)
+    shield = None
+    if os.path.exists(os.path.join(d, "shield.json")):
+        from agents.shield import SpeedShield
+
+        with open(os.path.join(d, "shield.json")) as f:
+            shield = SpeedShield.from_json(json.load(f))
     if norm is None:
-        return NormalizedPolicy(model, env_kwargs=kw)
+        return NormalizedPolicy(model, env_kwargs=kw, shield=shield)
     return NormalizedPolicy(model, norm["mean"], norm["var"], norm["clip_obs"],
-                            norm["epsilon"], env_kwargs=kw)
+                            norm["epsilon"], env_kwargs=kw, shield=shield)
 
 
 # ----------------------------------------------------------------------------- training
@@ -277,9 +311,15 @@ def _env_factory(grid: GridMap | None, env_config: dict, cfg: PPOConfig, rank: i
         if grid is None:
             kw.update(random_maps=cfg.train_maps[rank % len(cfg.train_maps)],
                       random_start_goal=True)
-            return Monitor(DisinfectNavEnv(**kw), info_keywords=("is_success",))
-        kw["random_start_goal"] = cfg.random_start_goal
-        return Monitor(DisinfectNavEnv(grid=grid, **kw), info_keywords=("is_success",))
+            env = DisinfectNavEnv(**kw)
+        else:
+            env = DisinfectNavEnv(grid=grid, random_start_goal=cfg.random_start_goal, **kw)
+        if cfg.shield and not discrete:
+            from agents.shield import ShieldWrapper
+
+            env = ShieldWrapper(env, cfg.shield_stop_margin_m, cfg.shield_side_margin_m,
+                                cfg.shield_penalty)
+        return Monitor(env, info_keywords=("is_success",))
 
     return make
 
@@ -395,13 +435,19 @@ def train_ppo(
         verbose=0,
     )
     env_kwargs = {**robot_env_kwargs_json(env_config), **POLICY_ENV_KWARGS}
+    shield = None
+    if cfg.shield:
+        from agents.shield import SpeedShield
+
+        shield = SpeedShield.for_env(train_envs[0], cfg.shield_stop_margin_m,
+                                     cfg.shield_side_margin_m)
 
     def frozen() -> NormalizedPolicy:
         if cfg.normalize:
             rms = venv.obs_rms
             return NormalizedPolicy(model, rms.mean.copy(), rms.var.copy(), venv.clip_obs,
-                                    venv.epsilon, env_kwargs=env_kwargs)
-        return NormalizedPolicy(model, env_kwargs=env_kwargs)
+                                    venv.epsilon, env_kwargs=env_kwargs, shield=shield)
+        return NormalizedPolicy(model, env_kwargs=env_kwargs, shield=shield)
 
     if grid is None:
         eval_tasks = [t for k in cfg.train_maps for t in heldout_tasks(k, cfg.eval_episodes,

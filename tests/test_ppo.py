@@ -62,6 +62,40 @@ def test_train_predict_and_checkpoint(small_map, tmp_path):
     assert np.allclose(z, expect, atol=1e-6)
 
 
+def test_shielded_policy_trains_with_the_filter_and_saves_it(small_map, tmp_path):
+    from agents.shield import ShieldWrapper
+
+    made = []
+    orig = ppo_mod._env_factory
+
+    def spy(grid, env_config, cfg, rank, discrete=False):
+        make = orig(grid, env_config, cfg, rank, discrete)
+        return lambda: made.append(make()) or made[-1]
+
+    ppo_mod._env_factory = spy
+    try:
+        policy, _ = train_ppo(small_map, seed=1, shield=True, checkpoint=str(tmp_path / "ppo.zip"),
+                              **TINY)
+    finally:
+        ppo_mod._env_factory = orig
+    assert made and all(isinstance(m.env, ShieldWrapper) for m in made)  # Monitor(Shield(env))
+    assert policy.shield == made[0].env.shield
+    loaded = load_ppo(str(tmp_path / "ppo.zip"))
+    assert (tmp_path / "shield.json").exists() and loaded.shield == policy.shield
+    env = make_env(small_map, {}, max_episode_steps=60, **policy.env_kwargs)
+    obs, _ = env.reset(seed=0)
+    for _ in range(20):
+        a, _ = loaded.predict(obs)
+        raw, _ = loaded.model.predict(loaded.normalize(obs), deterministic=True)
+        assert np.array_equal(a, policy.shield.filter(obs, raw))  # predict = filter(model)
+        assert np.array_equal(a, policy.predict(obs)[0])
+        obs, *_ = env.step(a)
+    # saving an unshielded policy over it removes the stale shield.json
+    loaded.shield = None
+    loaded.save(str(tmp_path / "ppo.zip"))
+    assert not (tmp_path / "shield.json").exists() and load_ppo(str(tmp_path)).shield is None
+
+
 def test_same_seed_same_model(small_map):
     m1, c1 = train_ppo(small_map, seed=3, **TINY)
     m2, c2 = train_ppo(small_map, seed=3, **TINY)
@@ -181,6 +215,10 @@ def test_bad_parameters():
         PPOConfig(train_reward=5)
     with pytest.raises(ValueError, match="log_std_init"):
         PPOConfig(log_std_init=float("nan"))
+    with pytest.raises(ValueError, match="PPOConfig.shield must be a bool"):
+        PPOConfig(shield="yes")
+    with pytest.raises(ValueError, match="shield_side_margin_m"):
+        PPOConfig(shield_side_margin_m=-0.05)
     with pytest.raises(FileNotFoundError):
         load_ppo("/nonexistent/ppo.zip")
 

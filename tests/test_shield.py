@@ -1,0 +1,160 @@
+"""The lidar speed shield (agents/shield.py): its geometry against closed forms, and in pymunk
+a robot commanded at full speed into a wall stops short of it (without the shield it hits)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from agents.shield import ShieldWrapper, SpeedShield
+from disinfect_env.env import DisinfectNavEnv
+from disinfect_env.maps import GridMap
+
+
+def shield(n=4, **kw):
+    # rays at -pi, -pi/2, 0, pi/2 (backwards, right, ahead, left): ray_offsets' 360-degree order
+    base = dict(ray_angles=tuple(-math.pi + 2 * math.pi * np.arange(n) / n), max_range_m=5.0,
+                radius_m=0.3, v_max=0.5, a_max=1.0, control_dt=0.1, stop_margin_m=0.05,
+                side_margin_m=0.05)
+    return SpeedShield(**{**base, **kw})
+
+
+def lidar(ranges_m, max_range=5.0):
+    return np.asarray(ranges_m, dtype=np.float32) / max_range
+
+
+def test_free_travel_closed_forms():
+    s = shield()
+    w = 0.35
+    # a return 2 m ahead (ray 2) only: the body touches it after 2 - w
+    f, b = s.free_travel(lidar([5, 5, 2.0, 5]))
+    assert f == pytest.approx(2.0 - w, abs=1e-6) and b == math.inf
+    # behind (ray 0) at 1 m
+    f, b = s.free_travel(lidar([1.0, 5, 5, 5]))
+    assert f == math.inf and b == pytest.approx(1.0 - w, abs=1e-6)
+    # returns abeam (rays 1 and 3) at 0.31 m, inside the widened body but at x = 0: neither
+    # ahead nor behind, so free both ways
+    f, b = s.free_travel(lidar([5, 0.31, 5, 0.31]))
+    assert f == math.inf and b == math.inf
+    # an oblique return: ray at +30 deg, range r; x = r cos, y = r sin; travel x - sqrt(w^2 - y^2)
+    s12 = shield(n=12)  # ray 7 is at -pi + 7 pi / 6 = pi / 6
+    r = 0.6
+    obs = np.ones(12, dtype=np.float32)
+    obs[7] = r / 5.0
+    x, y = r * math.cos(math.pi / 6), r * math.sin(math.pi / 6)
+    f, _ = s12.free_travel(obs)
+    assert f == pytest.approx(x - math.sqrt(w * w - y * y), abs=1e-6)
+    # wider than the body: ignored
+    obs[7] = 1.0 / 5.0  # y = 0.5 > w
+    assert s12.free_travel(obs)[0] == math.inf
+    # a wall alongside at a 2 cm gap: with no side margin its returns ahead of abeam do not
+    # block (the body never reaches them driving straight), with 5 cm they do
+    obs = np.ones(24, dtype=np.float32)
+    obs[17] = (0.32 / math.sin(math.radians(75))) / 5.0  # ray 17 of 24: 75 deg to the left
+    assert shield(n=24).free_travel(obs)[0] == 0.0
+    assert shield(n=24, side_margin_m=0.0).free_travel(obs)[0] == math.inf
+    # overlapping already (touching): no travel that way
+    assert s.free_travel(lidar([5, 5, 0.3, 5]))[0] == 0.0
+
+
+def test_speed_cap_brakes_within_the_free_travel():
+    s = shield()
+    for free in (0.05, 0.1, 0.2, 0.3, 5.0):
+        v = s.speed_cap(free)
+        d = free - s.stop_margin_m
+        if d <= 0:
+            assert v == 0.0
+        elif v < s.v_max:  # the cap is tight: one step at v, then braking at a_max
+            assert v * s.control_dt + v * v / (2 * s.a_max) == pytest.approx(d, rel=1e-9)
+        else:
+            assert s.v_max * s.control_dt + s.v_max ** 2 / (2 * s.a_max) <= d
+    assert s.speed_cap(math.inf) == s.v_max
+
+
+def test_filter_clips_only_the_speed():
+    s = shield()
+    obs = lidar([0.4, 5, 0.5, 5])  # 0.5 ahead, 0.4 behind
+    a = s.filter(obs, np.array([1.0, 0.7], dtype=np.float32))
+    assert a[1] == np.float32(0.7)
+    assert a[0] == pytest.approx(s.speed_cap(0.5 - 0.35) / s.v_max, rel=1e-6)
+    a = s.filter(obs, np.array([-1.0, -1.0], dtype=np.float32))
+    assert a[0] == pytest.approx(-s.speed_cap(0.4 - 0.35) / s.v_max, rel=1e-6)
+    assert a[1] == np.float32(-1.0)
+    # commands inside the cap are unchanged; a batch filters row by row
+    batch = np.stack([obs, lidar([5, 5, 5, 5])])
+    acts = np.array([[0.01, 0.2], [1.0, -0.3]], dtype=np.float32)
+    out = s.filter(batch, acts)
+    assert np.array_equal(out, acts) and out is not acts
+    # forward-only robots: v = (a0 + 1) / 2 v_max, the cap applies to that speed
+    fo = shield(reverse=False)
+    a = fo.filter(obs, np.array([1.0, 0.0], dtype=np.float32))
+    assert (a[0] + 1) / 2 == pytest.approx(fo.speed_cap(0.15) / fo.v_max, rel=1e-6)
+    # json round trip
+    assert SpeedShield.from_json(s.to_json()) == s
+
+
+def corridor():
+    occ = np.zeros((3, 12), dtype=int)
+    occ[:, 10:] = 1  # a wall at x = 10
+    return GridMap.from_array(occ, start=(1.5, 1.5), goal=(0.5, 0.5))
+
+
+@pytest.mark.parametrize("direction", [1.0, -1.0])
+def test_full_speed_at_a_wall_stops_short_in_pymunk(direction):
+    heading = 0.0 if direction > 0 else math.pi  # drive towards x = 10 forwards or backwards
+    results = {}
+    for shielded in (False, True):
+        env = DisinfectNavEnv(grid=corridor(), max_episode_steps=400)
+        if shielded:
+            env = ShieldWrapper(env)
+        env.reset(seed=0, options={"start": (4.0, 1.5, heading)})
+        for _ in range(300):
+            _, _, term, trunc, info = env.step(np.array([direction, 0.0], dtype=np.float32))
+            assert not (term or trunc)
+        results[shielded] = (info["collisions"], float(info["pose"][0]))
+        env.close()
+    radius = 0.3
+    assert results[False][0] >= 1  # the scenario is real: unshielded, pymunk reports a contact
+    n, x = results[True]
+    gap = 10.0 - x - radius
+    assert n == 0 and 0.0 < gap
+    # and it is not timid: it stops within the margin plus one step at the crawl it ends with
+    assert gap < 0.05 + 0.05
+
+
+def test_penalty_is_the_clipped_command_per_second():
+    plain = ShieldWrapper(DisinfectNavEnv(grid=corridor(), max_episode_steps=400))
+    paid = ShieldWrapper(DisinfectNavEnv(grid=corridor(), max_episode_steps=400), penalty=2.0)
+    for w in (plain, paid):
+        obs, _ = w.reset(seed=0, options={"start": (8.5, 1.5, 0.0)})
+    costs = []
+    for k in range(60):
+        a = np.array([1.5 if k % 2 else 1.0, 0.0], dtype=np.float32)  # 1.5 is clipped to 1
+        expect = -2.0 * 0.1 * abs(1.0 - float(paid.shield.filter(obs, a)[0]))
+        o1, r1, *_, i1 = plain.step(a)
+        obs, r2, *_, i2 = paid.step(a)
+        assert np.array_equal(o1, obs) and "reward_shield" not in i1  # same physics
+        assert i2["reward_shield"] == pytest.approx(expect, abs=1e-12)
+        assert r2 == pytest.approx(r1 + expect, abs=1e-12)
+        costs.append(expect)
+    assert costs[0] == 0.0  # 1.2 m from the wall nothing is clipped
+    assert min(costs) == pytest.approx(-0.2, abs=0.01)  # at rest by the wall: all of it
+    with pytest.raises(ValueError, match="penalty"):
+        ShieldWrapper(DisinfectNavEnv(grid=corridor()), penalty=-1.0)
+
+
+def test_wrapper_needs_continuous_actions_and_a_reset():
+    with pytest.raises(ValueError, match="continuous"):
+        ShieldWrapper(DisinfectNavEnv(grid=corridor(), discrete=True))
+    w = ShieldWrapper(DisinfectNavEnv(grid=corridor()))
+    with pytest.raises(RuntimeError, match="reset"):
+        w.step(np.zeros(2, dtype=np.float32))
+
+
+def test_bad_values_are_named():
+    with pytest.raises(ValueError, match="stop_margin_m"):
+        shield(stop_margin_m=-0.1)
+    with pytest.raises(ValueError, match="side_margin_m"):
+        shield(side_margin_m=float("nan"))
+    with pytest.raises(ValueError, match="a_max"):
+        shield(a_max=0.0)
