@@ -96,6 +96,10 @@ class PPOConfig:
         shield_penalty: training reward cost per second per unit of speed command the
             shield took away (``ShieldWrapper``); without it a deterministic policy can ask
             for a blocked speed forever (it reverses into a wall and stays).
+        shield_recovery: with the shield, the saved policy's ``predict`` adds
+            ``agents.shield.StuckRecovery`` (after 10 stuck steps, drive 15 steps towards the
+            freer side): a way out of the deadlock that the penalty makes rarer but does not
+            remove. It acts at test time only (single observations), never in training.
         train_maps: generators to train on (``blocks``, ``rooms``, ``maze``), env i uses
             ``train_maps[i % len]``; empty: train on the given map only (``train_ppo(grid)``).
         random_start_goal: random start/goal pairs when training on one given map.
@@ -130,6 +134,7 @@ class PPOConfig:
     shield_stop_margin_m: float = 0.05
     shield_side_margin_m: float = 0.05
     shield_penalty: float = 1.0
+    shield_recovery: bool = True
     train_maps: tuple[str, ...] = ("blocks", "rooms")
     random_start_goal: bool = True
     max_episode_steps: int | None = 1500
@@ -170,7 +175,7 @@ class PPOConfig:
         for name in ("shield_stop_margin_m", "shield_side_margin_m"):
             check_real(c + name, getattr(self, name), 0.0, 1.0)
         check_positive(c + "shield_penalty", self.shield_penalty, allow_zero=True)
-        for name in ("normalize", "random_start_goal", "shield"):
+        for name in ("normalize", "random_start_goal", "shield", "shield_recovery"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"PPOConfig.{name} must be a bool")
         object.__setattr__(self, "net_arch", tuple(int(n) for n in self.net_arch))
@@ -207,9 +212,10 @@ class NormalizedPolicy:
     def __init__(self, model, obs_mean: np.ndarray | None = None,
                  obs_var: np.ndarray | None = None, clip_obs: float = 10.0,
                  epsilon: float = 1e-8, env_kwargs: dict | None = None,
-                 shield=None) -> None:
+                 shield=None, recovery=None) -> None:
         self.model = model
         self.shield = shield  # an agents.shield.SpeedShield applied to predict's actions
+        self.recovery = recovery  # an agents.shield.StuckRecovery (with the shield), or None
         self.obs_mean = None if obs_mean is None else np.asarray(obs_mean, dtype=np.float64)
         self.obs_var = None if obs_var is None else np.asarray(obs_var, dtype=np.float64)
         self.clip_obs = float(clip_obs)
@@ -227,9 +233,17 @@ class NormalizedPolicy:
         action, state = self.model.predict(self.normalize(observation), state=state,
                                            episode_start=episode_start,
                                            deterministic=deterministic)
-        if self.shield is not None:
+        if self.recovery is not None and np.asarray(observation).ndim == 1:
+            action = self.recovery.act(observation, action)
+        elif self.shield is not None:
             action = self.shield.filter(observation, action)
         return action, state
+
+    def reset(self) -> None:
+        """Start of an episode (the stuck-recovery's state; agents.evaluation.rollout calls
+        it)."""
+        if self.recovery is not None:
+            self.recovery.reset()
 
     def save(self, path: str) -> None:
         """Save to ``path`` (``.../ppo.zip``) with obs_norm.json and env_kwargs.json beside it."""
@@ -241,11 +255,12 @@ class NormalizedPolicy:
             "clip_obs": self.clip_obs, "epsilon": self.epsilon}
         _write_json(os.path.join(d, "obs_norm.json"), norm)
         _write_json(os.path.join(d, "env_kwargs.json"), self.env_kwargs)
-        shield_path = os.path.join(d, "shield.json")
-        if self.shield is not None:
-            _write_json(shield_path, self.shield.to_json())
-        elif os.path.exists(shield_path):
-            os.remove(shield_path)
+        for name, part in (("shield.json", self.shield), ("recovery.json", self.recovery)):
+            path = os.path.join(d, name)
+            if part is not None:
+                _write_json(path, part.to_json())
+            elif os.path.exists(path):
+                os.remove(path)
 
 
 def _write_json(path: str, obj: Any) -> None:
@@ -278,16 +293,19 @@ def load_ppo(path: str, algo: str = "ppo") -> NormalizedPolicy:
     if os.path.exists(os.path.join(d, "env_kwargs.json")):
         with open(os.path.join(d, "env_kwargs.json")) as f:
             kw = json.load(f)
-    shield = None
+    shield = recovery = None
     if os.path.exists(os.path.join(d, "shield.json")):
-        from agents.shield import SpeedShield
+        from agents.shield import SpeedShield, StuckRecovery
 
         with open(os.path.join(d, "shield.json")) as f:
             shield = SpeedShield.from_json(json.load(f))
+        if os.path.exists(os.path.join(d, "recovery.json")):
+            with open(os.path.join(d, "recovery.json")) as f:
+                recovery = StuckRecovery(shield, **json.load(f))
     if norm is None:
-        return NormalizedPolicy(model, env_kwargs=kw, shield=shield)
+        return NormalizedPolicy(model, env_kwargs=kw, shield=shield, recovery=recovery)
     return NormalizedPolicy(model, norm["mean"], norm["var"], norm["clip_obs"],
-                            norm["epsilon"], env_kwargs=kw, shield=shield)
+                            norm["epsilon"], env_kwargs=kw, shield=shield, recovery=recovery)
 
 
 # ----------------------------------------------------------------------------- training
@@ -437,17 +455,19 @@ def train_ppo(
     env_kwargs = {**robot_env_kwargs_json(env_config), **POLICY_ENV_KWARGS}
     shield = None
     if cfg.shield:
-        from agents.shield import SpeedShield
+        from agents.shield import SpeedShield, StuckRecovery
 
         shield = SpeedShield.for_env(train_envs[0], cfg.shield_stop_margin_m,
                                      cfg.shield_side_margin_m)
 
     def frozen() -> NormalizedPolicy:
+        rec = StuckRecovery(shield) if shield is not None and cfg.shield_recovery else None
         if cfg.normalize:
             rms = venv.obs_rms
             return NormalizedPolicy(model, rms.mean.copy(), rms.var.copy(), venv.clip_obs,
-                                    venv.epsilon, env_kwargs=env_kwargs, shield=shield)
-        return NormalizedPolicy(model, env_kwargs=env_kwargs, shield=shield)
+                                    venv.epsilon, env_kwargs=env_kwargs, shield=shield,
+                                    recovery=rec)
+        return NormalizedPolicy(model, env_kwargs=env_kwargs, shield=shield, recovery=rec)
 
     if grid is None:
         eval_tasks = [t for k in cfg.train_maps for t in heldout_tasks(k, cfg.eval_episodes,

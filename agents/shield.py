@@ -149,6 +149,67 @@ class SpeedShield:
         return act
 
 
+@dataclass
+class StuckRecovery:
+    """A way out of the shield's deadlock, for a deterministic policy at test time.
+
+    A deterministic policy that asks for a blocked speed (it reverses into a wall) gets the
+    same observation back and asks again, forever. This counts the steps in which the shield
+    took more than ``clip`` of the speed command away while the robot stood still (|speed_v|
+    < ``still``); after ``stuck_steps`` of them in a row it drives straight, for
+    ``recover_steps`` steps, towards the side (forward or back) with more free travel, through
+    the shield, then hands back to the policy. Like a navigation stack's recovery behaviours
+    (back up, then re-plan). State per episode: call :meth:`reset` at each episode start.
+    """
+
+    shield: SpeedShield
+    stuck_steps: int = 10
+    recover_steps: int = 15
+    clip: float = 0.5
+    still: float = 0.02
+
+    def __post_init__(self) -> None:
+        check_int("StuckRecovery.stuck_steps", self.stuck_steps, 1)
+        check_int("StuckRecovery.recover_steps", self.recover_steps, 1)
+        check_real("StuckRecovery.clip", self.clip, 0.0, 2.0)
+        check_real("StuckRecovery.still", self.still, 0.0, 1.0)
+        from disinfect_env.env import _TAIL_NAMES
+
+        self._speed_index = len(self.shield.ray_angles) + _TAIL_NAMES.index("speed_v")
+        self.reset()
+
+    def reset(self) -> None:
+        self.count = 0  # stuck steps in a row
+        self.left = 0  # recovery steps still to drive
+        self.direction = 0.0
+        self.recoveries = 0  # recoveries this episode
+
+    def to_json(self) -> dict:
+        return {"stuck_steps": self.stuck_steps, "recover_steps": self.recover_steps,
+                "clip": self.clip, "still": self.still}
+
+    def act(self, obs: np.ndarray, action: np.ndarray) -> np.ndarray:
+        """The shielded action for one observation and the policy's raw action."""
+        obs = np.asarray(obs)
+        if self.left > 0:
+            self.left -= 1
+            drive = np.array(action, dtype=np.float32, copy=True)
+            drive[0], drive[1] = self.direction, 0.0
+            return self.shield.filter(obs, drive)
+        safe = self.shield.filter(obs, action)
+        asked = float(np.clip(np.asarray(action, dtype=np.float64).reshape(-1)[0], -1, 1))
+        if asked - float(safe[0]) > self.clip or float(safe[0]) - asked > self.clip:
+            self.count = self.count + 1 if abs(float(obs[self._speed_index])) < self.still else 0
+        else:
+            self.count = 0
+        if self.count >= self.stuck_steps:
+            f, b = self.shield.free_travel(obs)
+            self.direction = 1.0 if f >= b or not self.shield.reverse else -1.0
+            self.left, self.count = self.recover_steps, 0
+            self.recoveries += 1
+        return safe
+
+
 class ShieldWrapper(gym.Wrapper):
     """Applies a :class:`SpeedShield` to every action of a continuous DisinfectNav env.
 

@@ -82,18 +82,24 @@ def test_shielded_policy_trains_with_the_filter_and_saves_it(small_map, tmp_path
     assert policy.shield == made[0].env.shield
     loaded = load_ppo(str(tmp_path / "ppo.zip"))
     assert (tmp_path / "shield.json").exists() and loaded.shield == policy.shield
+    assert loaded.recovery is not None and loaded.recovery.to_json() == policy.recovery.to_json()
     env = make_env(small_map, {}, max_episode_steps=60, **policy.env_kwargs)
     obs, _ = env.reset(seed=0)
+    loaded.recovery = policy.recovery = None  # the plain filter (recovery: test_shield.py)
     for _ in range(20):
         a, _ = loaded.predict(obs)
         raw, _ = loaded.model.predict(loaded.normalize(obs), deterministic=True)
         assert np.array_equal(a, policy.shield.filter(obs, raw))  # predict = filter(model)
         assert np.array_equal(a, policy.predict(obs)[0])
         obs, *_ = env.step(a)
-    # saving an unshielded policy over it removes the stale shield.json
+    # saving an unshielded policy over it removes the stale shield.json and recovery.json
     loaded.shield = None
     loaded.save(str(tmp_path / "ppo.zip"))
     assert not (tmp_path / "shield.json").exists() and load_ppo(str(tmp_path)).shield is None
+    assert not (tmp_path / "recovery.json").exists()
+    # without shield_recovery the policy has the filter only
+    plain, _ = train_ppo(small_map, seed=1, shield=True, shield_recovery=False, **TINY)
+    assert plain.shield is not None and plain.recovery is None
 
 
 def test_same_seed_same_model(small_map):

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from agents.shield import ShieldWrapper, SpeedShield
+from agents.shield import ShieldWrapper, SpeedShield, StuckRecovery
 from disinfect_env.env import DisinfectNavEnv
 from disinfect_env.maps import GridMap
 
@@ -141,6 +141,48 @@ def test_penalty_is_the_clipped_command_per_second():
     assert min(costs) == pytest.approx(-0.2, abs=0.01)  # at rest by the wall: all of it
     with pytest.raises(ValueError, match="penalty"):
         ShieldWrapper(DisinfectNavEnv(grid=corridor()), penalty=-1.0)
+
+
+def test_recovery_counts_stuck_steps_then_drives_to_the_freer_side():
+    s = shield()
+    rec = StuckRecovery(s, stuck_steps=3, recover_steps=2)
+    obs = np.concatenate([lidar([0.3, 5, 5, 5]), np.zeros(5, dtype=np.float32)])  # wall behind
+    back = np.array([-1.0, 0.4], dtype=np.float32)
+    outs = [rec.act(obs, back) for _ in range(6)]
+    assert [float(o[0]) for o in outs[:3]] == [0.0, 0.0, 0.0]  # capped: nothing behind is free
+    assert [float(o[1]) for o in outs[:3]] == [np.float32(0.4)] * 3  # turn rate untouched
+    assert rec.recoveries == 1
+    assert all(float(o[0]) == 1.0 and float(o[1]) == 0.0 for o in outs[3:5])  # forward is free
+    assert float(outs[5][0]) == 0.0 and rec.count == 1  # back to the policy, counting again
+    # a robot that moves is not stuck; reset clears the episode's state
+    moving = obs.copy()
+    moving[4 + 3] = 0.1  # speed_v: the entry after goal distance and bearing
+    rec.act(moving, back)
+    assert rec.count == 0
+    rec.reset()
+    assert (rec.count, rec.left, rec.recoveries) == (0, 0, 0)
+    with pytest.raises(ValueError, match="stuck_steps"):
+        StuckRecovery(s, stuck_steps=0)
+
+
+def test_recovery_gets_a_robot_off_a_wall_in_pymunk():
+    """A policy that only ever asks to reverse, backed against the wall at x = 10: shielded it
+    stays put without a contact; with the recovery it gets away from the wall, still without."""
+    final = {}
+    for with_recovery in (False, True):
+        env = ShieldWrapper(DisinfectNavEnv(grid=corridor(), max_episode_steps=400))
+        rec = StuckRecovery(env.shield)
+        obs, _ = env.reset(seed=0, options={"start": (9.6, 1.5, math.pi)})  # back 0.1 m off
+        xs = []
+        for _ in range(60):
+            a = np.array([-1.0, 0.0], dtype=np.float32)
+            a = rec.act(obs, a) if with_recovery else env.shield.filter(obs, a)
+            obs, _, _, _, info = env.step(a)
+            xs.append(float(info["pose"][0]))
+        assert info["collisions"] == 0
+        final[with_recovery] = (min(xs), rec.recoveries)
+    assert final[False][0] > 9.6 - 1e-6 and final[False][1] == 0
+    assert final[True][0] < 9.6 - 0.3 and final[True][1] >= 1
 
 
 def test_wrapper_needs_continuous_actions_and_a_reset():
