@@ -171,8 +171,10 @@ def main() -> None:
              f"learning-curve evaluations included), budget {steps} steps / {a.minutes:g} min; "
              f"{_load()}")
     sh = policy.shield
+    rec = getattr(policy, "recovery", None)
     _log("shield: off" if sh is None else
-         f"shield: on (stop margin {sh.stop_margin_m:g} m, side margin {sh.side_margin_m:g} m)")
+         f"shield: on (stop margin {sh.stop_margin_m:g} m, side margin {sh.side_margin_m:g} m), "
+         f"stuck recovery {'off' if rec is None else 'on'}")
     t1 = time.perf_counter()
     rows = protocol_rows(policy, n_blocks, n_rooms, n_builtin, a.test_offset)
     _log(f"evaluation: {time.perf_counter() - t1:.0f} s")
@@ -184,7 +186,8 @@ def main() -> None:
     name = "report.json" if a.test_offset == 0 else f"report_offset{a.test_offset}.json"
     with open(os.path.join(a.out, name), "w") as f:
         json.dump({"train_time_s": train_s, "results": rows, "curve": curve,
-                   "shield": None if sh is None else sh.to_json()}, f, indent=1)
+                   "shield": None if sh is None else sh.to_json(),
+                   "recovery": None if rec is None else rec.to_json()}, f, indent=1)
     png = plot_curves(curve, os.path.join(a.out, "learning_curve.png"), a.eval_episodes)
     _log(f"figure: {png}")
     _log(f"end: {_load()}")
