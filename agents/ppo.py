@@ -90,10 +90,10 @@ class PPOConfig:
             the robot, in training (``ShieldWrapper`` around each training env) and in the
             saved policy's ``predict`` (``shield.json``): the speed command is capped so the
             robot can brake before the nearest lidar return on its way; the turn rate is
-            never changed. Continuous actions only. On by default: with it (and the stuck
-            recovery) ``bench/ppo_generalise.py`` meets its targets with 0 contacts on two
-            test draws; without it (``shield = false``) the policy succeeds more often but
-            touches walls (README).
+            never changed. Continuous actions only. Off by default: with it (and the stuck
+            recovery) ``bench/ppo_generalise.py --ppo '{"shield": true}'`` meets its targets
+            with 0 contacts on two test draws at 1M steps, but the default experiment's
+            300k-step policy with it stalls on rooms30 (README).
         shield_stop_margin_m, shield_side_margin_m: the shield's distance left when braked
             and extra half-width of the swept body (``SpeedShield``).
         shield_penalty: training reward cost per second per unit of speed command the
@@ -133,7 +133,7 @@ class PPOConfig:
     penalty_warmup: float = 0.3
     penalty_start: float = 0.3
     train_reward: dict[str, float] = field(default_factory=lambda: dict(TRAIN_REWARD))
-    shield: bool = True
+    shield: bool = False
     shield_stop_margin_m: float = 0.05
     shield_side_margin_m: float = 0.05
     shield_penalty: float = 1.0
