@@ -149,6 +149,12 @@ class SpeedShield:
         return act
 
 
+def _taken(action, safe: np.ndarray) -> float:
+    """How much of the speed command (clipped to [-1, 1]) the shield took away."""
+    asked = float(np.clip(np.asarray(action, dtype=np.float64).reshape(-1)[0], -1.0, 1.0))
+    return abs(asked - float(safe[0]))
+
+
 @dataclass
 class StuckRecovery:
     """A way out of the shield's deadlock, for a deterministic policy at test time.
@@ -173,9 +179,9 @@ class StuckRecovery:
         check_int("StuckRecovery.recover_steps", self.recover_steps, 1)
         check_real("StuckRecovery.clip", self.clip, 0.0, 2.0)
         check_real("StuckRecovery.still", self.still, 0.0, 1.0)
-        from disinfect_env.env import _TAIL_NAMES
+        from disinfect_env.env import observation_names
 
-        self._speed_index = len(self.shield.ray_angles) + _TAIL_NAMES.index("speed_v")
+        self._speed_index = observation_names(len(self.shield.ray_angles)).index("speed_v")
         self.reset()
 
     def reset(self) -> None:
@@ -197,8 +203,7 @@ class StuckRecovery:
             drive[0], drive[1] = self.direction, 0.0
             return self.shield.filter(obs, drive)
         safe = self.shield.filter(obs, action)
-        asked = float(np.clip(np.asarray(action, dtype=np.float64).reshape(-1)[0], -1, 1))
-        if asked - float(safe[0]) > self.clip or float(safe[0]) - asked > self.clip:
+        if _taken(action, safe) > self.clip:
             self.count = self.count + 1 if abs(float(obs[self._speed_index])) < self.still else 0
         else:
             self.count = 0
@@ -244,8 +249,7 @@ class ShieldWrapper(gym.Wrapper):
         obs, reward, terminated, truncated, info = self.env.step(safe)
         self._obs = obs
         if self.penalty > 0.0:
-            asked = float(np.clip(np.asarray(action, dtype=np.float64).reshape(-1)[0], -1, 1))
-            cost = -self.penalty * self._dt * abs(asked - float(safe[0]))
+            cost = -self.penalty * self._dt * _taken(action, safe)
             info["reward_shield"] = cost
             reward = float(reward) + cost
         return obs, reward, terminated, truncated, info
