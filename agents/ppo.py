@@ -90,18 +90,19 @@ class PPOConfig:
             the robot, in training (``ShieldWrapper`` around each training env) and in the
             saved policy's ``predict`` (``shield.json``): the speed command is capped so the
             robot can brake before the nearest lidar return on its way; the turn rate is
-            never changed. Continuous actions only. Off by default: with it (and the stuck
-            recovery) ``bench/ppo_generalise.py --ppo '{"shield": true}'`` meets its targets
-            with 0 contacts on two test draws at 1M steps, but the default experiment's
-            300k-step policy with it stalls on rooms30 (README).
+            never changed. Continuous actions only (a discrete policy trains unshielded).
+            On by default: with it and the stuck recovery, ``bench/ppo_generalise.py``
+            meets its targets with 0 contacts on two test draws at 1M steps (README).
+            ``shield = false`` trains the unshielded policy of earlier versions, bit for
+            bit.
         shield_stop_margin_m, shield_side_margin_m: the shield's distance left when braked
             and extra half-width of the swept body (``SpeedShield``).
         shield_penalty: training reward cost per second per unit of speed command the
             shield took away (``ShieldWrapper``); without it a deterministic policy can ask
             for a blocked speed forever (it reverses into a wall and stays).
         shield_recovery: with the shield, the saved policy's ``predict`` adds
-            ``agents.shield.StuckRecovery`` (after 10 stuck steps, drive 15 steps towards the
-            freer side): a way out of the deadlock that the penalty makes rarer but does not
+            ``agents.shield.StuckRecovery`` (after 10 steps standing still with more than
+            half the asked speed taken away, drive 15 steps towards the freer side): a way out of the deadlock that the penalty makes rarer but does not
             remove. It acts at test time only (single observations), never in training.
         train_maps: generators to train on (``blocks``, ``rooms``, ``maze``), env i uses
             ``train_maps[i % len]``; empty: train on the given map only (``train_ppo(grid)``).
@@ -133,7 +134,7 @@ class PPOConfig:
     penalty_warmup: float = 0.3
     penalty_start: float = 0.3
     train_reward: dict[str, float] = field(default_factory=lambda: dict(TRAIN_REWARD))
-    shield: bool = False
+    shield: bool = True
     shield_stop_margin_m: float = 0.05
     shield_side_margin_m: float = 0.05
     shield_penalty: float = 1.0

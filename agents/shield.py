@@ -149,10 +149,14 @@ class SpeedShield:
         return act
 
 
+def _asked(action) -> float:
+    """The speed command asked for, clipped to [-1, 1]."""
+    return float(np.clip(np.asarray(action, dtype=np.float64).reshape(-1)[0], -1.0, 1.0))
+
+
 def _taken(action, safe: np.ndarray) -> float:
     """How much of the speed command (clipped to [-1, 1]) the shield took away."""
-    asked = float(np.clip(np.asarray(action, dtype=np.float64).reshape(-1)[0], -1.0, 1.0))
-    return abs(asked - float(safe[0]))
+    return abs(_asked(action) - float(safe[0]))
 
 
 @dataclass
@@ -160,24 +164,30 @@ class StuckRecovery:
     """A way out of the shield's deadlock, for a deterministic policy at test time.
 
     A deterministic policy that asks for a blocked speed (it reverses into a wall) gets the
-    same observation back and asks again, forever. This counts the steps in which the shield
-    took more than ``clip`` of the speed command away while the robot stood still (|speed_v|
-    < ``still``); after ``stuck_steps`` of them in a row it drives straight, for
-    ``recover_steps`` steps, towards the side (forward or back) with more free travel, through
-    the shield, then hands back to the policy. Like a navigation stack's recovery behaviours
-    (back up, then re-plan). State per episode: call :meth:`reset` at each episode start.
+    same observation back and asks again, forever. This counts the steps in which the robot
+    stood still (|speed_v| < ``still``) while it asked for a speed of at least
+    ``min_command`` and the shield took more than ``share`` of it away; after ``stuck_steps``
+    of them in a row it drives straight, for ``recover_steps`` steps, towards the side
+    (forward or back) with more free travel, through the shield, then hands back to the
+    policy. Like a navigation stack's recovery behaviours (back up, then re-plan). State per
+    episode: call :meth:`reset` at each episode start.
+
+    The share is relative to what was asked: a policy that creeps backwards into a wall at a
+    fifth of full speed is as stuck as one that reverses at full speed.
     """
 
     shield: SpeedShield
     stuck_steps: int = 10
     recover_steps: int = 15
-    clip: float = 0.5
+    share: float = 0.5
+    min_command: float = 0.05
     still: float = 0.02
 
     def __post_init__(self) -> None:
         check_int("StuckRecovery.stuck_steps", self.stuck_steps, 1)
         check_int("StuckRecovery.recover_steps", self.recover_steps, 1)
-        check_real("StuckRecovery.clip", self.clip, 0.0, 2.0)
+        check_real("StuckRecovery.share", self.share, 0.0, 1.0)
+        check_real("StuckRecovery.min_command", self.min_command, 0.0, 1.0)
         check_real("StuckRecovery.still", self.still, 0.0, 1.0)
         from disinfect_env.env import observation_names
 
@@ -192,7 +202,7 @@ class StuckRecovery:
 
     def to_json(self) -> dict:
         return {"stuck_steps": self.stuck_steps, "recover_steps": self.recover_steps,
-                "clip": self.clip, "still": self.still}
+                "share": self.share, "min_command": self.min_command, "still": self.still}
 
     def act(self, obs: np.ndarray, action: np.ndarray) -> np.ndarray:
         """The shielded action for one observation and the policy's raw action."""
@@ -203,8 +213,10 @@ class StuckRecovery:
             drive[0], drive[1] = self.direction, 0.0
             return self.shield.filter(obs, drive)
         safe = self.shield.filter(obs, action)
-        if _taken(action, safe) > self.clip:
-            self.count = self.count + 1 if abs(float(obs[self._speed_index])) < self.still else 0
+        asked = abs(_asked(action))
+        blocked = asked >= self.min_command and _taken(action, safe) > self.share * asked
+        if blocked and abs(float(obs[self._speed_index])) < self.still:
+            self.count += 1
         else:
             self.count = 0
         if self.count >= self.stuck_steps:

@@ -163,6 +163,25 @@ def test_recovery_counts_stuck_steps_then_drives_to_the_freer_side():
     assert (rec.count, rec.left, rec.recoveries) == (0, 0, 0)
     with pytest.raises(ValueError, match="stuck_steps"):
         StuckRecovery(s, stuck_steps=0)
+    with pytest.raises(ValueError, match="share"):
+        StuckRecovery(s, share=1.5)
+
+
+def test_recovery_share_is_relative_to_the_command():
+    """A slow creep backwards into a wall is as stuck as a full-speed reverse (the deadlock
+    that a weak policy showed on rooms30); a near-zero command is not asking to move."""
+    s = shield()
+    obs = np.concatenate([lidar([0.3, 5, 5, 5]), np.zeros(5, dtype=np.float32)])  # wall behind
+    for asked, stuck in ((-0.19, True), (-0.06, True), (-0.04, False), (0.0, False)):
+        rec = StuckRecovery(s, stuck_steps=3)
+        for _ in range(3):
+            out = rec.act(obs, np.array([asked, -0.3], dtype=np.float32))
+        assert (rec.recoveries == 1) == stuck, asked
+        assert float(out[0]) == 0.0
+    # forward at 0.3 with 5 m free: nothing taken, not stuck even when standing still
+    rec = StuckRecovery(s, stuck_steps=1)
+    rec.act(obs, np.array([0.3, 0.0], dtype=np.float32))
+    assert rec.recoveries == 0
 
 
 def test_recovery_gets_a_robot_off_a_wall_in_pymunk():
