@@ -102,8 +102,9 @@ class PPOConfig:
             for a blocked speed forever (it reverses into a wall and stays).
         shield_recovery: with the shield, the saved policy's ``predict`` adds
             ``agents.shield.StuckRecovery`` (after 10 steps standing still with more than
-            half the asked speed taken away, drive 15 steps towards the freer side): a way out of the deadlock that the penalty makes rarer but does not
-            remove. It acts at test time only (single observations), never in training.
+            half the asked speed taken away, drive 15 steps towards the freer side): a way
+            out of the deadlock that the penalty makes rarer but does not remove. It acts
+            at test time only (single observations), never in training.
         train_maps: generators to train on (``blocks``, ``rooms``, ``maze``), env i uses
             ``train_maps[i % len]``; empty: train on the given map only (``train_ppo(grid)``).
         random_start_goal: random start/goal pairs when training on one given map.

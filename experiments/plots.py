@@ -21,6 +21,7 @@ function returns the PNG path it wrote, or ``None`` when the rows lack its data.
 from __future__ import annotations
 
 import importlib.util
+import json
 import math
 import os
 import re
@@ -33,6 +34,7 @@ import numpy as np
 from matplotlib.collections import LineCollection
 from matplotlib.colors import LinearSegmentedColormap, Normalize
 from matplotlib.figure import Figure
+from matplotlib.ticker import FuncFormatter
 
 from disinfect_env.maps import GridMap
 from experiments.drawing import DPI, draw_map
@@ -414,11 +416,12 @@ def plot_convergence(
     return _save(fig, out_png)
 
 
-def plot_learning_curve(
-    rows: Sequence[Mapping[str, Any]], out_png: str | os.PathLike
-) -> Path | None:
-    """PPO success rate and mean return against timesteps, one line per (map, seed)."""
-    curves = []
+def learning_curve_groups(
+    rows: Sequence[Mapping[str, Any]],
+) -> list[tuple[Mapping[str, Any], list[str]]]:
+    """The distinct learning curves of ``rows`` (first seen first), each with the maps of the
+    rows that carry it."""
+    groups: dict[str, tuple[Mapping[str, Any], list[str]]] = {}
     for r in rows:
         lc = r.get("learning_curve")
         if not isinstance(lc, Mapping):
@@ -426,27 +429,44 @@ def plot_learning_curve(
         t = lc.get("timesteps")
         if not isinstance(t, list) or not t:
             continue
-        curves.append((r, lc))
-    if not curves:
+        key = json.dumps({k: lc.get(k) for k in ("timesteps", "success_rate", "mean_return")},
+                         sort_keys=True, default=str)
+        lc_maps = groups.setdefault(key, (lc, []))[1]
+        if str(r.get("map")) not in lc_maps:
+            lc_maps.append(str(r.get("map")))
+    return list(groups.values())
+
+
+def plot_learning_curve(
+    rows: Sequence[Mapping[str, Any]], out_png: str | os.PathLike
+) -> Path | None:
+    """PPO success rate and mean return (on the training's validation tasks) against
+    timesteps. Rows that carry the same curve (one generalist policy scored on several maps
+    and seeds) are drawn once, labelled with every map it was scored on."""
+    groups = learning_curve_groups(rows)
+    if not groups:
         return None
     fig = Figure(figsize=(10, 3.8))
     axes = [fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)]
-    maps = list(dict.fromkeys(str(r.get("map")) for r, _ in curves))
-    for r, lc in curves:
-        color = f"C{maps.index(str(r.get('map'))) % 10}"
+    for i, (lc, lc_maps) in enumerate(groups):
         t = np.asarray(lc["timesteps"], dtype=float)
+        label = "scored on " + ", ".join(lc_maps)
         for ax, key in zip(axes, ("success_rate", "mean_return"), strict=True):
             y = lc.get(key)
             if isinstance(y, list) and len(y) == len(t):
-                ax.plot(t, np.asarray(y, dtype=float), color=color, alpha=0.7, lw=1.5)
-    for ax, label in zip(axes, ("success rate", "mean return"), strict=True):
+                ax.plot(t, np.asarray(y, dtype=float), color=f"C{i % 10}", marker="o",
+                        ms=3, lw=1.5, label=label if ax is axes[0] else None)
+    for ax, label in zip(axes, ("validation success rate", "validation mean return"),
+                         strict=True):
         ax.set_xlabel("timesteps")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
-    for i, m in enumerate(maps):
-        axes[0].plot([], [], color=f"C{i % 10}", label=m)
+        ax.xaxis.set_major_formatter(
+            FuncFormatter(lambda v, _: f"{v / 1e6:g}M" if v >= 1e6 else f"{v / 1e3:g}k"))
     axes[0].legend(fontsize=8)
-    fig.suptitle("PPO learning curves (one line per map and seed)", fontsize=10)
+    fig.suptitle(f"PPO learning curves ({len(groups)} trained "
+                 f"{'policy' if len(groups) == 1 else 'policies'}; validation tasks of the "
+                 "training)", fontsize=10)
     fig.tight_layout()
     return _save(fig, out_png)
 

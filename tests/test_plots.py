@@ -16,6 +16,7 @@ from disinfect_env.metrics import count_turns, path_length
 from experiments import plots
 from experiments.leaderboard import aggregate
 from experiments.plots import (
+    learning_curve_groups,
     plot_all,
     plot_convergence,
     plot_dose,
@@ -143,6 +144,14 @@ def test_metrics_convergence_and_learning_curve(tmp_path):
     assert plot_convergence([mkrow("astar")], tmp_path / "c2.png") is None
     png_ok(plot_learning_curve(rows, tmp_path / "l.png"))
     assert plot_learning_curve(rows[:3], tmp_path / "l2.png") is None
+    # one generalist scored on two maps and two seeds is one curve; another policy is another
+    lc = rows[3]["learning_curve"]
+    other = {**lc, "success_rate": [0.0, 0.2, 0.4]}
+    scored = [{**mkrow("ppo", s, learning_curve=lc), "map": m}
+              for m in ("paper20", "rooms30") for s in (0, 1)]
+    groups = learning_curve_groups([*scored, mkrow("ppo", 0, learning_curve=other), rows[0]])
+    assert [(g[0]["success_rate"], g[1]) for g in groups] == [
+        ([0.0, 0.5, 1.0], ["paper20", "rooms30"]), ([0.0, 0.2, 0.4], [rows[0]["map"]])]
 
 
 def test_plot_plan_draws_a_plan_result(tmp_path):
