@@ -306,7 +306,7 @@ def load_ppo(path: str, algo: str = "ppo") -> NormalizedPolicy:
             shield = SpeedShield.from_json(json.load(f))
         if os.path.exists(os.path.join(d, "recovery.json")):
             with open(os.path.join(d, "recovery.json")) as f:
-                recovery = StuckRecovery(shield, **json.load(f))
+                recovery = StuckRecovery.from_json(shield, json.load(f))
     if norm is None:
         return NormalizedPolicy(model, env_kwargs=kw, shield=shield, recovery=recovery)
     return NormalizedPolicy(model, norm["mean"], norm["var"], norm["clip_obs"],

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 from dataclasses import dataclass
 
 import gymnasium as gym
@@ -203,6 +204,24 @@ class StuckRecovery:
     def to_json(self) -> dict:
         return {"stuck_steps": self.stuck_steps, "recover_steps": self.recover_steps,
                 "share": self.share, "min_command": self.min_command, "still": self.still}
+
+    @classmethod
+    def from_json(cls, shield: SpeedShield, d: dict) -> StuckRecovery:
+        """The inverse of :meth:`to_json`. A ``recovery.json`` of disinfect-nav's first
+        shielded version has ``clip`` (the share of *full* speed taken away, a test that
+        missed a slow creep into a wall): it loads with this version's stuck test, with a
+        warning. Other unknown keys raise ValueError."""
+        d = dict(d)
+        if "clip" in d:
+            d.pop("clip")
+            warnings.warn("recovery.json has the earlier 'clip' stuck test; using this "
+                          f"version's (share {cls.share} of the asked speed, at least "
+                          f"{cls.min_command} of full speed)", stacklevel=2)
+        names = {f.name for f in dataclasses.fields(cls)} - {"shield"}
+        unknown = sorted(set(d) - names)
+        if unknown:
+            raise ValueError(f"recovery.json: unknown keys {unknown}; expected {sorted(names)}")
+        return cls(shield, **d)
 
     def act(self, obs: np.ndarray, action: np.ndarray) -> np.ndarray:
         """The shielded action for one observation and the policy's raw action."""

@@ -165,6 +165,15 @@ def test_recovery_counts_stuck_steps_then_drives_to_the_freer_side():
         StuckRecovery(s, stuck_steps=0)
     with pytest.raises(ValueError, match="share"):
         StuckRecovery(s, share=1.5)
+    # JSON: round trip; the first version's absolute "clip" loads with the relative test
+    back_again = StuckRecovery.from_json(s, StuckRecovery(s, stuck_steps=4).to_json())
+    assert back_again.to_json() == StuckRecovery(s, stuck_steps=4).to_json()
+    with pytest.warns(UserWarning, match="clip"):
+        old = StuckRecovery.from_json(s, {"stuck_steps": 10, "recover_steps": 15, "clip": 0.5,
+                                          "still": 0.02})
+    assert (old.share, old.min_command) == (0.5, 0.05)
+    with pytest.raises(ValueError, match="unknown keys"):
+        StuckRecovery.from_json(s, {"stuck_step": 3})
 
 
 def test_recovery_share_is_relative_to_the_command():
