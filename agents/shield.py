@@ -128,6 +128,11 @@ class SpeedShield:
         a, dt = self.a_max, self.control_dt
         return min(self.v_max, a * (math.sqrt(dt * dt + 2.0 * d / a) - dt))
 
+    def speed_fraction(self, a0: float) -> float:
+        """v / v_max that an action's speed entry (clipped to [-1, 1]) asks for."""
+        a0 = min(max(float(a0), -1.0), 1.0)
+        return a0 if self.reverse else 0.5 * (a0 + 1.0)
+
     def filter(self, obs: np.ndarray, action: np.ndarray) -> np.ndarray:
         """The action with its speed entry clipped (a copy; float32 like the action space).
 
@@ -150,14 +155,10 @@ class SpeedShield:
         return act
 
 
-def _asked(action) -> float:
-    """The speed command asked for, clipped to [-1, 1]."""
-    return float(np.clip(np.asarray(action, dtype=np.float64).reshape(-1)[0], -1.0, 1.0))
-
-
 def _taken(action, safe: np.ndarray) -> float:
     """How much of the speed command (clipped to [-1, 1]) the shield took away."""
-    return abs(_asked(action) - float(safe[0]))
+    asked = float(np.clip(np.asarray(action, dtype=np.float64).reshape(-1)[0], -1.0, 1.0))
+    return abs(asked - float(safe[0]))
 
 
 @dataclass
@@ -232,8 +233,10 @@ class StuckRecovery:
             drive[0], drive[1] = self.direction, 0.0
             return self.shield.filter(obs, drive)
         safe = self.shield.filter(obs, action)
-        asked = abs(_asked(action))
-        blocked = asked >= self.min_command and _taken(action, safe) > self.share * asked
+        # in speed (v / v_max), not command units: a forward-only robot's command -1 is rest
+        asked = self.shield.speed_fraction(np.asarray(action).reshape(-1)[0])
+        taken = abs(asked - self.shield.speed_fraction(safe[0]))
+        blocked = abs(asked) >= self.min_command and taken > self.share * abs(asked)
         if blocked and abs(float(obs[self._speed_index])) < self.still:
             self.count += 1
         else:

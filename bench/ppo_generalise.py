@@ -171,7 +171,7 @@ def main() -> None:
              f"learning-curve evaluations included), budget {steps} steps / {a.minutes:g} min; "
              f"{_load()}")
     sh = policy.shield
-    rec = getattr(policy, "recovery", None)
+    rec = policy.recovery
     _log("shield: off" if sh is None else
          f"shield: on (stop margin {sh.stop_margin_m:g} m, side margin {sh.side_margin_m:g} m), "
          f"stuck recovery {'off' if rec is None else 'on'}")

@@ -187,6 +187,15 @@ def test_recovery_share_is_relative_to_the_command():
             out = rec.act(obs, np.array([asked, -0.3], dtype=np.float32))
         assert (rec.recoveries == 1) == stuck, asked
         assert float(out[0]) == 0.0
+    # a forward-only robot (command -1 is rest): half speed into a wall ahead is stuck,
+    # its command -1 (standing still, as asked) is not
+    fo = shield(reverse=False)
+    ahead = np.concatenate([lidar([5, 5, 0.3, 5]), np.zeros(5, dtype=np.float32)])
+    for asked, stuck in ((0.0, True), (-1.0, False)):
+        rec = StuckRecovery(fo, stuck_steps=3)
+        for _ in range(3):
+            out = rec.act(ahead, np.array([asked, 0.0], dtype=np.float32))
+        assert float(out[0]) == -1.0 and (rec.recoveries == 1) == stuck, asked
     # forward at 0.3 with 5 m free: nothing taken, not stuck even when standing still
     rec = StuckRecovery(s, stuck_steps=1)
     rec.act(obs, np.array([0.3, 0.0], dtype=np.float32))
