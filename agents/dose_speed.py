@@ -373,6 +373,7 @@ def dose_optimal_profile(
     dwell_ratio: float = 0.1,
     n_sub: int = 2,
     active_length: float | None = None,
+    raise_budget: bool = False,
 ) -> SpeedPlan:
     """The dose-optimal time on every segment of ``path`` (module docstring).
 
@@ -389,6 +390,12 @@ def dose_optimal_profile(
         n_sub: irradiance sample points per segment.
         active_length: only the first ``active_length`` of arc length counts (the rest is
             driven at v_max and gives no dose: e.g. the part inside a nav env's goal radius).
+        raise_budget: max-dose only. A ``time_budget_s`` below the path's least time (every
+            segment at v_max, ramped from and to rest at ``a_max``; ``info["least_time_s"]``)
+            is a ValueError by default; with True it is raised to the least time and
+            ``info["budget_raised_from_s"]`` keeps the budget asked for. (A profile that
+            starts and ends at a crawl instead of at rest, as the adaptive heuristic's does,
+            can be a little faster than that on a path driven at v_max throughout.)
     """
     if mode not in MODES:
         raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
@@ -425,6 +432,17 @@ def dose_optimal_profile(
         if time_budget_s is None:
             raise ValueError("mode='max-dose' needs time_budget_s")
         budget = _positive("time_budget_s", time_budget_s)
+        least = float(np.sum(lengths / acceleration_pass(lengths, np.full(len(lengths), v_max),
+                                                         a_max)))
+        info["least_time_s"] = least
+        if budget < least:
+            if not raise_budget:
+                raise ValueError(
+                    f"infeasible: time_budget_s = {budget:.6g} s is below this path's least "
+                    f"time {least:.6g} s (v_max throughout, ramped from and to rest at a_max)"
+                )
+            info["budget_raised_from_s"] = budget
+            budget = least
         b = budget
         for _ in range(6):
             t_lp, y, lp_info = max_sufficiency_lp(A, t_min, target, b, fixed)
@@ -432,12 +450,8 @@ def dose_optimal_profile(
             over = times.sum() - budget
             if over <= 1e-6 * budget:
                 break
-            b = b - over
-            if b < t_min.sum():
-                raise ValueError(
-                    f"infeasible: time_budget_s = {budget:.6g} s cannot hold the full-speed "
-                    "traversal plus its acceleration ramps"
-                )
+            # (budget >= the least time, so b = t_min.sum(), v_max throughout, always fits)
+            b = max(b - over, float(t_min.sum()))
         marked = y >= 1 - 1e-7
         info["budget_s"] = budget
     info.update(lp_info)
@@ -478,7 +492,10 @@ def make_dose_optimal_tracker(
     ``tracker`` holds TrackerConfig overrides (kmax, c, a_max, lookahead, ...). With
     ``mode="max-dose"`` and no ``time_budget_s`` the budget is the travel time of the paper's
     adaptive profile on the same smoothed path (``agents.speed.speed_profile`` as
-    PathTracker builds it): same time, more dose. In a nav env
+    PathTracker builds it): same time, more dose (on a path that the heuristic drives at
+    v_max throughout, its ramps from and to a crawl can be a little faster than this
+    profile's from and to rest; the budget is then raised to the least time, and
+    ``speed_plan.info["budget_raised_from_s"]`` holds the heuristic's). In a nav env
     whose episode ends within ``goal_tolerance`` of the goal, the part of the path inside that
     radius gives no dose in the LP. The returned tracker has ``.path`` (SmoothedPath) and
     ``.speed_plan`` (:class:`SpeedPlan`).
@@ -509,7 +526,8 @@ def make_dose_optimal_tracker(
     # the tracker brakes at the robot's own limit
     a_robot = float(u.robot_config.a_max)
     a_max = min(float(cfg.a_max), 0.5 * a_robot) / cell
-    if mode == "max-dose" and time_budget_s is None:
+    auto_budget = mode == "max-dose" and time_budget_s is None
+    if auto_budget:
         from agents.speed import travel_time
 
         adaptive = PathTracker.for_env(env, wp, replace(cfg, smooth=True, adaptive_speed=True))
@@ -525,7 +543,7 @@ def make_dose_optimal_tracker(
     plan = dose_optimal_profile(
         path, u.dose_model, v_max=v_max, a_max=a_max, mode=mode, time_budget_s=time_budget_s,
         segment_length=segment_length, margin=margin, dwell_ratio=dwell_ratio,
-        active_length=active,
+        active_length=active, raise_budget=auto_budget,
     )
     track_cfg = replace(cfg, a_max=a_robot) if math.isfinite(a_robot) else cfg
     pol = ProfileTracker.for_env(env, path, plan.s, plan.move_speed, plan.stops(), track_cfg)

@@ -1,6 +1,6 @@
 """Dose-optimal speed against the adaptive-speed heuristic and constant speed, on csa paths.
 
-For each map (paper20, rooms30 and 20 seeded random maps: 10 ``blocks``, 10 ``rooms``) the
+For each map (the built-in maps and 20 seeded random maps: 10 ``blocks``, 10 ``rooms``) the
 csa path (``agents.make_planner(PLANNER)``, seed 0, at the env's clearance) is smoothed as the
 tracker smooths it, and three speed profiles are scored with the env's dose model along that
 same smoothed path (polyline model, no physics: the dose is A @ t, A the exact irradiance of
@@ -8,17 +8,25 @@ same smoothed path (polyline model, no physics: the dose is A @ t, A the exact i
 
 * adaptive: the paper's adaptive profile (``agents.speed.speed_profile`` as PathTracker
   builds it, without the live lidar term), its travel time T_adapt;
-* dose-optimal at T_adapt: ``mode="max-dose"`` with ``time_budget_s = T_adapt``;
+* dose-optimal at T_adapt: ``mode="max-dose"`` with ``time_budget_s = T_adapt`` (on a path
+  that the heuristic drives at v_max throughout, T_adapt can be a little below the LP's least
+  time, which ramps from rest; it then gets its least time, marked ``*``);
 * constant speed: the slowest constant speed that brings every visible face to the target
   (time L / v) against the dose-optimal ``mode="min-time"`` time, same faces, same margin 0.
 
 Printed per map and as medians: coverage (share of all faces at 100 J/m^2) of adaptive and
 dose-optimal at the same time, their ratio (target >= 1.5 on the median map), and the two
 times to cover every visible face. The route is the ``csa`` planner's (PLANNER below).
+
+Maps: the built-in three and ``--maps`` of each generator (default 10), blocks seeds
+``--seed``.. (default 1000) and rooms seeds ``--seed`` + 1000.. (default 2000..).
+
+Usage: python bench/dose_speed.py [--seed S] [--maps K]
 """
 
 from __future__ import annotations
 
+import argparse
 import math
 import sys
 import time
@@ -36,11 +44,11 @@ PLANNER = "csa"
 SEG = 0.1
 
 
-def _maps():
+def _maps(seed: int = 1000, k: int = 10):
     out = dict(builtin_maps())
-    for i in range(10):
-        out[f"blocks-{i}"] = random_blocks(rng=np.random.default_rng(1000 + i))
-        out[f"rooms-{i}"] = rooms(rng=np.random.default_rng(2000 + i))
+    for i in range(k):
+        out[f"blocks-{i}"] = random_blocks(rng=np.random.default_rng(seed + i))
+        out[f"rooms-{i}"] = rooms(rng=np.random.default_rng(seed + 1000 + i))
     return out
 
 
@@ -65,7 +73,7 @@ def _one(name, grid):
     a = 0.5 * u.robot_config.a_max / cell
     t0 = time.perf_counter()
     opt = dose_optimal_profile(path, dm, v_max=v, a_max=a, mode="max-dose",
-                               time_budget_s=t_adapt, segment_length=SEG)
+                               time_budget_s=t_adapt, segment_length=SEG, raise_budget=True)
     solve = time.perf_counter() - t0
     mt = dose_optimal_profile(path, dm, v_max=v, a_max=a, mode="min-time",
                               segment_length=SEG, margin=0.0)
@@ -79,10 +87,18 @@ def _one(name, grid):
         "map": name, "t_adapt": t_adapt, "cov_adapt": cov_adapt, "cov_opt": opt.coverage,
         "t_opt": opt.total_time_s, "t_cover_opt": mt.total_time_s, "t_cover_const": t_const,
         "visible": float(np.mean(vis)), "solve_s": solve,
+        "raised_s": opt.total_time_s - t_adapt if "budget_raised_from_s" in opt.info else 0.0,
     }
 
 
 def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--seed", type=int, default=1000,
+                    help="seed of the first blocks map (rooms maps: seed + 1000..)")
+    ap.add_argument("--maps", type=int, default=10, help="maps of each generator")
+    args = ap.parse_args()
+    if args.maps < 0:
+        ap.error("--maps must be >= 0")
     rows = []
     print(f"route: {PLANNER} (seed 0), segment {SEG} units; coverage = share of all faces "
           "at the target dose")
@@ -90,13 +106,14 @@ def main() -> int:
            f"{'T_opt':>7s} {'visible':>7s} {'cover_opt_s':>11s} {'cover_const_s':>13s} "
            f"{'const/opt':>9s} {'lp_s':>5s}")
     print(hdr)
-    for name, grid in _maps().items():
+    for name, grid in _maps(args.seed, args.maps).items():
         r = _one(name, grid)
         r["ratio"] = r["cov_opt"] / r["cov_adapt"] if r["cov_adapt"] > 0 else math.inf
         r["const_over_opt"] = r["t_cover_const"] / r["t_cover_opt"]
         rows.append(r)
         print(f"{name:12s} {r['t_adapt']:8.1f} {r['cov_adapt']:9.4f} {r['cov_opt']:8.4f} "
-              f"{r['ratio']:6.2f} {r['t_opt']:7.1f} {r['visible']:7.3f} {r['t_cover_opt']:11.1f} "
+              f"{r['ratio']:6.2f} {r['t_opt']:6.1f}{'*' if r['raised_s'] else ' '} "
+              f"{r['visible']:7.3f} {r['t_cover_opt']:11.1f} "
               f"{r['t_cover_const']:13.1f} {r['const_over_opt']:9.2f} {r['solve_s']:5.2f}",
               flush=True)
     med = {k: float(np.median([r[k] for r in rows])) for k in
@@ -108,6 +125,12 @@ def main() -> int:
     print(f"median time to cover every visible face: dose-optimal {med['t_cover_opt']:.1f} s, "
           f"constant speed {med['t_cover_const']:.1f} s, median ratio const/opt "
           f"{med['const_over_opt']:.2f}")
+    raised = [r for r in rows if r["raised_s"]]
+    if raised:
+        print(f"* {len(raised)} map(s) where the heuristic (ramps from and to a crawl) drives the "
+              "path faster than the LP's least time (v_max throughout, ramps from and to rest): "
+              "the LP was given its least time, at most "
+              f"{max(r['raised_s'] for r in raised):.2f} s more")
     return 0
 
 

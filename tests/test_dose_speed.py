@@ -161,3 +161,68 @@ def test_lp_solution_executed_in_physics_covers_what_it_marks(mode):
     assert np.all(dose[plan.marked] >= 0.99 * plan.target_dose)
     # the robot did follow the profile: measured time within 15% of the plan
     assert info["time_s"] == pytest.approx(plan.total_time_s, rel=0.15)
+
+
+def _least_time(lengths, v, a):
+    return float(np.sum(lengths / acceleration_pass(lengths, np.full(len(lengths), v), a)))
+
+
+def test_max_dose_budget_at_the_least_time_is_feasible():
+    # a budget just above the least time (v_max throughout, ramps from and to rest) has one
+    # answer: that profile. The first version's budget loop overshot below the full-speed
+    # time and raised "infeasible" here.
+    grid = _wall_map(20)
+    dm = DoseModel(grid, UVConfig(), SprayConfig())
+    path = np.array([[0.5, 2.0], [19.5, 2.0]])
+    sb, _ = segment_boundaries(path, None, 0.1)
+    least = _least_time(np.diff(sb), 0.5, 0.5)
+    assert least > 19.0 / 0.5  # the ramps cost time
+    for budget in (least * (1 + 1e-9), least + 0.05):
+        plan = dose_optimal_profile(path, dm, v_max=0.5, a_max=0.5, mode="max-dose",
+                                    time_budget_s=budget, segment_length=0.1)
+        assert plan.info["least_time_s"] == pytest.approx(least, rel=1e-12)
+        assert least * (1 - 1e-9) <= plan.total_time_s <= budget * (1 + 1e-6)
+
+
+def test_max_dose_budget_below_the_least_time_raises_or_is_raised():
+    grid = _wall_map(20)
+    dm = DoseModel(grid, UVConfig(), SprayConfig())
+    path = np.array([[0.5, 2.0], [19.5, 2.0]])
+    sb, _ = segment_boundaries(path, None, 0.1)
+    least = _least_time(np.diff(sb), 0.5, 0.5)
+    with pytest.raises(ValueError, match="least time"):
+        dose_optimal_profile(path, dm, v_max=0.5, a_max=0.5, mode="max-dose",
+                             time_budget_s=38.2, segment_length=0.1)
+    plan = dose_optimal_profile(path, dm, v_max=0.5, a_max=0.5, mode="max-dose",
+                                time_budget_s=38.2, segment_length=0.1, raise_budget=True)
+    assert plan.info["budget_raised_from_s"] == 38.2
+    assert plan.info["budget_s"] == pytest.approx(least, rel=1e-12)
+    # the least-time profile: every segment at its ramp-limited top speed
+    top = acceleration_pass(np.diff(sb), np.full(len(sb) - 1, 0.5), 0.5)
+    np.testing.assert_allclose(plan.move_speed, top, rtol=1e-6)
+    assert plan.total_time_s == pytest.approx(least, rel=1e-6)
+
+
+def test_dose_optimal_executor_on_a_path_driven_at_v_max_throughout():
+    # a straight path through open space: the adaptive heuristic drives it at v_max, ramping
+    # from and to a crawl; the executor's budget (the heuristic's time) used to make the LP
+    # raise "infeasible" (found on a generated blocks map)
+    from agents.executors import make_executor
+    from agents.speed import travel_time
+    from agents.tracking import PathTracker, TrackerConfig
+    from experiments.evaluate import make_env
+
+    occ = np.zeros((24, 24), dtype=int)
+    occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = 1
+    grid = GridMap.from_array(occ, start=(5.5, 8.5), goal=(5.5, 18.5))
+    env = make_env(grid)
+    env.reset(seed=0)
+    wp = np.array([[5.5, 8.5], [5.5, 18.5]])
+    ad = PathTracker.for_env(env, wp, TrackerConfig(smooth=True, adaptive_speed=True))
+    t_adapt = travel_time(ad.path.s, ad.speeds)
+    assert t_adapt == pytest.approx(10.0 / 0.5, rel=0.05)  # v_max nearly throughout
+    pol = make_executor(env, wp, "dose-optimal")
+    plan = pol.speed_plan
+    assert plan.total_time_s <= max(t_adapt, plan.info["least_time_s"]) * (1 + 1e-6)
+    assert plan.info["budget_s"] == pytest.approx(max(t_adapt, plan.info["least_time_s"]))
+    env.close()
