@@ -10,7 +10,8 @@
                slow-down: ``TrackerConfig(smooth=True, adaptive_speed=True)``
 ``dose-optimal`` spline plus the LP speed profile of :mod:`agents.dose_speed` that gives the
                most dose sufficiency within the adaptive executor's travel time on the same
-               path (``mode="max-dose"``: same time, more dose; dwelling allowed). The
+               path (``mode="max-dose"``: same time, more dose; dwelling allowed; where
+               that time is below the path's least time from rest, the least time). The
                minimum-time profile (every visible face at the target dose) is
                ``make_dose_optimal_tracker(..., mode="min-time")``; on a start-goal path it
                can take hours, so it is not an executor of the nav experiment
