@@ -15,8 +15,9 @@ same smoothed path (polyline model, no physics: the dose is A @ t, A the exact i
   (time L / v) against the dose-optimal ``mode="min-time"`` time, same faces, same margin 0.
 
 Printed per map and as medians: coverage (share of all faces at 100 J/m^2) of adaptive and
-dose-optimal at the same time, their ratio (target >= 1.5 on the median map), and the two
-times to cover every visible face. The route is the ``csa`` planner's (PLANNER below).
+dose-optimal at the same time, their ratio (target >= 1.5 on the median map; a map where
+neither covers any face, 0 / 0, is left out of the median and counted), and the two times to
+cover every visible face. The route is the ``csa`` planner's (PLANNER below).
 
 Maps: the built-in three and ``--maps`` of each generator (default 10), blocks seeds
 ``--seed``.. (default 1000) and rooms seeds ``--seed`` + 1000.. (default 2000..).
@@ -108,7 +109,9 @@ def main() -> int:
     print(hdr)
     for name, grid in _maps(args.seed, args.maps).items():
         r = _one(name, grid)
-        r["ratio"] = r["cov_opt"] / r["cov_adapt"] if r["cov_adapt"] > 0 else math.inf
+        # 0 / 0 (neither profile covers a face) says nothing either way: left out
+        r["ratio"] = (r["cov_opt"] / r["cov_adapt"] if r["cov_adapt"] > 0
+                      else math.inf if r["cov_opt"] > 0 else math.nan)
         r["const_over_opt"] = r["t_cover_const"] / r["t_cover_opt"]
         rows.append(r)
         print(f"{name:12s} {r['t_adapt']:8.1f} {r['cov_adapt']:9.4f} {r['cov_opt']:8.4f} "
@@ -117,11 +120,17 @@ def main() -> int:
               f"{r['t_cover_const']:13.1f} {r['const_over_opt']:9.2f} {r['solve_s']:5.2f}",
               flush=True)
     med = {k: float(np.median([r[k] for r in rows])) for k in
-           ("cov_adapt", "cov_opt", "ratio", "t_cover_opt", "t_cover_const", "const_over_opt")}
+           ("cov_adapt", "cov_opt", "t_cover_opt", "t_cover_const", "const_over_opt")}
+    ratios = np.array([r["ratio"] for r in rows])
+    ratios = ratios[~np.isnan(ratios)]
+    med["ratio"] = float(np.median(ratios)) if len(ratios) else math.nan
+    n_out = len(rows) - len(ratios)
     print(f"median: coverage adaptive {med['cov_adapt']:.4f}, dose-optimal at the same time "
           f"{med['cov_opt']:.4f}, ratio of medians "
           f"{med['cov_opt'] / max(med['cov_adapt'], 1e-12):.2f}, median per-map ratio "
-          f"{med['ratio']:.2f} (target >= 1.5)")
+          f"{med['ratio']:.3f} over {len(ratios)} maps (target >= 1.5"
+          + (f"; {n_out} map(s) where neither covers a face left out" if n_out else "")
+          + f"), {int(np.sum(ratios < 1.5))} of them below 1.5")
     print(f"median time to cover every visible face: dose-optimal {med['t_cover_opt']:.1f} s, "
           f"constant speed {med['t_cover_const']:.1f} s, median ratio const/opt "
           f"{med['const_over_opt']:.2f}")
