@@ -443,15 +443,35 @@ def dose_optimal_profile(
                 )
             info["budget_raised_from_s"] = budget
             budget = least
+        def solve(b_lp):
+            t_lp, y, lp_info = max_sufficiency_lp(A, t_min, target, b_lp, fixed)
+            return (t_lp, y, lp_info, *_times_from_lp(lengths, t_lp, v_max, a_max, dwell_ratio))
+
+        tol = 1e-6 * budget
         b = budget
         for _ in range(6):
-            t_lp, y, lp_info = max_sufficiency_lp(A, t_min, target, b, fixed)
-            times, move, dwell = _times_from_lp(lengths, t_lp, v_max, a_max, dwell_ratio)
+            t_lp, y, lp_info, times, move, dwell = sol = solve(b)
             over = times.sum() - budget
-            if over <= 1e-6 * budget:
+            if over <= tol:
                 break
-            # (budget >= the least time, so b = t_min.sum(), v_max throughout, always fits)
-            b = max(b - over, float(t_min.sum()))
+            if b - over >= t_min.sum():
+                b -= over
+                continue
+            # the overrun step would go below the full-speed time: bisect the LP's budget
+            # between the full-speed profile (it fits: budget >= least) and b (it does not)
+            lo, hi = float(t_min.sum()), b
+            sol = solve(lo)
+            for _ in range(30):
+                if hi - lo <= 1e-4 * budget:
+                    break
+                mid = 0.5 * (lo + hi)
+                cand = solve(mid)
+                if cand[3].sum() - budget <= tol:
+                    lo, sol = mid, cand
+                else:
+                    hi = mid
+            t_lp, y, lp_info, times, move, dwell = sol
+            break
         marked = y >= 1 - 1e-7
         info["budget_s"] = budget
     info.update(lp_info)
@@ -492,10 +512,12 @@ def make_dose_optimal_tracker(
     ``tracker`` holds TrackerConfig overrides (kmax, c, a_max, lookahead, ...). With
     ``mode="max-dose"`` and no ``time_budget_s`` the budget is the travel time of the paper's
     adaptive profile on the same smoothed path (``agents.speed.speed_profile`` as
-    PathTracker builds it): same time, more dose (on a path that the heuristic drives at
-    v_max throughout, its ramps from and to a crawl can be a little faster than this
-    profile's from and to rest; the budget is then raised to the least time, and
-    ``speed_plan.info["budget_raised_from_s"]`` holds the heuristic's). In a nav env
+    PathTracker builds it): same time, more dose. The LP ramps from and to rest at
+    ``min(tracker a_max, half the robot's)``, the heuristic from and to a crawl at the
+    tracker's a_max, so on a path that the heuristic drives at v_max throughout it can be
+    faster than this profile can be; the budget is then raised to the path's least time
+    (``speed_plan.info["least_time_s"]``) and ``info["budget_raised_from_s"]`` holds the
+    heuristic's time. In a nav env
     whose episode ends within ``goal_tolerance`` of the goal, the part of the path inside that
     radius gives no dose in the LP. The returned tracker has ``.path`` (SmoothedPath) and
     ``.speed_plan`` (:class:`SpeedPlan`).

@@ -177,11 +177,16 @@ def test_max_dose_budget_at_the_least_time_is_feasible():
     sb, _ = segment_boundaries(path, None, 0.1)
     least = _least_time(np.diff(sb), 0.5, 0.5)
     assert least > 19.0 / 0.5  # the ramps cost time
+    plans = []
     for budget in (least * (1 + 1e-9), least + 0.05):
         plan = dose_optimal_profile(path, dm, v_max=0.5, a_max=0.5, mode="max-dose",
                                     time_budget_s=budget, segment_length=0.1)
         assert plan.info["least_time_s"] == pytest.approx(least, rel=1e-12)
         assert least * (1 - 1e-9) <= plan.total_time_s <= budget * (1 + 1e-6)
+        plans.append(plan)
+    # the 0.05 s of slack is used (bisection of the LP's budget), and it buys dose
+    assert plans[1].total_time_s >= least + 0.04
+    assert plans[1].dose.sum() > plans[0].dose.sum()
 
 
 def test_max_dose_budget_below_the_least_time_raises_or_is_raised():
@@ -223,6 +228,19 @@ def test_dose_optimal_executor_on_a_path_driven_at_v_max_throughout():
     assert t_adapt == pytest.approx(10.0 / 0.5, rel=0.05)  # v_max nearly throughout
     pol = make_executor(env, wp, "dose-optimal")
     plan = pol.speed_plan
-    assert plan.total_time_s <= max(t_adapt, plan.info["least_time_s"]) * (1 + 1e-6)
-    assert plan.info["budget_s"] == pytest.approx(max(t_adapt, plan.info["least_time_s"]))
+    # here the heuristic's time is above the least time: the budget is the heuristic's
+    assert t_adapt > plan.info["least_time_s"]
+    assert "budget_raised_from_s" not in plan.info
+    assert plan.info["budget_s"] == t_adapt
+    assert t_adapt - 1e-3 <= plan.total_time_s <= t_adapt * (1 + 1e-6)
+    # a tracker that ramps at twice the LP's acceleration (the LP plans at half the robot's
+    # limit) drives it faster than the LP's least time: the budget is raised to that time
+    fast = PathTracker.for_env(env, wp, TrackerConfig(smooth=True, adaptive_speed=True,
+                                                      a_max=1.0))
+    t_fast = travel_time(fast.path.s, fast.speeds)
+    pol = make_executor(env, wp, "dose-optimal", tracker={"a_max": 1.0})
+    plan = pol.speed_plan
+    assert t_fast < plan.info["least_time_s"]
+    assert plan.info["budget_raised_from_s"] == pytest.approx(t_fast, rel=1e-12)
+    assert plan.total_time_s == pytest.approx(plan.info["least_time_s"], rel=1e-6)
     env.close()
