@@ -16,13 +16,15 @@ same smoothed path (polyline model, no physics: the dose is A @ t, A the exact i
 
 Printed per map and as medians: coverage (share of all faces at 100 J/m^2) of adaptive and
 dose-optimal at the same time, their ratio (target >= 1.5 on the median map; a map where
-neither covers any face, 0 / 0, is left out of the median and counted), and the two times to
-cover every visible face. The route is the ``csa`` planner's (PLANNER below).
+neither covers any face, 0 / 0, is left out of the median, and the number left out and the
+median with them counted as ratio 1 are printed too), and the two times to cover every
+visible face. The route is the ``csa`` planner's (PLANNER below).
 
-Maps: the built-in three and ``--maps`` of each generator (default 10), blocks seeds
-``--seed``.. (default 1000) and rooms seeds ``--seed`` + 1000.. (default 2000..).
+Maps: the built-in three (not with ``--no-builtin``) and ``--maps`` of each generator
+(default 10), blocks seeds ``--seed``.. (default 1000) and rooms seeds ``--seed`` + 1000..
+(default 2000..); a generated map is named by its seed.
 
-Usage: python bench/dose_speed.py [--seed S] [--maps K]
+Usage: python bench/dose_speed.py [--seed S] [--maps K] [--no-builtin]
 """
 
 from __future__ import annotations
@@ -45,11 +47,11 @@ PLANNER = "csa"
 SEG = 0.1
 
 
-def _maps(seed: int = 1000, k: int = 10):
-    out = dict(builtin_maps())
+def _maps(seed: int = 1000, k: int = 10, builtin: bool = True):
+    out = dict(builtin_maps()) if builtin else {}
     for i in range(k):
-        out[f"blocks-{i}"] = random_blocks(rng=np.random.default_rng(seed + i))
-        out[f"rooms-{i}"] = rooms(rng=np.random.default_rng(seed + 1000 + i))
+        out[f"blocks-{seed + i}"] = random_blocks(rng=np.random.default_rng(seed + i))
+        out[f"rooms-{seed + 1000 + i}"] = rooms(rng=np.random.default_rng(seed + 1000 + i))
     return out
 
 
@@ -97,9 +99,13 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=1000,
                     help="seed of the first blocks map (rooms maps: seed + 1000..)")
     ap.add_argument("--maps", type=int, default=10, help="maps of each generator")
+    ap.add_argument("--no-builtin", action="store_true",
+                    help="only the generated maps (paper20, rooms30, ward200 left out)")
     args = ap.parse_args()
     if args.maps < 0:
         ap.error("--maps must be >= 0")
+    if args.no_builtin and args.maps == 0:
+        ap.error("no maps: --no-builtin needs --maps >= 1")
     rows = []
     print(f"route: {PLANNER} (seed 0), segment {SEG} units; coverage = share of all faces "
           "at the target dose")
@@ -107,7 +113,7 @@ def main() -> int:
            f"{'T_opt':>7s} {'visible':>7s} {'cover_opt_s':>11s} {'cover_const_s':>13s} "
            f"{'const/opt':>9s} {'lp_s':>5s}")
     print(hdr)
-    for name, grid in _maps(args.seed, args.maps).items():
+    for name, grid in _maps(args.seed, args.maps, not args.no_builtin).items():
         r = _one(name, grid)
         # 0 / 0 (neither profile covers a face) says nothing either way: left out
         r["ratio"] = (r["cov_opt"] / r["cov_adapt"] if r["cov_adapt"] > 0
@@ -121,16 +127,19 @@ def main() -> int:
               flush=True)
     med = {k: float(np.median([r[k] for r in rows])) for k in
            ("cov_adapt", "cov_opt", "t_cover_opt", "t_cover_const", "const_over_opt")}
-    ratios = np.array([r["ratio"] for r in rows])
-    ratios = ratios[~np.isnan(ratios)]
+    all_ratios = np.array([r["ratio"] for r in rows])
+    ratios = all_ratios[~np.isnan(all_ratios)]
     med["ratio"] = float(np.median(ratios)) if len(ratios) else math.nan
     n_out = len(rows) - len(ratios)
+    # the same median with every 0 / 0 map counted as a tie (ratio 1)
+    med_tie = float(np.median(np.where(np.isnan(all_ratios), 1.0, all_ratios)))
     print(f"median: coverage adaptive {med['cov_adapt']:.4f}, dose-optimal at the same time "
           f"{med['cov_opt']:.4f}, ratio of medians "
           f"{med['cov_opt'] / max(med['cov_adapt'], 1e-12):.2f}, median per-map ratio "
           f"{med['ratio']:.3f} over {len(ratios)} maps (target >= 1.5"
           + (f"; {n_out} map(s) where neither covers a face left out" if n_out else "")
-          + f"), {int(np.sum(ratios < 1.5))} of them below 1.5")
+          + f"), {int(np.sum(ratios < 1.5))} of them below 1.5"
+          + (f"; {med_tie:.3f} with the left-out map(s) counted as ratio 1" if n_out else ""))
     print(f"median time to cover every visible face: dose-optimal {med['t_cover_opt']:.1f} s, "
           f"constant speed {med['t_cover_const']:.1f} s, median ratio const/opt "
           f"{med['const_over_opt']:.2f}")

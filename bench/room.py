@@ -19,14 +19,15 @@ were below the measured time on every map simulated). The targets do not involve
 
 Maps: paper20, rooms30 and ``--maps`` seeded ``rooms`` maps of ``--size`` x ``--size``
 cells (default 10 maps of 16 x 16, seeds 3000.., ``--seed`` for others, ``--kind blocks`` or
-``maze`` for the other generators; the planners' defaults were tuned on other seeds);
+``maze`` for the other generators, ``--no-builtin`` for the generated maps alone; the
+planners' defaults were tuned on other seeds);
 ward200 (200 x 200 cells) only with ``--ward`` (its bound's region LP and its simulation
 take far longer than the rest of the bench). Targets:
 csa-room <= 0.8x conroy's time on the median map and within 1.5x of lower-bound
 (``bench/room_bound.py`` measures how much time that leaves a tour).
 
 Usage: python bench/room.py [--workers N] [--maps K] [--size N] [--seed S] [--kind K]
-                           [--sim-cap S] [--ward]
+                           [--no-builtin] [--sim-cap S] [--ward]
 """
 
 from __future__ import annotations
@@ -43,11 +44,14 @@ import numpy as np
 METHODS = ("lower-bound", "conroy", "sweep", "csa-room")
 
 
-def _maps(k: int, size: int, ward: bool, seed0: int = 3000, kind: str = "rooms"):
+def _maps(k: int, size: int, ward: bool, seed0: int = 3000, kind: str = "rooms",
+          builtin: bool = True):
     from disinfect_env.maps import builtin_maps, maze, random_blocks, rooms
 
     gen = {"rooms": rooms, "blocks": random_blocks, "maze": maze}[kind]
-    out = {n: g for n, g in builtin_maps().items() if ward or n != "ward200"}
+    out = {}
+    if builtin:
+        out = {n: g for n, g in builtin_maps().items() if ward or n != "ward200"}
     for i in range(k):
         out[f"{kind}{size}-{seed0 + i}"] = gen(size, size, rng=np.random.default_rng(seed0 + i))
     return out
@@ -91,13 +95,18 @@ def main() -> int:
     ap.add_argument("--size", type=int, default=16)
     ap.add_argument("--seed", type=int, default=3000, help="seed of the first generated map")
     ap.add_argument("--kind", choices=("rooms", "blocks", "maze"), default="rooms",
-                    help="generator of the seeded maps (default rooms)")
+                    help="generator of the seeded maps (default rooms; a maze wants an odd "
+                         "--size, an even one gets a double outer wall)")
+    ap.add_argument("--no-builtin", action="store_true",
+                    help="only the generated maps (paper20 and rooms30 left out)")
     ap.add_argument("--sim-cap", type=float, default=1500.0)
     ap.add_argument("--ward", action="store_true")
     args = ap.parse_args()
     if args.maps < 0 or args.size < 8:
         ap.error("--maps must be >= 0 and --size >= 8")
-    maps = _maps(args.maps, args.size, args.ward, args.seed, args.kind)
+    maps = _maps(args.maps, args.size, args.ward, args.seed, args.kind, not args.no_builtin)
+    if not maps:
+        ap.error("no maps: --no-builtin needs --maps >= 1")
     t_all = time.perf_counter()
     print("time to 100% coverage of the reachable faces, simulated s; per method: time "
           "(room coverage reached, +s of closed-loop top-up); lb = true lower bound, centre = "

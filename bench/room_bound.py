@@ -10,11 +10,14 @@ tour beside it, per map:
   lower bounds of the dwell-only optimum (and of every trajectory's time).
 * ``lat10`` / ``lat05``: the same LP over lattice points 0.1 / 0.05 cell apart (every point
   of the start's region at least the robot's radius + 0.01 from every obstacle, exact point
-  irradiance). Each is a dwell plan a robot with free travel could carry out, so the
+  irradiance), plus the free cell centres (the candidate stops that define which faces are
+  reachable, so every reachable face is seen); ``stops`` is the number of points that the
+  0.05 LP solution dwells at. Each is a dwell plan a robot with free travel could carry out, so the
   dwell-only optimum lies in [lb8, lat05].
 * ``room``: how many seconds more than the dwell-only optimum (a robot that jumps between
-  places for free) the target allows a tour: between ``1.5 * lb4 - lat05`` and
-  ``1.5 * lb4 - lb8`` (the optimum's bracket); ``units`` is the upper end at v_max.
+  places for free) the target allows a tour in all: between ``1.5 * lb4 - lat05`` and
+  ``1.5 * lb4 - lb8`` (the optimum's bracket). (This is not a cap on driving: a tour doses
+  while it drives, and its time is measured against the same optimum.)
 * csa-room's plan (default parameters, seed 0): predicted time, tour length, its length at
   v_max, the share of its arc length that the dose-optimal speed profile drives within 1 %
   of v_max (there the robot's top speed, not the lamp, sets the time) and the seconds it
@@ -60,21 +63,24 @@ def _one(name, grid) -> dict:
     from agents import make_room_planner
     from agents.dose_speed import min_time_lp, point_irradiance_matrix
     from disinfect_env.disinfection import DoseModel, SprayConfig, UVConfig
+    from disinfect_env.room_env import candidate_stops
 
     t0 = time.perf_counter()
     lb4 = make_room_planner("lower-bound").plan(grid, grid.start)
     lb8 = make_room_planner("lower-bound", bound_split=8).plan(grid, grid.start)
-    radius = 0.3 / grid.cell_size
+    params = make_room_planner("csa-room").params
+    radius = float(params["robot_radius"]) / grid.cell_size
+    v = float(params["v_max"]) / grid.cell_size
     dm = DoseModel(grid, UVConfig(), SprayConfig())
     req = np.where(lb4.reachable, dm.uv.target_dose, 0.0)
+    centres = candidate_stops(grid, grid.start, radius)
     lat = {}
     for h in (0.1, 0.05):
-        pts = lattice_points(grid, grid.start, radius, h)
+        pts = np.vstack([lattice_points(grid, grid.start, radius, h), centres])
         G = point_irradiance_matrix(dm, pts).tocsr()
         t, _ = min_time_lp(G, np.zeros(G.shape[1]), req)
         lat[h] = (float(t.sum()), int((t > 1e-6).sum()))
     cs = make_room_planner("csa-room", seed=0).plan(grid, grid.start)
-    v = 0.5 / grid.cell_size
     # share of the tour's arc length driven within 1 % of v_max by the dose-optimal profile
     seg = np.asarray(cs.segment_times_s)
     d = np.hypot(*np.diff(cs.tour, axis=0).T)
@@ -105,7 +111,7 @@ def main() -> int:
     print("dwell-only optimum bracketed by [lb8, lat05]; room = 1.5 lb4 - [lat05, lb8] (s that "
           "the target allows a tour beyond that optimum); csa-room = its plan (no physics)")
     print(f"{'map':14s} {'lb4':>6s} {'lb8':>6s} {'lat10':>6s} {'lat05':>6s} {'stops':>5s} "
-          f"{'1.5lb4':>7s} {'room':>11s} {'units':>6s} {'csa':>6s} {'tour':>6s} {'tour/v':>6s} "
+          f"{'1.5lb4':>7s} {'room':>11s} {'csa':>6s} {'tour':>6s} {'tour/v':>6s} "
           f"{'@vmax':>6s} {'slow':>5s} {'csa/lat05':>9s}")
     rows = {}
     for name, grid in maps.items():
@@ -114,7 +120,6 @@ def main() -> int:
         lo, hi = 1.5 * r["lb4"] - r["lat05"], 1.5 * r["lb4"] - r["lb8"]
         print(f"{name:14s} {r['lb4']:6.1f} {r['lb8']:6.1f} {r['lat10']:6.1f} {r['lat05']:6.1f} "
               f"{r['stops05']:5d} {1.5 * r['lb4']:7.1f} {f'{lo:.1f}..{hi:.1f}':>11s} "
-              f"{hi * r['v']:6.1f} "
               f"{r['csa']:6.1f} {r['len']:6.1f} {r['len_t']:6.1f} {r['vmax_share']:6.2f} "
               f"{r['slow']:5.1f} "
               f"{r['csa'] / r['lat05']:9.2f}   [{r['wall']:.0f} s]", flush=True)
@@ -122,8 +127,8 @@ def main() -> int:
     lo, hi = 1.5 * a["lb4"] - a["lat05"], 1.5 * a["lb4"] - a["lb8"]
     print(f"median: lat05 / lb4 {np.median(a['lat05'] / a['lb4']):.2f}, lb8 / lb4 "
           f"{np.median(a['lb8'] / a['lb4']):.2f}; the target allows a tour {np.median(lo):.1f}.."
-          f"{np.median(hi):.1f} s over the dwell-only optimum ({np.median(hi * a['v']):.1f} "
-          f"units at v_max), csa-room takes {np.median(a['csa'] - a['lat05']):.1f} s over lat05 "
+          f"{np.median(hi):.1f} s in all over the dwell-only optimum; csa-room takes "
+          f"{np.median(a['csa'] - a['lat05']):.1f} s over lat05 "
           f"with a tour of "
           f"{np.median(a['len']):.1f} units ({np.median(a['len_t']):.1f} s at v_max); csa-room "
           f"drives {np.median(a['vmax_share']) * 100:.0f} % of its tour within 1 % of v_max")
