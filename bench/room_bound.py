@@ -44,19 +44,14 @@ def lattice_points(grid, start, robot_radius: float, spacing: float) -> np.ndarr
     """(K, 2) points ``spacing`` apart (offset half a spacing from the cell edges) in the
     start's region, each at least ``robot_radius + 0.01`` from every obstacle box."""
     from agents.room import bound_regions
+    from disinfect_env.geometry import points_distance
 
     cells = bound_regions(grid, start, robot_radius, 1)
     off = np.arange(spacing / 2.0, 1.0, spacing)
     ox, oy = np.meshgrid(off, off)
     pts = np.column_stack([(cells[:, 0][:, None] + ox.ravel()[None]).ravel(),
                            (cells[:, 1][:, None] + oy.ravel()[None]).ravel()])
-    ok = np.ones(len(pts), dtype=bool)
-    zero = np.zeros(len(pts))
-    for b in np.asarray(grid.boxes, dtype=float):
-        dx = np.maximum.reduce([b[0] - pts[:, 0], zero, pts[:, 0] - b[2]])
-        dy = np.maximum.reduce([b[1] - pts[:, 1], zero, pts[:, 1] - b[3]])
-        ok &= np.hypot(dx, dy) >= robot_radius + 0.01
-    return pts[ok]
+    return pts[points_distance(pts, grid.boxes) >= robot_radius + 0.01]
 
 
 def _one(name, grid) -> dict:

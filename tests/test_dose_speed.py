@@ -163,19 +163,23 @@ def test_lp_solution_executed_in_physics_covers_what_it_marks(mode):
     assert info["time_s"] == pytest.approx(plan.total_time_s, rel=0.15)
 
 
-def _least_time(lengths, v, a):
-    return float(np.sum(lengths / acceleration_pass(lengths, np.full(len(lengths), v), a)))
+def _straight_pass():
+    """(dose model, path, segment boundaries, least time) of a 19-unit pass along a wall at
+    v_max = a_max = 0.5 with 0.1-unit segments; the least time is every segment at its
+    ramp-limited top speed from and to rest."""
+    dm = DoseModel(_wall_map(20), UVConfig(), SprayConfig())
+    path = np.array([[0.5, 2.0], [19.5, 2.0]])
+    sb, _ = segment_boundaries(path, None, 0.1)
+    ln = np.diff(sb)
+    least = float(np.sum(ln / acceleration_pass(ln, np.full(len(ln), 0.5), 0.5)))
+    return dm, path, sb, least
 
 
 def test_max_dose_budget_at_the_least_time_is_feasible():
     # a budget just above the least time (v_max throughout, ramps from and to rest) has one
     # answer: that profile. The first version's budget loop overshot below the full-speed
     # time and raised "infeasible" here.
-    grid = _wall_map(20)
-    dm = DoseModel(grid, UVConfig(), SprayConfig())
-    path = np.array([[0.5, 2.0], [19.5, 2.0]])
-    sb, _ = segment_boundaries(path, None, 0.1)
-    least = _least_time(np.diff(sb), 0.5, 0.5)
+    dm, path, sb, least = _straight_pass()
     assert least > 19.0 / 0.5  # the ramps cost time
     plans = []
     for budget in (least * (1 + 1e-9), least + 0.05):
@@ -190,11 +194,7 @@ def test_max_dose_budget_at_the_least_time_is_feasible():
 
 
 def test_max_dose_budget_below_the_least_time_raises_or_is_raised():
-    grid = _wall_map(20)
-    dm = DoseModel(grid, UVConfig(), SprayConfig())
-    path = np.array([[0.5, 2.0], [19.5, 2.0]])
-    sb, _ = segment_boundaries(path, None, 0.1)
-    least = _least_time(np.diff(sb), 0.5, 0.5)
+    dm, path, sb, least = _straight_pass()
     with pytest.raises(ValueError, match="least time"):
         dose_optimal_profile(path, dm, v_max=0.5, a_max=0.5, mode="max-dose",
                              time_budget_s=38.2, segment_length=0.1)
