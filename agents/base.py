@@ -1,4 +1,5 @@
-"""Planner and Policy interfaces, results, errors and the planner registry (DESIGN.md API).
+"""Planner and Policy interfaces, results, errors and the planner registry (docs/design.md,
+"Public API").
 
 A *planner* maps (GridMap, start, goal) to a polyline of waypoints; every planner derives
 from :class:`BasePlanner`, which validates the query, times the call, scores the path with
@@ -89,7 +90,7 @@ class BasePlanner:
     implement ``_plan(grid, start, goal, rng) -> (waypoints, info)``.
 
     ``grid_based`` planners put their waypoints at free cell centres (plus start and goal), so
-    none can beat ``optimal`` (DESIGN.md).
+    none can beat ``optimal`` (docs/design.md).
     """
 
     name: ClassVar[str] = ""
@@ -135,19 +136,19 @@ class BasePlanner:
 
 # name -> module defining it (imported on first use, so `import agents` stays light)
 _MODULES: dict[str, str] = {
-    "csa": "agents.csa",
-    "csa-memetic": "agents.csa",
-    "pso-dls": "agents.pso",
-    "pso": "agents.pso",
-    "nli-pso": "agents.pso",
-    "sa-pso": "agents.pso",
-    "prm": "agents.sampling",
-    "rrt*": "agents.sampling",
-    "dijkstra": "agents.grid_search",
-    "astar": "agents.grid_search",
-    "theta*": "agents.grid_search",
-    "optimal": "agents.grid_search",
-    "q-learning": "agents.qlearning",
+    "csa": "agents.planners.csa",
+    "csa-memetic": "agents.planners.csa",
+    "pso-dls": "agents.planners.pso",
+    "pso": "agents.planners.pso",
+    "nli-pso": "agents.planners.pso",
+    "sa-pso": "agents.planners.pso",
+    "prm": "agents.planners.prm",
+    "rrt*": "agents.planners.rrt_star",
+    "dijkstra": "agents.planners.grid_search",
+    "astar": "agents.planners.grid_search",
+    "theta*": "agents.planners.grid_search",
+    "optimal": "agents.planners.optimal",
+    "q-learning": "agents.planners.qlearning",
 }
 _REGISTRY: dict[str, type[BasePlanner]] = {}
 

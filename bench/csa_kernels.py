@@ -4,7 +4,7 @@ Issue 13.5: csa's memetic step had its own dense Dijkstra (``_sssp``: a length m
 line-of-sight status matrix filled on demand, so only the segments Dijkstra relaxes are
 tested). It now fills one weight matrix per nest (|ij| where i, j see each other, else inf;
 every pair tested once, from the shared caches) and runs
-:func:`agents.grid_search.dense_dijkstra`. This bench times both on the memetic step's own
+:func:`agents.planners.visibility.dense_dijkstra`. This bench times both on the memetic step's own
 work, side by side in one process: per nest, build the matrices, then for every waypoint
 slot the two searches (from S and from T with that slot removed) that ``_best_for_slot``
 runs. The former loop is reproduced below (``lazy_*``) only to be measured; the library
@@ -30,8 +30,14 @@ from numba import njit
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from planner_quality import bench_maps  # noqa: E402
 
-from agents import csa  # noqa: E402
-from agents.csa import CSAMemeticPlanner, _Problem, dijkstra_waypoints  # noqa: E402
+from agents.planners.csa import (  # noqa: E402
+    CSAConfig,
+    CSAMemeticPlanner,
+    Problem,
+    dijkstra_waypoints,
+    kernels,
+    memetic,
+)
 from disinfect_env.maps import builtin_maps  # noqa: E402
 
 
@@ -40,7 +46,7 @@ from disinfect_env.maps import builtin_maps  # noqa: E402
 def lazy_edge(i, j, idx, sc, stat):  # pragma: no cover - numba
     s = stat[i, j]
     if s < 0:
-        s = 1 if csa._node_los(i, j, idx, sc) else 0
+        s = 1 if kernels._node_los(i, j, idx, sc) else 0
         stat[i, j] = s
         stat[j, i] = s
     return s == 1
@@ -58,10 +64,10 @@ def lazy_weights(idx, sc, px, py, ln, stat):  # pragma: no cover - numba
         py[i] = sc.cy[idx[i - 1]]
     for i in range(n):
         for j in range(n):
-            ln[i, j] = csa._dist(px[i], py[i], px[j], py[j])
+            ln[i, j] = kernels._dist(px[i], py[i], px[j], py[j])
     for i in range(n):
         for j in range(n):
-            q = -1 if j == i else csa._local_state(
+            q = -1 if j == i else kernels._local_state(
                 i, j, idx, sc.st, sc.los_s, sc.los_t, sc.comp, sc.known, sc.free, sc.keys,
                 sc.vals, sc.row, sc.col, sc.win, sc.wknown, sc.wfree)
             stat[i, j] = q
@@ -132,18 +138,18 @@ def work_shared(nests, sc, out):  # pragma: no cover - numba
     done = np.empty(n, dtype=np.bool_)
     for k in range(nests.shape[0]):
         idx = nests[k]
-        csa._weights(idx, sc, px, py, w, np.inf)
+        memetic._weights(idx, sc, px, py, w, np.inf)
         for s in range(1, n - 1):
-            csa._sssp(0, s, w, ds, parent, done)
-            csa._sssp(n - 1, s, w, dt, parent, done)
+            memetic._sssp(0, s, w, ds, parent, done)
+            memetic._sssp(n - 1, s, w, dt, parent, done)
             out[k, s, 0] = ds[n - 1]
             out[k, s, 1] = dt[0]
             out[k, s, 2] = ds[(s % (n - 2)) + 1]
 
 
-def nests_for(grid, rng) -> tuple[np.ndarray, _Problem]:
-    prob = _Problem(grid, grid.start, grid.goal, 0.0)
-    cfg = csa.CSAConfig(**CSAMemeticPlanner._DEFAULTS)
+def nests_for(grid, rng) -> tuple[np.ndarray, Problem]:
+    prob = Problem(grid, grid.start, grid.goal, 0.0)
+    cfg = CSAConfig(**CSAMemeticPlanner._DEFAULTS)
     d = cfg.waypoints_for(len(prob.comp_idx))
     seed = dijkstra_waypoints(prob, grid, 0.0, d)
     d = max(d, len(seed))
@@ -169,7 +175,7 @@ def main() -> None:
             nests = work[name]
             outs = {}
             for variant in order:
-                prob = _Problem(grid, grid.start, grid.goal, 0.0)  # cold caches
+                prob = Problem(grid, grid.start, grid.goal, 0.0)  # cold caches
                 out = np.zeros((len(nests), nests.shape[1] + 2, 3))
                 fn = work_lazy if variant == "lazy" else work_shared
                 t0 = time.perf_counter()
@@ -186,7 +192,7 @@ def main() -> None:
           f"best of 3")
     print(f"{'kernel':<36}{'time_s':>9}{'ratio':>8}")
     print(f"{'former csa loop (lazy status matrix)':<36}{lazy:>9.4f}{1.0:>8.2f}")
-    print(f"{'grid_search.dense_dijkstra (weights)':<36}{shared:>9.4f}{shared / lazy:>8.2f}")
+    print(f"{'visibility.dense_dijkstra (weights)':<36}{shared:>9.4f}{shared / lazy:>8.2f}")
     print(f"distances equal bit for bit: {equal}")
 
 

@@ -20,7 +20,7 @@ from collections import OrderedDict
 
 import numpy as np
 
-import disinfect_env.disinfection as dis
+import disinfect_env.disinfection.occlusion as occlusion
 from disinfect_env.disinfection import DoseModel, SprayConfig, UVConfig
 from disinfect_env.maps import GridMap, builtin_maps, rooms
 
@@ -75,12 +75,12 @@ def walk(grid: GridMap, rng: np.random.Generator, n_calls: int) -> np.ndarray:
 def own_model(grid: GridMap, uv: UVConfig, spray: SprayConfig, **geometry) -> DoseModel:
     """A model with its own (uncached) geometry, its attributes set from ``geometry``:
     ``lists=False`` for the column sweep only, ``shadow_cull=False`` for lists without it."""
-    saved = dis._GEOMETRY_CACHE
-    dis._GEOMETRY_CACHE = OrderedDict()
+    saved = occlusion._GEOMETRY_CACHE
+    occlusion._GEOMETRY_CACHE = OrderedDict()
     try:
         model = DoseModel(grid, uv, spray)
     finally:
-        dis._GEOMETRY_CACHE = saved
+        occlusion._GEOMETRY_CACHE = saved
     for name, value in geometry.items():
         setattr(model._geo, name, value)
     return model

@@ -4,9 +4,9 @@ For each map (the built-in maps and 20 seeded random maps: 10 ``blocks``, 10 ``r
 csa path (``agents.make_planner(PLANNER)``, seed 0, at the env's clearance) is smoothed as the
 tracker smooths it, and three speed profiles are scored with the env's dose model along that
 same smoothed path (polyline model, no physics: the dose is A @ t, A the exact irradiance of
-:func:`agents.dose_speed.irradiance_matrix`):
+:func:`agents.execution.dose_speed.irradiance_matrix`):
 
-* adaptive: the paper's adaptive profile (``agents.speed.speed_profile`` as PathTracker
+* adaptive: the paper's adaptive profile (``agents.execution.speed.speed_profile`` as PathTracker
   builds it, without the live lidar term), its travel time T_adapt;
 * dose-optimal at T_adapt: ``mode="max-dose"`` with ``time_budget_s = T_adapt`` (on a path
   that the heuristic drives at v_max throughout, T_adapt can be a little below the LP's least
@@ -37,9 +37,9 @@ import time
 import numpy as np
 
 from agents import make_planner
-from agents.dose_speed import dose_optimal_profile, irradiance_matrix, segment_boundaries
-from agents.speed import time_stamps
-from agents.tracking import PathTracker, TrackerConfig
+from agents.execution.dose_speed import dose_optimal_profile, irradiance_matrix, segment_boundaries
+from agents.execution.speed import time_stamps
+from agents.execution.tracking import PathTracker, TrackerConfig
 from disinfect_env.maps import builtin_maps, random_blocks, rooms
 from experiments.evaluate import make_env
 

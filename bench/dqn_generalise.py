@@ -1,10 +1,10 @@
 """DQN generalisation: the discrete-action baseline under the protocol of ppo_generalise.py.
 
-Trains agents/dqn.py's DQN (stable-baselines3, ``DisinfectNavDiscrete-v0``'s 8 actions,
+Trains agents/learners/dqn.py's DQN (stable-baselines3, ``DisinfectNavDiscrete-v0``'s 8 actions,
 ``reverse`` included) on random blocks and rooms maps with random start/goal and the geodesic
 observation, for at most ``--timesteps`` steps or ``--minutes`` of wall clock, then reports the
 same table as bench/ppo_generalise.py on the same held-out test tasks (reset seeds from
-agents.ppo.TEST_SEED_BASE), with the same targets. Saves ``results/dqn_generalise/dqn.zip``
+agents.learners.ppo.TEST_SEED_BASE), with the same targets. Saves ``results/dqn_generalise/dqn.zip``
 (with ``env_kwargs.json``, ``dqn_config.json``) and ``report.json``.
 
     python bench/dqn_generalise.py [--timesteps 200000] [--minutes 15] [--seed 0]
@@ -20,7 +20,7 @@ import time
 
 from ppo_generalise import _load, _log, print_table, protocol_rows
 
-from agents.dqn import train_dqn
+from agents.learners.dqn import train_dqn
 
 
 def main() -> None:

@@ -8,7 +8,7 @@ For each map: the exact optimum (``optimal``, visibility graph over free centres
 time (median, max). The first csa plan on each map starts from an empty line-of-sight cache,
 so its time includes the visibility-matrix build (numba is compiled once beforehand on a tiny
 map and excluded). Also printed: the grid baselines' gaps (dijkstra, astar, theta*), and one
-ablation per open choice of agents/csa.py (each changes one parameter from the default) with
+ablation per open choice of agents/planners/csa/ (each changes one parameter from the default) with
 its worst-map median gap on these maps and on 12 harder 30x30 maps (rooms with furniture,
 blocks at density 0.3), and its time, side by side with the default.
 
@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 
 from agents import make_planner
-from agents.grid_search import clear_visibility_cache
+from agents.planners.visibility import clear_visibility_cache
 from disinfect_env.maps import GridMap, builtin_maps, random_blocks, rooms
 
 SEEDS = (0, 1, 2, 3, 4)

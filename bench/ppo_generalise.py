@@ -1,11 +1,11 @@
 """PPO generalisation: train one policy on random maps, test it on tasks it never saw.
 
-Protocol (agents/ppo.py): train on ``random_maps`` draws (blocks and rooms generators, random
-start/goal, geodesic observation, VecNormalize) for at most ``--timesteps`` steps (1M) or
+Protocol (agents/learners/ppo.py): train on ``random_maps`` draws (blocks and rooms generators,
+random start/goal, geodesic observation, VecNormalize) for at most ``--timesteps`` steps (1M) or
 ``--minutes`` of wall clock, whichever comes first; then evaluate the deterministic policy on
 
 * 100 held-out random-blocks tasks and 50 held-out rooms tasks (reset seeds from
-  agents.ppo.TEST_SEED_BASE; the training envs never use these seeds), and
+  agents.learners.ppo.TEST_SEED_BASE; the training envs never use these seeds), and
 * paper20 and rooms30 with random start/goal pairs (25 each),
 
 reporting success rate and mean collisions per episode (``info["collisions"]`` at the
@@ -30,7 +30,7 @@ import json
 import os
 import time
 
-from agents.ppo import (
+from agents.learners.ppo import (
     VALIDATION_OFFSET,
     builtin_tasks,
     evaluate_tasks,

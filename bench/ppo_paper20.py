@@ -3,7 +3,7 @@ learning curve (saved as a PNG next to the output).
 
 Target (issue 4): >= 80 % of evaluation episodes reach the goal within 300k steps.
 Evaluation episodes are deterministic-policy rollouts through the shared loop
-(agents.evaluation.rollout) from the map's start, each with its own env seed; training and
+(agents.execution.rollout.rollout) from the map's start, each with its own env seed; training and
 evaluation use Gaussian lidar noise (--noise metres, default 0.02) so that the evaluation
 episodes differ from each other (without noise they would all be the same episode).
 
@@ -17,7 +17,7 @@ import json
 import os
 import time
 
-from agents.ppo import evaluate_policy_success, train_ppo
+from agents.learners.ppo import evaluate_policy_success, train_ppo
 from disinfect_env.maps import builtin_maps
 
 

@@ -43,7 +43,7 @@ import numpy as np
 def lattice_points(grid, start, robot_radius: float, spacing: float) -> np.ndarray:
     """(K, 2) points ``spacing`` apart (offset half a spacing from the cell edges) in the
     start's region, each at least ``robot_radius + 0.01`` from every obstacle box."""
-    from agents.room import bound_regions
+    from agents.room.bound import bound_regions
     from disinfect_env.geometry import points_distance
 
     cells = bound_regions(grid, start, robot_radius, 1)
@@ -56,9 +56,9 @@ def lattice_points(grid, start, robot_radius: float, spacing: float) -> np.ndarr
 
 def _one(name, grid) -> dict:
     from agents import make_room_planner
-    from agents.dose_speed import min_time_lp, point_irradiance_matrix
+    from agents.execution.dose_speed import min_time_lp, point_irradiance_matrix
     from disinfect_env.disinfection import DoseModel, SprayConfig, UVConfig
-    from disinfect_env.room_env import candidate_stops
+    from disinfect_env.envs import candidate_stops
 
     t0 = time.perf_counter()
     lb4 = make_room_planner("lower-bound").plan(grid, grid.start)

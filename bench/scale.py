@@ -22,7 +22,7 @@ generator's own far-apart start/goal pair, clearance 0):
 
 A summary table gives ``csa`` and ``csa-memetic`` on each map: plan time, length / the
 ``optimal`` length of the same run, D, the graph the search ranked nests by (complete or
-radius R, agents/csa.py "At scale"), evaluations, and the best nest's search fitness /
+radius R, agents/planners/csa/ "At scale"), evaluations, and the best nest's search fitness /
 optimal.
 
 Run: ``python bench/scale.py`` (about 10 min on 2 shared cores; ``--quick``: 64 and 128

@@ -3,11 +3,15 @@ Gymnasium environments. Importing the package registers the environments:
 
 * ``DisinfectNav-v0``: continuous (v, omega) actions in [-1, 1]^2.
 * ``DisinfectNavDiscrete-v0``: a small discrete action set (with ``reverse``).
+* ``DisinfectRoom-v0``: the whole-room mission (no goal: bring every reachable obstacle face
+  to the target dose), :class:`disinfect_env.envs.room.DisinfectRoomEnv`.
 
-Both are also reachable as ``gymnasium.make("disinfect_env:DisinfectNav-v0")``. The env
-truncates its own episodes at a map-sized horizon that ``env.spec.max_episode_steps``
-reports; ``gymnasium.make(id, max_episode_steps=N)`` changes it to N in either direction
-(the ``TimeLimitSync`` wrapper registered with each id passes N to the env).
+The environments live in :mod:`disinfect_env.envs`, the maps in :mod:`disinfect_env.maps` and
+the dose model in :mod:`disinfect_env.disinfection`. Every id is also reachable as
+``gymnasium.make("disinfect_env:DisinfectNav-v0")``. The navigation env truncates its own
+episodes at a map-sized horizon that ``env.spec.max_episode_steps`` reports;
+``gymnasium.make(id, max_episode_steps=N)`` changes it to N in either direction (the
+``TimeLimitSync`` wrapper registered with each navigation id passes N to the env).
 """
 
 from gymnasium.envs.registration import WrapperSpec, register, registry
@@ -18,19 +22,19 @@ _ENVS = {
     "DisinfectNav-v0": {"discrete": False},
     "DisinfectNavDiscrete-v0": {"discrete": True},
 }
-_SYNC = WrapperSpec("TimeLimitSync", "disinfect_env.env:TimeLimitSync", {})
+_SYNC = WrapperSpec("TimeLimitSync", "disinfect_env.envs.wrappers:TimeLimitSync", {})
 
 for _id, _kwargs in _ENVS.items():
     if _id not in registry:
         register(
             id=_id,
-            entry_point="disinfect_env.env:DisinfectNavEnv",
+            entry_point="disinfect_env.envs.nav:DisinfectNavEnv",
             max_episode_steps=None,
             kwargs=_kwargs,
             additional_wrappers=(_SYNC,),
         )
 
-if "DisinfectRoom-v0" not in registry:  # whole-room mission (disinfect_env.room_env)
-    register(id="DisinfectRoom-v0", entry_point="disinfect_env.room_env:DisinfectRoomEnv")
+if "DisinfectRoom-v0" not in registry:  # whole-room mission (disinfect_env.envs.room)
+    register(id="DisinfectRoom-v0", entry_point="disinfect_env.envs.room:DisinfectRoomEnv")
 
 __all__ = ["__version__"]

@@ -1,4 +1,4 @@
-"""Segment / box geometry shared by planners, metrics and the env (DESIGN.md geometry rule).
+"""Segment / box geometry shared by planners, metrics and the env (docs/design.md "Geometry rule").
 
 A straight segment is collision-free iff its distance to every closed obstacle square is
 greater than ``clearance`` (touching an edge or a corner is a collision at clearance 0).
@@ -127,7 +127,8 @@ def path_is_valid(
     goal: tuple[float, float],
     clearance: float = 0.0,
 ) -> bool:
-    """DESIGN.md: valid iff it starts at ``start``, ends at ``goal`` and every segment is free."""
+    """docs/design.md "Geometry rule": valid iff it starts at ``start``, ends at ``goal`` and
+    every segment is free."""
     pts = np.asarray(points, dtype=float).reshape(-1, 2)
     if len(pts) < 2:
         return False

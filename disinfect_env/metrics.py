@@ -1,4 +1,4 @@
-"""Path metrics with one definition used everywhere (DESIGN.md "Metrics").
+"""Path metrics with one definition used everywhere (docs/design.md "Metrics").
 
 * length: sum of Euclidean segment lengths (paper Eq. 2), world units.
 * turns of a plan: interior waypoints whose heading changes by more than 1e-6 rad.

@@ -7,7 +7,7 @@ square) and goal (green ring), the trajectory coloured by the robot's actual spe
 stopped or reversing, through teal, to yellow = v_max), the lidar rays (light red, to the
 noise-free hit points) and the robot (orange disc with a black heading tick). Image row 0 is the
 top of the picture, as image files expect, and shows the map's highest y: the map's row 0 is at
-the bottom (y up), as DESIGN.md asks of plots.
+the bottom (y up), as docs/design.md ("Coordinates and map files") asks of plots.
 
 Nothing here imports pygame. :class:`HumanViewer` (``render_mode="human"``) shows the frames
 in a matplotlib window and raises a clear RuntimeError when no interactive display is

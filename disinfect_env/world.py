@@ -128,7 +128,7 @@ class RobotConfig:
     Attributes:
         radius_m: body radius, m.
         safety_margin_m: extra distance the robot should keep; the env's safety clearance is
-            ``radius_m + safety_margin_m`` (DESIGN.md: paths executed at that clearance).
+            ``radius_m + safety_margin_m`` (docs/design.md, "Geometry rule": paths run at it).
         v_max: speed limit, m/s.
         omega_max: turn-rate limit, rad/s.
         a_max: linear acceleration limit, m/s^2 (``inf`` disables it).

@@ -1,7 +1,7 @@
 """Train stable-baselines3 PPO on DisinfectNav-v0 and evaluate it on a held-out map.
 
 A short, self-contained example (the project's own trainer with the train/test protocol is
-agents/ppo.py; its benchmark is bench/ppo_generalise.py). Run:
+agents/learners/ppo.py; its benchmark is bench/ppo_generalise.py). Run:
 
     python examples/sb3_ppo.py --timesteps 50000
 """

@@ -9,8 +9,12 @@ Typical use::
     summary = run(load_config("experiments/configs/paper.toml"), "results/paper", workers=2)
 
 Layers, each importing only those below it: ``schema`` (results columns, row validation)
-and ``io`` (atomic writes, directory lock); ``config``; ``evaluate`` (one job);
-``leaderboard``; ``runner``; ``plots``; ``cli``.
+and ``io`` (atomic writes, directory lock); ``config`` (with ``config_jobs``: jobs and their
+keys, and ``config_params``: the per-method and env tables); ``evaluate`` (one job; ``room``
+for the whole-room mission); ``leaderboard``; ``worker`` (what runs inside a worker: thread
+limits, the job timeout, the row) and ``runner``; ``drawing``, ``plots`` and ``room_plots``
+(figures); ``report`` (the self-contained ``report.html``, its CSS and JS in
+``report_assets``); ``cli``.
 
 The submodules are imported lazily so ``import experiments`` stays light (no matplotlib,
 torch or ray until a function needs them).
@@ -18,4 +22,6 @@ torch or ray until a function needs them).
 
 from __future__ import annotations
 
-__all__ = ["cli", "config", "evaluate", "io", "leaderboard", "plots", "runner", "schema"]
+__all__ = ["cli", "config", "config_jobs", "config_params", "drawing", "evaluate", "io",
+           "leaderboard", "plots", "report", "report_assets", "room", "room_plots", "runner",
+           "schema", "worker"]

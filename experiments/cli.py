@@ -1,4 +1,4 @@
-"""The ``disinfect`` command (DESIGN.md "CLI").
+"""The ``disinfect`` command (docs/design.md "CLI").
 
 ::
 
@@ -8,11 +8,16 @@
                   [--address ADDR] [--quiet] [--retry-failed] [--no-plots] [--wait]
     disinfect leaderboard DIR
     disinfect plots DIR
+    disinfect report DIR [--no-figures]
     disinfect render --map NAME --method NAME --out FILE.png|.gif [--seed N]
                      [--executor raw|spline|adaptive]
 
 ``disinfect run`` with no arguments runs the packaged default experiment into
-``results/default``; a re-run with the same ``--out`` resumes. ``run --job-fn
+``results/default``; a re-run with the same ``--out`` resumes. It ends by writing the
+figures (``DIR/figures``, unless ``--no-plots``) and ``DIR/report.html``, one
+self-contained HTML page (:mod:`experiments.report`; without figure images under
+``--no-plots``); ``disinfect report DIR`` writes that page again, drawing the figures first
+when they are missing or older than the rows. ``run --job-fn
 module:function`` (not listed in ``--help``) replaces ``experiments.evaluate.run_job`` and
 exists for tests of the runner (crash, resume, ``kill -9``).
 
@@ -217,6 +222,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
             figures = plot_all(out)
         except Exception as e:  # noqa: BLE001 - the rows and tables are written already
             print(f"{PROG}: warning: plots failed: {type(e).__name__}: {e}", file=sys.stderr)
+    report = None
+    try:
+        from experiments.report import write_report
+
+        # under --no-plots the page has the tables and the trajectory viewer, no figures
+        report = write_report(out, figures=not args.no_plots)
+    except Exception as e:  # noqa: BLE001 - the rows and tables are written already
+        print(f"{PROG}: warning: report failed: {type(e).__name__}: {e}", file=sys.stderr)
     print(Path(summary["leaderboard_md"]).read_text())
     fact = summary.get("factorial_md")
     if fact and Path(fact).exists():
@@ -228,6 +241,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
            else "")
         + f"; results in {out}"
         + (f" ({len(figures)} figures)" if figures else "")
+        + (f"; report {report}" if report else "")
     )
     return 0
 
@@ -257,11 +271,20 @@ def _cmd_plots(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_report(args: argparse.Namespace) -> int:
+    from experiments.report import write_report
+
+    # ReportError (a ValueError) for a DIR that is not a results directory: exit status 2
+    path = write_report(Path(args.dir), figures=not args.no_figures, draw_missing=True)
+    print(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB)")
+    return 0
+
+
 def _cmd_render(args: argparse.Namespace) -> int:
     import importlib.util
 
     from agents import planner_names
-    from agents.executors import check_executor
+    from agents.execution.executors import check_executor
     from disinfect_env.maps import get_map
     from experiments.config import LEARNERS
 
@@ -321,7 +344,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.add_argument("--retry-failed", action="store_true",
                    help="also recompute rows that hold an error")
-    r.add_argument("--no-plots", action="store_true", help="do not write figures/")
+    r.add_argument("--no-plots", action="store_true",
+                   help="do not write figures/ (report.html then has no figure images)")
     r.add_argument("--wait", action="store_true",
                    help="if another run uses --out, wait for it instead of stopping")
     r.add_argument("--job-fn", help=argparse.SUPPRESS)  # module:function, for tests
@@ -334,6 +358,13 @@ def build_parser() -> argparse.ArgumentParser:
     pl = sub.add_parser("plots", help="write the figures of DIR to DIR/figures")
     pl.add_argument("dir", metavar="DIR")
     pl.set_defaults(func=_cmd_plots)
+
+    rp = sub.add_parser("report", help="write DIR/report.html: leaderboard, figures and a "
+                        "trajectory viewer in one self-contained HTML file")
+    rp.add_argument("dir", metavar="DIR")
+    rp.add_argument("--no-figures", action="store_true",
+                    help="leave the figures out (and do not draw missing ones)")
+    rp.set_defaults(func=_cmd_report)
 
     rd = sub.add_parser("render", help="draw a run of one method in the env")
     rd.add_argument("--map", required=True)

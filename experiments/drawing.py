@@ -1,4 +1,6 @@
-"""Drawing primitives the figure modules share: a map on an axes, a map figure, PNG saving.
+"""Drawing primitives the figure modules share: a map on an axes, a map figure, PNG saving,
+and the one method -> colour mapping (:func:`method_color`) every figure and the HTML report
+use, so a method has the same colour everywhere.
 
 Kept apart from :mod:`experiments.plots` (which re-runs plans through
 :mod:`experiments.evaluate`) so that a module the evaluation imports, such as the room
@@ -8,7 +10,10 @@ Figures are built on ``matplotlib.figure.Figure`` directly (no pyplot state).
 
 from __future__ import annotations
 
+import colorsys
+import hashlib
 import os
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -17,10 +22,57 @@ from matplotlib.figure import Figure
 
 from disinfect_env.maps import GridMap
 
-__all__ = ["DPI", "draw_map", "map_figure", "save_png"]
+__all__ = ["DPI", "METHOD_COLORS", "draw_map", "map_figure", "method_color", "method_colors",
+           "save_png"]
 
 DPI = 120
 _MAP_CMAP = ListedColormap(["#ffffff", "#404040"])
+
+# Every planner of agents.base._MODULES, the learners (experiments.config.LEARNERS and the
+# DQN baseline) and the room planners (agents.room): one colour each, no two alike (pairwise
+# CIE76 distance >= 24 in Lab), none too pale to see on a white map. The nav methods, which
+# share figures, take the most distinct ones.
+METHOD_COLORS: dict[str, str] = {
+    "csa": "#e6194b",  # red: the paper's method
+    "csa-memetic": "#800000",  # maroon
+    "pso": "#3cb44b",  # green
+    "nli-pso": "#808000",  # olive
+    "sa-pso": "#469990",  # teal
+    "pso-dls": "#f58231",  # orange
+    "prm": "#911eb4",  # purple
+    "rrt*": "#42d4f4",  # cyan
+    "dijkstra": "#4363d8",  # blue
+    "astar": "#9a6324",  # brown
+    "theta*": "#f032e6",  # magenta
+    "optimal": "#000000",  # black
+    "q-learning": "#000075",  # navy
+    "ppo": "#e377c2",  # pink
+    "dqn": "#a9a9a9",  # grey
+    "conroy": "#b8860b",  # dark goldenrod
+    "sweep": "#bfef45",  # lime
+    "csa-room": "#fabed4",  # light pink
+    "lower-bound": "#2f4f4f",  # dark slate
+}
+
+
+def method_color(name: str) -> str:
+    """The colour (``#rrggbb``) of method ``name`` (a row's ``method``, i.e. the job's
+    label): :data:`METHOD_COLORS` for a known method, else a colour derived from a hash of
+    the name (a mid-light, saturated hue), the same in every process and run."""
+    key = str(name)
+    if key in METHOD_COLORS:
+        return METHOD_COLORS[key]
+    h = int.from_bytes(hashlib.sha256(key.encode("utf-8")).digest()[:4], "big")
+    hue = (h % 3600) / 3600.0
+    light = 0.38 + 0.14 * ((h >> 12) % 4) / 3.0
+    sat = 0.65 + 0.25 * ((h >> 16) % 3) / 2.0
+    r, g, b = colorsys.hls_to_rgb(hue, light, sat)
+    return f"#{round(255 * r):02x}{round(255 * g):02x}{round(255 * b):02x}"
+
+
+def method_colors(names: Iterable[str]) -> dict[str, str]:
+    """``{name: method_color(name)}`` for ``names`` (in their order, duplicates once)."""
+    return {str(n): method_color(str(n)) for n in dict.fromkeys(names)}
 
 
 def save_png(fig: Figure, path: str | os.PathLike) -> Path:

@@ -5,17 +5,17 @@ below, nothing else is special-cased.
 
 * ``planner``: plan the map's start-goal query with the job's method at the env's
   clearance (from a cold line-of-sight cache when ``job.cold_start``), then drive the plan
-  in the env under ``job.executor`` (:mod:`agents.executors`) with the ``job.tracker``
+  in the env under ``job.executor`` (:mod:`agents.execution.executors`) with the ``job.tracker``
   settings. Jobs that share ``job.plan_key`` (same method, params, map, seed and env; the
   executor differs) plan once per process: the plan is kept and reused, and every row
   reports that plan's measured ``plan_time_s``. Plans are deterministic given the seed, so
   reuse changes no number.
-* ``learner`` (``ppo``): ``agents.ppo.policy_for_job`` when it exists (one trained policy,
-  cached under ``job.artifacts_dir``), else ``agents.ppo.train_ppo`` on the job's map; the
+* ``learner`` (``ppo``): ``agents.learners.ppo.policy_for_job`` when it exists (one trained policy,
+  cached under ``job.artifacts_dir``), else ``agents.learners.ppo.train_ppo`` on the job's map; the
   policy drives the robot itself; ``plan_time_s`` is its training time.
 * ``room``: ``experiments.room.run_room_job(job)`` (the whole-room mission).
 
-Every method is scored the same way (DESIGN.md metrics): the plan's length and turns (for
+Every method is scored the same way (docs/design.md "Metrics"): the plan's length and turns (for
 planners), the executed trajectory's length and turns (the stretch rule of
 ``disinfect_env.metrics.trajectory_turns``), travel time, UV coverage, mean dose, dose
 sufficiency and dose per second, clearance of the executed path, collisions, the followed
@@ -35,10 +35,10 @@ from typing import Any
 import numpy as np
 
 from agents import NoPathError, make_planner
-from agents.evaluation import Episode, rollout
-from agents.executors import EXECUTOR_MODES, max_curvature
-from agents.executors import execute_path as _execute_path
-from agents.grid_search import clear_visibility_cache
+from agents.execution.executors import EXECUTOR_MODES, max_curvature
+from agents.execution.executors import execute_path as _execute_path
+from agents.execution.rollout import Episode, rollout
+from agents.planners.visibility import clear_visibility_cache
 from disinfect_env.maps import GridMap, get_map
 from disinfect_env.metrics import (
     dose_per_s,
@@ -72,7 +72,7 @@ def resolve_map(spec: Any) -> GridMap:
 
 def make_env(grid: GridMap, env_config: dict | None = None, **extra):
     """The continuous DisinfectNav env on ``grid`` with a config table of overrides."""
-    from disinfect_env.env import DisinfectNavEnv, env_kwargs_from_config
+    from disinfect_env.envs import DisinfectNavEnv, env_kwargs_from_config
 
     kwargs = env_kwargs_from_config(dict(env_config or {}))
     kwargs.update(extra)
@@ -97,7 +97,7 @@ def execute_path(
     tracker: dict | None = None, max_steps: int | None = None,
     smooth: bool | None = None, adaptive_speed: bool | None = None,
 ) -> tuple[Episode, Any]:
-    """:func:`agents.executors.execute_path`, kept here for scripts of the first version:
+    """:func:`agents.execution.executors.execute_path`, kept here for scripts of the first version:
     ``smooth``/``adaptive_speed`` (instead of ``executor``) name the executor they meant."""
     if executor is None:
         if smooth is None or adaptive_speed is None:
@@ -227,7 +227,7 @@ def _run_planner(job) -> dict[str, Any]:
 
 
 def _run_learner(job) -> dict[str, Any]:
-    import agents.ppo as ppo
+    import agents.learners.ppo as ppo
 
     grid = resolve_map(job.map_spec)
     env_cfg = dict(job.env)
@@ -263,7 +263,8 @@ def _run_learner(job) -> dict[str, Any]:
 
 
 def run_job(job) -> dict[str, Any]:
-    """One job by its kind (see the module docstring); the DESIGN.md metric columns."""
+    """One job by its kind (see the module docstring); the metric columns of docs/design.md
+    "Results"."""
     _single_thread()
     if job.kind == "room":
         from experiments.room import run_room_job
@@ -288,7 +289,7 @@ def render_run(map_name: str, method: str, out: str, seed: int = 0,
                executor: str = "adaptive", **params: Any) -> str:
     """Plan with ``method`` on ``map_name``, drive the plan under ``executor`` and draw the
     run to ``out`` (.png or .gif). Planners only (a learner has no plan to draw)."""
-    from agents.executors import make_executor
+    from agents.execution.executors import make_executor
     from disinfect_env.render import save_frames
 
     grid = resolve_map(map_name)

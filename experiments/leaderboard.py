@@ -2,7 +2,7 @@
 planner x executor factorial (factorial.md) and the paper's Tables 1-2 (tables.md).
 Standard library only (csv, json, math): no pandas.
 
-results.csv (DESIGN.md "Results"): one line per row, exactly the columns of
+results.csv (docs/design.md "Results"): one line per row, exactly the columns of
 :data:`experiments.schema.NAV_COLUMNS` in order (:data:`~experiments.schema.ROOM_COLUMNS`
 for a whole-room mission); ``method`` is the job's label. Booleans are ``True``/``False``,
 missing values empty, floats at full precision. Rows are validated on load

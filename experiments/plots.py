@@ -11,11 +11,15 @@
 * :func:`plot_plan`: one planner result on its map (``disinfect plan --plot``).
 * :func:`plot_all`: all of the above for an output directory, into ``DIR/figures``.
 
-Maps are drawn with row 0 at the bottom (y up, DESIGN.md): ``imshow(origin="lower")`` over
-the extent ``[0, width] x [0, height]``, so a world point (x, y) lands where a cell's
-coordinates say. Figures are built on ``matplotlib.figure.Figure`` directly (no pyplot and
-no global backend switch), so plotting is safe in worker processes and threads. Every plot
-function returns the PNG path it wrote, or ``None`` when the rows lack its data.
+Whatever is coloured by method takes :func:`experiments.drawing.method_color`, so a method
+has one colour in every figure (and in the HTML report, :mod:`experiments.report`).
+
+Maps are drawn with row 0 at the bottom (y up, docs/design.md "Coordinates and map files"):
+``imshow(origin="lower")`` over the extent ``[0, width] x [0, height]``, so a world point
+(x, y) lands where a cell's coordinates say. Figures are built on
+``matplotlib.figure.Figure`` directly (no pyplot and no global backend switch), so plotting
+is safe in worker processes and threads. Every plot function returns the PNG path it wrote,
+or ``None`` when the rows lack its data.
 """
 
 from __future__ import annotations
@@ -37,7 +41,7 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import FuncFormatter
 
 from disinfect_env.maps import GridMap
-from experiments.drawing import DPI, draw_map
+from experiments.drawing import DPI, draw_map, method_color
 from experiments.drawing import map_figure as _map_figure
 from experiments.drawing import save_png as _save
 
@@ -154,8 +158,8 @@ def plot_paths(
     if not paths:
         return None
     fig, ax = _map_figure(grid)
-    colors = [f"C{i % 10}" for i in range(len(paths))]
-    for (method, best, wp), color in zip(paths, colors, strict=True):
+    for method, best, wp in paths:
+        color = method_color(method)
         length = best.get("path_length")
         turns = best.get("turns")
         extra = []
@@ -332,7 +336,7 @@ def plot_metrics(
         v = np.array([float(a) if _num(a) else np.nan for a in vals])
         e = np.array([float(a) if _num(a) else 0.0 for a in errs])
         ax.bar(x, np.nan_to_num(v), yerr=e, capsize=3,
-               color=[f"C{j % 10}" for j in range(len(recs))])
+               color=[method_color(str(r["method"])) for r in recs])
         ax.set_xticks(x, names, rotation=60, ha="right", fontsize=7)
         ax.set_title(label, fontsize=9)
         ax.tick_params(axis="y", labelsize=7)
@@ -403,11 +407,12 @@ def plot_convergence(
         return None
     fig = Figure(figsize=(6.4, 4.0))
     ax = fig.add_subplot(1, 1, 1)
-    for i, (method, c) in enumerate(curves.items()):
+    for method, c in curves.items():
         it = np.arange(1, c.shape[1] + 1)
-        ax.plot(it, c.mean(axis=0), color=f"C{i % 10}", lw=2, label=f"{method} (n={len(c)})")
+        color = method_color(method)
+        ax.plot(it, c.mean(axis=0), color=color, lw=2, label=f"{method} (n={len(c)})")
         if len(c) > 1:
-            ax.fill_between(it, c.min(axis=0), c.max(axis=0), color=f"C{i % 10}", alpha=0.15)
+            ax.fill_between(it, c.min(axis=0), c.max(axis=0), color=color, alpha=0.15)
     ax.set_xlabel("iteration")
     ax.set_ylabel("best fitness (path length)")
     ax.legend(fontsize=8)

@@ -1,8 +1,8 @@
 """Whole-room mission jobs: plan with a room planner, drive the plan in DisinfectRoom-v0, score.
 
 ``execute_room(env, plan, seed=...)`` follows a :class:`agents.room.RoomPlan` with the
-:class:`agents.tracking.ProfileTracker` (the tour as a polyline; the plan's driving time on
-each tour segment; its dwell stops) until the env ends the episode (every reachable face at
+:class:`agents.execution.tracking.ProfileTracker` (the tour as a polyline; the plan's driving
+time on each tour segment; its dwell stops) until the env ends the episode (every reachable face at
 the target share) or the tour is driven to its end. ``run_room_job(job)`` returns one results
 row (ROOM_COLUMNS). ``plan_room(map_spec, method, seed=0, plot=None)`` serves
 ``disinfect plan --mission room``.
@@ -19,8 +19,8 @@ from typing import Any
 
 import numpy as np
 
+from agents.execution.tracking import ProfileTracker, TrackerConfig, polyline_samples
 from agents.room import RoomPlan, make_room_planner
-from agents.tracking import ProfileTracker, TrackerConfig, polyline_samples
 from disinfect_env.maps import GridMap, get_map
 from disinfect_env.metrics import path_length, trajectory_turns
 
@@ -52,8 +52,7 @@ def make_room_env(grid: GridMap, env_config: dict | None = None, **extra):
     """DisinfectRoom-v0 on ``grid`` with an ``[env]`` table of overrides (plus the room keys
     ``coverage_target`` and ``time_limit_s``; :func:`run_room_job` sets the time limit to
     max(1 h, twice the plan's time) when the table has none)."""
-    from disinfect_env.env import env_kwargs_from_config
-    from disinfect_env.room_env import DisinfectRoomEnv
+    from disinfect_env.envs import DisinfectRoomEnv, env_kwargs_from_config
 
     cfg = dict(env_config or {})
     room = {k: cfg.pop(k) for k in ("coverage_target", "time_limit_s") if k in cfg}

@@ -24,7 +24,7 @@ from matplotlib.figure import Figure
 
 from disinfect_env.disinfection import edge_targets
 from disinfect_env.maps import GridMap
-from experiments.drawing import draw_map
+from experiments.drawing import draw_map, method_color
 from experiments.drawing import save_png as _save
 
 __all__ = ["plot_face_dose", "plot_coverage_curves", "plot_tour_speed"]
@@ -69,9 +69,9 @@ def plot_coverage_curves(curves: Mapping[str, Sequence[Sequence[float]]],
     for name, c in curves.items():
         c = np.asarray(c, dtype=float).reshape(-1, 2)
         if len(c) == 1:
-            ax.axvline(c[0, 0], ls="--", color="k", lw=1, label=name)
+            ax.axvline(c[0, 0], ls="--", color=method_color(name), lw=1, label=name)
         else:
-            ax.plot(c[:, 0], c[:, 1], label=name)
+            ax.plot(c[:, 0], c[:, 1], color=method_color(name), label=name)
     ax.set_xlabel("time (s)")
     ax.set_ylabel("room coverage")
     ax.set_ylim(0, 1.02)

@@ -1,4 +1,4 @@
-"""The results schema (DESIGN.md "Results"): columns, their types, row validation.
+"""The results schema (docs/design.md "Results"): columns, their types, row validation.
 
 One module that every other part of :mod:`experiments` imports (the runner to check rows
 on load, the leaderboard to write results.csv, evaluate for the metric names), so there is

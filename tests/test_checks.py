@@ -153,9 +153,9 @@ def test_optional_lets_none_through_and_checks_the_rest():
 
 # ----------------------------------------------------------------------------- call sites
 def test_call_sites_name_the_argument_and_keep_their_exception_types():
-    from agents.pso import SwarmPlanner
-    from agents.qlearning import QLearningPlanner
-    from agents.sampling import RRTStarPlanner
+    from agents.planners.pso import SwarmPlanner
+    from agents.planners.qlearning import QLearningPlanner
+    from agents.planners.rrt_star import RRTStarPlanner
     from disinfect_env.maps import GridMap
     from disinfect_env.world import RobotConfig
 

@@ -67,7 +67,9 @@ def test_packaged_configs_exist():
 @needs_algos
 def test_default_config_runs_every_planner_under_every_executor():
     from agents import planner_names
-    from agents.executors import EXECUTORS as DEFAULT_EXECUTORS  # default.toml runs all four
+    from agents.execution.executors import (
+        EXECUTORS as DEFAULT_EXECUTORS,  # default.toml runs all four
+    )
 
     cfg = load_config(None)
     assert cfg.name == "default"
@@ -141,7 +143,7 @@ def test_expand_order_maps_then_methods_then_seeds_then_executors():
 
 
 def test_executors_default_and_method_override_and_seeds_per_method():
-    from agents.executors import DEFAULT_EXECUTORS
+    from agents.execution.executors import DEFAULT_EXECUTORS
 
     cfg = config_from_dict(base(
         maps=["paper20", "rooms30"],
@@ -425,11 +427,11 @@ def test_unknown_tracker_key_is_named():
 def test_dose_optimal_is_known_but_needs_its_module():
     import importlib.util
 
-    from agents.executors import DEFAULT_EXECUTORS, EXECUTORS
+    from agents.execution.executors import DEFAULT_EXECUTORS, EXECUTORS
 
     assert "dose-optimal" in EXECUTORS and "dose-optimal" not in DEFAULT_EXECUTORS
-    if importlib.util.find_spec("agents.dose_speed") is None:
-        with pytest.raises(ConfigError, match="dose-optimal.*needs agents.dose_speed"):
+    if importlib.util.find_spec("agents.execution.dose_speed") is None:
+        with pytest.raises(ConfigError, match="dose-optimal.*needs agents.execution.dose_speed"):
             config_from_dict(base(executors=["raw", "dose-optimal"]))
     else:
         cfg = config_from_dict(base(executors=["dose-optimal"]))
@@ -452,7 +454,8 @@ def test_file_faults(tmp_path):
     bad = write(tmp_path, "name = \n")
     with pytest.raises(ConfigError, match="invalid TOML"):
         load_config(bad)
-    # DESIGN.md's first sketch, methods = [...] plus [methods.csa], is not valid TOML
+    # the first design brief's sketch (docs/design.md, "Where the code differs from the first
+    # brief"), methods = [...] plus [methods.csa], is not valid TOML
     both = write(tmp_path, """
         seeds = [0]
         maps = ["paper20"]

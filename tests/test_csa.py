@@ -1,4 +1,4 @@
-"""Cuckoo search planners (agents/csa.py: ``csa`` as published, ``csa-memetic``): Levy
+"""Cuckoo search planners (agents/planners/csa/: ``csa`` as published, ``csa-memetic``): Levy
 flight, Eq. 8, Algorithm 1's invariants, the Dijkstra local search, the on-demand line of
 sight, the evaluation budget and the memetic step, checked against ground truth."""
 
@@ -12,18 +12,12 @@ import numpy as np
 import pytest
 from scipy.stats import levy_stable
 
-import agents.csa as csa_mod
+import agents.planners.csa.fitness as csa_fitness
+import agents.planners.csa.kernels as csa_kernels
 from agents import NoPathError, make_planner
-from agents.csa import (
-    CSAConfig,
-    _candidate_lengths,
-    _memetic,
-    _Problem,
-    _seg_free,
-    discovery,
-    levy_steps,
-    mantegna_sigma,
-)
+from agents.planners.csa import CSAConfig, Problem, discovery, levy_steps, mantegna_sigma
+from agents.planners.csa.kernels import _seg_free
+from agents.planners.csa.memetic import _candidate_lengths, _memetic
 from disinfect_env.geometry import path_is_valid, segments_free
 from disinfect_env.maps import GridMap, builtin_maps, random_blocks
 
@@ -161,7 +155,7 @@ def test_same_seed_bit_identical_across_processes():
 
 
 # ---------------------------------------------------------------- local search and memetic
-def brute_force_fitness(prob: _Problem, idx: np.ndarray, grid: GridMap,
+def brute_force_fitness(prob: Problem, idx: np.ndarray, grid: GridMap,
                         radius: float = math.inf) -> float:
     """Sec. 2.3 by the geometry module: shortest S -> T path over {S, wp.., T} (edges at
     most ``radius`` long: the radius graph)."""
@@ -180,7 +174,7 @@ def brute_force_fitness(prob: _Problem, idx: np.ndarray, grid: GridMap,
 def test_fitness_equals_brute_force_local_search():
     rng = np.random.default_rng(4)
     grid = random_blocks(12, 12, density=0.3, rng=np.random.default_rng(4))
-    prob = _Problem(grid, grid.start, grid.goal, 0.0)
+    prob = Problem(grid, grid.start, grid.goal, 0.0)
     nests = prob.comp_idx[rng.integers(len(prob.comp_idx), size=(40, 10))]
     fit = prob.evaluate(nests)
     truth = [brute_force_fitness(prob, nest, grid) for nest in nests]
@@ -192,10 +186,10 @@ def test_fitness_equals_brute_force_local_search():
 
 def test_fitness_with_the_hash_cache_equals_brute_force(monkeypatch):
     # the large-map cache (open addressing instead of bit planes), forced on a small map
-    monkeypatch.setattr(csa_mod, "_DENSE_MAX", 0)
+    monkeypatch.setattr(csa_fitness, "_DENSE_MAX", 0)
     rng = np.random.default_rng(5)
     grid = random_blocks(14, 14, density=0.3, rng=np.random.default_rng(5))
-    prob = _Problem(grid, grid.start, grid.goal, 0.0)
+    prob = Problem(grid, grid.start, grid.goal, 0.0)
     assert prob.sc.known.shape == (1, 1)
     nests = prob.comp_idx[rng.integers(len(prob.comp_idx), size=(40, 12))]
     truth = [brute_force_fitness(prob, nest, grid) for nest in nests]
@@ -208,12 +202,12 @@ def test_radius_graph_fitness_equals_brute_force(monkeypatch, cache):
     # the large-map search (edges at most the graph radius long, lazy A*) under each
     # line-of-sight cache, forced on a small map, against scipy on the explicit graph
     if cache != "bits":
-        monkeypatch.setattr(csa_mod, "_DENSE_MAX", 0)
+        monkeypatch.setattr(csa_fitness, "_DENSE_MAX", 0)
     if cache == "hash":
-        monkeypatch.setattr(csa_mod, "_WIN_MAX_BYTES", 0)
+        monkeypatch.setattr(csa_fitness, "_WIN_MAX_BYTES", 0)
     rng = np.random.default_rng(6)
     grid = random_blocks(16, 16, density=0.3, rng=np.random.default_rng(6))
-    prob = _Problem(grid, grid.start, grid.goal, 0.0)
+    prob = Problem(grid, grid.start, grid.goal, 0.0)
     prob.set_radius(4.5)
     assert (prob.sc.win > 0) == (cache == "window")
     nests = prob.comp_idx[rng.integers(len(prob.comp_idx), size=(40, 24))]
@@ -240,7 +234,7 @@ def test_quick_free_never_frees_a_blocked_segment(clearance):
     b = np.clip(a + rng.normal(0, 4, size=a.shape), 0.0, 40.0)
     b[::2] = centres[rng.integers(len(centres), size=len(b[::2]))]
     occ = np.ascontiguousarray(grid.occupancy, dtype=np.int8)
-    quick = np.array([csa_mod._quick_free(p[0], p[1], q[0], q[1], occ, clearance)
+    quick = np.array([csa_kernels._quick_free(p[0], p[1], q[0], q[1], occ, clearance)
                       for p, q in zip(a, b)])
     truth = segments_free(a, b, grid.boxes, clearance)
     assert 0.05 < truth.mean() < 0.9
@@ -287,8 +281,8 @@ def test_on_demand_line_of_sight_equals_the_geometry_rule(clearance):
     # > _BRUTE_MAX boxes, so the tiled box index is used; random segments between points
     # anywhere (centres, cell corners, arbitrary) against disinfect_env.geometry
     grid = random_blocks(60, 60, density=0.3, rng=np.random.default_rng(1))
-    assert len(grid.boxes) > csa_mod._BRUTE_MAX
-    prob = _Problem(grid, grid.start, grid.goal, clearance)
+    assert len(grid.boxes) > csa_kernels._BRUTE_MAX
+    prob = Problem(grid, grid.start, grid.goal, clearance)
     rng = np.random.default_rng(2)
     centres = grid.free_centers()
     a = np.vstack([centres[rng.integers(len(centres), size=1500)],
@@ -310,7 +304,7 @@ def test_memetic_candidate_scores_equal_full_evaluation(radius):
     rng = np.random.default_rng(0)
     for k in range(10):
         grid = random_blocks(15, 15, 0.25, np.random.default_rng(k))
-        prob = _Problem(grid, grid.start, grid.goal, 0.0)
+        prob = Problem(grid, grid.start, grid.goal, 0.0)
         prob.set_radius(radius)
         for _ in range(10):
             d = int(rng.integers(2, 30))
@@ -332,7 +326,7 @@ def test_memetic_never_worsens_and_reaches_optimum_on_open_map():
     occ = np.zeros((7, 7), dtype=int)
     occ[2:5, 2:5] = 1
     grid = GridMap.from_array(occ, start=(0.5, 3.5), goal=(6.5, 3.5))
-    prob = _Problem(grid, grid.start, grid.goal, 0.0)
+    prob = Problem(grid, grid.start, grid.goal, 0.0)
     idx = np.array([prob.cell_index[6, 0], prob.cell_index[6, 6]])  # (0.5,6.5) (6.5,6.5)
     before = prob.evaluate(idx[None])[0]
     length, evals, moves = _memetic(idx, prob.sc, 3, 100, True, 10**9, math.inf)

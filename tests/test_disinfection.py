@@ -1,4 +1,4 @@
-"""UV-C dose model (disinfect_env/disinfection.py) against closed forms and hand-computed cases.
+"""UV-C dose model (disinfect_env/disinfection/) against closed forms and hand-computed cases.
 
 Ground truth: the line integral of a point lamp passing a long wall, H = P / (2 pi v d);
 hand-computed irradiance P cos / (4 pi d^2); target sets drawn by hand; grazing geometry with
@@ -14,7 +14,8 @@ import pickle
 import numpy as np
 import pytest
 
-import disinfect_env.disinfection as dis
+import disinfect_env.disinfection.kernels as kernels
+import disinfect_env.disinfection.occlusion as occlusion
 from disinfect_env.disinfection import DoseModel, SprayConfig, UVConfig, edge_targets
 from disinfect_env.maps import GridMap, builtin_maps, random_blocks
 
@@ -43,7 +44,7 @@ OCCLUSION_MODES = {
 def fast_model(mode: str, grid: GridMap, *args) -> DoseModel:
     """A numba model with its own (uncached) geometry set up for ``mode``."""
     model = DoseModel(grid, *args)
-    model._geo = dis._Geometry(grid)
+    model._geo = occlusion._Geometry(grid)
     for name, value in OCCLUSION_MODES[mode].items():
         setattr(model._geo, name, value)
     return model
@@ -403,7 +404,7 @@ def test_shadow_cull_drops_exactly_the_targets_a_wall_hides_from_the_whole_cell(
     g = GridMap.from_array(occ)
     active = {}
     for cull in (True, False):
-        geo = dis._Geometry(g)
+        geo = occlusion._Geometry(g)
         geo.shadow_cull = cull
         geo.prepare(1.5, 2.5)
         s = geo.slot[2 * g.width + 1]
@@ -460,7 +461,7 @@ def test_fast_kernel_equals_numpy_reference_on_random_maps():
     for mode, arrays in slots.items():
         visited = np.concatenate(arrays)
         visited = visited[visited >= 0]
-        n_sweep = np.count_nonzero(visited == dis._SWEEP)
+        n_sweep = np.count_nonzero(visited == kernels._SWEEP)
         expected = {"lists": n_sweep == 0, "no-cull": n_sweep == 0,
                     "sweep": n_sweep == len(visited),
                     "budget": 0 < n_sweep < len(visited)}
@@ -568,4 +569,4 @@ def test_bad_range_and_named_kernel_inputs():
         UVConfig(range_m="far")
     m = DoseModel(builtin_maps()["paper20"], UVConfig(range_m=7.0))
     assert m._params.range_m == 7.0 and m._params.uv_on is True
-    assert int(dis.KernelStatus.DONE) == -1 and int(dis.KernelStatus.NOT_FINITE) == -2
+    assert int(kernels.KernelStatus.DONE) == -1 and int(kernels.KernelStatus.NOT_FINITE) == -2

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.sparse import csr_matrix
 
-from agents.dose_speed import (
+from agents.execution.dose_speed import (
     acceleration_pass,
     dose_optimal_profile,
     irradiance_matrix,
@@ -16,8 +16,8 @@ from agents.dose_speed import (
     segment_boundaries,
 )
 from disinfect_env.disinfection import DoseModel, SprayConfig, UVConfig
+from disinfect_env.envs import DisinfectRoomEnv
 from disinfect_env.maps import GridMap
-from disinfect_env.room_env import DisinfectRoomEnv
 
 
 def _wall_map(length: int = 200, height: int = 6) -> GridMap:
@@ -212,9 +212,9 @@ def test_dose_optimal_executor_on_a_path_driven_at_v_max_throughout():
     # a straight path through open space: the adaptive heuristic drives it at v_max, ramping
     # from and to a crawl; the executor's budget (the heuristic's time) used to make the LP
     # raise "infeasible" (found on a generated blocks map)
-    from agents.executors import make_executor
-    from agents.speed import travel_time
-    from agents.tracking import PathTracker, TrackerConfig
+    from agents.execution.executors import make_executor
+    from agents.execution.speed import travel_time
+    from agents.execution.tracking import PathTracker, TrackerConfig
     from experiments.evaluate import make_env
 
     occ = np.zeros((24, 24), dtype=int)

@@ -16,7 +16,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import disinfect_env  # noqa: F401  (registers the ids)
-from disinfect_env.env import (
+from disinfect_env.envs import (
     DISCRETE_ACTION_NAMES,
     DISCRETE_ACTIONS,
     INFO_KEYS,
@@ -474,8 +474,8 @@ RANDOM_RETURN_BAND = (-300.0, -20.0)
 @pytest.mark.parametrize("name", ["paper20", "rooms30"])
 def test_reward_following_optimal_beats_standing_still(name):
     from agents import make_planner
-    from agents.evaluation import rollout
-    from agents.tracking import PathTracker, TrackerConfig
+    from agents.execution.rollout import rollout
+    from agents.execution.tracking import PathTracker, TrackerConfig
 
     env = DisinfectNavEnv(map_name=name)
     res = make_planner("optimal", clearance=env.clearance).plan(env.grid)
@@ -496,7 +496,7 @@ def test_reward_following_optimal_beats_standing_still(name):
 
 
 def test_random_policy_return_band():
-    from agents.evaluation import rollout
+    from agents.execution.rollout import rollout
 
     env = DisinfectNavEnv(map_name="paper20")
     returns = [rollout(env, _Random(k), seed=k).total_reward for k in range(4)]
@@ -678,7 +678,8 @@ def test_geodesic_field_matches_brute_force_on_paper20():
 
 
 def test_info_turns_equal_metrics_trajectory_turns_at_episode_end():
-    """info['turns'] on the last step is the DESIGN trajectory rule of the whole trajectory."""
+    """info['turns'] on the last step is the trajectory rule (docs/design.md "Metrics") of the
+    whole trajectory."""
     for seed in range(3):
         env = DisinfectNavEnv(map_name="paper20", max_episode_steps=400)
         env.reset(seed=seed)

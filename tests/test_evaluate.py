@@ -6,7 +6,12 @@ import math
 import numpy as np
 import pytest
 
-from agents.executors import DEFAULT_EXECUTORS, EXECUTORS, execute_path, executor_available
+from agents.execution.executors import (
+    DEFAULT_EXECUTORS,
+    EXECUTORS,
+    execute_path,
+    executor_available,
+)
 from experiments.config import Job, expand_jobs, load_config
 from experiments.evaluate import make_env, optimal_length, run_job
 from experiments.schema import METRIC_COLUMNS, validate_row
@@ -151,7 +156,7 @@ class _Recorded(Exception):
 
 
 def test_ppo_job_calls_policy_for_job_with_the_job_description(tmp_path, monkeypatch):
-    import agents.ppo
+    import agents.learners.ppo
 
     seen = {}
 
@@ -159,7 +164,7 @@ def test_ppo_job_calls_policy_for_job_with_the_job_description(tmp_path, monkeyp
         seen.update(kw)
         raise _Recorded
 
-    monkeypatch.setattr(agents.ppo, "policy_for_job", fake_policy_for_job, raising=False)
+    monkeypatch.setattr(agents.learners.ppo, "policy_for_job", fake_policy_for_job, raising=False)
     (job,) = [j for j in jobs_for(tmp_path, ["ppo"]) if j.method == "ppo"]
     assert job.kind == "learner" and job.executor == "policy"
     job = Job(**{**job.to_dict(), "artifacts_dir": str(tmp_path / "artifacts")})
@@ -175,7 +180,7 @@ def test_slow_executors_get_a_time_limit_that_lets_them_finish():
     """pso's seed-0 path on paper20 under the adaptive executor takes longer than the env's
     default horizon (sized for v_max); the executor's own limit lets it reach the goal."""
     from agents import make_planner
-    from agents.executors import execute_path, executor_time_limit_s
+    from agents.execution.executors import execute_path, executor_time_limit_s
     from disinfect_env.maps import builtin_maps
     from experiments.evaluate import make_env
 

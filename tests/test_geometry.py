@@ -1,4 +1,5 @@
-"""Segment/box distances and the DESIGN.md geometry rule against hand cases and brute force."""
+"""Segment/box distances and the geometry rule (docs/design.md "Geometry rule") against hand
+cases and brute force."""
 
 import numpy as np
 import pytest

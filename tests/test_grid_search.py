@@ -1,4 +1,5 @@
-"""Grid planners and the visibility cache (agents/grid_search.py) against ground truth:
+"""Grid planners and the visibility cache (agents/planners/grid_search.py, optimal.py,
+visibility.py) against ground truth:
 the geometry module's own segment test, hand-computed optima and a brute-force
 visibility graph built with disinfect_env.geometry and scipy's Dijkstra."""
 
@@ -11,7 +12,7 @@ import pytest
 from scipy.sparse.csgraph import dijkstra as csgraph_dijkstra
 
 from agents import NoPathError, make_planner
-from agents.grid_search import (
+from agents.planners.visibility import (
     VisibilityCache,
     clear_visibility_cache,
     get_visibility,

@@ -72,9 +72,9 @@ def _layer(module: str) -> int:
 
 def test_the_graph_sees_the_known_edges():
     g = _graph()
-    assert "disinfect_env.maps" in g["disinfect_env.env"]
-    assert "disinfect_env.checks" in g["agents.pso"]
-    assert "agents.base" in g["agents.pso"]
+    assert "disinfect_env.maps" in g["disinfect_env.envs.nav"]
+    assert "disinfect_env.checks" in g["agents.planners.pso"]
+    assert "agents.base" in g["agents.planners.pso"]
     assert any(m.startswith("agents") for m in g["experiments.evaluate"])
     for layer in LAYERS:
         assert sum(m.split(".")[0] == layer for m in g) > 5, layer
@@ -136,18 +136,18 @@ def test_no_import_circle():
 
 
 @pytest.mark.parametrize("src, name, want", [
-    ("from . import maps", "disinfect_env.env", {"disinfect_env.maps"}),
-    ("from .maps import GridMap", "disinfect_env.env", {"disinfect_env.maps"}),
+    ("from . import maps", "disinfect_env.world", {"disinfect_env.maps"}),
+    ("from .maps import GridMap", "disinfect_env.world", {"disinfect_env.maps"}),
     ("from agents import make_planner", "experiments.runner", {"agents"}),
-    ("import agents.pso as p", "experiments.runner", {"agents.pso"}),
+    ("import agents.planners.pso as p", "experiments.runner", {"agents.planners.pso"}),
     ("def f():\n    from experiments import io", "agents.base", {"experiments.io"}),
     ("from experiments import io, runner, nothing", "agents.base",
      {"experiments.io", "experiments.runner", "experiments"}),
-    ("from agents.pso import SwarmPlanner", "agents.base", {"agents.pso"}),
+    ("from agents.planners.pso import SwarmPlanner", "agents.base", {"agents.planners.pso"}),
 ])
 def test_import_resolution(tmp_path, src, name, want):
     path = tmp_path / "m.py"
     path.write_text(src)
-    known = {"disinfect_env.maps", "disinfect_env.env", "agents", "agents.pso", "agents.base",
-             "experiments", "experiments.io", "experiments.runner"}
+    known = {"disinfect_env.maps", "disinfect_env.world", "agents", "agents.planners.pso",
+             "agents.base", "experiments", "experiments.io", "experiments.runner"}
     assert _imported(name, path, known) == want

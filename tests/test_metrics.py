@@ -103,7 +103,7 @@ def _polyline(angles_deg, seg=4.0):
     [25, -25, 25, -25, 25, -25],
 ])
 def test_spline_smoothed_path_has_one_trajectory_turn_per_polyline_corner(angles):
-    from agents.smoothing import SmoothingConfig, smooth_path
+    from agents.execution.smoothing import SmoothingConfig, smooth_path
 
     wp = _polyline(angles)
     corners = int((heading_changes(wp) > np.deg2rad(10.0)).sum())

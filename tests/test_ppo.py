@@ -7,9 +7,9 @@ import threading
 import numpy as np
 import pytest
 
-import agents.ppo as ppo_mod
-from agents.evaluation import rollout
-from agents.ppo import (
+import agents.learners.ppo as ppo_mod
+from agents.execution.rollout import rollout
+from agents.learners.ppo import (
     POLICY_ENV_KWARGS,
     PPOConfig,
     load_ppo,
@@ -63,7 +63,7 @@ def test_train_predict_and_checkpoint(small_map, tmp_path):
 
 
 def test_shielded_policy_trains_with_the_filter_and_saves_it(small_map, tmp_path):
-    from agents.shield import ShieldWrapper
+    from agents.learners.shield import ShieldWrapper
 
     made = []
     orig = ppo_mod._env_factory
@@ -172,7 +172,7 @@ def test_policy_for_job_trains_once_and_caches(small_map, tmp_path, monkeypatch)
 
 
 def test_penalty_warmup_scales_the_training_penalties(small_map, monkeypatch):
-    from disinfect_env.env import DisinfectNavEnv, RewardConfig
+    from disinfect_env.envs import DisinfectNavEnv, RewardConfig
 
     cfg = PPOConfig(total_timesteps=1000, penalty_warmup=0.5, penalty_start=0.2)
     assert ppo_mod.penalty_scale(cfg, 0) == pytest.approx(0.2)
@@ -230,8 +230,8 @@ def test_bad_parameters():
 
 
 def test_dqn_smoke(tmp_path):
-    from agents.dqn import DQNConfig, dqn_config, load_dqn, train_dqn
-    from disinfect_env.env import DisinfectNavEnv
+    from agents.learners.dqn import DQNConfig, dqn_config, load_dqn, train_dqn
+    from disinfect_env.envs import DisinfectNavEnv
 
     pol = train_dqn(seed=0, total_timesteps=300, learning_starts=100, buffer_size=1000,
                     batch_size=32, target_update_interval=100, max_episode_steps=50,

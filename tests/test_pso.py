@@ -1,4 +1,4 @@
-"""PSO, NLI-PSO, SA-PSO and PSO-DLS planners (agents.pso) against analytic cases, the exact
+"""PSO, NLI-PSO, SA-PSO and PSO-DLS planners (agents.planners.pso) against analytic cases, the exact
 rule and CSA's local search."""
 
 from __future__ import annotations
@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from agents import NoPathError, make_planner
-from agents.csa import _Problem as CSAProblem
-from agents.pso import (
+from agents.planners.csa import Problem as CSAProblem
+from agents.planners.pso import (
     AnnealedRoulette,
     ConstantInertia,
     GlobalBest,

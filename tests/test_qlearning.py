@@ -1,4 +1,4 @@
-"""Tabular Q-learning planner (agents.qlearning) against hand-computed grid optima."""
+"""Tabular Q-learning planner (agents.planners.qlearning) against hand-computed grid optima."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from agents import NoPathError, make_planner
-from agents.qlearning import MOVE_LENGTH, MOVES, grid_mdp, train_q
+from agents.planners.qlearning import MOVE_LENGTH, MOVES, grid_mdp, train_q
 from disinfect_env.geometry import path_is_valid, segments_free
 from disinfect_env.maps import GridMap, builtin_maps, parse_text_map, random_blocks
 

@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from disinfect_env.env import DisinfectNavEnv
+from disinfect_env.envs import DisinfectNavEnv
 from disinfect_env.maps import GridMap
 from disinfect_env.render import HumanViewer, dose_colors, draw_scene, speed_colors
 
@@ -106,8 +106,8 @@ def test_render_without_mode_returns_none_and_warns():
 def test_no_pygame_import():
     code = (
         "import sys, numpy as np\n"
-        "import disinfect_env, disinfect_env.env, disinfect_env.render\n"
-        "from disinfect_env.env import DisinfectNavEnv\n"
+        "import disinfect_env, disinfect_env.envs, disinfect_env.render\n"
+        "from disinfect_env.envs import DisinfectNavEnv\n"
         "e = DisinfectNavEnv(render_mode='rgb_array'); e.reset(seed=0); e.step(np.zeros(2))\n"
         "e.render()\n"
         "assert 'pygame' not in sys.modules, 'pygame imported'\n"

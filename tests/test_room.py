@@ -10,9 +10,9 @@ import pytest
 import disinfect_env  # noqa: F401  (registers the envs)
 from agents import make_room_planner, room_planner_names
 from agents.room import grid_graph, open_tsp
+from disinfect_env.envs import DisinfectRoomEnv, candidate_stops
 from disinfect_env.geometry import polyline_free
 from disinfect_env.maps import GridMap
-from disinfect_env.room_env import DisinfectRoomEnv, candidate_stops
 from experiments.room import ROOM_COLUMNS, execute_room, make_room_env, plan_room
 
 
@@ -262,8 +262,8 @@ def test_lower_bound_holds_against_exact_irradiance_and_a_dense_dwell_lp():
     """The region bound U is above the dose model's exact irradiance at every sampled
     collision-free point of its square, and the bound is below the dwell LP over a dense set
     of such points (an achievable dwell plan: the best any tour of them could do)."""
-    from agents.dose_speed import min_time_lp, point_irradiance_matrix
-    from agents.room import bound_regions, region_irradiance_bound
+    from agents.execution.dose_speed import min_time_lp, point_irradiance_matrix
+    from agents.room.bound import bound_regions, region_irradiance_bound
     from disinfect_env.disinfection import DoseModel, SprayConfig, UVConfig
 
     grid = _small_room()

@@ -1,4 +1,4 @@
-"""PRM and RRT* (agents.sampling) against analytic optima and the geometry module."""
+"""PRM and RRT* (agents.planners.sampling) against analytic optima and the geometry module."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from agents import NoPathError, make_planner
-from agents.sampling import (
+from agents.planners.sampling import (
     MARGIN,
     _points_clear,
     _segs_clear,

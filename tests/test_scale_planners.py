@@ -13,14 +13,10 @@ import pytest
 from scipy.sparse.csgraph import dijkstra as csgraph_dijkstra
 
 from agents import NoPathError, make_planner
-from agents.grid_search import (
-    GridGraph,
-    dense_dijkstra,
-    grid_search,
-    optimal_path,
-    optimal_path_all_pairs,
-)
-from agents.sampling import default_iterations, provably_unreachable
+from agents.planners.grid_search import GridGraph, grid_search
+from agents.planners.optimal import optimal_path, optimal_path_all_pairs
+from agents.planners.sampling import default_iterations, provably_unreachable
+from agents.planners.visibility import dense_dijkstra
 from disinfect_env.geometry import BoxIndex, segments_free_idx_nb, segments_free_nb
 from disinfect_env.maps import GridMap, builtin_maps, random_blocks
 

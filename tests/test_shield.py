@@ -1,13 +1,14 @@
-"""The lidar speed shield (agents/shield.py): its geometry against closed forms, and in pymunk
-a robot commanded at full speed into a wall stops short of it (without the shield it hits)."""
+"""The lidar speed shield (agents/learners/shield.py): its geometry against closed forms, and in
+pymunk a robot commanded at full speed into a wall stops short of it (without the shield it
+hits)."""
 
 import math
 
 import numpy as np
 import pytest
 
-from agents.shield import ShieldWrapper, SpeedShield, StuckRecovery
-from disinfect_env.env import DisinfectNavEnv
+from agents.learners.shield import ShieldWrapper, SpeedShield, StuckRecovery
+from disinfect_env.envs import DisinfectNavEnv
 from disinfect_env.maps import GridMap
 
 

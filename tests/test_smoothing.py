@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.interpolate import BSpline
 
-from agents.smoothing import (
+from agents.execution.smoothing import (
     KNOTS,
     SmoothingConfig,
     bspline_basis,

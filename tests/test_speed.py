@@ -7,8 +7,14 @@ import math
 import numpy as np
 import pytest
 
-from agents.smoothing import SmoothingConfig, smooth_path
-from agents.speed import SpeedConfig, proximity_scale, speed_profile, time_stamps, travel_time
+from agents.execution.smoothing import SmoothingConfig, smooth_path
+from agents.execution.speed import (
+    SpeedConfig,
+    proximity_scale,
+    speed_profile,
+    time_stamps,
+    travel_time,
+)
 from disinfect_env.geometry import points_distance
 
 

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from agents import make_planner
-from agents.evaluation import rollout
-from agents.tracking import PathTracker, TrackerConfig, polyline_samples
+from agents.execution.rollout import rollout
+from agents.execution.tracking import PathTracker, TrackerConfig, polyline_samples
 from disinfect_env.geometry import points_distance
 from disinfect_env.maps import GridMap, builtin_maps
 from experiments.evaluate import execute_path, make_env
@@ -122,8 +122,8 @@ def test_tracker_config_validation():
 
 
 def test_profile_tracker_follows_speeds_and_dwells():
-    from agents.tracking import ProfileTracker
-    from disinfect_env.room_env import DisinfectRoomEnv
+    from agents.execution.tracking import ProfileTracker
+    from disinfect_env.envs import DisinfectRoomEnv
 
     occ = np.zeros((5, 14), dtype=int)
     occ[0, :] = 1

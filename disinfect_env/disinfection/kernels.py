@@ -1,0 +1,404 @@
+"""The numba kernels of the dose model (``fastmath=False``: IEEE arithmetic, bit-identical
+across processes): the exact segment-box occlusion tests (per-cell candidate lists and the
+column sweep), the builder of one cell's candidate lists with its shadow cull, and the
+irradiance and dose-accumulation kernels, with their inputs by name (:class:`DoseParams`,
+:class:`DoseGeometry`, :class:`CellLists`) and return codes (:class:`KernelStatus`).
+"""
+
+from __future__ import annotations
+
+import math
+from enum import IntEnum
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+
+class KernelStatus(IntEnum):
+    """Return codes of :func:`_accumulate_kernel` (a value >= 0 is instead the index of the
+    first position whose cell has no lists yet)."""
+
+    DONE = -1
+    NOT_FINITE = -2
+
+
+class DoseParams(NamedTuple):
+    """The scalar inputs of the dose kernels, by name (SI units unless said)."""
+
+    cell_size: float  # metres per world unit
+    coef: float  # P / (4 pi), W
+    dmin_m: float  # floor of the lamp-target distance, m
+    uv_target: float  # target dose, J/m^2
+    spray_r_m: float  # spray reach, m
+    spray_rate: float  # deposit per second
+    spray_target: float  # target deposit
+    uv_on: bool
+    spray_on: bool
+    spray_los: bool
+    range_m: float  # UV cut-off distance, m (inf: none)
+
+
+class DoseGeometry(NamedTuple):
+    """The occupancy-dependent arrays of the kernels."""
+
+    tgt: np.ndarray  # (T, 4) midpoint x, y, normal x, y
+    own: np.ndarray  # (T, 3) own box, row, col
+    boxes: np.ndarray  # (B, 4) GridMap.boxes
+    occ: np.ndarray  # (H, W) int8 occupancy
+
+
+class CellLists(NamedTuple):
+    """Per-cell occluder candidates (see :class:`_Geometry`): ``slot[r * W + c]`` (-1: not
+    built), ``act[act_rng[s, 0]:act_rng[s, 1]]`` the active targets of slot s and, for the
+    active entry a, ``pool[aptr[a]:aptr[a + 1]]`` its candidate boxes."""
+
+    slot: np.ndarray
+    aptr: np.ndarray
+    pool: np.ndarray
+    act_rng: np.ndarray
+    act: np.ndarray
+
+
+_SWEEP = 0  # slot of lamps outside the map and of cells without candidate lists
+_SWEEP_EPS = 1e-6  # outward margin of the sweep's (superset) row ranges, world units
+_SHADOW_EPS = 1e-6  # inward margin of the boxes that prove a target shadowed from a cell
+
+
+@njit(cache=True, fastmath=False)
+def _cell_slot(lx, ly, slot, width, height):
+    """Slot of the lamp's cell (closed squares: floor, the far map edge to the last cell); the
+    sweep slot outside the map; -1 if the cell has not been visited yet."""
+    if lx >= 0.0 and lx <= width and ly >= 0.0 and ly <= height:
+        c = min(int(math.floor(lx)), width - 1)
+        r = min(int(math.floor(ly)), height - 1)
+        return slot[r * width + c]
+    return _SWEEP
+
+
+@njit(cache=True, fastmath=False)
+def _meets_box(mx, my, ux, uy, xlo, xhi, ylo, yhi, bx0, by0, bx1, by1):
+    """Does the closed segment M -> M + u (bounding box [xlo, xhi] x [ylo, yhi]) meet the
+    closed box [bx0, bx1] x [by0, by1]? Separating axes: x and y (bounding boxes), and the
+    segment's normal (all four corners strictly on one side of its line)."""
+    if bx0 > xhi or bx1 < xlo or by0 > yhi or by1 < ylo:
+        return False
+    wx0 = bx0 - mx
+    wx1 = bx1 - mx
+    wy0 = by0 - my
+    wy1 = by1 - my
+    s00 = ux * wy0 - uy * wx0
+    s10 = ux * wy0 - uy * wx1
+    s01 = ux * wy1 - uy * wx0
+    s11 = ux * wy1 - uy * wx1
+    if s00 > 0.0 and s10 > 0.0 and s01 > 0.0 and s11 > 0.0:
+        return False
+    if s00 < 0.0 and s10 < 0.0 and s01 < 0.0 and s11 < 0.0:
+        return False
+    return True
+
+
+@njit(cache=True, fastmath=False)
+def _blocked_lists(lx, ly, mx, my, ux, uy, c0, c1, pool, boxes):
+    """True iff the closed segment [L, M] meets one of the boxes boxes[pool[c0:c1]]."""
+    xlo = min(lx, mx)
+    xhi = max(lx, mx)
+    ylo = min(ly, my)
+    yhi = max(ly, my)
+    for j in range(c0, c1):
+        b = pool[j]
+        if _meets_box(mx, my, ux, uy, xlo, xhi, ylo, yhi,
+                      boxes[b, 0], boxes[b, 1], boxes[b, 2], boxes[b, 3]):
+            return True
+    return False
+
+
+@njit(cache=True, fastmath=False)
+def _blocked_sweep(lx, ly, mx, my, ux, uy, own_r, own_c, occ, boxes):
+    """True iff the closed segment [L, M] meets an obstacle cell other than (own_r, own_c) or
+    one of the four border walls (the last four boxes).
+
+    Column by column, the rows the segment can touch are over-approximated (its y range over
+    the column, widened by _SWEEP_EPS, clipped to its bounding box) and every obstacle cell
+    there gets the exact box test; memory-free, cost proportional to the segment's length.
+    """
+    h = occ.shape[0]
+    w = occ.shape[1]
+    xlo = min(lx, mx)
+    xhi = max(lx, mx)
+    ylo = min(ly, my)
+    yhi = max(ly, my)
+    if xlo <= 0.0 or ylo <= 0.0 or xhi >= w or yhi >= h:
+        for b in range(boxes.shape[0] - 4, boxes.shape[0]):
+            if _meets_box(mx, my, ux, uy, xlo, xhi, ylo, yhi,
+                          boxes[b, 0], boxes[b, 1], boxes[b, 2], boxes[b, 3]):
+                return True
+    c0 = max(0, int(math.ceil(xlo)) - 1)
+    c1 = min(w - 1, int(math.floor(xhi)))
+    slope = uy / ux if ux != 0.0 else 0.0
+    for c in range(c0, c1 + 1):
+        if ux != 0.0:
+            ya = my + (max(xlo, c) - mx) * slope
+            yb = my + (min(xhi, c + 1.0) - mx) * slope
+            y0 = max(min(ya, yb) - _SWEEP_EPS, ylo)
+            y1 = min(max(ya, yb) + _SWEEP_EPS, yhi)
+        else:
+            y0 = ylo
+            y1 = yhi
+        r0 = max(0, int(math.ceil(y0)) - 1)
+        r1 = min(h - 1, int(math.floor(y1)))
+        for r in range(r0, r1 + 1):
+            if occ[r, c] != 0 and not (r == own_r and c == own_c):
+                if _meets_box(mx, my, ux, uy, xlo, xhi, ylo, yhi, c, r, c + 1.0, r + 1.0):
+                    return True
+    return False
+
+
+@njit(cache=True, fastmath=False)
+def _shadows_cell(mx, my, fx, fy, bx0, by0, bx1, by1):
+    """True if the box shrunk by _SHADOW_EPS meets the closed segment from each corner
+    (fx[i], fy[i]) of a cell F to M. The set of lamps L whose segment [L, M] meets a convex
+    box is convex (if b1 lies on [L1, M] and b2 on [L2, M], a convex combination of b1 and
+    b2 lies on [L, M] for every L on [L1, L2]), so then every segment from F to M passes
+    through the box at depth at least _SHADOW_EPS: M is never lit from F, and the kernels'
+    own (rounded) test would say blocked at every lamp position of F as well."""
+    e = _SHADOW_EPS
+    if bx1 - bx0 <= 2.0 * e or by1 - by0 <= 2.0 * e:
+        return False
+    for i in range(4):
+        ux = fx[i] - mx
+        uy = fy[i] - my
+        if not _meets_box(mx, my, ux, uy, min(mx, fx[i]), max(mx, fx[i]), min(my, fy[i]),
+                          max(my, fy[i]), bx0 + e, by0 + e, bx1 - e, by1 - e):
+            return False
+    return True
+
+
+@njit(cache=True, fastmath=False)
+def _build_cell(x0, y0, geo, reach, bidx, out_ptr, out_idx, out_act, stamp, cull):
+    """Occluder candidates of every target for lamps in the closed cell F = [x0, x0+1] x
+    [y0, y0+1].
+
+    Any segment from a point of F to M lies in hull(F + {M}). A box is kept unless it is the
+    target's own box or a certificate shows it disjoint from that hull: it does not reach into
+    the open half-plane in front of the target (there the segment lives, but for M, which the
+    box does not contain), its bounding box misses the hull's, or a line through M and a corner
+    of F has F on one closed side and the box strictly on the other. Targets whose face F lies
+    wholly behind get no candidates (they are never lit from F), nor do targets farther than
+    ``reach`` (world units) from F, nor targets that one candidate box shadows from all of F
+    (:func:`_shadows_cell`: exact, so the doses are unchanged); the others are listed in
+    ``out_act``, and entry a gets the candidates out_idx[out_ptr[a]:out_ptr[a + 1]]. The boxes
+    are gathered from the bucket index ``bidx`` over the hull's bounding box (every box meeting
+    it is listed in a bucket it overlaps; ``stamp`` removes repeats). All quantities are small
+    dyadic numbers, so these tests are exact. Returns the numbers of candidates and of active
+    targets written.
+    """
+    tgt = geo.tgt
+    own = geo.own
+    boxes = geo.boxes
+    ox = bidx[3][0]
+    oy = bidx[3][1]
+    bs = bidx[3][2]
+    nbx = int(bidx[3][3])
+    nby = int(bidx[3][4])
+    bptr = bidx[1]
+    bitems = bidx[2]
+    n = 0
+    n_act = 0
+    out_ptr[0] = 0
+    x1 = x0 + 1.0
+    y1 = y0 + 1.0
+    fx = (x0, x1, x0, x1)
+    fy = (y0, y0, y1, y1)
+    reach2 = reach * reach
+    for t in range(tgt.shape[0]):
+        mx = tgt[t, 0]
+        my = tgt[t, 1]
+        nx = tgt[t, 2]
+        ny = tgt[t, 3]
+        gx = max(max(x0 - mx, mx - x1), 0.0)
+        gy = max(max(y0 - my, my - y1), 0.0)
+        if gx * gx + gy * gy > reach2:
+            continue
+        front = False
+        for i in range(4):
+            if (fx[i] - mx) * nx + (fy[i] - my) * ny > 0.0:
+                front = True
+        if not front:
+            continue
+        out_act[n_act] = t
+        n_start = n
+        shadowed = False
+        level = mx * nx + my * ny
+        hx0 = min(x0, mx)
+        hx1 = max(x1, mx)
+        hy0 = min(y0, my)
+        hy1 = max(y1, my)
+        i0 = min(max(int(math.floor((hx0 - ox) / bs)), 0), nbx - 1)
+        i1 = min(max(int(math.floor((hx1 - ox) / bs)), 0), nbx - 1)
+        j0 = min(max(int(math.floor((hy0 - oy) / bs)), 0), nby - 1)
+        j1 = min(max(int(math.floor((hy1 - oy) / bs)), 0), nby - 1)
+        mark = t + 1  # stamps of this target (reset by the caller per cell)
+        for bj in range(j0, j1 + 1):
+            for bi in range(i0, i1 + 1):
+                q = bj * nbx + bi
+                for e in range(bptr[q], bptr[q + 1]):
+                    b = bitems[e]
+                    if stamp[b] == mark or b == own[t, 0]:
+                        continue
+                    stamp[b] = mark
+                    bx0 = boxes[b, 0]
+                    by0 = boxes[b, 1]
+                    bx1 = boxes[b, 2]
+                    by1 = boxes[b, 3]
+                    # max over the box of x . n for an axis-aligned n
+                    reach_n = (bx1 if nx > 0 else -bx0 if nx < 0 else 0.0) * abs(nx) + (
+                        by1 if ny > 0 else -by0 if ny < 0 else 0.0
+                    ) * abs(ny)
+                    if not reach_n > level:
+                        continue
+                    if bx0 > hx1 or bx1 < hx0 or by0 > hy1 or by1 < hy0:
+                        continue
+                    bx = (bx0, bx1, bx0, bx1)
+                    by = (by0, by0, by1, by1)
+                    separated = False
+                    for i in range(4):
+                        dx = fx[i] - mx
+                        dy = fy[i] - my
+                        f_min = math.inf
+                        f_max = -math.inf
+                        b_min = math.inf
+                        b_max = -math.inf
+                        for k in range(4):
+                            sf = dx * (fy[k] - my) - dy * (fx[k] - mx)
+                            sb = dx * (by[k] - my) - dy * (bx[k] - mx)
+                            f_min = min(f_min, sf)
+                            f_max = max(f_max, sf)
+                            b_min = min(b_min, sb)
+                            b_max = max(b_max, sb)
+                        if (f_min >= 0.0 and b_max < 0.0) or (f_max <= 0.0 and b_min > 0.0):
+                            separated = True
+                            break
+                    if not separated:
+                        if cull and _shadows_cell(mx, my, fx, fy, bx0, by0, bx1, by1):
+                            shadowed = True
+                            break
+                        if n >= out_idx.shape[0]:
+                            return -1, n_act  # buffer full: the caller grows it and retries
+                        out_idx[n] = b
+                        n += 1
+                if shadowed:
+                    break
+            if shadowed:
+                break
+        if shadowed:
+            n = n_start  # never lit from F: not active, its candidates dropped
+            continue
+        n_act += 1
+        out_ptr[n_act] = n
+    return n, n_act
+
+
+@njit(cache=True, fastmath=False)
+def _visible(lx, ly, t, ux, uy, a, s, geo, lists):
+    """Visibility of target t (active entry a of slot s) from the lamp (lx, ly)."""
+    tgt = geo.tgt
+    if s == _SWEEP:
+        return not _blocked_sweep(lx, ly, tgt[t, 0], tgt[t, 1], ux, uy, geo.own[t, 1],
+                                  geo.own[t, 2], geo.occ, geo.boxes)
+    return not _blocked_lists(lx, ly, tgt[t, 0], tgt[t, 1], ux, uy, lists.aptr[a],
+                              lists.aptr[a + 1], lists.pool, geo.boxes)
+
+
+@njit(cache=True, fastmath=False)
+def _irradiance_kernel(lx, ly, geo, lists, prm, out, vis):
+    """out[t] = E at target t from a lamp at (lx, ly), vis[t] = visibility (within the
+    cut-off); False if the lamp's cell has not been visited yet (nothing written)."""
+    s = _cell_slot(lx, ly, lists.slot, geo.occ.shape[1], geo.occ.shape[0])
+    if s < 0:
+        return False
+    tgt = geo.tgt
+    out[:] = 0.0
+    vis[:] = False
+    for a in range(lists.act_rng[s, 0], lists.act_rng[s, 1]):
+        t = lists.act[a]
+        ux = lx - tgt[t, 0]
+        uy = ly - tgt[t, 1]
+        proj = ux * tgt[t, 2] + uy * tgt[t, 3]
+        if not proj > 0.0:
+            continue
+        dist = math.sqrt(ux * ux + uy * uy)
+        if dist * prm.cell_size > prm.range_m:
+            continue
+        if _visible(lx, ly, t, ux, uy, a, s, geo, lists):
+            vis[t] = True
+            d_m = max(dist * prm.cell_size, prm.dmin_m)
+            out[t] = prm.coef * (proj / dist) / (d_m * d_m)
+    return True
+
+
+@njit(cache=True, fastmath=False)
+def _accumulate_kernel(pos, k0, dt, geo, lists, prm, acc, stats):
+    """Add E(L_k) dt to acc[0] (and the spray deposit to acc[1]) for L_k = pos[k], k >= k0.
+
+    Returns KernelStatus.DONE, KernelStatus.NOT_FINITE (checked when k0 == 0, before any
+    change), or the index k of the first position whose cell has not been visited yet
+    (positions before it are done; prepare the cell and call again from k). Only the cell's
+    active targets are visited (in front of some point of it and within the list reach);
+    spray without line of sight has its own pass over every target. When done, ``stats``
+    receives [number of UV-covered targets, number of sprayed targets, sum of doses].
+    """
+    k_n = pos.shape[0]
+    if k0 == 0:
+        for k in range(k_n):
+            if not (math.isfinite(pos[k, 0]) and math.isfinite(pos[k, 1])):
+                return KernelStatus.NOT_FINITE
+    tgt = geo.tgt
+    cell_size = prm.cell_size
+    spray_amount = prm.spray_rate * dt
+    uv_on = prm.uv_on
+    spray_on = prm.spray_on
+    spray_los = prm.spray_los
+    n_t = tgt.shape[0]
+    for k in range(k0, k_n):
+        lx = pos[k, 0]
+        ly = pos[k, 1]
+        s = _cell_slot(lx, ly, lists.slot, geo.occ.shape[1], geo.occ.shape[0])
+        if s < 0:
+            return k
+        for a in range(lists.act_rng[s, 0], lists.act_rng[s, 1]):
+            t = lists.act[a]
+            ux = lx - tgt[t, 0]
+            uy = ly - tgt[t, 1]
+            proj = ux * tgt[t, 2] + uy * tgt[t, 3]
+            dist = math.sqrt(ux * ux + uy * uy)
+            want_uv = uv_on and proj > 0.0 and dist * cell_size <= prm.range_m
+            in_spray = spray_on and spray_los and proj > 0.0 and dist * cell_size <= prm.spray_r_m
+            if not (want_uv or in_spray):
+                continue
+            if not _visible(lx, ly, t, ux, uy, a, s, geo, lists):
+                continue
+            if want_uv:
+                d_m = max(dist * cell_size, prm.dmin_m)
+                acc[0, t] += prm.coef * (proj / dist) / (d_m * d_m) * dt
+            if in_spray:
+                acc[1, t] += spray_amount
+        if spray_on and not spray_los:
+            for t in range(n_t):
+                ux = lx - tgt[t, 0]
+                uy = ly - tgt[t, 1]
+                if math.sqrt(ux * ux + uy * uy) * cell_size <= prm.spray_r_m:
+                    acc[1, t] += spray_amount
+    n_uv = 0
+    n_sp = 0
+    total = 0.0
+    for t in range(n_t):
+        total += acc[0, t]
+        if acc[0, t] >= prm.uv_target:
+            n_uv += 1
+        if acc[1, t] >= prm.spray_target:
+            n_sp += 1
+    stats[0] = n_uv
+    stats[1] = n_sp
+    stats[2] = total
+    return KernelStatus.DONE

@@ -1,0 +1,108 @@
+"""Validation of the per-method and shared tables of an experiment config at load time:
+``[params.<label>]`` (checked against the planner's, room planner's or PPO's parameters by
+building it once), ``[env]`` (through the env's own option checks) and ``[tracker]`` (the
+executor's TrackerConfig). Every fault is a :class:`~experiments.config.ConfigError`.
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Mapping
+from dataclasses import fields
+from typing import Any
+
+from experiments.config_jobs import ConfigError
+
+
+def _validate_params(method: str, label: str, params: dict[str, Any],
+                     mission: str = "nav") -> None:
+    """Unknown keys name the key and list the valid ones; values are checked by building the
+    planner (or the PPO config) once. Nothing is imported for a method without parameters."""
+    if not params:
+        return
+    where = f"[params.{label}]" + (f" (method {method!r})" if label != method else "")
+    if "seed" in params:
+        raise ConfigError(f"{where}: 'seed' comes from the seeds list, not params")
+    if mission == "room":
+        from agents import make_room_planner  # type: ignore[attr-defined]
+
+        try:
+            make_room_planner(method, seed=0, **params)
+        except (TypeError, ValueError) as e:
+            raise ConfigError(f"{where}: {e}") from None
+        return
+    if method == "ppo":
+        _validate_ppo(where, params)
+        return
+    from agents import make_planner, planner_params
+
+    try:
+        valid = [k for k in planner_params(method) if k != "seed"]
+    except ImportError as e:
+        raise ConfigError(f"{where}: cannot check parameters, planner {method!r} failed to "
+                          f"import: {e}") from None
+    unknown = [k for k in params if k not in valid]
+    if unknown:
+        raise ConfigError(
+            f"{where}: unknown parameter(s) {', '.join(map(repr, unknown))}; valid: "
+            f"{', '.join(valid)}"
+        )
+    try:
+        make_planner(method, seed=0, **params)
+    except (TypeError, ValueError) as e:
+        raise ConfigError(f"{where}: {e}") from None
+
+
+def _check_dataclass_kwargs(cls: type, params: Mapping[str, Any], where: str,
+                            what: str = "parameter", exclude: tuple[str, ...] = ()) -> None:
+    """ConfigError naming unknown keys (and listing the valid ones) or a rejected value."""
+    valid = [f.name for f in fields(cls) if f.init and f.name not in exclude]
+    unknown = [k for k in params if k not in valid]
+    if unknown:
+        raise ConfigError(
+            f"{where}: unknown {what}(s) {', '.join(map(repr, unknown))}; valid: "
+            f"{', '.join(valid)}"
+        )
+    try:
+        cls(**params)
+    except (TypeError, ValueError) as e:
+        raise ConfigError(f"{where}: {e}") from None
+
+
+def _validate_ppo(where: str, params: dict[str, Any]) -> None:
+    from agents.learners.ppo import PPOConfig
+
+    _check_dataclass_kwargs(PPOConfig, params, where)
+
+
+def _validate_env(env: dict[str, Any]) -> None:
+    """``[env]`` goes through ``disinfect_env.envs.env_kwargs_from_config``. The first
+    version's ``[env.tracker]`` is an error that says where it moved."""
+    from disinfect_env.envs import env_kwargs_from_config
+
+    if "tracker" in env:
+        raise ConfigError(
+            "[env.tracker] moved to a top-level [tracker] table (the executor's tracker "
+            "settings are part of the job, not of the env); the smooth/adaptive_speed "
+            "switches are now executors = [\"raw\", \"spline\", \"adaptive\"]"
+        )
+    try:
+        env_kwargs_from_config(copy.deepcopy(env))
+    except (TypeError, ValueError, KeyError) as e:
+        raise ConfigError(f"[env]: {e}") from None
+
+
+def _validate_tracker(tracker: Any) -> None:
+    if not isinstance(tracker, Mapping):
+        raise ConfigError("[tracker] must be a table")
+    from agents.execution.executors import TRACKER_EXCLUDED
+
+    per_executor = [k for k in tracker if k in TRACKER_EXCLUDED]
+    if per_executor:
+        raise ConfigError(
+            f"[tracker]: {', '.join(per_executor)} is set by the executor "
+            "(executors = [\"raw\", \"spline\", \"adaptive\"]), not in [tracker]"
+        )
+    from agents.execution.tracking import TrackerConfig
+
+    _check_dataclass_kwargs(TrackerConfig, tracker, "[tracker]", "key", TRACKER_EXCLUDED)
