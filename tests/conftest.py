@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import hashlib
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -10,13 +12,42 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
+NUMBA_CACHES = ROOT / ".numba-cache"
+
+
+def _source_key() -> str:
+    """A hash of every module of the two packages that hold compiled kernels."""
+    h = hashlib.sha256()
+    for pkg in ("agents", "disinfect_env"):
+        for path in sorted((ROOT / pkg).rglob("*.py")):
+            h.update(str(path.relative_to(ROOT)).encode())
+            h.update(path.read_bytes())
+    return h.hexdigest()[:16]
+
+
+# numba's ``cache=True`` re-compiles a kernel when its own file changes, not when a kernel it
+# calls in another file does (csa's fitness calls kernels.py, optimal calls grid_search's
+# heap, the dose model and the planners call disinfect_env.geometry). So the tests keep
+# numba's cache in a folder keyed by the source of both packages: any edit starts a fresh
+# cache, and no test runs a stale kernel. Set before anything imports numba (it reads the
+# variable once); xdist workers and the subprocesses of the tests inherit it. An explicit
+# NUMBA_CACHE_DIR is left alone.
+if "NUMBA_CACHE_DIR" not in os.environ:
+    os.environ["NUMBA_CACHE_DIR"] = str(NUMBA_CACHES / _source_key())
 
 
 def pytest_configure(config) -> None:
     """In the main pytest process (not in an xdist worker), fill numba's cache first, in two
     processes at once (tests/numba_warmup.py says why). Best effort: a failure here only
     costs time, and the tests themselves report real faults. DISINFECT_NO_WARMUP=1 skips it."""
-    if hasattr(config, "workerinput") or os.environ.get("DISINFECT_NO_WARMUP"):
+    if hasattr(config, "workerinput"):
+        return
+    current = Path(os.environ["NUMBA_CACHE_DIR"])
+    if current.parent == NUMBA_CACHES and NUMBA_CACHES.is_dir():
+        for old in NUMBA_CACHES.iterdir():  # caches of sources that are gone
+            if old != current:
+                shutil.rmtree(old, ignore_errors=True)
+    if os.environ.get("DISINFECT_NO_WARMUP"):
         return
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(
         [str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")])])}

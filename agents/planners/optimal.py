@@ -33,6 +33,7 @@ from numba import njit
 from agents.base import NoPathError, register
 from agents.planners.grid_search import (
     OCTILE_RATIO,
+    SQRT2,
     GridGraph,
     _GridPlanner,
     _not_reachable,
@@ -52,8 +53,6 @@ from disinfect_env.geometry import seg_blocker_idx_nb as _seg_blocker_idx
 from disinfect_env.geometry import seg_box_distance_nb as _seg_box_distance
 from disinfect_env.maps import GridMap, Point
 from disinfect_env.metrics import path_length
-
-SQRT2 = math.sqrt(2.0)
 
 
 @njit(cache=True)

@@ -48,7 +48,7 @@ _CACHE_SIZE = 8
 @njit(cache=True)
 def _all_pairs_los(px, py, comp, boxes, clearance):  # pragma: no cover - numba
     """(K, K) symmetric line-of-sight matrix between points; pairs in different components
-    are blocked without a test (see the module docstring)."""
+    are blocked without a test (the argument is in :mod:`agents.planners.optimal`)."""
     k = px.shape[0]
     los = np.zeros((k, k), dtype=np.bool_)
     for i in range(k):

@@ -167,7 +167,8 @@ class DoseModel:
         return out, vis
 
     def visible(self, position) -> np.ndarray:
-        """(T,) bool: target in front of a lamp at ``position``, not occluded (module doc) and
+        """(T,) bool: target in front of a lamp at ``position``, not occluded (occlusion:
+        :mod:`disinfect_env.disinfection`) and
         within ``uv.range_m``."""
         lx, ly = _as_position(position)
         if self.backend == "numpy":

@@ -60,7 +60,8 @@ def _check_random_maps(name: str, v: object):
 
 @dataclass(frozen=True)
 class RewardConfig:
-    """Reward weights (all >= 0; penalties are subtracted). See the module docstring.
+    """Reward weights (all >= 0; penalties are subtracted). The reward is described in
+    :mod:`disinfect_env.envs`.
 
     The scale: reaching the goal is worth ``goal`` plus ``progress`` per metre of geodesic
     distance covered (potential-based, so it sums to ``progress * (D(start) - D(end))`` over an

@@ -10,7 +10,7 @@ when the segment would improve a tentative distance (an exact shortcut: a segmen
 cannot improve the distance cannot change the result). All N nests are scored by one numba
 kernel. One *fitness evaluation* is one nest scored this way (``info["evaluations"]``).
 On large maps (D > ``complete_max``) the nests are ranked on a radius graph instead (see
-"At scale" below).
+"At scale" in :mod:`agents.planners.csa.graph`).
 
 """
 
