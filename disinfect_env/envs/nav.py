@@ -164,7 +164,7 @@ class DisinfectNavEnv(gym.Env):
     square or wall, world units; the robot touches an obstacle at ``radius = radius_m /
     cell_size``); ``cost`` (1.0 on a step that collides, touches or whose path segment comes
     within ``clearance = (radius_m + safety_margin_m) / cell_size`` of an obstacle, else 0.0);
-    ``pose`` (x, y, heading in (-pi, pi]) float64; plus ``geodesic_distance`` and
+    ``pose`` (x, y, heading in [-pi, pi)) float64; plus ``geodesic_distance`` and
     ``goal_distance`` (world units) and the reward terms.
 
     ## Arguments
