@@ -297,7 +297,8 @@ def _finite_or_inf(x: Any) -> bool:
 
 
 # ----------------------------------------------------------------------------- markdown
-def _fmt(x: Any, digits: int = 4) -> str:
+def format_value(x: Any, digits: int = 4) -> str:
+    """A metric value as the tables print it: ``digits`` significant digits, "–" for none."""
     if x is None:
         return "–"
     if isinstance(x, float):
@@ -312,7 +313,7 @@ def _fmt(x: Any, digits: int = 4) -> str:
 def _pm(mean: Any, std: Any) -> str:
     if mean is None:
         return "–"
-    return _fmt(mean) if std is None else f"{_fmt(mean)} ± {_fmt(std, 2)}"
+    return format_value(mean) if std is None else f"{format_value(mean)} ± {format_value(std, 2)}"
 
 
 def _md_table(header: Sequence[str], align: Sequence[str], body: Iterable[Sequence[str]]) -> str:
@@ -448,8 +449,8 @@ def factorial_markdown(board: Sequence[Mapping[str, Any]], title: str = "Factori
             a = _mean_of(f["planner_effect"][m].values())
             b = _mean_of(f["executor_effect"][m].values())
             if a is not None and b is not None:
-                lines.append(f"- {label}: mean spread over planners {_fmt(a)}, over "
-                             f"executors {_fmt(b)}")
+                lines.append(f"- {label}: mean spread over planners {format_value(a)}, over "
+                             f"executors {format_value(b)}")
         if lines:
             parts += ["Which factor moves each metric more (mean of the spreads above):", "",
                       *lines, ""]
@@ -474,7 +475,7 @@ def _effect_section(varied: str, fixed: str, levels: Sequence[str],
 def _spread_cell(sp: tuple[float, str, str] | None) -> str:
     if sp is None:
         return "–"
-    return f"{_fmt(sp[0])} ({sp[1]} / {sp[2]})"
+    return f"{format_value(sp[0])} ({sp[1]} / {sp[2]})"
 
 
 # ----------------------------------------------------------------------------- paper tables

@@ -198,17 +198,12 @@ def _num(x: Any) -> bool:
 
 
 def _fmt(x: Any, digits: int = 4) -> str:
-    if x is None:
-        return "–"
+    """As the leaderboard's tables print a value, booleans as yes / no."""
+    from experiments.leaderboard import format_value
+
     if isinstance(x, bool):
         return "yes" if x else "no"
-    if isinstance(x, float):
-        if math.isnan(x):
-            return "nan"
-        if math.isinf(x):
-            return "inf" if x > 0 else "-inf"
-        return f"{x:.{digits}g}"
-    return str(x)
+    return format_value(x, digits)
 
 
 def _head(title: str) -> str:
