@@ -13,7 +13,6 @@ from __future__ import annotations
 import colorsys
 import hashlib
 import os
-from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -22,8 +21,7 @@ from matplotlib.figure import Figure
 
 from disinfect_env.maps import GridMap
 
-__all__ = ["DPI", "METHOD_COLORS", "draw_map", "map_figure", "method_color", "method_colors",
-           "save_png"]
+__all__ = ["DPI", "METHOD_COLORS", "draw_map", "map_figure", "method_color", "save_png"]
 
 DPI = 120
 _MAP_CMAP = ListedColormap(["#ffffff", "#404040"])
@@ -68,11 +66,6 @@ def method_color(name: str) -> str:
     sat = 0.65 + 0.25 * ((h >> 16) % 3) / 2.0
     r, g, b = colorsys.hls_to_rgb(hue, light, sat)
     return f"#{round(255 * r):02x}{round(255 * g):02x}{round(255 * b):02x}"
-
-
-def method_colors(names: Iterable[str]) -> dict[str, str]:
-    """``{name: method_color(name)}`` for ``names`` (in their order, duplicates once)."""
-    return {str(n): method_color(str(n)) for n in dict.fromkeys(names)}
 
 
 def save_png(fig: Figure, path: str | os.PathLike) -> Path:

@@ -35,7 +35,6 @@ import base64
 import html
 import io
 import json
-import math
 import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -46,6 +45,7 @@ import numpy as np
 
 from experiments.drawing import method_color
 from experiments.io import write_text_atomic
+from experiments.plots import _num
 from experiments.report_assets import CSS as _CSS
 from experiments.report_assets import JS as _JS
 
@@ -191,10 +191,6 @@ def _figures_stale(out: Path) -> bool:
 # ----------------------------------------------------------------------------- html pieces
 def _e(x: Any) -> str:
     return html.escape(str(x), quote=True)
-
-
-def _num(x: Any) -> bool:
-    return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
 
 
 def _fmt(x: Any, digits: int = 4) -> str:
@@ -412,24 +408,6 @@ def _cmap_stops(cmap: Any, n: int = 11) -> list[str]:
     return out
 
 
-def _occupancy_runs(occ: np.ndarray) -> list[list[int]]:
-    """Per row (row 0 = y in [0, 1], the bottom), the blocked runs as x0, length, ..."""
-    out = []
-    for row in np.asarray(occ) != 0:
-        runs: list[int] = []
-        x, w = 0, len(row)
-        while x < w:
-            if row[x]:
-                x0 = x
-                while x < w and row[x]:
-                    x += 1
-                runs += [x0, x - x0]
-            else:
-                x += 1
-        out.append(runs)
-    return out
-
-
 def _map_data(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any] | None:
     from experiments.plots import _dose_targets, _grid_of, _row_target_dose
 
@@ -441,7 +419,7 @@ def _map_data(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any] | None:
         return None
     d: dict[str, Any] = {
         "w": int(grid.width), "h": int(grid.height),
-        "occ": _occupancy_runs(grid.occupancy),
+        "rects": np.asarray(grid.obstacle_rects).tolist(),  # merged obstacle cells
         "start": None if grid.start is None else [float(v) for v in grid.start],
         "goal": None if grid.goal is None else [float(v) for v in grid.goal],
         "targets": None, "n_targets": 0, "target_dose": None,

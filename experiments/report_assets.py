@@ -150,9 +150,8 @@ function draw(k){
   var segs=0;
   if(map){
     ctx.fillStyle="#404040";
-    map.occ.forEach(function(runs,y){
-      for(var i=0;i<runs.length;i+=2)
-        ctx.fillRect(X(runs[i]),Y(y+1),runs[i+1]*s+0.5,s+0.5);
+    map.rects.forEach(function(q){
+      ctx.fillRect(X(q[0]),Y(q[3]),(q[2]-q[0])*s+0.5,(q[3]-q[1])*s+0.5);
     });
     var t=int16(map.targets), d=uint8(run.dose);
     if(t){
