@@ -145,15 +145,15 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     if args.mission == "room":
         return _cmd_plan_room(args)
     from agents import planner_names
-    from disinfect_env.maps import get_map
     from experiments.config import LEARNERS
+    from experiments.suite import resolve_map
 
     if args.method in LEARNERS:
         raise UsageError(f"{args.method} is a learner (a trained policy), not a planner: it "
                          "has no plan to print; run it in an experiment with `disinfect run`")
     if args.method not in planner_names():
         raise UsageError(f"unknown method {args.method!r}; valid: {', '.join(planner_names())}")
-    grid = get_map(args.map)
+    grid = resolve_map(args.map)
     start, goal = _point(args.start, "start"), _point(args.goal, "goal")
     planner = _make_planner(args.method, args.seed, _params(args.param))
     _in_thread(_warm_up, args.method)
@@ -285,8 +285,8 @@ def _cmd_render(args: argparse.Namespace) -> int:
 
     from agents import planner_names
     from agents.execution.executors import check_executor
-    from disinfect_env.maps import get_map
     from experiments.config import LEARNERS
+    from experiments.suite import resolve_map
 
     if args.method in LEARNERS:
         raise UsageError(
@@ -299,7 +299,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
     check_executor(args.executor)
     if not str(args.out).lower().endswith((".png", ".gif")):
         raise UsageError(f"--out must end in .png or .gif, got {args.out!r}")
-    get_map(args.map)  # a bad map fails here, before anything runs
+    resolve_map(args.map)  # a bad map fails here, before anything runs
     if importlib.util.find_spec("experiments.evaluate") is None:
         raise UsageError("render needs experiments.evaluate, which is not installed")
     from experiments.evaluate import render_run

@@ -103,6 +103,7 @@ from experiments.config_jobs import (
     method_names,
 )
 from experiments.config_params import _validate_env, _validate_params, _validate_tracker
+from experiments.suite import is_task_name
 
 __all__ = [
     "ConfigError",
@@ -220,7 +221,13 @@ def _parse(
     cold_start = data.get("cold_start", True)
     if not isinstance(cold_start, bool):
         raise ConfigError(f"cold_start must be true or false, got {cold_start!r}")
-    maps = _parse_maps(data.get("maps"), base_dir, mission)
+    suite = _parse_suite(data, mission)
+    if suite and "maps" not in data:
+        maps = []
+    else:
+        maps = _parse_maps(data.get("maps"), base_dir, mission)
+    if suite:
+        maps = _suite_maps(suite, maps)
     executors: tuple[str, ...] = ()
     if mission == "nav":
         from agents.execution.executors import DEFAULT_EXECUTORS
@@ -258,7 +265,73 @@ def _parse(
         tracker=_canonical(tracker, "[tracker]"),
         timeout_s=float(timeout_s),
         cold_start=cold_start,
+        suite=suite,
     )
+
+
+def _parse_suite(data: Mapping[str, Any], mission: str) -> dict[str, Any]:
+    """The config's suite keys, validated ({} without ``suite``)."""
+    from experiments.suite import FAMILIES, SPLITS, SUITES
+
+    keys = ("split", "families", "limit")
+    if "suite" not in data:
+        stray = [k for k in keys if k in data]
+        if stray:
+            raise ConfigError(f"{', '.join(stray)} appl{'y' if len(stray) > 1 else 'ies'} "
+                              "to a task suite only: add suite = \"v1\"")
+        return {}
+    if mission != "nav":
+        raise ConfigError("suite: the task suite holds navigation tasks (mission = \"nav\")")
+    version = data["suite"]
+    if version not in SUITES:
+        raise ConfigError(f"suite must be one of {', '.join(map(repr, SUITES))}, got "
+                          f"{version!r}")
+    split = data.get("split", "test")
+    if split not in SPLITS:
+        raise ConfigError(f"split must be one of {', '.join(map(repr, SPLITS))}, got {split!r}")
+    families = data.get("families")
+    if families is not None:
+        if not isinstance(families, list) or not families or not all(
+                isinstance(f, str) for f in families):
+            raise ConfigError(f"families must be a non-empty list of names, got {families!r}")
+        bad = [f for f in families if f not in FAMILIES]
+        if bad:
+            raise ConfigError(f"families: unknown {', '.join(map(repr, bad))}; valid: "
+                              f"{', '.join(FAMILIES)}")
+    limit = data.get("limit")
+    if limit is not None and (isinstance(limit, bool) or not isinstance(limit, int)
+                              or limit < 1):
+        raise ConfigError(f"limit must be a positive integer (tasks per family), got "
+                          f"{limit!r}")
+    out: dict[str, Any] = {"suite": version, "split": split}
+    if families is not None:
+        out["families"] = list(families)
+    if limit is not None:
+        out["limit"] = limit
+    return out
+
+
+def _suite_maps(suite: Mapping[str, Any], maps: list[MapEntry]) -> list[MapEntry]:
+    """The config's own maps followed by the suite's tasks (a built-in task that the config
+    already lists is not added twice)."""
+    from experiments.suite import suite_tasks
+
+    tasks = suite_tasks(suite["suite"], suite["split"], suite.get("families"),
+                        suite.get("limit"))
+    if not tasks:
+        raise ConfigError(f"suite {suite['suite']} split {suite['split']!r} has no task in "
+                          f"families {suite.get('families')}")
+    have = {m.name for m in maps}
+    out = list(maps)
+    for t in tasks:
+        if t.name in have:
+            continue
+        try:
+            grid = _resolve_map_spec(t.name)
+        except ValueError as e:
+            raise ConfigError(f"suite {suite['suite']}: {e}") from None
+        out.append(MapEntry(name=t.name, spec=t.name, map_hash=grid.content_hash()))
+    return out
 
 
 def _parse_executors(value: Any, where: str) -> tuple[str, ...]:
@@ -316,7 +389,7 @@ def _parse_maps(value: Any, base_dir: Path | None, mission: str = "nav") -> list
             spec: str | dict[str, Any] = {"path": str(path)}
             name = name or path.stem
         elif isinstance(item, str):
-            if item in BUILTIN_NAMES:
+            if item in BUILTIN_NAMES or is_task_name(item):
                 spec, name = item, item
             else:
                 path = _find_file(item, base_dir)

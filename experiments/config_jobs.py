@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import copy
 import datetime as _dt
+import fnmatch
 import hashlib
 import json
 import math
@@ -18,11 +19,13 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from disinfect_env.maps import GridMap, get_map, load_map
+from disinfect_env.maps import GridMap
+from experiments.suite import resolve_map
 
 KEY_VERSION = 2
 TOP_LEVEL_KEYS = ("name", "description", "mission", "seeds", "maps", "methods", "executors",
-                  "tracker", "env", "params", "timeout_s", "cold_start")
+                  "tracker", "env", "params", "timeout_s", "cold_start", "suite", "split",
+                  "families", "limit")
 METHOD_TABLE_KEYS = ("label", "method", "maps", "executors", "seeds")
 MAP_TABLE_KEYS = ("path", "name")
 MISSIONS = ("nav", "room")
@@ -122,9 +125,7 @@ def method_names(mission: str = "nav") -> list[str]:
 
 
 def _resolve_map_spec(spec: str | Mapping[str, Any]) -> GridMap:
-    if isinstance(spec, Mapping):
-        return load_map(spec["path"])
-    return get_map(spec)
+    return resolve_map(spec)
 
 
 def _kind(method: str, mission: str) -> str:
@@ -329,6 +330,9 @@ class ExperimentConfig:
     tracker: dict[str, Any] = field(default_factory=dict)
     timeout_s: float = DEFAULT_TIMEOUT_S
     cold_start: bool = True
+    #: the task suite the maps came from (``suite``, ``split``, ``families``, ``limit`` of
+    #: the config; empty when the config names its maps only)
+    suite: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not _NAME_RE.match(self.name):
@@ -365,11 +369,12 @@ class ExperimentConfig:
         _check_labels(self.methods)
         for m in self.methods:
             if m.maps is not None:
-                missing = [n for n in m.maps if n not in names]
+                missing = [n for n in m.maps if not any(map_matches(x, n) for x in names)]
                 if missing:
+                    shown = ", ".join(names[:12]) + (", ..." if len(names) > 12 else "")
                     raise ConfigError(
-                        f"method {m.label!r} lists map(s) {missing} that are not in maps "
-                        f"({', '.join(names)})"
+                        f"method {m.label!r} lists map(s) {missing} that match no map in "
+                        f"maps ({shown})"
                     )
 
     def executors_of(self, entry: MethodEntry) -> tuple[str, ...]:
@@ -410,7 +415,14 @@ class ExperimentConfig:
             "env": self.env,
             "timeout_s": self.timeout_s,
             "cold_start": self.cold_start,
+            "suite": self.suite,
         }
+
+
+def map_matches(name: str, pattern: str) -> bool:
+    """A method table's ``maps`` entry names a map exactly or is a shell pattern
+    (``fnmatch``: ``*``, ``?``, ``[...]``) over map names, e.g. ``"v1-maze*"``."""
+    return name == pattern or fnmatch.fnmatchcase(name, pattern)
 
 
 def _check_labels(methods: tuple[MethodEntry, ...]) -> None:
@@ -458,7 +470,7 @@ def expand_jobs(config: ExperimentConfig, artifacts_dir: str = "") -> list[Job]:
     jobs = []
     for m in config.maps:
         for entry in config.methods:
-            if entry.maps is not None and m.name not in entry.maps:
+            if entry.maps is not None and not any(map_matches(m.name, p) for p in entry.maps):
                 continue
             for seed in config.seeds_of(entry):
                 for executor in config.executors_of(entry):

@@ -39,7 +39,7 @@ from agents.execution.executors import EXECUTOR_MODES, max_curvature
 from agents.execution.executors import execute_path as _execute_path
 from agents.execution.rollout import Episode, rollout
 from agents.planners.visibility import clear_visibility_cache
-from disinfect_env.maps import GridMap, get_map
+from disinfect_env.maps import GridMap
 from disinfect_env.metrics import (
     dose_per_s,
     dose_sufficiency,
@@ -48,6 +48,7 @@ from disinfect_env.metrics import (
     trajectory_turns,
 )
 from experiments.schema import METRIC_COLUMNS
+from experiments.suite import resolve_map as _resolve
 
 __all__ = [
     "execute_path",
@@ -64,10 +65,9 @@ _PLANS: OrderedDict[str, tuple[Any, str | None]] = OrderedDict()
 
 
 def resolve_map(spec: Any) -> GridMap:
-    """A GridMap from a built-in name, a path, or a ``{"path": ...}`` table."""
-    if isinstance(spec, dict):
-        return get_map(spec["path"])
-    return get_map(spec)
+    """A GridMap from a built-in name, a suite task name, a path, or a ``{"path": ...}``
+    table (:func:`experiments.suite.resolve_map`)."""
+    return _resolve(spec)
 
 
 def make_env(grid: GridMap, env_config: dict | None = None, **extra):

@@ -515,12 +515,12 @@ def plot_plan(
 
 # ----------------------------------------------------------------------------- everything
 def _grid_of(rows: Sequence[Mapping[str, Any]]) -> GridMap | None:
-    from disinfect_env.maps import get_map, load_map
+    from experiments.suite import resolve_map
 
     for r in rows:
         spec = r.get("map_spec")
         try:
-            grid = load_map(spec["path"]) if isinstance(spec, Mapping) else get_map(str(spec))
+            grid = resolve_map(spec if isinstance(spec, Mapping) else str(spec))
         except (ValueError, OSError, KeyError, TypeError):
             continue
         if r.get("map_hash") and grid.content_hash() != r["map_hash"]:

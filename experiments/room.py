@@ -21,8 +21,9 @@ import numpy as np
 
 from agents.execution.tracking import ProfileTracker, TrackerConfig, polyline_samples
 from agents.room import RoomPlan, make_room_planner
-from disinfect_env.maps import GridMap, get_map
+from disinfect_env.maps import GridMap
 from disinfect_env.metrics import path_length, trajectory_turns
+from experiments.suite import resolve_map
 
 __all__ = [
     "ROOM_COLUMNS",
@@ -43,9 +44,7 @@ ROOM_COLUMNS = [
 
 
 def _resolve_map(spec: Any) -> GridMap:
-    if isinstance(spec, dict):
-        return get_map(spec["path"])
-    return get_map(spec)
+    return resolve_map(spec)
 
 
 def make_room_env(grid: GridMap, env_config: dict | None = None, **extra):

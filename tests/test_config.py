@@ -377,7 +377,7 @@ def test_keys_identical_in_a_fresh_process_with_another_hash_seed(tmp_path):
         ({"mission": "moon"}, "mission must be one of"),
         ({"tracker": {"smooth": True}}, r"\[tracker\]: smooth is set by the executor"),
         ({"tracker": 3}, r"\[tracker\] must be a table"),
-        ({"methods": [{"method": "astar", "maps": ["rooms30"]}]}, "not in maps"),
+        ({"methods": [{"method": "astar", "maps": ["rooms30"]}]}, "match no map in maps"),
         ({"params": {"dijkstra": {}}}, "\\[params.dijkstra\\] matches no method"),
         ({"params": {"astar": {"seed": 3}}}, "'seed' comes from the seeds list"),
         ({"name": "a/b"}, "name must be"),
