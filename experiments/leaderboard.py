@@ -24,11 +24,12 @@ success_rate``, then ``<metric>_mean, <metric>_std`` for every metric of
   "1, 2, 2, 4"; means within 1e-9 relative are a tie); pairs that never succeeded have no
   rank.
 
-factorial.md (navigation): per map, planner x executor tables of path length, coverage,
-dose sufficiency and travel time (means over seeds), then the two summaries a comparison
-needs: the planner's effect at a fixed executor (the spread of each metric over planners,
-per executor) and the executor's effect at a fixed planner (the spread over executors, per
-planner). Learners (executor ``policy``) drive themselves and are left out of it.
+board.csv / board.md (navigation): the suite leaderboard over all tasks (maps), per
+(method, executor), with interval estimates (:mod:`experiments.suite_board`).
+
+factorial.md (navigation): the planner x executor factorial over the tasks: a variance
+decomposition, tables with intervals, n and failures, and "not distinguishable" flags
+(:mod:`experiments.factorial`). Learners (executor ``policy``) are left out of it.
 
 Paper tables (Section 4, Tables 1 and 2): per map, each method's shortest successful path
 ("Minimum length") with that run's number of turns, and relative to the reference method
@@ -59,6 +60,7 @@ from decimal import ROUND_DOWN, ROUND_HALF_UP, Decimal
 from pathlib import Path
 from typing import Any
 
+from experiments.factorial import factorial_markdown
 from experiments.io import write_text_atomic
 from experiments.schema import (
     AGG_METRICS,
@@ -69,10 +71,12 @@ from experiments.schema import (
     ROOM_COLUMNS,
     validate_row,
 )
+from experiments.stats import DEFAULT_REPS
+from experiments.suite_board import DEFAULT_REFERENCE, board_csv, board_markdown
+from experiments.suite_board import board as suite_board
 
 __all__ = [
     "AGG_METRICS",
-    "FACTORIAL_METRICS",
     "LEADERBOARD_COLUMNS",
     "METRIC_COLUMNS",
     "RESULT_COLUMNS",
@@ -104,12 +108,6 @@ ROOM_LEADERBOARD_COLUMNS = (
     "success_rate",
     *(f"{m}_{s}" for m in ROOM_AGG_METRICS for s in ("mean", "std")),
     "rank",
-)
-FACTORIAL_METRICS = (
-    ("path_length", "path length"),
-    ("coverage", "coverage"),
-    ("dose_sufficiency", "dose sufficiency"),
-    ("travel_time_s", "travel time (s)"),
 )
 TIE_RTOL = 1e-9
 ROUNDING_MODES = ("round", "paper")
@@ -384,100 +382,6 @@ def leaderboard_markdown(
     return "\n".join(parts)
 
 
-# ----------------------------------------------------------------------------- factorial
-def _spread(values: Sequence[tuple[str, float]]) -> tuple[float, str, str] | None:
-    """(max - min, name of the max, name of the min) over finite values, None if < 2."""
-    vals = [(n, v) for n, v in values if isinstance(v, float | int) and math.isfinite(v)]
-    if len(vals) < 2:
-        return None
-    hi = max(vals, key=lambda t: t[1])
-    lo = min(vals, key=lambda t: t[1])
-    return hi[1] - lo[1], hi[0], lo[0]
-
-
-def factorial_summary(board: Sequence[Mapping[str, Any]], map_name: str) -> dict[str, Any]:
-    """The planner x executor factorial of one map from leaderboard records: ``planners``,
-    ``executors``, ``cell[(planner, executor)]`` (the record), and per metric of
-    :data:`FACTORIAL_METRICS` the spreads ``planner_effect[metric][executor]`` (over
-    planners at that executor) and ``executor_effect[metric][planner]`` (over executors at
-    that planner), each ``(max - min, argmax, argmin)`` of the means, or None."""
-    recs = [r for r in board if r["map"] == map_name and r.get("executor")
-            and r["executor"] != "policy"]
-    planners = list(dict.fromkeys(r["method"] for r in recs))
-    executors = list(dict.fromkeys(r["executor"] for r in recs))
-    cell = {(r["method"], r["executor"]): r for r in recs}
-    pe: dict[str, dict[str, Any]] = {}
-    ee: dict[str, dict[str, Any]] = {}
-    for m, _ in FACTORIAL_METRICS:
-        pe[m] = {
-            e: _spread([(p, cell[(p, e)].get(f"{m}_mean")) for p in planners if (p, e) in cell])
-            for e in executors
-        }
-        ee[m] = {
-            p: _spread([(e, cell[(p, e)].get(f"{m}_mean")) for e in executors if (p, e) in cell])
-            for p in planners
-        }
-    return {"planners": planners, "executors": executors, "cell": cell,
-            "planner_effect": pe, "executor_effect": ee}
-
-
-def _mean_of(xs: Iterable[Any]) -> float | None:
-    v = [x[0] for x in xs if x is not None]
-    return statistics.fmean(v) if v else None
-
-
-def factorial_markdown(board: Sequence[Mapping[str, Any]], title: str = "Factorial") -> str:
-    """factorial.md: per map, planner x executor tables and the two effect summaries."""
-    parts = [f"# {title}: planner x executor", ""]
-    maps = list(dict.fromkeys(r["map"] for r in board))
-    for map_name in maps:
-        f = factorial_summary(board, map_name)
-        planners, executors, cell = f["planners"], f["executors"], f["cell"]
-        if not planners:
-            continue
-        parts += [f"## {map_name}", ""]
-        header = ["planner", *executors]
-        align = ["---", *("---:" for _ in executors)]
-        for m, label in FACTORIAL_METRICS:
-            body = [[p, *(_pm(cell[(p, e)].get(f"{m}_mean"), cell[(p, e)].get(f"{m}_std"))
-                          if (p, e) in cell else "–" for e in executors)] for p in planners]
-            parts += [f"### {label}", "", _md_table(header, align, body), ""]
-        parts += _effect_section("planner", "executor", executors, f["planner_effect"])
-        parts += _effect_section("executor", "planner", planners, f["executor_effect"])
-        lines = []
-        for m, label in FACTORIAL_METRICS:
-            a = _mean_of(f["planner_effect"][m].values())
-            b = _mean_of(f["executor_effect"][m].values())
-            if a is not None and b is not None:
-                lines.append(f"- {label}: mean spread over planners {format_value(a)}, over "
-                             f"executors {format_value(b)}")
-        if lines:
-            parts += ["Which factor moves each metric more (mean of the spreads above):", "",
-                      *lines, ""]
-    parts += ["Means (± sample std) over the successful seeds of each (planner, executor). "
-              "Learners (executor `policy`) are not part of the factorial.", ""]
-    return "\n".join(parts)
-
-
-def _effect_section(varied: str, fixed: str, levels: Sequence[str],
-                    effect: Mapping[str, Mapping[str, Any]]) -> list[str]:
-    """factorial.md lines: the spread of the mean over the ``varied`` factor at each level
-    of the ``fixed`` one (``effect[metric][level]`` as in :func:`factorial_summary`)."""
-    body = [[lv, *(_spread_cell(effect[m][lv]) for m, _ in FACTORIAL_METRICS)] for lv in levels]
-    header = [fixed, *(label for _, label in FACTORIAL_METRICS)]
-    align = ["---", *("---:" for _ in FACTORIAL_METRICS)]
-    return [f"### {varied.capitalize()}'s effect at a fixed {fixed}", "",
-            f"Spread (max - min) of the mean over {varied}s, per {fixed}; in brackets "
-            f"the {varied}s with the highest and the lowest mean.", "",
-            _md_table(header, align, body), ""]
-
-
-def _spread_cell(sp: tuple[float, str, str] | None) -> str:
-    if sp is None:
-        return "–"
-    return f"{format_value(sp[0])} ({sp[1]} / {sp[2]})"
-
-
 # ----------------------------------------------------------------------------- paper tables
 def _pct(value: float | None, mode: str) -> str:
     """Two decimals, rounded half up ("round") or truncated toward zero ("truncate")."""
@@ -641,9 +545,23 @@ def _title(out: Path) -> str:
     return str(name)
 
 
-def rebuild(out_dir: str | os.PathLike, reference: str = "csa") -> Rebuilt:
+def rebuild(
+    out_dir: str | os.PathLike,
+    reference: str = "csa",
+    board_reference: tuple[str, str] | None = DEFAULT_REFERENCE,
+    reps: int = DEFAULT_REPS,
+) -> Rebuilt:
     """Rewrite results.csv, leaderboard.csv, leaderboard.md, and for navigation rows
-    factorial.md and tables.md, from the valid rows (invalid row files are reported)."""
+    board.csv, board.md, factorial.md and tables.md, from the valid rows (invalid row
+    files are reported).
+
+    Args:
+        out_dir: the results directory.
+        reference: the method the paper tables (tables.md) compare against.
+        board_reference: ``(method, executor)`` the suite board's probability of
+            improvement is over (None: no such columns).
+        reps: bootstrap replicates of the board's and the factorial's intervals.
+    """
     out = Path(out_dir)
     problems: list[str] = []
     rows = load_rows(out, problems)
@@ -671,7 +589,14 @@ def rebuild(out_dir: str | os.PathLike, reference: str = "csa") -> Rebuilt:
         nav_rows = [r for r in rows if r.get("mission") != "room"]
         paths["factorial_md"] = out / "factorial.md"
         paths["tables_md"] = out / "tables.md"
-        write_text_atomic(paths["factorial_md"], factorial_markdown(board, title))
+        write_text_atomic(paths["factorial_md"], factorial_markdown(nav_rows, title, reps=reps))
+        if nav_rows:
+            recs = suite_board(nav_rows, board_reference, reps=reps)
+            paths["board_csv"] = out / "board.csv"
+            paths["board_md"] = out / "board.md"
+            write_text_atomic(paths["board_csv"], board_csv(recs))
+            write_text_atomic(paths["board_md"], board_markdown(
+                recs, f"Suite leaderboard: {title}", board_reference, reps))
         write_text_atomic(paths["tables_md"], paper_tables(nav_rows, reference))
         room_rows = [r for r in rows if r.get("mission") == "room"]
         if room_rows:  # a directory that holds both missions: the room rows on their own

@@ -4,12 +4,14 @@
 * :func:`plot_speed`: the CSA trajectory coloured by speed, green fast, red slow (Fig. 5, 6b).
 * :func:`plot_dose`: accumulated UV-C dose per disinfection target (obstacle edge).
 * :func:`plot_metrics`: bar charts of the leaderboard metrics with std error bars.
-* :func:`plot_factorial`: planner x executor heat maps of dose sufficiency, coverage and
-  travel time (the factorial of factorial.md).
+* :func:`plot_factorial`: planner x executor heat maps of one map's mean dose
+  sufficiency, coverage and travel time (factorial.md has the same grid over all tasks,
+  with intervals).
 * :func:`plot_convergence`: best fitness per iteration, CSA vs the PSO variants.
 * :func:`plot_learning_curve`: PPO success rate and mean return against timesteps.
 * :func:`plot_plan`: one planner result on its map (``disinfect plan --plot``).
-* :func:`plot_all`: all of the above for an output directory, into ``DIR/figures``.
+* :func:`plot_all`: all of the above for an output directory, into ``DIR/figures``, and
+  the performance profiles of :mod:`experiments.profile_plots` (``profiles.png``).
 
 Whatever is coloured by method takes :func:`experiments.drawing.method_color`, so a method
 has one colour in every figure (and in the HTML report, :mod:`experiments.report`).
@@ -532,6 +534,7 @@ def _grid_of(rows: Sequence[Mapping[str, Any]]) -> GridMap | None:
 def plot_all(out_dir: str | os.PathLike, reference: str = "csa") -> list[Path]:
     """Every figure for the rows of ``out_dir``, written to ``out_dir/figures``."""
     from experiments.leaderboard import aggregate, load_rows
+    from experiments.profile_plots import plot_profiles
 
     out = Path(out_dir)
     fig_dir = out / "figures"
@@ -551,4 +554,5 @@ def plot_all(out_dir: str | os.PathLike, reference: str = "csa") -> list[Path]:
         written.append(plot_convergence(mrows, f"{stem}_convergence.png",
                                         f"{map_name}: convergence"))
     written.append(plot_learning_curve(rows, fig_dir / "ppo_learning_curve.png"))
+    written.append(plot_profiles(rows, fig_dir / "profiles.png"))
     return [p for p in written if p is not None]

@@ -145,6 +145,7 @@ def test_rebuild_writes_design_header_and_round_trips_numbers(tmp_path):
     assert ("### Failures reported by the job: 1\n\n- F / raw / m3 / seed 0: NoPathError: no "
             "path") in md
     assert (out / "factorial.md").exists()
+    assert (out / "board.csv").exists() and (out / "board.md").exists()
 
 
 def test_load_rows_without_experiment_file_sorts_by_map_method_seed(tmp_path):
@@ -248,37 +249,49 @@ def test_leaderboard_rows_key_on_method_executor_and_map():
     assert ranks[("P", "policy")] == 5
 
 
-def test_factorial_summaries_are_the_spreads_of_the_means():
-    from experiments.leaderboard import factorial_markdown, factorial_summary
+def test_factorial_shows_n_and_failures_in_every_cell_and_the_variance_shares():
+    from experiments.factorial import factorial, factorial_markdown
 
-    rows = [
-        row("A", "m1", 0, True, "raw", path_length=10.0, coverage=0.0, dose_sufficiency=0.2,
-            travel_time_s=50.0),
-        row("A", "m1", 0, True, "adaptive", path_length=10.0, coverage=0.5,
-            dose_sufficiency=0.9, travel_time_s=150.0),
-        row("B", "m1", 0, True, "raw", path_length=12.0, coverage=0.0, dose_sufficiency=0.1,
-            travel_time_s=60.0),
-        row("B", "m1", 0, True, "adaptive", path_length=12.0, coverage=0.4,
-            dose_sufficiency=0.7, travel_time_s=170.0),
-        row("P", "m1", 0, True, "policy", path_length=20.0),
-    ]
-    board = aggregate(rows)
-    f = factorial_summary(board, "m1")
+    rows = []
+    for p, base in (("A", 0.8), ("B", 0.4)):
+        for e, bonus in (("raw", 0.0), ("adaptive", 0.1)):
+            for m, task in (("m1", 0.0), ("m2", 0.05)):
+                for seed in range(3):
+                    ok = not (p == "B" and e == "raw" and m == "m1" and seed == 2)
+                    rows.append(row(p, m, seed, ok, e, dose_sufficiency=base + bonus + task,
+                                    coverage=0.5, travel_time_s=10.0, path_length=10.0,
+                                    optimal_length=10.0, traj_turns=1))
+    rows.append(row("P", "m1", 0, True, "policy", dose_sufficiency=1.0))
+    f = factorial(rows, reps=200)["dose"]
     assert f["planners"] == ["A", "B"] and f["executors"] == ["raw", "adaptive"]  # no policy
-    # planner's effect at a fixed executor: spread over planners
-    assert f["planner_effect"]["dose_sufficiency"]["raw"] == pytest.approx((0.1, "A", "B"))
-    assert f["planner_effect"]["dose_sufficiency"]["adaptive"] == pytest.approx(
-        (0.2, "A", "B"))
-    assert f["planner_effect"]["path_length"]["raw"] == (2.0, "B", "A")
-    # executor's effect at a fixed planner: spread over executors
-    assert f["executor_effect"]["dose_sufficiency"]["A"] == pytest.approx(
-        (0.7, "adaptive", "raw"))
-    assert f["executor_effect"]["travel_time_s"]["B"] == (110.0, "adaptive", "raw")
-    assert f["executor_effect"]["path_length"]["A"][0] == 0.0
-    md = factorial_markdown(board, "hand")
-    assert "### dose sufficiency" in md and "### Planner's effect at a fixed executor" in md
-    assert "| A | 0.2 | 0.9 |" in md
-    assert "- dose sufficiency: mean spread over planners 0.15, over executors 0.65" in md
+    cell = f["cells"][("B", "raw")]
+    assert cell["n"] == 6 and cell["failed"] == 1
+    # B/raw: m1 runs 0.4, 0.4, 0 (failed) -> 0.2667; m2 0.45 x 3; mean of task means
+    assert cell["estimate"].point == pytest.approx(((0.8 / 3) + 0.45) / 2)
+    d = f["decomposition"]
+    assert sum(d["share"].values()) == pytest.approx(1.0)
+    assert d["share"]["planner"] > 0.5 > d["share"]["task"]
+    md = factorial_markdown(rows, "hand", reps=200)
+    assert "## Variance decomposition" in md and "| planner |" in md
+    assert "n=6, 1 failed" in md and "n=6, 0 failed" in md
+    assert "not distinguishable" in md or "intervals disjoint" in md
+    assert "spread" not in md
+
+
+def test_factorial_drops_what_makes_the_grid_incomplete_and_says_so():
+    from experiments.factorial import complete_grid, factorial_markdown
+
+    present = {(p, e, t) for p in "AB" for e in ("raw", "adaptive") for t in ("m1", "m2")}
+    present.discard(("B", "adaptive", "m2"))
+    ps, es, ts, dropped = complete_grid(present, ["A", "B"], ["raw", "adaptive"], ["m1", "m2"])
+    # task m2 misses 1 of 4 cells, planner B 1 of 4, executor adaptive 1 of 4: a tie, the
+    # task goes first
+    assert dropped == [("task", "m2")] and (ps, es, ts) == (["A", "B"], ["raw", "adaptive"],
+                                                            ["m1"])
+    rows = [row(p, t, 0, True, e, dose_sufficiency=0.5, coverage=0.5, travel_time_s=1.0,
+                path_length=1.0, optimal_length=1.0) for p, e, t in sorted(present)]
+    md = factorial_markdown(rows, "hand", reps=50)
+    assert "dropped to complete the grid: task `m2`" in md
 
 
 def test_invalid_row_files_are_left_out_and_reported(tmp_path):

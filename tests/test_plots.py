@@ -178,5 +178,5 @@ def test_plot_all_writes_figures_dir(tmp_path):
     written = plot_all(tmp_path)
     names = sorted(p.name for p in written)
     assert names == ["paper20_convergence.png", "paper20_factorial.png", "paper20_metrics.png",
-                     "paper20_paths.png", "unknown-map_metrics.png"]
+                     "paper20_paths.png", "profiles.png", "unknown-map_metrics.png"]
     assert all(p.parent == tmp_path / "figures" for p in written)
