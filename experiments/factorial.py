@@ -162,7 +162,8 @@ def factorial_markdown(
     parts = [f"# {title}: planner x executor", ""]
     parts += ["Scores per task in [0, 1], higher is better, a failed run scores 0 "
               "(docs/design.md \"Metrics\"). Learners (executor `policy`) are not part of "
-              "the factorial.", ""]
+              "the factorial. Intervals: seed-to-seed variation on these tasks (a cell with "
+              "one run per task has a point interval).", ""]
     done = {s: r for s, r in f.items() if r["decomposition"] is not None}
     if not done:
         parts += ["No complete planner x executor x task grid (no planner run under an "

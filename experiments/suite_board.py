@@ -160,7 +160,10 @@ def board_markdown(
              "is per task in [0, 1], higher is better, and a failed run scores 0 on all of "
              "them (docs/design.md \"Metrics\"). Brackets: 95 % stratified bootstrap "
              f"interval ({reps} replicates, runs resampled within each task); success: "
-             "95 % Wilson interval. Sorted by success rate, then IQM of length.", ""]
+             "95 % Wilson interval. The intervals measure seed-to-seed variation on these "
+             "tasks (one run per task, as for a deterministic planner, gives a point "
+             "interval); overlapping intervals are not distinguishable. Sorted by success "
+             "rate, then IQM of length.", ""]
     ident = lambda r: [r["method"], r["executor"] or "–"]  # noqa: E731
     success = lambda r: (f"{r['n_runs'] - r['n_failed']}/{r['n_runs']} "  # noqa: E731
                          f"[{r['success_lo']:.2f}, {r['success_hi']:.2f}]")
