@@ -44,6 +44,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 from itertools import product
 from statistics import NormalDist
 from typing import Any
@@ -154,16 +155,20 @@ def ragged(scores: Any) -> RaggedScores:
 
 
 # ----------------------------------------------------------------------------- point estimates
-def _trim_mean_sorted(sorted_x: np.ndarray) -> np.ndarray:
-    """scipy.stats.trim_mean(x, 0.25) along the last axis of already sorted values."""
-    n = sorted_x.shape[-1]
+def _trim_mean(x: np.ndarray) -> np.ndarray:
+    """scipy.stats.trim_mean(x, 0.25) along the last axis: the lowest and the highest
+    ``int(0.25 n)`` values dropped (found by partition, as scipy does)."""
+    n = x.shape[-1]
     cut = int(0.25 * n)
-    return sorted_x[..., cut: n - cut].mean(axis=-1)
+    if cut == 0:
+        return x.mean(axis=-1)
+    part = np.partition(x, (cut, n - cut - 1), axis=-1)
+    return part[..., cut: n - cut].mean(axis=-1)
 
 
 def iqm(scores: Any) -> float:
     """Interquartile mean of all runs of all tasks pooled (module docstring)."""
-    return float(_trim_mean_sorted(np.sort(ragged(scores).pooled())))
+    return float(_trim_mean(ragged(scores).pooled()))
 
 
 def mean(scores: Any) -> float:
@@ -175,14 +180,52 @@ def mean(scores: Any) -> float:
 # ----------------------------------------------------------------------------- bootstrap
 def _draw(rs: np.random.RandomState, highs: np.ndarray, reps: int) -> np.ndarray:
     """``reps`` replicates of run indices: ``randint(0, highs)`` per slot, replicate after
-    replicate in C order (the stream rliable's ``np.random.choice`` per replicate draws)."""
+    replicate in C order (the stream rliable's ``np.random.choice`` per replicate draws).
+    One high for every slot takes numpy's scalar path (the same integers, faster)."""
+    highs = np.asarray(highs)
+    if highs.size and np.all(highs == highs.flat[0]):
+        return rs.randint(0, int(highs.flat[0]), size=(reps, *highs.shape))
     return rs.randint(0, np.broadcast_to(highs, (reps, *highs.shape)))
+
+
+@lru_cache(maxsize=16)
+def _indices(counts: tuple[int, ...], reps: int, seed: int) -> np.ndarray:
+    """The run indices of a one-sample bootstrap: (reps, max(counts), len(counts)) from a
+    fresh ``RandomState(seed)`` (cached: every score of one method draws the same)."""
+    c = np.asarray(counts, dtype=np.int64)
+    highs = np.broadcast_to(c[None, :], (int(c.max()), c.size))
+    idx = _draw(np.random.RandomState(seed), highs, reps)
+    idx.setflags(write=False)
+    return idx
+
+
+@lru_cache(maxsize=16)
+def _pair_indices(cx: tuple[int, ...], cy: tuple[int, ...], reps: int, seed: int
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """The run indices of a two-sample bootstrap (X's block, then Y's, per replicate)."""
+    rs = np.random.RandomState(seed)
+    ax, ay = np.asarray(cx, dtype=np.int64), np.asarray(cy, dtype=np.int64)
+    hx = np.broadcast_to(ax[None, :], (int(ax.max()), ax.size))
+    hy = np.broadcast_to(ay[None, :], (int(ay.max()), ay.size))
+    if np.all(ax == ax[0]) and np.all(ay == ay[0]):  # scalar draws, replicate by replicate
+        ix = np.empty((reps, *hx.shape), dtype=np.int64)
+        iy = np.empty((reps, *hy.shape), dtype=np.int64)
+        for b in range(reps):
+            ix[b] = rs.randint(0, int(ax[0]), size=hx.shape)
+            iy[b] = rs.randint(0, int(ay[0]), size=hy.shape)
+    else:
+        idx = _draw(rs, np.concatenate([hx.ravel(), hy.ravel()]), reps)
+        ix = idx[:, : hx.size].reshape(reps, *hx.shape)
+        iy = idx[:, hx.size:].reshape(reps, *hy.shape)
+    ix.setflags(write=False)
+    iy.setflags(write=False)
+    return ix, iy
 
 
 def _resampled(r: RaggedScores, idx: np.ndarray) -> np.ndarray:
     """(reps, max_runs, n_tasks) resampled scores (NaN in the padding) from run indices."""
-    cols = np.arange(r.values.shape[1])
-    out = r.values[idx, cols[None, None, :]]
+    m = r.values.shape[1]
+    out = np.take(r.values.ravel(), idx * m + np.arange(m))
     return np.where(r.mask[None], out, np.nan)
 
 
@@ -193,7 +236,7 @@ def _stat_values(res: np.ndarray, mask: np.ndarray, counts: np.ndarray, stat: st
         return (np.nansum(res, axis=1) / counts[None, :]).mean(axis=1)
     if stat == "iqm":
         flat = res.transpose(0, 2, 1)[:, mask.T]  # (reps, n_runs) in pooled order
-        return _trim_mean_sorted(np.sort(flat, axis=1))
+        return _trim_mean(flat)
     raise ValueError(f"statistic must be one of {STATISTICS}, got {stat!r}")
 
 
@@ -225,9 +268,7 @@ def interval_estimates(
     for s in statistics:
         if s not in STATISTICS:
             raise ValueError(f"statistics must be among {STATISTICS}, got {s!r}")
-    rs = np.random.RandomState(seed)
-    highs = np.broadcast_to(r.counts[None, :], r.values.shape)
-    res = _resampled(r, _draw(rs, highs, reps))
+    res = _resampled(r, _indices(tuple(int(c) for c in r.counts), reps, seed))
     point = {"iqm": iqm, "mean": mean}
     out = {}
     for s in statistics:
@@ -246,11 +287,12 @@ def _common(x: RaggedScores, y: RaggedScores) -> tuple[RaggedScores, RaggedScore
 def _poi_values(xv: np.ndarray, xm: np.ndarray, yv: np.ndarray, ym: np.ndarray,
                 xc: np.ndarray, yc: np.ndarray) -> np.ndarray:
     """P(X > Y) of (..., runs, tasks) score arrays with run masks, averaged over tasks."""
-    gt = xv[..., :, None, :] > yv[..., None, :, :]
-    eq = xv[..., :, None, :] == yv[..., None, :, :]
-    pair = xm[:, None, :] & ym[None, :, :]
-    u = ((gt + 0.5 * eq) * pair).sum(axis=(-3, -2))
-    return (u / (xc * yc)).mean(axis=-1)
+    # sign(x - y) is +1, 0, -1 exactly when x > y, x = y, x < y (finite floats), so
+    # P(x > y) + 0.5 P(x = y) = 0.5 + 0.5 mean(sign(x - y)) over the pairs of runs
+    d = np.sign(xv[..., :, None, :] - yv[..., None, :, :])
+    if not (xm.all() and ym.all()):
+        d = d * (xm[:, None, :] & ym[None, :, :])
+    return (0.5 + 0.5 * d.sum(axis=(-3, -2)) / (xc * yc)).mean(axis=-1)
 
 
 def probability_of_improvement(x: Any, y: Any) -> float:
@@ -269,12 +311,8 @@ def poi_interval(
     ``RandomState(seed)``, X's block first, as rliable's StratifiedIndependentBootstrap)."""
     _check(reps, confidence)
     rx, ry = _common(ragged(x), ragged(y))
-    rs = np.random.RandomState(seed)
-    hx = np.broadcast_to(rx.counts[None, :], rx.values.shape).ravel()
-    hy = np.broadcast_to(ry.counts[None, :], ry.values.shape).ravel()
-    idx = _draw(rs, np.concatenate([hx, hy]), reps)
-    ix = idx[:, : hx.size].reshape(reps, *rx.values.shape)
-    iy = idx[:, hx.size:].reshape(reps, *ry.values.shape)
+    ix, iy = _pair_indices(tuple(int(c) for c in rx.counts),
+                           tuple(int(c) for c in ry.counts), reps, seed)
     xs = np.nan_to_num(_resampled(rx, ix))
     ys = np.nan_to_num(_resampled(ry, iy))
     vals = np.empty(reps)
@@ -304,9 +342,7 @@ def performance_profile(
         raise ValueError("taus must be a non-empty sequence of finite numbers")
     pooled = r.pooled()
     profile = (pooled[:, None] > t[None, :]).mean(axis=0)
-    rs = np.random.RandomState(seed)
-    highs = np.broadcast_to(r.counts[None, :], r.values.shape)
-    res = _resampled(r, _draw(rs, highs, reps))
+    res = _resampled(r, _indices(tuple(int(c) for c in r.counts), reps, seed))
     flat = res.transpose(0, 2, 1)[:, r.mask.T]  # (reps, n_runs)
     boot = (flat[:, :, None] > t[None, None, :]).mean(axis=1)  # (reps, n_taus)
     alpha = (1.0 - confidence) / 2.0
