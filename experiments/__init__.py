@@ -11,9 +11,11 @@ Typical use::
 Layers, each importing only those below it: ``schema`` (results columns, row validation)
 and ``io`` (atomic writes, directory lock); ``config`` (with ``config_jobs``: jobs and their
 keys, and ``config_params``: the per-method and env tables); ``evaluate`` (one job; ``room``
-for the whole-room mission); ``leaderboard``; ``worker`` (what runs inside a worker: thread
-limits, the job timeout, the row) and ``runner``; ``drawing``, ``plots`` and ``room_plots``
-(figures); ``report`` (the self-contained ``report.html``, its CSS and JS in
+for the whole-room mission); ``stats`` (interval estimates, numpy only) and ``scores``
+(per-task normalised scores) under ``suite_board`` (board.csv/.md) and ``factorial``
+(factorial.md), all under ``leaderboard``; ``worker`` (what runs inside a worker: thread
+limits, the job timeout, the row) and ``runner``; ``drawing``, ``plots``, ``profile_plots`` and
+``room_plots`` (figures); ``report`` (the self-contained ``report.html``, its CSS and JS in
 ``report_assets``); ``cli``.
 
 The submodules are imported lazily so ``import experiments`` stays light (no matplotlib,
@@ -22,6 +24,6 @@ torch or ray until a function needs them).
 
 from __future__ import annotations
 
-__all__ = ["cli", "config", "config_jobs", "config_params", "drawing", "evaluate", "io",
-           "leaderboard", "plots", "report", "report_assets", "room", "room_plots", "runner",
-           "schema", "worker"]
+__all__ = ["cli", "config", "config_jobs", "config_params", "drawing", "evaluate", "factorial",
+           "io", "leaderboard", "plots", "profile_plots", "report", "report_assets", "room",
+           "room_plots", "runner", "schema", "scores", "stats", "suite_board", "worker"]
