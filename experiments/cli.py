@@ -260,6 +260,28 @@ def _cmd_leaderboard(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_findings(args: argparse.Namespace) -> int:
+    from experiments.findings import findings_markdown
+    from experiments.io import write_text_atomic
+    from experiments.leaderboard import load_rows
+
+    out = Path(args.dir)
+    if not (out / "rows").is_dir():
+        raise UsageError(f"{out} has no rows/ directory (not a run output)")
+    bad: list[str] = []
+    rows = load_rows(out, bad)
+    for w in bad:
+        print(f"{PROG}: warning: invalid row file {w} (left out)", file=sys.stderr)
+    if not rows:
+        raise UsageError(f"{out} has no valid row")
+    text = findings_markdown(rows, source=args.source or out.name)
+    path = Path(args.out) if args.out else out / "findings.md"
+    write_text_atomic(path, text)
+    print(text)
+    print(f"wrote {path}")
+    return 0
+
+
 def _cmd_plots(args: argparse.Namespace) -> int:
     from experiments.plots import plot_all
 
@@ -354,6 +376,13 @@ def build_parser() -> argparse.ArgumentParser:
     lb = sub.add_parser("leaderboard", help="rebuild results.csv and the leaderboard of DIR")
     lb.add_argument("dir", metavar="DIR")
     lb.set_defaults(func=_cmd_leaderboard)
+
+    fd = sub.add_parser("findings", help="write DIR/findings.md: what the run says, each "
+                        "number with its 95 %% interval")
+    fd.add_argument("dir", metavar="DIR")
+    fd.add_argument("--out", metavar="FILE.md", help="where to write (default DIR/findings.md)")
+    fd.add_argument("--source", help="how the text names the run (default: DIR's name)")
+    fd.set_defaults(func=_cmd_findings)
 
     pl = sub.add_parser("plots", help="write the figures of DIR to DIR/figures")
     pl.add_argument("dir", metavar="DIR")
