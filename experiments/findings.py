@@ -243,12 +243,15 @@ def compute_findings(rows: Sequence[Mapping[str, Any]], seed: int = 0) -> dict[s
         if a in lengths and b in lengths:
             out["cuckoo"][(a, b)] = poi_interval(lengths[a], lengths[b], reps=REPS, seed=seed)
     out["success"] = {}
+    by_method: dict[str, dict[str, list]] = {}
     for (method, executor), g in grouped_scores(rows).items():
-        if executor not in ("adaptive", POLICY):
-            continue
-        grp = g["rows"]
+        by_method.setdefault(method, {})[executor] = g["rows"]
+    for method, ex in by_method.items():
+        # planners under adaptive (the paper's executor), learners as they drive, else all
+        pick = next((e for e in ("adaptive", POLICY) if e in ex), None)
+        grp = ex[pick] if pick else [r for rs in ex.values() for r in rs]
         k = sum(1 for r in grp if r.get("success") is True)
-        out["success"][(method, executor)] = (k, len(grp), wilson_interval(k, len(grp)))
+        out["success"][(method, pick or "all")] = (k, len(grp), wilson_interval(k, len(grp)))
     return out
 
 

@@ -115,6 +115,11 @@ def test_run_then_resume_then_leaderboard(tmp_path, capsys, monkeypatch):
     assert "2 jobs: 0 run, 2 resumed" in capsys.readouterr().out
     assert main(["leaderboard", "results/cli"]) == 0
     assert "| 1 | astar | raw | 2 | 100% |" in capsys.readouterr().out
+    assert main(["findings", "results/cli", "--out", "f.md"]) == 0
+    out = capsys.readouterr().out
+    assert "# Findings" in out and "| astar | all | 2/2 |" in out
+    assert (tmp_path / "f.md").read_text().startswith("# Findings")
+    assert main(["findings", str(tmp_path)]) == 2  # not a run output
 
 
 def test_job_fn_must_be_module_colon_function(tmp_path, capsys):
