@@ -903,3 +903,25 @@ def test_fuzz_actions_and_reset_options(fuzz_envs, action, opts):
             env.step(action)
         except ValueError:
             pass
+
+
+def test_step_info_dose_sufficiency_is_the_results_column():
+    """info["dose_sufficiency"] (README's first snippet reads it) is the mean over the faces of
+    min(H, H_target) / H_target, computed here by hand from the dose model's doses."""
+    env = gym.make("DisinfectNav-v0", map_name="paper20")
+    _, info = env.reset(seed=0)
+    assert info["dose_sufficiency"] == 0.0
+    model = env.unwrapped.dose_model
+    h_t = model.uv.target_dose
+    for _ in range(100):
+        _, _, te, tr, info = env.step(env.action_space.sample())
+        by_hand = sum(min(h, h_t) / h_t for h in model.dose.tolist()) / model.n_targets
+        assert info["dose_sufficiency"] == pytest.approx(by_hand, rel=1e-12, abs=1e-15)
+        assert info["coverage"] <= info["dose_sufficiency"] <= 1.0
+        if te or tr:
+            break
+    assert info["dose_sufficiency"] > 0.0
+    empty = DisinfectNavEnv(grid=open_grid())  # no obstacle, no face: 1.0, as coverage
+    _, info = empty.reset(seed=0)
+    assert empty.dose_model.n_targets == 0
+    assert info["dose_sufficiency"] == info["coverage"] == 1.0

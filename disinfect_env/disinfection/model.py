@@ -19,6 +19,7 @@ from disinfect_env.disinfection.kernels import (
 from disinfect_env.disinfection.occlusion import _geometry
 from disinfect_env.geometry import segment_distances
 from disinfect_env.maps.grid import GridMap
+from disinfect_env.metrics import dose_sufficiency
 
 
 class DoseModel:
@@ -140,6 +141,14 @@ class DoseModel:
             return 0.0
         n = self._tgt.shape[0]
         return float(self._stats[1]) / n if n else 1.0
+
+    @property
+    def dose_sufficiency(self) -> float:
+        """Mean over targets of min(H, H_target) / H_target (:func:`disinfect_env.metrics.
+        dose_sufficiency`, the results column of that name); 1.0 on a map without targets."""
+        if not self._tgt.shape[0]:
+            return 1.0
+        return dose_sufficiency(self._acc[0], self.uv.target_dose)
 
     @property
     def mean_dose(self) -> float:

@@ -66,6 +66,7 @@ INFO_KEYS = (
     "collisions",
     "coverage",
     "mean_dose",
+    "dose_sufficiency",
     "path_length",
     "turns",
     "time_s",

@@ -156,7 +156,8 @@ class DisinfectNavEnv(gym.Env):
     Step ``info`` (also returned by reset; with ``minimal_info=True`` only ``is_success`` and
     ``cost``, ``MINIMAL_INFO_KEYS``, except on the terminal or truncated step, which carries the
     full dict): ``success``/``is_success``; ``collisions`` (pymunk contact episodes so far);
-    ``coverage`` and ``mean_dose`` (J/m^2) of the dose model; ``path_length`` (travelled, world
+    ``coverage``, ``mean_dose`` (J/m^2) and ``dose_sufficiency`` (``DoseModel.dose_sufficiency``)
+    of the dose model; ``path_length`` (travelled, world
     units, the length of ``trajectory``); ``turns`` (``metrics.trajectory_turns`` of
     ``trajectory``, recomputed every ``turns_every`` control steps and exactly on the terminal
     or truncated step, held in between); ``time_s`` (simulated); ``min_clearance`` (minimum
@@ -608,6 +609,7 @@ class DisinfectNavEnv(gym.Env):
             "collisions": self.world.contacts.collisions,
             "coverage": dm.coverage,
             "mean_dose": dm.mean_dose,
+            "dose_sufficiency": dm.dose_sufficiency,
             "path_length": self._path_length,
             "turns": self._turns,
             "time_s": self._n * self.world.control_dt,
