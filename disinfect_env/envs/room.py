@@ -30,8 +30,10 @@ from typing import Any
 import numpy as np
 
 from disinfect_env.checks import check_positive, check_real
+from disinfect_env.envs.interface import StepEvent
 from disinfect_env.envs.nav import DisinfectNavEnv
 from disinfect_env.maps import GridMap
+from disinfect_env.metrics import dose_sufficiency
 
 __all__ = ["DisinfectRoomEnv", "candidate_stops", "reachable_faces"]
 
@@ -104,8 +106,10 @@ class DisinfectRoomEnv(DisinfectNavEnv):
     seconds (``max_episode_steps = ceil(time_limit_s / control_dt)``).
 
     ``info`` adds to the parent's keys: ``room_coverage``; ``room_dose_sufficiency`` (over
-    the reachable faces); ``dose_sufficiency`` (over all faces); ``n_reachable``; and
-    ``faces_short``, the indices of the reachable faces still below the target dose.
+    the reachable faces; ``dose_sufficiency`` is over all faces); ``n_reachable``; and
+    ``faces_short``, the indices of the reachable faces still below the target dose. With
+    ``minimal_info=True`` reset and every step but the last hold only ``is_success`` (the
+    room's success) and ``cost``, as in the parent.
 
     ## Arguments
     ``coverage_target=1.0`` (share of the reachable faces, in (0, 1]); ``time_limit_s=3600.0``;
@@ -180,31 +184,42 @@ class DisinfectRoomEnv(DisinfectNavEnv):
         self._room_suff = 0.0
         self._stats = None
         self._room_success = self._room_coverage() >= self.coverage_target
+        if self.minimal_info:
+            info["is_success"] = self._room_success
+            return obs, info
         return obs, self._room_info(info)
 
-    def step(self, action: Any):
-        obs, _, terminated, truncated, info = super().step(action)
+    def reward_terms(self, ev: StepEvent) -> dict[str, float]:
+        """The room reward's terms (module docstring): the reachable faces' sufficiency gain as
+        ``coverage``, the parent's contact and time costs; ``progress``, ``proximity`` and
+        ``goal`` are 0 (not terms of the room reward)."""
         cfg = self.reward_config
-        self._stats = None  # the dose changed: recompute the room statistics once
-        suff = self._room_sufficiency()
-        r_cov = cfg.coverage * (suff - self._room_suff)
-        self._room_suff = suff
-        r_col = float(info["reward_collision"])
-        r_time = float(info["reward_time"])
-        r_contact = float(info.get("reward_contact", 0.0))
-        cov = self._room_coverage()
-        self._room_success = self._room_success or cov >= self.coverage_target
-        collided_end = bool(self.terminate_on_collision and r_col < 0)
-        terminated = self._room_success or collided_end
-        truncated = bool(truncated) and not terminated
-        info["reward_progress"] = 0.0
-        info["reward_goal"] = 0.0
-        info["reward_proximity"] = 0.0  # not a term of the room reward
-        info["reward_coverage"] = r_cov
-        reward = r_cov + r_col + r_contact + r_time
-        if terminated:
-            self._over = "terminated"  # a later step raises, as in the parent
-        return obs, float(reward), bool(terminated), bool(truncated), self._room_info(info)
+        return {
+            "progress": 0.0,
+            "coverage": cfg.coverage * (self._room_sufficiency() - self._room_suff),
+            "collision": -cfg.collision if ev.new_contact else 0.0,
+            "contact": -cfg.contact * ev.dt if ev.touching else 0.0,
+            "proximity": 0.0,
+            "time": -cfg.time * ev.dt,
+            "goal": 0.0,
+        }
+
+    def is_terminated(self, ev: StepEvent) -> bool:
+        """The room is done (``room_coverage >= coverage_target``), or a contact with
+        ``terminate_on_collision`` (the parent's rule; its goal is never reached)."""
+        return (self._room_success or self._room_coverage() >= self.coverage_target
+                or super().is_terminated(ev))
+
+    def step(self, action: Any):
+        self._stats = None  # the step changes the dose: the hooks recompute the statistics once
+        obs, reward, terminated, truncated, info = super().step(action)
+        self._room_suff = self._room_sufficiency()
+        self._room_success = self._room_success or self._room_coverage() >= self.coverage_target
+        if self.minimal_info and not (terminated or truncated):
+            info["is_success"] = self._room_success
+        else:
+            info = self._room_info(info)
+        return obs, reward, terminated, truncated, info
 
     # ----------------------------------------------------------------- metrics
     def _room_stats(self) -> tuple[float, float, np.ndarray]:
@@ -218,7 +233,7 @@ class DisinfectRoomEnv(DisinfectNavEnv):
                 d = self.dose_model.dose[idx]
                 short = idx[d < ht]
                 self._stats = (float(len(idx) - len(short)) / len(idx),
-                               float(np.minimum(d, ht).sum() / (ht * len(idx))), short)
+                               dose_sufficiency(d, ht), short)
         return self._stats
 
     def _room_coverage(self) -> float:
@@ -228,17 +243,11 @@ class DisinfectRoomEnv(DisinfectNavEnv):
         return self._room_stats()[1]
 
     def _room_info(self, info: dict[str, Any]) -> dict[str, Any]:
-        dm = self.dose_model
-        ht = dm.uv.target_dose
         cov, suff, short = self._room_stats()
         info["success"] = self._room_success
         info["is_success"] = self._room_success
         info["room_coverage"] = cov
         info["room_dose_sufficiency"] = suff
-        n = dm.n_targets
-        info["dose_sufficiency"] = (
-            float(np.mean(np.minimum(dm.dose, ht) / ht)) if n else 1.0
-        )
         info["n_reachable"] = int(self.reachable.sum())
         info["faces_short"] = short.tolist()
         return info
