@@ -20,12 +20,14 @@ the Markdown files points at a file that exists.
 
 from __future__ import annotations
 
+import math
 import os
 import re
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -93,9 +95,7 @@ def test_python_block_runs(path: Path, line: int, code: str, tmp_path: Path) -> 
     _run([sys.executable, str(script)], tmp_path, f"the python block at {path}:{line}")
 
 
-# examples/<name>: the arguments of a short run. cleanrl_ppo.py has a known crash at update 20
-# (about 19.5k steps: a NaN from a one-sample minibatch), fixed in another issue; these runs
-# stay far below it (2 updates).
+# examples/<name>: the arguments of a short run.
 EXAMPLES = {
     "sb3_ppo.py": ["--timesteps", "512"],
     "cleanrl_ppo.py": ["--total-timesteps", "256", "--num-envs", "2", "--num-steps", "64",
@@ -134,3 +134,46 @@ def test_relative_links_exist(path: Path) -> None:
         if file and not (path.parent / file).exists():
             missing.append(target)
     assert not missing, f"{path.relative_to(ROOT)}: missing link targets {missing}"
+
+
+def _load_example(name: str):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(f"example_{name[:-3]}", ROOT / "examples" / name)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)  # the examples run only under __main__
+    return mod
+
+
+def test_cleanrl_minibatches_cover_the_valid_samples_without_a_single_one():
+    """The issue's numbers: 1021 valid samples in 4 minibatches. The old fixed-size slicing
+    (1021 // 4 = 255 per batch) left a fifth batch of one sample, whose std is NaN."""
+    split = _load_example("cleanrl_ppo.py").minibatch_indices
+    rng = np.random.default_rng(0)
+    for n, k in [(1021, 4), (1024, 4), (61, 4), (5, 4), (3, 4), (2, 4), (7, 1)]:
+        parts = split(n, k, rng)
+        sizes = [len(p) for p in parts]
+        assert len(parts) == min(k, n // 2) and min(sizes) >= 2 and max(sizes) - min(sizes) <= 1
+        assert sorted(np.concatenate(parts).tolist()) == list(range(n))  # each sample once
+    assert sorted(len(p) for p in split(1021, 4, rng)) == [255, 255, 255, 256]
+    assert split(1, 4, rng) == [] and split(0, 4, rng) == []
+
+
+def test_cleanrl_example_survives_a_budget_that_made_a_one_sample_minibatch(tmp_path: Path):
+    """One env, 64 steps per update, 20-step episodes: every update has 3 masked reset steps,
+    61 valid samples, which the old slicing (61 // 4 = 15) split as 15, 15, 15, 15 and 1; that
+    run ended in ``Normal(loc ...) found invalid values: nan``. Now every minibatch holds at
+    least two samples and every loss is finite (the example raises on a non-finite one)."""
+    proc = _run([sys.executable, str(ROOT / "examples" / "cleanrl_ppo.py"), "--num-envs", "1",
+                 "--num-steps", "64", "--max-episode-steps", "20", "--total-timesteps", "192",
+                 "--epochs", "2", "--minibatches", "4"], tmp_path, "examples/cleanrl_ppo.py")
+    rows = re.findall(r"update (\d+): (\d+) valid samples, minibatch sizes \[([\d, ]+)\], "
+                      r"mean loss (\S+)", proc.stdout)
+    assert len(rows) == 3, proc.stdout
+    old_rule_single = 0
+    for _, n, sizes, loss in rows:
+        n = int(n)
+        old_rule_single += n % (n // 4) == 1
+        assert min(int(x) for x in sizes.split(",")) >= 2
+        assert math.isfinite(float(loss))
+    assert old_rule_single >= 1, "the budget no longer reproduces the old one-sample batch"
