@@ -7,8 +7,10 @@ block never depends on an earlier block of its page: every block has its own imp
 set-up. A block that starts worker processes (``experiments.runner.run``) therefore needs the
 ``if __name__ == "__main__":`` guard, as a user's script would.
 
-Blocks meant only as illustration (a 30-minute training, a cluster, an optional extra) are
-fenced as ```text, ```bash or ```toml and are not run; nothing is skipped silently. A block
+Blocks meant only as illustration (a 30-minute training, a cluster) are fenced as ```text,
+```bash or ```toml and are not run; a Python block under any other fence (```py, ```pycon)
+fails the suite, so nothing is skipped silently. The video block needs the ``video`` extra,
+which ``make`` installs. A block
 that trains uses tiny sizes, so the whole module takes well under a minute of CPU per core.
 
 The examples in examples/ run with their own command-line options for a short run (their
@@ -80,6 +82,20 @@ def _run(args: list[str], cwd: Path, what: str) -> subprocess.CompletedProcess:
         f"\n--- stderr\n{proc.stderr[-6000:]}"
     )
     return proc
+
+
+#: fence languages that are not Python (not run); a Python block must say ```python
+NOT_PYTHON = {"bash", "text", "toml", "console", "json", "yaml", ""}
+
+
+@pytest.mark.parametrize("path", DOC_FILES, ids=lambda p: str(p.relative_to(ROOT)))
+def test_no_python_block_hides_under_another_fence(path: Path) -> None:
+    """A block fenced ```py, ```python3, ```pycon or ```ipython would not run: only ```python
+    blocks run, so every other fence must be a known non-Python language."""
+    langs = {m.group(3) for ln in path.read_text(encoding="utf-8").split("\n")
+             if (m := _FENCE.match(ln))}
+    unknown = langs - NOT_PYTHON - {"python"}
+    assert not unknown, f"{path.relative_to(ROOT)}: fences {sorted(unknown)} are not run"
 
 
 def test_there_are_blocks_to_run() -> None:
