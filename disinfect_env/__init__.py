@@ -1,5 +1,6 @@
 """disinfect-nav simulation: grid maps, a pymunk world with lidar, a UV-C dose model and
-Gymnasium environments. Importing the package registers the environments:
+Gymnasium environments. Importing the package registers the environments (all three,
+``REGISTERED_IDS``):
 
 * ``DisinfectNav-v0``: continuous (v, omega) actions in [-1, 1]^2.
 * ``DisinfectNavDiscrete-v0``: a small discrete action set (with ``reverse``).
@@ -37,4 +38,7 @@ for _id, _kwargs in _ENVS.items():
 if "DisinfectRoom-v0" not in registry:  # whole-room mission (disinfect_env.envs.room)
     register(id="DisinfectRoom-v0", entry_point="disinfect_env.envs.room:DisinfectRoomEnv")
 
-__all__ = ["__version__"]
+#: every id this package registers
+REGISTERED_IDS = (*_ENVS, "DisinfectRoom-v0")
+
+__all__ = ["REGISTERED_IDS", "__version__"]

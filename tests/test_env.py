@@ -925,3 +925,18 @@ def test_step_info_dose_sufficiency_is_the_results_column():
     _, info = empty.reset(seed=0)
     assert empty.dose_model.n_targets == 0
     assert info["dose_sufficiency"] == info["coverage"] == 1.0
+
+
+def test_docstring_reward_weights_are_reward_configs_defaults():
+    """Every ``w_<x> = <number>`` the env's docstring quotes (Rewards and Version History) is
+    RewardConfig's default, not the learner's training reward."""
+    import re
+
+    fields = {"w_p": "progress", "w_c": "coverage", "w_x": "collision", "w_k": "contact",
+              "w_q": "proximity", "w_t": "time", "w_g": "goal", "gamma": "discount"}
+    # "w_x = 2" or a change "w_x 2 -> 5" (whose last value must be the default)
+    quoted = re.findall(r"\b(w_[a-z]|gamma) (?:= )?([0-9.]+(?: -> [0-9.]+)*)",
+                        DisinfectNavEnv.__doc__)
+    assert {k for k, _ in quoted} == set(fields)
+    for k, v in quoted:
+        assert float(v.split(" -> ")[-1].rstrip(".")) == getattr(RewardConfig(), fields[k]), (k, v)

@@ -65,3 +65,9 @@ def test_room_minimal_info_matches_the_full_run():
             break
         assert all(i2[k] == i1[k] for k in MINIMAL_INFO_KEYS)
     assert set(i2) == set(i1) and i2["room_coverage"] == i1["room_coverage"]
+
+
+def test_the_package_docstring_lists_every_registered_id():
+    assert set(disinfect_env.REGISTERED_IDS) == set(IDS)
+    for env_id in IDS:
+        assert f"``{env_id}``" in disinfect_env.__doc__, env_id

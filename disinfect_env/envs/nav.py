@@ -185,10 +185,11 @@ class DisinfectNavEnv(gym.Env):
     ## Version History
     * v0: initial version; the reward scale, the metre-based ``goal_distance``, the
       ``reverse`` discrete action, ``minimal_info``, ``geodesic_observation`` and the honest
-      map-sized horizon came in the RL-usability revision; the ``proximity`` reward term, the
-      larger contact penalties (w_x 2 -> 5, w_k 1 -> 2) and the next-cell-centre
+      map-sized horizon came in the RL-usability revision; the ``proximity`` reward term
+      (weight 0 by default; RewardConfig keeps w_x = 2, w_k = 1: the larger weights 5, 2 and
+      1 are ``PPOConfig.train_reward``'s, the learner's) and the next-cell-centre
       ``geodesic_dir`` (before: the steepest descent of the interpolated field, which led into
-      corners) in the collision revision.
+      corners) in the collision revision; ``dose_sufficiency`` in the step info after.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 10}
