@@ -247,3 +247,29 @@ def test_dqn_smoke(tmp_path):
         dqn_config(nope=1)
     with pytest.raises(ValueError, match="gamma"):
         DQNConfig(gamma=2.0)
+
+
+@pytest.mark.parametrize("case", ["curve_evaluations", "long_final_evaluation"])
+def test_train_ppo_returns_within_its_time_budget(small_map, case):
+    """time_budget_s covers set-up, training and every evaluation (the issue: 656 s for a 600 s
+    budget, the final evaluation ran past it). The first case evaluates often; the second has
+    one long final evaluation (8 tasks of up to 3000 steps) that training must leave time for
+    or that is cut at the deadline."""
+    import time
+
+    import stable_baselines3  # noqa: F401  (imported before the clock: not what is tested)
+    import torch  # noqa: F401
+
+    budget = 5.0
+    kw = dict(TINY, total_timesteps=10**7, time_budget_s=budget)
+    if case == "curve_evaluations":
+        kw.update(eval_every=512, eval_episodes=2)
+    else:
+        kw.update(eval_every=0, eval_episodes=8, max_episode_steps=3000)
+    t = time.perf_counter()
+    _, curve = train_ppo(small_map, seed=0, **kw)
+    wall = time.perf_counter() - t
+    assert wall <= budget + 1.0, f"{wall:.2f} s for a {budget} s budget"
+    assert 0 < curve["timesteps"][-1] < 10**7  # it trained, and stopped for the budget
+    assert len(curve["episodes"]) == len(curve["timesteps"])
+    assert all(0 <= n <= kw["eval_episodes"] for n in curve["episodes"])

@@ -114,7 +114,11 @@ class PPOConfig:
             configuration, whatever the job's seed).
         eval_every: timesteps between learning-curve evaluations (0: only at the end).
         eval_episodes: held-out tasks per generator per evaluation.
-        time_budget_s: stop training after this many wall-clock seconds (None: no limit).
+        time_budget_s: wall-clock seconds of the whole ``train_ppo`` call, set-up, training
+            and every evaluation included (None: no limit); training stops early enough to
+            leave time for the final evaluation, which is cut at the deadline if it still
+            overruns (:mod:`agents.learners.budget`; the curve's ``episodes`` says how many
+            evaluation episodes finished).
         pretrained: load this ``ppo.zip`` instead of training (``policy_for_job``).
         tensorboard_log: directory for TensorBoard logs (None: no logging).
         checkpoint: file to save the trained model to (None: not saved).
@@ -349,14 +353,19 @@ def _env_factory(grid: GridMap | None, env_config: dict, cfg: PPOConfig, rank: i
 
 def evaluate_tasks(policy, tasks: list[tuple[dict, dict]], env_config: dict | None = None,
                    env_kwargs: dict | None = None,
-                   max_episode_steps: int | None = None) -> dict[str, float]:
+                   max_episode_steps: int | None = None,
+                   deadline: float | None = None) -> dict[str, float]:
     """Success rate, mean collisions (new contacts per episode), the share of episodes with
     any contact, mean return and mean steps of deterministic episodes.
 
     ``tasks``: (env options, reset kwargs) pairs; envs are built once per distinct options.
     ``max_episode_steps``: None keeps each env's own (map-sized) horizon.
+    ``deadline``: a ``time.perf_counter()`` value; no episode starts after it and one running
+    past it is dropped, so ``n`` (episodes finished) may be below ``len(tasks)`` (the rates
+    are NaN when none finished).
     """
     from agents.execution.rollout import rollout
+    from agents.learners.budget import Deadline, OutOfTime
     from disinfect_env.envs import DisinfectNavEnv, env_kwargs_from_config
 
     base = env_kwargs_from_config(robot_env_kwargs(env_config))
@@ -365,22 +374,33 @@ def evaluate_tasks(policy, tasks: list[tuple[dict, dict]], env_config: dict | No
         base["max_episode_steps"] = max_episode_steps
     envs: dict[str, Any] = {}
     succ, coll, ret, steps = [], [], [], []
+    if deadline is not None:
+        policy = Deadline(policy, deadline)
     for opts, reset in tasks:
+        if deadline is not None and time.perf_counter() > deadline:
+            break
         key = json.dumps({k: (v.content_hash() if isinstance(v, GridMap) else v)
                           for k, v in opts.items()}, sort_keys=True)
         if key not in envs:
             envs[key] = DisinfectNavEnv(**{**base, **opts})
-        ep = rollout(envs[key], policy, **reset)
+        try:
+            ep = rollout(envs[key], policy, **reset)
+        except OutOfTime:
+            break
         succ.append(ep.success)
         coll.append(int(ep.info["collisions"]))
         ret.append(ep.total_reward)
         steps.append(ep.steps)
     for e in envs.values():
         e.close()
+    if not succ:
+        nan = float("nan")
+        return {"success_rate": nan, "collisions": nan, "contact_share": nan,
+                "mean_return": nan, "mean_steps": nan, "n": 0}
     return {"success_rate": float(np.mean(succ)), "collisions": float(np.mean(coll)),
             "contact_share": float(np.mean(np.asarray(coll) > 0)),
             "mean_return": float(np.mean(ret)), "mean_steps": float(np.mean(steps)),
-            "n": len(tasks)}
+            "n": len(succ)}
 
 
 def heldout_tasks(kind: str, n: int, offset: int = 0) -> list[tuple[dict, dict]]:
@@ -416,16 +436,21 @@ def train_ppo(
     ``grid=None`` (and non-empty ``train_maps``): the generalist on random maps; else on the
     given map. ``seed`` overrides ``PPOConfig.seed``. The policy is a :class:`NormalizedPolicy`.
     ``log``: a callable receiving one line of text per learning-curve point.
+    ``time_budget_s`` (PPOConfig) counts from this call's start.
     """
+    t_start = time.perf_counter()
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.utils import set_random_seed
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
+    from agents.learners.budget import TrainingBudget
+
     cfg = ppo_config(**params)
     if seed is not None:
         cfg = dataclasses.replace(cfg, seed=int(seed))
+    budget = TrainingBudget(cfg.time_budget_s, t0=t_start)
     seed = cfg.seed
     env_config = dict(env_config or {})
     if grid is None and not cfg.train_maps:
@@ -481,12 +506,19 @@ def train_ppo(
         eval_tasks = [({"grid": grid, "random_start_goal": cfg.random_start_goal},
                        {"seed": 10_000 + seed + k}) for k in range(cfg.eval_episodes)]
     curve: dict[str, list] = {"timesteps": [], "success_rate": [], "mean_return": [],
-                              "collisions": [], "wall_s": []}
+                              "collisions": [], "wall_s": [], "episodes": []}
     t0 = time.perf_counter()
+    horizon = cfg.max_episode_steps or max(e.max_episode_steps for e in train_envs)
+    worst_eval_steps = len(eval_tasks) * horizon
 
     def record() -> None:
+        t = time.perf_counter()
+        deadline = None if cfg.time_budget_s is None else budget.deadline
         r = evaluate_tasks(frozen(), eval_tasks, env_config,
-                           max_episode_steps=cfg.max_episode_steps)
+                           max_episode_steps=cfg.max_episode_steps, deadline=deadline)
+        if r["n"] == len(eval_tasks):
+            budget.note_eval(time.perf_counter() - t)
+        curve["episodes"].append(r["n"])
         curve["timesteps"].append(int(model.num_timesteps))
         curve["success_rate"].append(r["success_rate"])
         curve["mean_return"].append(r["mean_return"])
@@ -508,18 +540,26 @@ def train_ppo(
         def __init__(self) -> None:
             super().__init__()
             self._next = cfg.eval_every
+            self._rollout_end: float | None = None
 
         def _on_rollout_start(self) -> None:
+            if self._rollout_end is not None:  # the gradient update ran in between
+                budget.note_update(time.perf_counter() - self._rollout_end)
             if cfg.penalty_warmup > 0:
                 set_penalty_scale(int(self.num_timesteps))
+            self._t = time.perf_counter()
 
         def _on_step(self) -> bool:
+            if self.num_timesteps > cfg.n_envs:  # the run's first step is warm-up, not a rate
+                budget.note_steps(time.perf_counter() - self._t, cfg.n_envs)
             if cfg.eval_every and self.num_timesteps >= self._next:
                 record()
                 self._next += cfg.eval_every
-            if cfg.time_budget_s is not None and time.perf_counter() - t0 > cfg.time_budget_s:
-                return False
-            return True
+            self._t = time.perf_counter()
+            return not budget.should_stop(worst_eval_steps)
+
+        def _on_rollout_end(self) -> None:
+            self._rollout_end = time.perf_counter()
 
     model.learn(total_timesteps=cfg.total_timesteps, callback=_Curve(), progress_bar=progress)
     if not curve["timesteps"] or curve["timesteps"][-1] != model.num_timesteps:
