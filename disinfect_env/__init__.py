@@ -1,11 +1,16 @@
 """disinfect-nav simulation: grid maps, a pymunk world with lidar, a UV-C dose model and
-Gymnasium environments. Importing the package registers the environments (all three,
+Gymnasium environments. Importing the package registers the environments (every one in
 ``REGISTERED_IDS``):
 
 * ``DisinfectNav-v0``: continuous (v, omega) actions in [-1, 1]^2.
 * ``DisinfectNavDiscrete-v0``: a small discrete action set (with ``reverse``).
 * ``DisinfectRoom-v0``: the whole-room mission (no goal: bring every reachable obstacle face
   to the target dose), :class:`disinfect_env.envs.room.DisinfectRoomEnv`.
+* Tasks by difficulty, ``DisinfectNav-v0`` with random start/goal and a train/test seed split
+  (:mod:`disinfect_env.tasks`): a new generated map per reset in
+  ``DisinfectNav-Blocks-v0``, ``DisinfectNav-Maze-v0``, ``DisinfectNav-Rooms-v0``,
+  ``DisinfectNav-Ward-v0``; a built-in map in ``DisinfectNav-Paper20-v0``,
+  ``DisinfectNav-Rooms30-v0``, ``DisinfectNav-Ward200-v0``.
 
 The environments live in :mod:`disinfect_env.envs`, the maps in :mod:`disinfect_env.maps` and
 the dose model in :mod:`disinfect_env.disinfection`. Every id is also reachable as
@@ -19,9 +24,12 @@ from gymnasium.envs.registration import WrapperSpec, register, registry
 
 __version__ = "0.1.0"
 
+from disinfect_env.tasks import TASKS
+
 _ENVS = {
     "DisinfectNav-v0": {"discrete": False},
     "DisinfectNavDiscrete-v0": {"discrete": True},
+    **{k: {"discrete": False, **v} for k, v in TASKS.items()},
 }
 _SYNC = WrapperSpec("TimeLimitSync", "disinfect_env.envs.wrappers:TimeLimitSync", {})
 

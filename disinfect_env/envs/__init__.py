@@ -40,6 +40,8 @@ Modules
   :func:`env_kwargs_from_config`.
 * :mod:`~disinfect_env.envs.interface`: the action set, observation names, reward terms,
   info keys and :class:`StepEvent`.
+* :mod:`~disinfect_env.envs.observation`: the flat Box and the Dict observation space.
+* :mod:`~disinfect_env.envs.actions`: :func:`~disinfect_env.envs.actions.parse_action`.
 * :mod:`~disinfect_env.envs.kernels`: the env's numba kernels and
   :func:`geodesic_distance_field`.
 * :mod:`~disinfect_env.envs.helpers`: private helpers (caches, the per-map bundle).

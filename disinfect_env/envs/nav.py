@@ -13,8 +13,9 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from disinfect_env.checks import check_int, is_real
+from disinfect_env.checks import check_int
 from disinfect_env.disinfection import DoseModel, SprayConfig, UVConfig
+from disinfect_env.envs.actions import parse_action
 from disinfect_env.envs.helpers import _LRU, _Bundle, _generator_span_m, _intrusion, _wrap_angle
 from disinfect_env.envs.interface import (
     _OPTION_KEYS,
@@ -31,6 +32,7 @@ from disinfect_env.envs.kernels import (
     _next_centre_direction,
     geodesic_distance_field,
 )
+from disinfect_env.envs.observation import dict_space, flat_space, to_dict
 from disinfect_env.envs.options import (
     EnvOptions,
     RewardConfig,
@@ -42,6 +44,7 @@ from disinfect_env.geometry import seg_boxes_distance_nb
 from disinfect_env.lidar import Lidar, LidarConfig
 from disinfect_env.maps import GENERATORS, GridMap, get_map, random_query
 from disinfect_env.metrics import trajectory_turns
+from disinfect_env.tasks import split_seed
 from disinfect_env.world import RobotConfig, World, WorldConfig
 
 
@@ -74,8 +77,9 @@ class DisinfectNavEnv(gym.Env):
     ## Observation Space
     ``Box(low, high, (N + 5,), float32)`` with N = ``LidarConfig.n_rays`` (32 by default), or
     ``(N + 8,)`` with ``geodesic_observation=True``; names in ``env.observation_names`` /
-    :func:`observation_names`. Distances are metres / ``GOAL_DISTANCE_SCALE_M`` (20 m), so a
-    value means the same distance on every map:
+    :func:`observation_names`; ``observation_mode="dict"``: the same entries as a Dict of
+    ``lidar``, ``goal`` and ``robot`` (:mod:`~disinfect_env.envs.observation`). Distances are
+    metres / ``GOAL_DISTANCE_SCALE_M`` (20 m), so a value means the same distance on every map:
 
     ======================  ===========  ======================================================
     entry                   range        meaning
@@ -127,8 +131,9 @@ class DisinfectNavEnv(gym.Env):
     ``start`` may also be (x, y, heading)); the heading defaults to the goal's direction. With
     ``random_start_goal=True`` each reset draws a reachable (start, goal) pair of free cell
     centres at least a third of the map diagonal apart and a uniform heading from
-    ``self.np_random``; with ``random_maps`` in {"blocks", "rooms", "maze"} each reset also
-    draws a new map from ``self.np_random`` (unless ``options["map"]`` is given). A map
+    ``self.np_random``; with ``random_maps`` in {"blocks", "rooms", "maze", "ward"} each reset also
+    draws a new map from ``self.np_random`` (unless ``options["map"]`` is given;
+    ``seed_split`` maps the reset seed, :mod:`~disinfect_env.tasks`). A map
     without a start or goal gets a random one. The robot starts at rest with zero dose.
     ``options["map"]`` (a GridMap or a map name) replaces the env's map for this and later
     resets, while ``start``, ``goal`` and ``heading`` apply to one reset only; a later reset
@@ -234,14 +239,9 @@ class DisinfectNavEnv(gym.Env):
 
         n = self.lidar_config.n_rays
         self.observation_names = observation_names(n, self.geodesic_observation)
-        cap = GOAL_DISTANCE_CAP
-        low = [0.0] * n + [0.0, -1.0, -1.0, -1.0, -1.0]
-        high = [1.0] * n + [cap, 1.0, 1.0, 1.0, 1.0]
-        if self.geodesic_observation:
-            low += [0.0, -1.0, -1.0]
-            high += [cap, 1.0, 1.0]
-        self.observation_space = spaces.Box(np.array(low, dtype=np.float32),
-                                            np.array(high, dtype=np.float32), dtype=np.float32)
+        self._dict_obs = opts.observation_mode == "dict"
+        space = dict_space if self._dict_obs else flat_space
+        self.observation_space = space(n, self.geodesic_observation)
         if self.discrete:
             self.action_space = spaces.Discrete(len(DISCRETE_ACTIONS))
         else:
@@ -418,7 +418,7 @@ class DisinfectNavEnv(gym.Env):
         old_seed = self._np_random_seed
         old_state = old_rng.bit_generator.state if old_rng is not None else None
         try:
-            super().reset(seed=seed)
+            super().reset(seed=split_seed(seed, self.options.seed_split))
             plan = self._plan_episode(opts, self.np_random)
         except BaseException:
             self._np_random, self._np_random_seed = old_rng, old_seed
@@ -445,6 +445,8 @@ class DisinfectNavEnv(gym.Env):
         self._success = False
         self._x, self._y, self._h = start[0], start[1], heading
         obs = self._observe()
+        if self._dict_obs:
+            obs = to_dict(obs, self.lidar.n_rays, self.geodesic_observation)
         info = self._minimal_info(0.0) if self.minimal_info else self._info(
             dict.fromkeys(self.reward_term_names, 0.0), 0.0)
         if self.render_mode == "human":
@@ -452,45 +454,6 @@ class DisinfectNavEnv(gym.Env):
         return obs, info
 
     # ----------------------------------------------------------------- step
-    def _parse_action(self, action: Any) -> tuple[float, float]:
-        """Normalised (v / v_max, omega / omega_max) of an action; see Action Space."""
-        if self.discrete:
-            if isinstance(action, np.ndarray):
-                if action.size != 1 or action.ndim > 1:
-                    raise ValueError(f"discrete action must be a scalar, got shape {action.shape}")
-                action = action.reshape(()).item()
-            if isinstance(action, bool | np.bool_):
-                raise ValueError(f"discrete action must be an integer, got {action!r}")
-            if isinstance(action, float | np.floating):
-                if not math.isfinite(action) or action != int(action):
-                    raise ValueError(f"discrete action must be an integer, got {action!r}")
-                action = int(action)
-            if not isinstance(action, int | np.integer):
-                raise ValueError(f"discrete action must be an integer, got {action!r}")
-            i = int(action)
-            if not 0 <= i < len(DISCRETE_ACTIONS):
-                raise ValueError(f"discrete action {i} out of range 0..{len(DISCRETE_ACTIONS) - 1}")
-            row = DISCRETE_ACTIONS[i]
-            return float(row[0]), float(row[1])
-        if isinstance(action, np.ndarray) and action.dtype.kind not in "biuf":
-            raise ValueError(f"action must be real numbers, got dtype {action.dtype}")
-        if not isinstance(action, np.ndarray):
-            seq = action if isinstance(action, list | tuple) else None
-            if seq is None or not all(is_real(a) for a in seq):
-                raise ValueError(f"action must be a pair of real numbers, got {action!r}")
-        a = np.asarray(action, dtype=np.float64)
-        if a.shape != (2,):
-            raise ValueError(f"action must have shape (2,), got {a.shape}")
-        a0 = float(a[0])
-        a1 = float(a[1])
-        if not (math.isfinite(a0) and math.isfinite(a1)):
-            raise ValueError(f"action must be finite, got {action!r}")
-        a0 = min(max(a0, -1.0), 1.0)
-        a1 = min(max(a1, -1.0), 1.0)
-        if not self.robot_config.reverse:
-            a0 = 0.5 * (a0 + 1.0)
-        return a0, a1
-
     def reward_terms(self, ev: StepEvent) -> dict[str, float]:
         """The reward terms of one step (they are summed; info holds ``reward_<name>``).
 
@@ -516,7 +479,7 @@ class DisinfectNavEnv(gym.Env):
             raise RuntimeError("call reset() before step()")
         if self._over is not None:
             raise RuntimeError(f"the episode is over ({self._over}); call reset()")
-        vn, wn = self._parse_action(action)
+        vn, wn = parse_action(action, self.discrete, self.robot_config.reverse)
         rc = self.robot_config
         world = self.world
         c0 = world.contacts.collisions
@@ -564,6 +527,8 @@ class DisinfectNavEnv(gym.Env):
         for v in terms.values():
             reward += v
         obs = self._observe(speed)
+        if self._dict_obs:
+            obs = to_dict(obs, self.lidar.n_rays, self.geodesic_observation)
         if self.minimal_info and not (terminated or truncated):
             info = self._minimal_info(cost)
         else:
@@ -664,8 +629,8 @@ class DisinfectNavEnv(gym.Env):
 
     def lidar_min_distance(self, obs: np.ndarray) -> float:
         """Nearest lidar return in an observation, world units from the robot centre."""
-        n = self.lidar_config.n_rays
-        return float(np.min(np.asarray(obs)[:n])) * self.lidar.max_range
+        lidar = obs["lidar"] if isinstance(obs, dict) else np.asarray(obs)[: self.lidar.n_rays]
+        return float(np.min(lidar)) * self.lidar.max_range
 
     # ----------------------------------------------------------------- render / close
     def render(self):

@@ -118,6 +118,14 @@ def _config_check(cls: type) -> Callable[[str, object], Any]:
     return inner
 
 
+def _check_choice(choices: tuple):
+    def check(name: str, v: object):
+        if v not in choices:
+            raise ValueError(f"{name} must be one of {choices}, got {v!r}")
+        return v
+    return check
+
+
 def _opt(default: Any, doc: str, check: Callable[[str, object], Any], kind: str):
     return field(default=default, metadata={"doc": doc, "check": check, "kind": kind})
 
@@ -166,12 +174,21 @@ class EnvOptions:
     random_start_goal: bool = _opt(False, "draw a reachable start/goal pair on every reset",
                                    check_bool, "bool")
     random_maps: str | None = _opt(None, "draw a new map on every reset from a generator: "
-                                   "``blocks``, ``rooms`` or ``maze`` (None: fixed map)",
+                                   "``blocks``, ``rooms``, ``maze`` or ``ward`` (None: fixed map)",
                                    _check_random_maps, "str | None")
     geodesic_observation: bool = _opt(
         False, "append ``geodesic_distance`` and the direction of the geodesic way (to the "
         "next cell centre of the shortest path: round walls, clear of corners) to the "
         "observation", check_bool, "bool")
+    observation_mode: str = _opt(
+        "flat", "``flat``: the Box of Observation Space; ``dict``: the same entries as a Dict "
+        "of ``lidar``, ``goal`` and ``robot`` (:mod:`disinfect_env.envs.observation`)",
+        _check_choice(("flat", "dict")), "str")
+    seed_split: str | None = _opt(
+        None, "``train`` or ``test``: reset seeds in [0, 2**31) draw the split's tasks "
+        "(:mod:`disinfect_env.tasks`); None: no rule", _check_choice((None, "train",
+                                                                          "test")),
+        "str | None")
     minimal_info: bool = _opt(
         False, "per-step info holds only ``MINIMAL_INFO_KEYS``; the full info comes on the "
         "terminal or truncated step (fast vector envs)", check_bool, "bool")

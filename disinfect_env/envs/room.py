@@ -114,7 +114,7 @@ class DisinfectRoomEnv(DisinfectNavEnv):
     ## Arguments
     ``coverage_target=1.0`` (share of the reachable faces, in (0, 1]); ``time_limit_s=3600.0``;
     every other keyword of ``DisinfectNav-v0`` except ``max_episode_steps`` (derived),
-    ``goal_tolerance`` and ``random_start_goal``.
+    ``goal_tolerance``, ``random_start_goal`` and ``seed_split``.
 
     ## Version History
     * v0: initial version.
@@ -124,7 +124,7 @@ class DisinfectRoomEnv(DisinfectNavEnv):
 
     def __init__(self, coverage_target: float = 1.0, time_limit_s: float = 3600.0,
                  **kwargs: Any) -> None:
-        for k in ("max_episode_steps", "goal_tolerance", "random_start_goal"):
+        for k in ("max_episode_steps", "goal_tolerance", "random_start_goal", "seed_split"):
             if k in kwargs:
                 raise TypeError(f"DisinfectRoomEnv does not take {k!r}")
         check_real("coverage_target", coverage_target, 0.0, 1.0, lo_open=True)
