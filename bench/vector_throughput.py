@@ -1,5 +1,8 @@
-"""Vector-env throughput: per-env steps/s of ``gymnasium.make_vec(num_envs=4)`` against one
-``gymnasium.make`` env, measured side by side in one run (target: vector >= 0.9x single).
+"""Vector-env throughput: env steps/s (all envs together) of ``gymnasium.make_vec(num_envs=4)``,
+sync and async, against one ``gymnasium.make`` env, measured side by side in one run
+(targets: sync >= 0.9x single; async >= 1.7x single on 2 idle cores). The ``loop`` column steps the
+sync vector env's own sub-envs in a plain Python loop (the same env steps and resets without
+gymnasium's batching), so ``sync / loop`` is the vector wrapper's own overhead.
 
 Both use ``minimal_info=True`` (the per-step info a learner needs; the full dict arrives on
 the last step of each episode) and, for comparison, the full per-step info. Random actions are
@@ -37,21 +40,38 @@ def _vector_pass(venv, batch) -> float:
     return time.perf_counter() - t0
 
 
-def rates(kw: dict, actions: np.ndarray, repeats: int, n: int) -> tuple[float, float]:
-    """(single, vector per-env) steps/s; the passes alternate so both see the same load."""
+def _loop_pass(envs, batch) -> float:
+    t0 = time.perf_counter()
+    for a in batch:
+        for e, ai in zip(envs, a, strict=True):
+            _, _, te, tr, _ = e.step(ai)
+            if te or tr:
+                e.reset()
+    return time.perf_counter() - t0
+
+
+def rates(kw: dict, actions: np.ndarray, repeats: int, n: int) -> dict[str, float]:
+    """Per-env steps/s of: one env, the sync vector env, its sub-envs in a plain loop, the
+    async vector env; the passes alternate so all see the same load (best of ``repeats``)."""
     env = gym.make("DisinfectNav-v0", **kw)
     env.reset(seed=0)
-    venv = gym.make_vec("DisinfectNav-v0", num_envs=n, vectorization_mode="sync", **kw)
-    venv.reset(seed=0)
+    sync = gym.make_vec("DisinfectNav-v0", num_envs=n, vectorization_mode="sync", **kw)
+    sync.reset(seed=0)
+    loop = gym.make_vec("DisinfectNav-v0", num_envs=n, vectorization_mode="sync", **kw)
+    loop.reset(seed=0)
+    asyn = gym.make_vec("DisinfectNav-v0", num_envs=n, vectorization_mode="async", **kw)
+    asyn.reset(seed=0)
     steps = len(actions) // n
     batch = actions[: steps * n].reshape(steps, n, 2)
-    best_s = best_v = math.inf
+    best = dict.fromkeys(("single", "sync", "loop", "async"), math.inf)
     for _ in range(repeats):
-        best_s = min(best_s, _single_pass(env, actions[: steps * n]))
-        best_v = min(best_v, _vector_pass(venv, batch))
-    env.close()
-    venv.close()
-    return steps * n / best_s, steps * n / best_v
+        best["single"] = min(best["single"], _single_pass(env, actions[: steps * n]))
+        best["sync"] = min(best["sync"], _vector_pass(sync, batch))
+        best["loop"] = min(best["loop"], _loop_pass(loop.envs, batch))
+        best["async"] = min(best["async"], _vector_pass(asyn, batch))
+    for e in (env, sync, loop, asyn):
+        e.close()
+    return {k: steps * n / t for k, t in best.items()}
 
 
 def main() -> None:
@@ -64,14 +84,18 @@ def main() -> None:
     actions = rng.uniform(-1, 1, (a.steps, 2)).astype(np.float32)
     # short episodes so that resets and the full end-of-episode info are part of the cost
     base = {"map_name": "paper20", "max_episode_steps": 500}
-    print(f"DisinfectNav-v0 on paper20, {a.steps} steps, episodes of 500 steps, best of "
-          f"{a.repeats}; per-env steps/s")
-    print(f"{'info':14s} {'single':>9s} {'vec x' + str(a.num_envs):>9s} {'ratio':>7s}")
+    print(f"DisinfectNav-v0 on paper20, {a.steps} env steps per pass, episodes of 500 steps, "
+          f"best of {a.repeats}")
+    cols = ("single", "sync", "loop", "async")
+    print(f"{'info':14s}" + "".join(f"{c:>9s}" for c in cols)
+          + f"{'sync/1':>8s}{'sync/loop':>10s}{'async/1':>9s}  (x{a.num_envs} envs)")
     for label, extra in (("minimal_info", {"minimal_info": True}), ("full info", {})):
-        kw = {**base, **extra}
-        s, v = rates(kw, actions, a.repeats, a.num_envs)
-        print(f"{label:14s} {s:9.0f} {v:9.0f} {v / s:7.2f}")
-    print("target: vector >= 0.90x single (minimal_info)")
+        r = rates({**base, **extra}, actions, a.repeats, a.num_envs)
+        print(f"{label:14s}" + "".join(f"{r[c]:9.0f}" for c in cols)
+              + f"{r['sync'] / r['single']:8.2f}{r['sync'] / r['loop']:10.2f}"
+              f"{r['async'] / r['single']:9.2f}")
+    print("each column: env steps per second, all envs together (one env: its own); targets "
+          "(minimal_info): sync/1 >= 0.90, async/1 >= 1.7 on 2 idle cores")
 
 
 if __name__ == "__main__":
