@@ -20,7 +20,8 @@ def test_record_video_writes_every_frame_of_an_episode(tmp_path):
     steps = 7
     env = gym.make("DisinfectNav-v0", map_name="paper20", render_mode="rgb_array",
                    max_episode_steps=steps)
-    env = RecordVideo(env, video_folder=str(tmp_path), name_prefix="nav",
+    folder = tmp_path / "videos"
+    env = RecordVideo(env, video_folder=str(folder), name_prefix="nav",
                       episode_trigger=lambda ep: ep == 0)
     env.reset(seed=0)
     first = env.unwrapped.render()
@@ -29,7 +30,7 @@ def test_record_video_writes_every_frame_of_an_episode(tmp_path):
         _, _, te, tr, _ = env.step(np.array([1.0, 0.0], dtype=np.float32))
         done = te or tr
     env.close()  # writes the file
-    files = sorted(tmp_path.glob("*.mp4"))
+    files = sorted(folder.glob("*.mp4"))
     assert [f.name for f in files] == ["nav-episode-0.mp4"]
     n_frames, _ = imageio_ffmpeg.count_frames_and_secs(str(files[0]))
     assert n_frames == steps + 1  # the reset frame and one per step
