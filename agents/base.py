@@ -90,7 +90,7 @@ class BasePlanner:
     implement ``_plan(grid, start, goal, rng) -> (waypoints, info)``.
 
     ``grid_based`` planners put their waypoints at free cell centres (plus start and goal), so
-    none can beat ``optimal`` (docs/design.md).
+    none can beat ``grid-optimal``, and no planner can beat ``optimal`` (docs/design.md).
     """
 
     name: ClassVar[str] = ""
@@ -147,7 +147,8 @@ _MODULES: dict[str, str] = {
     "dijkstra": "agents.planners.grid_search",
     "astar": "agents.planners.grid_search",
     "theta*": "agents.planners.grid_search",
-    "optimal": "agents.planners.optimal",
+    "grid-optimal": "agents.planners.grid_optimal",
+    "optimal": "agents.planners.tangent_graph",
     "q-learning": "agents.planners.qlearning",
 }
 _REGISTRY: dict[str, type[BasePlanner]] = {}

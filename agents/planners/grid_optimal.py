@@ -1,11 +1,11 @@
-"""``optimal``: the exact shortest valid path through free cell centres (the reference).
+"""``grid-optimal``: the exact shortest valid path through free cell centres.
 
 References
 ----------
 * Lozano-Perez & Wesley (1979). Visibility graphs for collision-free paths.
 * Paper Sec. 2.1: waypoints at free cell centres, path length = Eq. 2.
 
-``optimal``  the exact shortest valid path through free cell centres (+ start and goal):
+``grid-optimal``  the exact shortest valid path through free cell centres (+ start and goal):
     Dijkstra over the visibility graph of those nodes (complete graph, edge iff the segment
     is collision-free, weight = Euclidean length). Exactness: every valid path through the
     nodes is a walk in this graph with the same length (Eq. 2), and conversely every walk is a
@@ -290,8 +290,8 @@ def optimal_path_all_pairs(
     return drop_collinear(dedupe(out), vis.boxes, clearance), float(length)
 
 
-@register("optimal")
-class OptimalPlanner(_GridPlanner):
+@register("grid-optimal")
+class GridOptimalPlanner(_GridPlanner):
     """Exact optimum over free cell centres + start, goal (:func:`optimal_path`)."""
 
     def _plan(self, grid, start, goal, rng):
