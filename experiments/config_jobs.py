@@ -20,7 +20,7 @@ from typing import Any
 
 from disinfect_env.maps import GridMap, get_map, load_map
 
-KEY_VERSION = 2
+KEY_VERSION = 3
 TOP_LEVEL_KEYS = ("name", "description", "mission", "seeds", "maps", "methods", "executors",
                   "tracker", "env", "params", "timeout_s", "cold_start")
 METHOD_TABLE_KEYS = ("label", "method", "maps", "executors", "seeds")

@@ -43,6 +43,7 @@ METHOD_COLORS: dict[str, str] = {
     "astar": "#9a6324",  # brown
     "theta*": "#f032e6",  # magenta
     "optimal": "#000000",  # black
+    "grid-optimal": "#808080",  # grey
     "q-learning": "#000075",  # navy
     "ppo": "#e377c2",  # pink
     "dqn": "#a9a9a9",  # grey

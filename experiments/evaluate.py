@@ -19,8 +19,9 @@ Every method is scored the same way (docs/design.md "Metrics"): the plan's lengt
 planners), the executed trajectory's length and turns (the stretch rule of
 ``disinfect_env.metrics.trajectory_turns``), travel time, UV coverage, mean dose, dose
 sufficiency and dose per second, clearance of the executed path, collisions, the followed
-reference's maximum curvature, the planner's fitness evaluations, and the optimality gap
-against ``optimal`` at the env's clearance.
+reference's maximum curvature, the planner's fitness evaluations, the optimality gap against
+the exact continuous optimum (``optimal``'s ``info["exact_length"]``) at the env's clearance,
+and ``grid_gap``, the gap to the centre optimum (``grid-optimal``) at that clearance.
 """
 
 from __future__ import annotations
@@ -52,6 +53,7 @@ from experiments.schema import METRIC_COLUMNS
 __all__ = [
     "execute_path",
     "execute_room",
+    "grid_optimal_length",
     "make_env",
     "optimal_length",
     "render_run",
@@ -80,16 +82,24 @@ def make_env(grid: GridMap, env_config: dict | None = None, **extra):
 
 
 @functools.lru_cache(maxsize=32)
-def _optimal(grid: GridMap, clearance: float) -> float:
+def _reference(method: str, grid: GridMap, clearance: float) -> float:
     try:
-        return make_planner("optimal", clearance=clearance).plan(grid).length
+        res = make_planner(method, clearance=clearance).plan(grid)
     except NoPathError:
         return float("nan")
+    return float(res.info["exact_length"]) if method == "optimal" else res.length
 
 
 def optimal_length(grid: GridMap, clearance: float) -> float:
-    """Exact shortest path length through free cell centres at ``clearance`` (NaN if none)."""
-    return _optimal(grid, float(clearance))
+    """The exact continuous shortest path length at ``clearance`` (``optimal``'s
+    ``info["exact_length"]``; NaN if none), computed once per (map, clearance) per process."""
+    return _reference("optimal", grid, float(clearance))
+
+
+def grid_optimal_length(grid: GridMap, clearance: float) -> float:
+    """The shortest path length through free cell centres at ``clearance`` (``grid-optimal``;
+    NaN if none), cached like :func:`optimal_length`."""
+    return _reference("grid-optimal", grid, float(clearance))
 
 
 def execute_path(
@@ -151,6 +161,7 @@ def _finish(row: dict[str, Any], ep: Episode, env, grid: GridMap, clearance: flo
     opt = optimal_length(grid, clearance)
     row["optimal_length"] = opt
     row["optimality_gap"] = optimality_gap(row["path_length"], opt)
+    row["grid_gap"] = optimality_gap(row["path_length"], grid_optimal_length(grid, clearance))
     row["trajectory"] = ep.trajectory[::2].tolist()
     row["speeds"] = ep.speeds[::2].tolist()
     row["dose"] = env.unwrapped.dose_model.dose.tolist()

@@ -52,7 +52,7 @@ def warm(part: str) -> None:
     env.reset(seed=0)
     for _ in range(5):
         env.step(env.action_space.sample())
-    from agents.planners.optimal import optimal_path_all_pairs
+    from agents.planners.grid_optimal import optimal_path_all_pairs
 
     try:
         optimal_path_all_pairs(grid, grid.start, grid.goal, 0.0)

@@ -1,7 +1,8 @@
 """Properties of the comparator planners over 200 random maps, against exact ground truth.
 
 Ground truth: ``grid.is_reachable`` (exact connectivity for clearance < 0.5), the geometry
-rule (``path_is_valid``) and the exact optimum through free cell centres (``optimal``).
+rule (``path_is_valid``), the exact optimum through free cell centres (``grid-optimal``) and
+the exact continuous optimum (``optimal``'s ``exact_length``).
 The maps are small (8-15 cells a side, densities 0.1-0.45) with start and goal drawn at
 random, so about a quarter of the queries have no solution; every fourth map is planned with
 clearance 0.2. Budgets are small so the file stays fast.
@@ -70,9 +71,10 @@ def cases():
     for i in range(N_MAPS):
         grid, clearance = make_case(i)
         reachable = grid.is_reachable()
-        opt = None
+        opt = None  # (grid-optimal length, exact continuous length)
         if reachable:
-            opt = make_planner("optimal", clearance=clearance).plan(grid).length
+            exact = make_planner("optimal", clearance=clearance).plan(grid).info["exact_length"]
+            opt = (make_planner("grid-optimal", clearance=clearance).plan(grid).length, exact)
         out.append((i, grid, clearance, reachable, opt))
     n_reach = sum(c[3] for c in out)
     assert 0.5 * N_MAPS < n_reach < 0.95 * N_MAPS  # both kinds of query are well represented
@@ -119,9 +121,9 @@ def test_pso_failures_are_rare_and_honest(method, cases, outcomes):
 
 
 @pytest.mark.parametrize("method", GRID_BASED)
-def test_grid_planners_never_beat_optimal(method, cases, outcomes):
+def test_grid_planners_never_beat_grid_optimal(method, cases, outcomes):
     gaps = []
-    for (i, _, _, _, opt), res in zip(cases, outcomes[method]):
+    for (i, _, _, _, (opt, _)), res in zip(cases, outcomes[method]):
         if isinstance(res, NoPathError):
             continue
         assert res.length >= opt - 1e-9, f"map {i}: {res.length} < optimum {opt}"
@@ -132,9 +134,18 @@ def test_grid_planners_never_beat_optimal(method, cases, outcomes):
 
 @pytest.mark.parametrize("method", ["prm", "rrt*"])
 def test_continuous_planners_stay_near_optimal(method, cases, outcomes):
-    gaps = [res.length / opt - 1 for (_, _, _, _, opt), res in zip(cases, outcomes[method])
+    gaps = [res.length / opt[1] - 1 for (_, _, _, _, opt), res in zip(cases, outcomes[method])
             if not isinstance(res, NoPathError)]
-    assert -0.5 < min(gaps) and np.median(gaps) < 0.15
+    assert min(gaps) >= -1e-12 and np.median(gaps) < 0.15
+
+
+@pytest.mark.parametrize("method", list(BUDGETS))
+def test_no_planner_beats_the_exact_optimum(method, cases, outcomes):
+    for (i, _, _, _, opt), res in zip(cases, outcomes[method]):
+        if not isinstance(res, NoPathError):
+            assert res.length >= opt[1] * (1 - 1e-12), f"map {i}: {res.length} < {opt[1]}"
+    # and the centre optimum is never below it
+    assert all(c[4][0] >= c[4][1] * (1 - 1e-12) for c in cases if c[4] is not None)
 
 
 def _digest(res: PlanResult | NoPathError) -> str:

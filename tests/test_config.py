@@ -28,9 +28,9 @@ from experiments.config import (
 
 ALL_METHODS = [
     "csa", "csa-memetic", "pso", "nli-pso", "sa-pso", "pso-dls", "prm", "rrt*", "dijkstra",
-    "astar", "theta*", "optimal", "q-learning", "ppo",
+    "astar", "theta*", "grid-optimal", "optimal", "q-learning", "ppo",
 ]
-DETERMINISTIC = ("dijkstra", "astar", "theta*", "optimal")
+DETERMINISTIC = ("dijkstra", "astar", "theta*", "grid-optimal", "optimal")
 
 
 def _registered(*names: str) -> bool:

@@ -103,7 +103,7 @@ def test_best_fitness_monotone_and_path_valid(name, method, params):
     assert r.length == pytest.approx(r.info["fitness"], abs=1e-9)  # the returned path is it
     assert path_is_valid(r.waypoints, grid.boxes, grid.start, grid.goal)
     assert r.info["n_evals"] >= r.info["n_nests"] * (r.info["iterations"] + 1)
-    opt = make_planner("optimal").plan(grid).length
+    opt = make_planner("grid-optimal").plan(grid).length
     assert r.length >= opt - 1e-9
 
 
@@ -254,7 +254,7 @@ def test_graph_radius_rule():
 
 def test_radius_graph_plan_is_valid_and_not_below_optimal():
     grid = random_blocks(30, 30, density=0.25, rng=np.random.default_rng(3))
-    opt = make_planner("optimal").plan(grid).length
+    opt = make_planner("grid-optimal").plan(grid).length
     for method in ("csa", "csa-memetic"):
         r = make_planner(method, seed=0, complete_max=8, max_iter=20).plan(grid)
         info = r.info
@@ -340,14 +340,14 @@ def test_csa_with_clearance_is_valid(method):
     grid = builtin_maps()["paper20"]
     r = make_planner(method, seed=0, clearance=0.3, **SMALL).plan(grid)
     assert path_is_valid(r.waypoints, grid.boxes, grid.start, grid.goal, 0.3)
-    opt = make_planner("optimal", clearance=0.3).plan(grid).length
+    opt = make_planner("grid-optimal", clearance=0.3).plan(grid).length
     assert r.length >= opt - 1e-9
 
 
 def test_csa_memetic_reaches_optimum_on_builtins():
     # the quality target of the benchmark, on the two built-in maps, default parameters
     for grid in (builtin_maps()[k] for k in ("paper20", "rooms30")):
-        opt = make_planner("optimal").plan(grid).length
+        opt = make_planner("grid-optimal").plan(grid).length
         gaps = [make_planner("csa-memetic", seed=s).plan(grid).length / opt - 1
                 for s in range(3)]
         assert np.median(gaps) <= 0.005

@@ -418,12 +418,12 @@ def test_default_horizon_sized_to_the_map():
     assert DisinfectNavEnv(time_limit_s=12.3).max_episode_steps == 123
     with pytest.raises(ValueError, match="not both"):
         DisinfectNavEnv(max_episode_steps=10, time_limit_s=5.0)
-    # the built-in maps: a few times the optimal path's time at v_max
+    # the built-in maps: a few times the centre optimum's (grid-optimal) time at v_max
     from agents import make_planner
 
     for name in ("paper20", "rooms30"):
         env = DisinfectNavEnv(map_name=name)
-        opt = make_planner("optimal", clearance=env.clearance).plan(env.grid).length
+        opt = make_planner("grid-optimal", clearance=env.clearance).plan(env.grid).length
         opt_steps = opt / (0.5 * 0.1)
         assert 4 * opt_steps <= env.max_episode_steps <= 4.5 * opt_steps
 
@@ -478,7 +478,7 @@ def test_reward_following_optimal_beats_standing_still(name):
     from agents.execution.tracking import PathTracker, TrackerConfig
 
     env = DisinfectNavEnv(map_name=name)
-    res = make_planner("optimal", clearance=env.clearance).plan(env.grid)
+    res = make_planner("grid-optimal", clearance=env.clearance).plan(env.grid)
     tracker = PathTracker.for_env(env, res.waypoints, TrackerConfig(smooth=True,
                                                                     adaptive_speed=False))
     follow = rollout(env, tracker, seed=0)

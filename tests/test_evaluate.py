@@ -13,7 +13,7 @@ from agents.execution.executors import (
     executor_available,
 )
 from experiments.config import Job, expand_jobs, load_config
-from experiments.evaluate import make_env, optimal_length, run_job
+from experiments.evaluate import grid_optimal_length, make_env, optimal_length, run_job
 from experiments.schema import METRIC_COLUMNS, validate_row
 
 TIMING = ("plan_time_s",)
@@ -33,12 +33,21 @@ def jobs_for(tmp_path, methods, map_text=None, executors=None):
 
 def test_csa_and_astar_rows_under_each_executor(tmp_path):
     rows = {(j.method, j.executor): run_job(j) for j in jobs_for(tmp_path, ["csa", "astar"])}
+    from agents import make_planner
+    from disinfect_env.maps import get_map
+
+    exact = make_planner("optimal", clearance=0.4).plan(get_map("paper20")).info["exact_length"]
+    assert 27.9 < exact < 28.3719
     assert {e for _, e in rows} == set(DEFAULT_EXECUTORS)
     for (method, _executor), row in rows.items():
         assert set(METRIC_COLUMNS) <= set(row), method
         assert row["success"] is True and row["collisions"] == 0
         assert row["optimality_gap"] >= -1e-12
-        assert row["optimal_length"] == pytest.approx(28.3719, abs=1e-4)  # clearance 0.4
+        # clearance 0.4: the exact continuous optimum, below the centre optimum (28.3719)
+        assert row["optimal_length"] == exact
+        assert row["optimality_gap"] == pytest.approx(row["path_length"] / exact - 1, rel=1e-12)
+        assert row["grid_gap"] == pytest.approx(row["path_length"] / 28.3719 - 1, abs=1e-5)
+        assert row["grid_gap"] >= -1e-12  # csa and astar put their waypoints at centres
         assert 0.0 <= row["dose_sufficiency"] <= 1.0
         assert row["coverage"] <= row["dose_sufficiency"] + 1e-12  # covered faces count 1
         assert row["dose_per_s"] == pytest.approx(
@@ -46,7 +55,7 @@ def test_csa_and_astar_rows_under_each_executor(tmp_path):
     for method in ("csa", "astar"):
         raw, spline, adaptive = (rows[(method, e)] for e in ("raw", "spline", "adaptive"))
         # one plan, three executors: the plan columns agree, the execution columns do not
-        for col in ("path_length", "turns", "plan_time_s", "optimal_length"):
+        for col in ("path_length", "turns", "plan_time_s", "optimal_length", "grid_gap"):
             assert raw[col] == spline[col] == adaptive[col], (method, col)
         assert raw["max_curvature"] == math.inf  # the polyline's corners
         assert math.isfinite(spline["max_curvature"])
@@ -71,6 +80,13 @@ def test_optimal_length_is_cached_and_exact():
 
     g = GridMap.from_array([[0, 0, 0], [0, 0, 0]], start=(0.5, 0.5), goal=(2.5, 1.5))
     assert optimal_length(g, 0.0) == pytest.approx(math.hypot(2, 1))
+    assert grid_optimal_length(g, 0.0) == pytest.approx(math.hypot(2, 1))
+    # around one obstacle cell the continuous optimum is shorter than the centre one
+    h = GridMap.from_array([[0, 0, 0], [0, 1, 0], [0, 0, 0]], start=(0.5, 1.5), goal=(2.5, 1.5))
+    # (start -> corner (1, 1) -> corner (2, 1) -> goal; touching a corner is a collision, so
+    # the centre path cannot take the diagonal past it)
+    assert optimal_length(h, 0.0) == pytest.approx(1 + math.sqrt(2), abs=1e-8)
+    assert grid_optimal_length(h, 0.0) == pytest.approx(4.0)
 
 
 SMALL = "S....#....\n.....#....\n.....#....\n..........\n.....#...T\n"

@@ -1,4 +1,4 @@
-"""Grid planners and the visibility cache (agents/planners/grid_search.py, optimal.py,
+"""Grid planners and the visibility cache (agents/planners/grid_search.py, grid_optimal.py,
 visibility.py) against ground truth:
 the geometry module's own segment test, hand-computed optima and a brute-force
 visibility graph built with disinfect_env.geometry and scipy's Dijkstra."""
@@ -27,7 +27,7 @@ from disinfect_env.geometry import (
 )
 from disinfect_env.maps import GridMap, builtin_maps, random_blocks
 
-GRID_PLANNERS = ("dijkstra", "astar", "theta*", "optimal")
+GRID_PLANNERS = ("dijkstra", "astar", "theta*", "grid-optimal")
 
 
 def brute_force_optimum(grid: GridMap, start, goal, clearance: float = 0.0) -> float:
@@ -142,11 +142,11 @@ def test_visibility_cache_keyed_by_occupancy_and_clearance():
     assert np.array_equal(get_visibility(grid, 0.0).los, a.los)
 
 
-# ---------------------------------------------------------------- optimal: hand-computed
+# ---------------------------------------------------------------- grid-optimal: hand-computed
 def test_optimal_empty_map_is_the_straight_line():
     grid = GridMap.from_array(np.zeros((10, 10), dtype=int))
     for s, g in [((0.5, 0.5), (9.5, 6.5)), ((0.3, 0.7), (8.2, 9.1))]:
-        r = make_planner("optimal").plan(grid, s, g)
+        r = make_planner("grid-optimal").plan(grid, s, g)
         assert r.length == pytest.approx(math.dist(s, g), abs=1e-12)
         assert np.array_equal(r.waypoints, np.array([s, g]))
         assert r.turns == 0
@@ -161,7 +161,7 @@ def test_optimal_wall_with_gap():
     occ[:, 3] = 1
     occ[2, 3] = 0
     grid = GridMap.from_array(occ)
-    r = make_planner("optimal").plan(grid, (0.5, 0.5), (6.5, 0.5))
+    r = make_planner("grid-optimal").plan(grid, (0.5, 0.5), (6.5, 0.5))
     assert r.length == pytest.approx(2 * math.sqrt(13), abs=1e-12)
     assert np.allclose(r.waypoints, [(0.5, 0.5), (3.5, 2.5), (6.5, 0.5)])
     assert r.length == pytest.approx(brute_force_optimum(grid, (0.5, 0.5), (6.5, 0.5)))
@@ -175,7 +175,7 @@ def test_optimal_bends_at_centres_next_to_obstacle_corners():
     occ = np.zeros((7, 7), dtype=int)
     occ[2:5, 2:5] = 1
     grid = GridMap.from_array(occ)
-    r = make_planner("optimal").plan(grid, (0.5, 3.5), (6.5, 3.5))
+    r = make_planner("grid-optimal").plan(grid, (0.5, 3.5), (6.5, 3.5))
     assert r.length == pytest.approx(4 + 2 * math.sqrt(5), abs=1e-12)
     assert len(r.waypoints) == 4 and r.turns == 2
     mid = r.waypoints[1:3]
@@ -238,10 +238,10 @@ def test_optimal_matches_brute_force(clearance):
         truth = brute_force_optimum(grid, s, g, clearance)
         if np.isinf(truth):
             with pytest.raises(NoPathError):
-                make_planner("optimal", clearance=clearance).plan(grid, s, g)
+                make_planner("grid-optimal", clearance=clearance).plan(grid, s, g)
             unreachable += 1
             continue
-        r = make_planner("optimal", clearance=clearance).plan(grid, s, g)
+        r = make_planner("grid-optimal", clearance=clearance).plan(grid, s, g)
         assert r.length == pytest.approx(truth, rel=1e-12)
         assert path_is_valid(r.waypoints, grid.boxes, s, g, clearance)
         found += 1
@@ -265,7 +265,7 @@ def test_dijkstra_empty_map_octile_length_and_turning_points_only():
 def test_dijkstra_no_corner_cutting():
     # cell (row 1, col 0) blocked: the diagonal (0.5, 0.5) -> (1.5, 1.5) would touch its corner
     grid = GridMap.from_array([[0, 0], [1, 0]])
-    for m in ("dijkstra", "astar", "theta*", "optimal"):
+    for m in ("dijkstra", "astar", "theta*", "grid-optimal"):
         r = make_planner(m).plan(grid, (0.5, 0.5), (1.5, 1.5))
         assert r.length == pytest.approx(2.0, abs=1e-12)
 
@@ -283,15 +283,15 @@ def test_grid_planners_on_builtins_ordering():
     for grid in (builtin_maps()[k] for k in ("paper20", "rooms30")):
         lengths = {m: make_planner(m).plan(grid).length for m in GRID_PLANNERS}
         assert lengths["astar"] == pytest.approx(lengths["dijkstra"], abs=1e-9)
-        assert lengths["optimal"] <= lengths["theta*"] + 1e-9
+        assert lengths["grid-optimal"] <= lengths["theta*"] + 1e-9
         assert lengths["theta*"] <= lengths["dijkstra"] + 1e-9  # any-angle helps here
-        assert lengths["optimal"] < lengths["dijkstra"]
+        assert lengths["grid-optimal"] < lengths["dijkstra"]
 
 
 def test_paper20_optimum_value():
     # regression anchor (checked against the brute-force graph): paper20's optimum
     grid = builtin_maps()["paper20"]
-    r = make_planner("optimal").plan(grid)
+    r = make_planner("grid-optimal").plan(grid)
     assert r.length == pytest.approx(brute_force_optimum(grid, grid.start, grid.goal), rel=1e-12)
 
 

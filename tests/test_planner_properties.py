@@ -20,10 +20,10 @@ from disinfect_env.maps import GridMap, random_blocks
 N_MAPS = 240
 CSA_SMALL = {"n_nests": 6, "max_iter": 6, "n_waypoints": 12, "memetic_radius": 1}
 PLAIN_SMALL = {"n_nests": 6, "max_iter": 10, "n_waypoints": 16}
-METHODS = ("optimal", "dijkstra", "astar", "theta*", "csa", "csa-memetic")
+METHODS = ("grid-optimal", "dijkstra", "astar", "theta*", "csa", "csa-memetic")
 # must find a path exactly on the reachable queries (csa from random nests need not: it may
 # fail honestly, but never returns a path on an unreachable query nor beats the optimum)
-COMPLETE = ("optimal", "csa-memetic", "dijkstra", "astar", "theta*")
+COMPLETE = ("grid-optimal", "csa-memetic", "dijkstra", "astar", "theta*")
 
 
 def random_point(rng: np.random.Generator, h: int, w: int) -> tuple[float, float]:
@@ -82,7 +82,7 @@ def test_random_maps_clearance_zero():
             assert got["csa"] is None, k
             continue
         csa_found += got["csa"] is not None
-        opt = got["optimal"]
+        opt = got["grid-optimal"]
         for m in ("csa", "csa-memetic", "dijkstra", "astar", "theta*"):
             if m == "csa" and got[m] is None:
                 continue
@@ -106,13 +106,13 @@ def test_random_maps_with_clearance():
             continue
         truth = brute_force(grid, clearance)
         got = plan_all(grid, clearance)
-        assert (got["optimal"] is not None) == np.isfinite(truth), k
-        if got["optimal"] is None:
+        assert (got["grid-optimal"] is not None) == np.isfinite(truth), k
+        if got["grid-optimal"] is None:
             assert all(v is None for v in got.values()), k  # nobody beats "impossible"
             continue
-        assert got["optimal"] == pytest.approx(truth, rel=1e-12), k
+        assert got["grid-optimal"] == pytest.approx(truth, rel=1e-12), k
         for m in ("csa", "csa-memetic", "dijkstra", "astar", "theta*"):
-            assert got[m] is None or got[m] >= got["optimal"] - 1e-9, (k, m)
+            assert got[m] is None or got[m] >= got["grid-optimal"] - 1e-9, (k, m)
         if got["dijkstra"] is not None:
             assert got["csa-memetic"] is not None, k  # the Dijkstra nest is feasible
             assert got["astar"] == pytest.approx(got["dijkstra"], abs=1e-9), k

@@ -266,7 +266,7 @@ def test_pso_dls_fitness_is_csa_local_search():
     p = make_planner("pso-dls", seed=0, n_particles=10, iterations=30)
     r = p.plan(g)
     prob = CSAProblem(g, g.start, g.goal, 0.0)
-    assert r.length >= make_planner("optimal").plan(g).length - 1e-9
+    assert r.length >= make_planner("grid-optimal").plan(g).length - 1e-9
     assert r.length == pytest.approx(r.info["best_fitness"], abs=1e-9)
     # csa's fitness of the returned interior points (a subset of the best particle's
     # snapped waypoints, holding its shortest path) is the returned length
@@ -289,7 +289,7 @@ def test_pso_dls_valid_on_reachable_and_nopath_exactly_on_unreachable():
             reach += 1
             r = p.plan(g)
             assert path_is_valid(r.waypoints, g.boxes, g.start, g.goal), k
-            assert r.length >= make_planner("optimal").plan(g).length - 1e-9, k
+            assert r.length >= make_planner("grid-optimal").plan(g).length - 1e-9, k
         else:
             with pytest.raises(NoPathError):
                 p.plan(g)

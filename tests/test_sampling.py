@@ -173,8 +173,8 @@ def test_builtin_maps_and_determinism(method):
         c = make_planner(method, seed=5).plan(g)
         assert np.array_equal(a.waypoints, b.waypoints)
         assert not np.array_equal(a.waypoints, c.waypoints)
-        opt = make_planner("optimal").plan(g).length
-        assert opt * 0.97 < a.length < opt * 1.3  # continuous paths may dip slightly below
+        opt = make_planner("optimal").plan(g).info["exact_length"]
+        assert opt <= a.length < opt * 1.3  # never below the continuous optimum
 
 
 @pytest.mark.parametrize(

@@ -13,8 +13,8 @@ import pytest
 from scipy.sparse.csgraph import dijkstra as csgraph_dijkstra
 
 from agents import NoPathError, make_planner
+from agents.planners.grid_optimal import optimal_path, optimal_path_all_pairs
 from agents.planners.grid_search import GridGraph, grid_search
-from agents.planners.optimal import optimal_path, optimal_path_all_pairs
 from agents.planners.sampling import default_iterations, provably_unreachable
 from agents.planners.visibility import dense_dijkstra
 from disinfect_env.geometry import BoxIndex, segments_free_idx_nb, segments_free_nb
@@ -54,7 +54,7 @@ def test_optimal_equals_reference_on_50_random_40x40_maps():
             g, g.start, g.goal, c) else None
         if ref is None:
             continue
-        r = make_planner("optimal", clearance=c).plan(g)
+        r = make_planner("grid-optimal", clearance=c).plan(g)
         assert r.length == pytest.approx(ref, rel=1e-9), k
         done += 1
     assert done >= 45

@@ -168,7 +168,7 @@ def test_execution_is_the_same_in_metres_at_any_map_resolution(executor):
     g1 = GridMap.from_array(occ, start=tuple(start), goal=tuple(goal))
     g2 = GridMap.from_array(np.kron(occ, np.ones((2, 2), dtype=int)), start=tuple(2 * start),
                             goal=tuple(2 * goal), cell_size=0.5)
-    wp = make_planner("optimal", clearance=make_env(g1).unwrapped.clearance).plan(g1).waypoints
+    wp = make_planner("grid-optimal", clearance=make_env(g1).unwrapped.clearance).plan(g1).waypoints
     out = {}
     for g, scale in ((g1, 1.0), (g2, 2.0)):
         env = make_env(g)

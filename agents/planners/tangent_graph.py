@@ -82,6 +82,7 @@ from numba import njit
 
 from agents.base import BasePlanner, NoPathError, register
 from agents.planners.grid_search import _pop, _push
+from agents.planners.sampling import provably_unreachable
 from disinfect_env.geometry import BoxIndex, points_distance
 from disinfect_env.geometry import seg_free_idx_nb as _seg_free_idx
 from disinfect_env.geometry import segments_free_idx_nb as _segs_free_idx
@@ -473,8 +474,8 @@ def tangent_path(
     r = float(clearance)
     s = (float(start[0]), float(start[1]))
     g = (float(goal[0]), float(goal[1]))
-    if not grid.is_reachable(s, g):
-        raise NoPathError("start and goal lie in different free regions")
+    if provably_unreachable(grid, s, g, r):
+        raise NoPathError(f"optimal: the goal is not reachable from the start at clearance {r:g}")
     boxes = np.ascontiguousarray(grid.boxes, dtype=np.float64)
     d_end = float(points_distance(np.array([s, g]), boxes).min())
     delta = min(DELTA, 0.5 * (d_end - r))
