@@ -100,11 +100,14 @@ def test_best_fitness_monotone_and_path_valid(name, method, params):
     assert len(hist) == r.info["iterations"] + 1
     assert np.all(np.diff(hist) <= 0)
     assert hist[-1] == pytest.approx(r.info["fitness"], abs=0)
-    assert r.length == pytest.approx(r.info["fitness"], abs=1e-9)  # the returned path is it
     assert path_is_valid(r.waypoints, grid.boxes, grid.start, grid.goal)
     assert r.info["n_evals"] >= r.info["n_nests"] * (r.info["iterations"] + 1)
-    opt = make_planner("grid-optimal").plan(grid).length
-    assert r.length >= opt - 1e-9
+    if r.info["refine"]:  # csa-memetic: the best nest's path, refined off the centres
+        assert r.length <= r.info["fitness"] + 1e-9
+        assert r.length >= make_planner("optimal").plan(grid).info["exact_length"]
+    else:
+        assert r.length == pytest.approx(r.info["fitness"], abs=1e-9)  # the returned path
+        assert r.length >= make_planner("grid-optimal").plan(grid).length - 1e-9
 
 
 def test_dijkstra_nest_is_at_least_as_good_as_dijkstra():
@@ -255,11 +258,12 @@ def test_graph_radius_rule():
 def test_radius_graph_plan_is_valid_and_not_below_optimal():
     grid = random_blocks(30, 30, density=0.25, rng=np.random.default_rng(3))
     opt = make_planner("grid-optimal").plan(grid).length
+    exact = make_planner("optimal").plan(grid).info["exact_length"]
     for method in ("csa", "csa-memetic"):
         r = make_planner(method, seed=0, complete_max=8, max_iter=20).plan(grid)
         info = r.info
         assert info["graph"] == "radius" and info["graph_radius"] > 1.5
-        assert r.length >= opt - 1e-9
+        assert r.length >= (exact if info["refine"] else opt - 1e-9)
         # the best nest is returned re-scored on the complete graph: never longer
         assert r.length <= info["search_fitness"] + 1e-9
         assert path_is_valid(r.waypoints, grid.boxes, grid.start, grid.goal)
@@ -341,7 +345,26 @@ def test_csa_with_clearance_is_valid(method):
     r = make_planner(method, seed=0, clearance=0.3, **SMALL).plan(grid)
     assert path_is_valid(r.waypoints, grid.boxes, grid.start, grid.goal, 0.3)
     opt = make_planner("grid-optimal", clearance=0.3).plan(grid).length
-    assert r.length >= opt - 1e-9
+    exact = make_planner("optimal", clearance=0.3).plan(grid).info["exact_length"]
+    assert r.length >= (exact if r.info["refine"] else opt - 1e-9)
+
+
+def test_refinement_reaches_the_continuous_optimum_on_generated_maps():
+    # the target (within 0.5 % of the exact length on the median task), on maps the
+    # refinement was not tuned on (bench/continuous_gap.py measures it on 20 more)
+    from disinfect_env.maps.generators import rooms
+
+    gaps, raw = [], []
+    for k in range(5):
+        grid = (rooms if k % 2 else random_blocks)(24, 24, rng=np.random.default_rng(400 + k))
+        exact = make_planner("optimal", clearance=0.4).plan(grid).info["exact_length"]
+        on = make_planner("csa-memetic", seed=0, clearance=0.4).plan(grid)
+        off = make_planner("csa-memetic", seed=0, clearance=0.4, refine=False).plan(grid)
+        assert path_is_valid(on.waypoints, grid.boxes, grid.start, grid.goal, 0.4)
+        assert exact <= on.length <= off.length + 1e-9
+        gaps.append(on.length / exact - 1)
+        raw.append(off.length / exact - 1)
+    assert np.median(gaps) < 0.005 < np.median(raw)
 
 
 def test_csa_memetic_reaches_optimum_on_builtins():

@@ -18,7 +18,9 @@ from disinfect_env.geometry import path_is_valid, points_distance, segments_free
 from disinfect_env.maps import GridMap, random_blocks
 
 N_MAPS = 240
-CSA_SMALL = {"n_nests": 6, "max_iter": 6, "n_waypoints": 12, "memetic_radius": 1}
+# refine=False: its centre path (the refined one may beat grid-optimal; tests/test_optimal.py)
+CSA_SMALL = {"n_nests": 6, "max_iter": 6, "n_waypoints": 12, "memetic_radius": 1,
+             "refine": False}
 PLAIN_SMALL = {"n_nests": 6, "max_iter": 10, "n_waypoints": 16}
 METHODS = ("grid-optimal", "dijkstra", "astar", "theta*", "csa", "csa-memetic")
 # must find a path exactly on the reachable queries (csa from random nests need not: it may

@@ -116,6 +116,7 @@ import numpy as np
 from agents.base import BasePlanner, NoPathError, register
 from agents.planners.csa.fitness import Problem, dijkstra_waypoints
 from agents.planners.csa.memetic import _memetic
+from agents.planners.refine import refine_path
 from disinfect_env.checks import check_bool, check_int, check_positive, check_real, optional
 
 _FEEDBACK = ("snap", "none")
@@ -192,6 +193,7 @@ class CSAConfig:
     complete_max: int = 128
     graph_neighbours: float = 24.0
     time_limit_s: float | None = None
+    refine: bool = False
 
     def __post_init__(self) -> None:
         for name, low in (("n_nests", 2), ("n_waypoints", 1), ("max_iter", 1),
@@ -208,7 +210,7 @@ class CSAConfig:
                               ("memetic_scope", _SCOPES), ("graph", _GRAPHS)):
             if getattr(self, name) not in allowed:
                 raise ValueError(f"{name} must be one of {allowed}, got {getattr(self, name)!r}")
-        for name in ("memetic", "seed_nest", "memetic_insert"):
+        for name in ("memetic", "seed_nest", "memetic_insert", "refine"):
             check_bool(name, getattr(self, name))
         optional(lambda n, v: check_int(n, v, 1))("patience", self.patience)
         optional(lambda n, v: check_int(n, v, self.n_nests))(
@@ -350,6 +352,8 @@ class _CuckooPlanner(BasePlanner):
             raise NoPathError(f"{self.name} found no collision-free path in {it} iterations "
                               f"({counts['evaluations']} evaluations)")
         length, pts = prob.path_points(pop.idx[b].copy())
+        if cfg.refine:  # the continuous post-step (agents/planners/refine.py)
+            pts = refine_path(pts, grid, self.clearance)
         info = {
             "evaluations": int(counts["evaluations"]),
             "n_evals": int(counts["evaluations"]),
@@ -366,6 +370,7 @@ class _CuckooPlanner(BasePlanner):
             "iterations": it,
             "init_fitness": init_fitness,
             "fitness": length,
+            "refine": cfg.refine,
             "los_tests": prob.los_tests,
         }
         return pts, info
@@ -403,7 +408,8 @@ class _CuckooPlanner(BasePlanner):
 
 _CSA_KW = """n_nests, n_waypoints, max_iter, pa, alpha0, mu, memetic, seed_nest, feedback,
 abandon, memetic_radius, memetic_scope, memetic_insert, memetic_max_moves, patience,
-max_evaluations, waypoint_growth, graph, complete_max, graph_neighbours, time_limit_s"""
+max_evaluations, waypoint_growth, graph, complete_max, graph_neighbours, time_limit_s,
+refine"""
 
 
 def _make_init(defaults: dict[str, Any]):
@@ -459,7 +465,7 @@ class CSAMemeticPlanner(_CuckooPlanner):
     """
 
     _DEFAULTS = {"memetic": True, "seed_nest": True, "n_nests": 10, "n_waypoints": 32,
-                 "max_iter": 60, "max_evaluations": _TUNE_BUDGET}
+                 "max_iter": 60, "max_evaluations": _TUNE_BUDGET, "refine": True}
 
 
 for _cls in (CSAPlanner, CSAMemeticPlanner):
