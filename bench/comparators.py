@@ -1,7 +1,7 @@
 """Comparators on paper20 and rooms30: length, turns, optimality gap and plan time per method.
 
 Prints, per map and method over the seeds: mean and std of path length, turns, optimality gap
-(against ``optimal`` at the same clearance) and plan time; then the paper's Tables 1 and 2 in
+(against ``grid-optimal`` at the same clearance) and plan time; then the paper's Tables 1 and 2 in
 its own format (Minimum length, Increase of length %, Number of turns, Difference of turns %),
 with the paper's convention: increase = (L_method - L_csa) / L_method, difference of turns =
 (N_method - N_csa) / N_method (that is how 32.0153 vs 27.6709 gives 13.57 %). "Minimum" is the
@@ -21,7 +21,7 @@ from agents import NoPathError, make_planner
 from disinfect_env.maps import builtin_maps
 
 METHODS = ["csa", "csa-memetic", "pso-dls", "pso", "nli-pso", "sa-pso", "prm", "rrt*", "astar",
-           "theta*", "dijkstra", "q-learning", "optimal"]
+           "theta*", "dijkstra", "q-learning", "grid-optimal"]
 PAPER = {
     "paper20": {"csa": (27.6709, 5), "sa-pso": (28.7831, 9), "nli-pso": (30.3623, 10),
                 "pso": (32.0153, 13)},
@@ -33,7 +33,7 @@ PAPER = {
 def run(seeds: int, clearance: float) -> dict:
     out: dict = {}
     for name, grid in builtin_maps().items():
-        opt = make_planner("optimal", clearance=clearance).plan(grid).length
+        opt = make_planner("grid-optimal", clearance=clearance).plan(grid).length
         out[name] = {"optimal_length": opt, "methods": {}}
         for m in METHODS:
             rows = []

@@ -10,7 +10,7 @@ restarts included; csa-memetic's candidate scorings count as evaluations).
 Maps: those of bench/planner_quality.py (paper20, rooms30, 20 random 20x20 block maps) plus
 20 seeded random maps (10 ``rooms`` 30x30 and 10 ``random_blocks`` 30x30 at density 0.3,
 seeds 200..209). Every query is reachable, so a NoPathError is a search failure.
-Printed per planner: median and mean gap to ``optimal`` (length / optimum - 1, over the
+Printed per planner: median and mean gap to ``grid-optimal`` (length / optimum - 1, over the
 successful plans of all maps and seeds), the median of the per-map median gaps, the failure
 rate, median evaluations and median / max plan time.
 
@@ -50,8 +50,8 @@ def faithful_maps() -> dict[str, GridMap]:
 
 def warm_up() -> None:
     g = random_blocks(8, 8, density=0.2, rng=np.random.default_rng(0))
-    for m in (*METHODS, "optimal"):
-        make_planner(m, seed=0, **({} if m == "optimal" else {"max_evaluations": 60})).plan(g)
+    for m in (*METHODS, "grid-optimal"):
+        make_planner(m, seed=0, **({} if m == "grid-optimal" else {"max_evaluations": 60})).plan(g)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -78,7 +78,7 @@ def equal_budgets(args: argparse.Namespace) -> None:
     res: dict[str, dict[str, list]] = {m: {"gap": [], "fail": [], "ev": [], "t": [],
                                            "map_gaps": {}} for m in args.methods}
     for name, grid in maps.items():
-        opt = make_planner("optimal").plan(grid).length
+        opt = make_planner("grid-optimal").plan(grid).length
         for m in args.methods:
             for seed in args.seeds:
                 p = make_planner(m, seed=seed, max_evaluations=args.budget,

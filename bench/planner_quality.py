@@ -3,7 +3,7 @@ exact optimum.
 
 Maps: the built-ins (paper20, rooms30) and 20 seeded random 20x20 block maps
 (``random_blocks(20, 20, density=0.25, rng=np.random.default_rng(k))``, k = 0..19).
-For each map: the exact optimum (``optimal``, visibility graph over free centres), then
+For each map: the exact optimum (``grid-optimal``, visibility graph over free centres), then
 ``csa`` with 5 seeds: optimality gap (length / optimum - 1; median, max over seeds) and plan
 time (median, max). The first csa plan on each map starts from an empty line-of-sight cache,
 so its time includes the visibility-matrix build (numba is compiled once beforehand on a tiny
@@ -87,7 +87,7 @@ def hard_maps(n: int = 6) -> dict[str, GridMap]:
 def warm_up() -> None:
     """Compile / load the numba kernels on a tiny map so no timing includes the JIT."""
     g = random_blocks(6, 6, density=0.2, rng=np.random.default_rng(0))
-    for m in ("optimal", "dijkstra", "astar", "theta*", "csa", "csa-memetic"):
+    for m in ("grid-optimal", "dijkstra", "astar", "theta*", "csa", "csa-memetic"):
         make_planner(m, seed=0, **({"max_iter": 2} if m.startswith("csa") else {})).plan(g)
     clear_visibility_cache()
 
@@ -114,14 +114,15 @@ def plan_rows(
         ordered = sorted(variants, key=lambda v: v[0] != cold_first)
         results = {}
         for label, method, params in ordered:
-            for seed in seeds if method not in ("optimal", "dijkstra", "astar", "theta*") else [0]:
+            deterministic = method in ("grid-optimal", "dijkstra", "astar", "theta*")
+            for seed in [0] if deterministic else seeds:
                 res = make_planner(method, seed=seed, **params).plan(grid)
                 results[(label, seed)] = (method, res)
-        opt = make_planner("optimal").plan(grid).length
+        opt = make_planner("grid-optimal").plan(grid).length
         for (label, seed), (method, res) in results.items():
             row = {
                 "map": mname, "variant": label, "method": method, "seed": seed,
-                "length": res.length, "optimal": opt, "gap": res.length / opt - 1.0,
+                "length": res.length, "grid-optimal": opt, "gap": res.length / opt - 1.0,
                 "turns": res.turns, "plan_time_s": res.plan_time_s, "result": res, "grid": grid,
             }
             if extra is not None:
@@ -173,7 +174,7 @@ def main(argv: list[str] | None = None) -> None:
     print(hdr)
     print("-" * len(hdr))
     for m in maps:
-        opt = next(r["optimal"] for r in rows if r["map"] == m)
+        opt = next(r["grid-optimal"] for r in rows if r["map"] == m)
         g, t = gaps[m], times[m]
         print(f"{m:<12} {opt:8.3f} {100 * statistics.median(g):8.3f} {100 * max(g):8.3f} "
               f"{statistics.median(t):8.3f} {max(t):8.3f} {100 * base['dijkstra'][m][0]:9.3f} "

@@ -24,7 +24,7 @@ from types import SimpleNamespace
 import numpy as np
 
 METHODS = ("csa", "csa-memetic", "pso", "nli-pso", "sa-pso", "pso-dls", "prm", "rrt*",
-           "dijkstra", "astar", "theta*", "optimal")
+           "dijkstra", "astar", "theta*", "grid-optimal")
 EXECUTORS = ("raw", "spline", "adaptive", "dose-optimal")
 
 

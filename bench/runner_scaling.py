@@ -32,7 +32,7 @@ from experiments.runner import TIMING_FIELDS, run
 # planner jobs take 0.05-0.5 s each here, so the sweep needs many of them to outweigh the
 # ~2 s (CPU) a spawned worker spends on imports and its first job (numba caches, env, the
 # optimum per map), which every worker pays once
-REAL_METHODS = ["csa", "prm", "rrt*", "dijkstra", "astar", "theta*", "optimal", "q-learning"]
+REAL_METHODS = ["csa", "prm", "rrt*", "dijkstra", "astar", "theta*", "grid-optimal", "q-learning"]
 
 
 def cpu_job(job) -> dict:

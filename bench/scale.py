@@ -21,7 +21,7 @@ generator's own far-apart start/goal pair, clearance 0):
   the documented 10 m cut-off; paper20 (default config) is the reference row.
 
 A summary table gives ``csa`` and ``csa-memetic`` on each map: plan time, length / the
-``optimal`` length of the same run, D, the graph the search ranked nests by (complete or
+``grid-optimal`` length of the same run, D, the graph the search ranked nests by (complete or
 radius R, agents/planners/csa/ "At scale"), evaluations, and the best nest's search fitness /
 optimal.
 
@@ -246,7 +246,7 @@ def main() -> None:
                 print(f"{label:<12}{free:>7}  {name:<12}{out['status']:<9}"
                       f"{out.get('time_s', math.nan):>9.3f}{out.get('peak_mb', math.nan):>9.1f}"
                       f"{ln:>10.2f}" + (f"  {out['note']}" if "note" in out else ""))
-            opt = outs.get("optimal", {})
+            opt = outs.get("grid-optimal", {})
             for name in ("csa", "csa-memetic"):
                 if name in outs:
                     csa_rows.append((label, name, outs[name], opt.get("length", math.nan)

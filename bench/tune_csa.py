@@ -5,7 +5,7 @@ Maps: seeded generated maps only (never the built-in paper20 / rooms30): ``rando
 seeds of bench/planner_quality.py and bench/csa_faithful.py). Every configuration runs at
 the same budget of fitness evaluations (``max_evaluations``, ``max_iter`` unbounded), so
 the grid compares how each (n_nests, n_waypoints, pa) spends one budget. Printed per
-configuration: the mean over maps of the median gap to ``optimal`` over seeds, the worst
+configuration: the mean over maps of the median gap to ``grid-optimal`` over seeds, the worst
 map's median gap, the failure count (NoPathError on a reachable query) and the median plan
 time. The row ranked first (fewest failures, then mean gap) is the planner's default.
 
@@ -39,7 +39,7 @@ def tune_maps(n: int) -> dict[str, GridMap]:
 
 def run_grid(method: str, grid_points: list[dict], maps: dict[str, GridMap],
              seeds: list[int], budget: int) -> list[tuple[dict, float, float, int, float]]:
-    optimum = {m: make_planner("optimal").plan(g).length for m, g in maps.items()}
+    optimum = {m: make_planner("grid-optimal").plan(g).length for m, g in maps.items()}
     rows = []
     for params in grid_points:
         meds, fails, times = [], 0, []

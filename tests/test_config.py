@@ -271,10 +271,11 @@ def test_job_key_is_sha256_of_the_documented_payload():
                   {"lookahead": 0.5})
     payload = ('{"env":{"uv":{"p":1.5}},"executor":"raw","label":"csa-raw","map":"abc",'
                '"method":"csa","mission":"nav","params":{"n":5},"seed":3,'
-               '"tracker":{"lookahead":0.5},"v":2}')
+               '"tracker":{"lookahead":0.5},"v":3}')
     assert key == hashlib.sha256(payload.encode()).hexdigest()
-    # pinned literal: a change of the key format would orphan every stored row
-    assert key == "af7b32f1406353b65a2f8c9c9bcd8b523b47c74b832989ff7f4ef4f4432d4cf3"
+    # pinned literal: a change of the key format would orphan every stored row (version 3:
+    # the planner `optimal` and the optimal_length column changed meaning, grid_gap is new)
+    assert key == "31821424d61106149b8439af68f620b028c5ece4ca4d0e5df075574759e6bb9a"
 
 
 def _job(**over) -> Job:

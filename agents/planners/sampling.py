@@ -3,7 +3,7 @@
 Both sample points of the free space (farther than ``clearance`` from every obstacle square,
 the map border included) and join them by straight segments that are collision-free under
 the geometry rule of docs/design.md, so their paths are not tied to cell centres (``grid_based`` is
-False; their optimality gap may dip slightly below 0).
+False; their gap to ``grid-optimal`` may dip below 0, never their gap to ``optimal``).
 
 Collision tests run in the numba kernel of :mod:`disinfect_env.geometry` (the closed-slab /
 corner-distance computation of its reference), conservative by ``1e-9`` world units (a

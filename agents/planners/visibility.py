@@ -1,4 +1,4 @@
-"""Line of sight between free cell centres, shared by the grid planners, ``optimal`` and ``csa``.
+"""Line of sight between free cell centres, shared by the grid planners, ``grid-optimal``, ``csa``.
 
 Nodes and the geometry rule (docs/design.md)
 --------------------------------------------
@@ -21,7 +21,7 @@ clearance, not ``GridMap.content_hash()``, because the matrix does not depend on
 cell size; new queries on the same map reuse it. ``csa`` and the reference optimum use it.
 
 :func:`dense_dijkstra` is the dense-matrix kernel shared with other modules (the small-map
-visibility-graph search of :mod:`agents.planners.optimal`, and the memetic step of
+visibility-graph search of :mod:`agents.planners.grid_optimal`, and the memetic step of
 :mod:`agents.planners.csa.memetic`).
 """
 
@@ -48,7 +48,7 @@ _CACHE_SIZE = 8
 @njit(cache=True)
 def _all_pairs_los(px, py, comp, boxes, clearance):  # pragma: no cover - numba
     """(K, K) symmetric line-of-sight matrix between points; pairs in different components
-    are blocked without a test (the argument is in :mod:`agents.planners.optimal`)."""
+    are blocked without a test (the argument is in :mod:`agents.planners.grid_optimal`)."""
     k = px.shape[0]
     los = np.zeros((k, k), dtype=np.bool_)
     for i in range(k):

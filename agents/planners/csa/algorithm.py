@@ -81,7 +81,7 @@ Both planners were tuned by ``bench/tune_csa.py`` on *generated* maps only (seed
 ``random_blocks`` 20x20 and 30x30 and ``rooms`` 30x30 maps, seeds disjoint from the
 benchmarks', never the built-in paper20/rooms30), by a grid over (n_nests, n_waypoints) at a
 fixed budget of ``_TUNE_BUDGET`` fitness evaluations, ranking by failures, then by the mean
-over maps of the median gap to ``optimal``; the class docstrings give the grids and the
+over maps of the median gap to ``grid-optimal``; the class docstrings give the grids and the
 chosen rows. ``max_iter`` of ``csa`` is set so that its default spends about that budget
 (N + N (1 + pa) max_iter evaluations); ``csa-memetic`` keeps the budget as its cap.
 ``alpha0 = 0.01`` (the paper), ``mu = 1.5`` (the paper), ``pa = 0.25`` (Yang & Deb),
@@ -462,6 +462,12 @@ class CSAMemeticPlanner(_CuckooPlanner):
     budget as its cap (``max_evaluations = 3000``: the memetic step otherwise spends 10^5
     and more candidate scorings per plan) and at most 60 iterations. Memetic radius 3 over
     all nests, as before (not varied). D grows with the map (module docstring).
+
+    ``refine=True`` (the default here; False in ``csa``): the best nest's path is then
+    shortened off the cell centres by :func:`agents.planners.refine.refine_path` (relaxation,
+    shortcutting, vertex insertion at the corners; valid, never longer), so the returned
+    ``length`` may be below ``info["fitness"]`` (the centre path's) and below
+    ``grid-optimal``, never below ``optimal``. ``refine=False`` returns the centre path.
     """
 
     _DEFAULTS = {"memetic": True, "seed_nest": True, "n_nests": 10, "n_waypoints": 32,

@@ -17,7 +17,7 @@ unchanged (random nests, Levy flights, Eq. 8, greedy replacement, elitism, the b
 the memetic step ranks on the same graph (its candidate scores stay exact on it). The
 returned path is the best nest re-scored by the paper's own local search on the complete
 graph, so it is never longer than the nest's search fitness (``info["search_fitness"]``)
-and, being a path through cell centres, never shorter than ``optimal``.
+and, being a path through cell centres, never shorter than ``grid-optimal``.
 
 The radius-graph search is A* with lazy edge evaluation over square buckets of side R
 (O(D k log D) per evaluation for k neighbours, see ``_shortest_radius``). Line of sight of

@@ -14,7 +14,7 @@ the answer equals ``seg_free_nb`` on all boxes (a new primitive of this module; 
 module is not changed). Results are kept in a bounded open-addressing hash table per query
 (keys = centre pairs, ``fitness._CACHE_MAX`` slots, insertion stops at half load) and in two lazy
 arrays for start -> centre and centre -> goal. Centres in different 4-connected components
-never see each other (see agents/planners/optimal.py), so such pairs are not tested.
+never see each other (see agents/planners/grid_optimal.py), so such pairs are not tested.
 """
 
 from __future__ import annotations
