@@ -123,9 +123,10 @@ def test_pso_failures_are_rare_and_honest(method, cases, outcomes):
 @pytest.mark.parametrize("method", GRID_BASED)
 def test_grid_planners_never_beat_grid_optimal(method, cases, outcomes):
     gaps = []
-    for (i, _, _, _, (opt, _)), res in zip(cases, outcomes[method]):
+    for (i, _, _, _, opts), res in zip(cases, outcomes[method]):
         if isinstance(res, NoPathError):
             continue
+        opt = opts[0]
         assert res.length >= opt - 1e-9, f"map {i}: {res.length} < optimum {opt}"
         assert np.all(np.mod(res.waypoints[1:-1], 1.0) == 0.5)  # interior points at centres
         gaps.append(res.length / opt - 1)

@@ -23,7 +23,7 @@ from experiments.leaderboard import (
 
 DESIGN_HEADER = (
     "method,executor,map,seed,success,plan_time_s,path_length,turns,optimal_length,"
-    "optimality_gap,traj_length,traj_turns,travel_time_s,coverage,mean_dose,evaluations,"
+    "optimality_gap,grid_gap,traj_length,traj_turns,travel_time_s,coverage,mean_dose,evaluations,"
     "dose_sufficiency,dose_per_s,min_clearance,collisions,max_curvature,key"
 )
 

@@ -60,6 +60,7 @@ def fake_job(job) -> dict:
         "turns": job.seed % 3,
         "optimal_length": 10.0,
         "optimality_gap": length / 10.0 - 1.0,
+        "grid_gap": length / 10.5 - 1.0,
         "traj_length": length + 0.25,
         "traj_turns": 1,
         "travel_time_s": 2.0 * length,
@@ -154,7 +155,7 @@ def test_run_writes_one_row_per_job_and_results_csv(tmp_path):
     assert tuple(lines[0]) == RESULT_COLUMNS
     assert ",".join(lines[0]) == (
         "method,executor,map,seed,success,plan_time_s,path_length,turns,optimal_length,"
-        "optimality_gap,traj_length,traj_turns,travel_time_s,coverage,mean_dose,"
+        "optimality_gap,grid_gap,traj_length,traj_turns,travel_time_s,coverage,mean_dose,"
         "evaluations,dose_sufficiency,dose_per_s,min_clearance,collisions,max_curvature,key"
     )
     assert [r[-1] for r in lines[1:]] == [j.key for j in jobs]  # config order
