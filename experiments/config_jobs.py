@@ -22,7 +22,7 @@ from typing import Any
 from disinfect_env.maps import GridMap
 from experiments.suite import resolve_map
 
-KEY_VERSION = 2
+KEY_VERSION = 3
 TOP_LEVEL_KEYS = ("name", "description", "mission", "seeds", "maps", "methods", "executors",
                   "tracker", "env", "params", "timeout_s", "cold_start", "suite", "split",
                   "families", "limit")
