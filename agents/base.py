@@ -138,6 +138,8 @@ class BasePlanner:
 _MODULES: dict[str, str] = {
     "csa": "agents.planners.csa",
     "csa-memetic": "agents.planners.csa",
+    "csa-seeded": "agents.planners.csa",
+    "random-search": "agents.planners.csa",
     "pso-dls": "agents.planners.pso",
     "pso": "agents.planners.pso",
     "nli-pso": "agents.planners.pso",

@@ -33,6 +33,8 @@ _MAP_CMAP = ListedColormap(["#ffffff", "#404040"])
 METHOD_COLORS: dict[str, str] = {
     "csa": "#e6194b",  # red: the paper's method
     "csa-memetic": "#800000",  # maroon
+    "csa-seeded": "#602050",  # plum
+    "random-search": "#2a00ff",  # ultramarine
     "pso": "#3cb44b",  # green
     "nli-pso": "#808000",  # olive
     "sa-pso": "#469990",  # teal

@@ -526,9 +526,9 @@ def make_dose_optimal_tracker(
     from dataclasses import replace
 
     from agents.execution.tracking import (
-        PathTracker,
         ProfileTracker,
         TrackerConfig,
+        adaptive_run,
         polyline_samples,
         smoothing_config,
     )
@@ -551,10 +551,7 @@ def make_dose_optimal_tracker(
     a_max = min(float(cfg.a_max), 0.5 * a_robot) / cell
     auto_budget = mode == "max-dose" and time_budget_s is None
     if auto_budget:
-        from agents.execution.speed import travel_time
-
-        adaptive = PathTracker.for_env(env, wp, replace(cfg, smooth=True, adaptive_speed=True))
-        time_budget_s = travel_time(adaptive.path.s, adaptive.speeds)
+        _, time_budget_s = adaptive_run(env, wp, cfg)
     active = None
     goal = getattr(u, "goal", None)
     tol = getattr(u, "goal_tolerance", None)

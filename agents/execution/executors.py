@@ -8,6 +8,10 @@
                v_max: ``TrackerConfig(smooth=True, adaptive_speed=False)``
 ``adaptive``   spline plus the paper's adaptive speed (Sec. 3.2) and the live lidar
                slow-down: ``TrackerConfig(smooth=True, adaptive_speed=True)``
+``constant-time`` the spline and tracker of ``adaptive`` at one constant speed chosen so that
+               the run takes the adaptive run's planned time
+               (:mod:`agents.execution.constant_time`): a control that spends the same
+               time without the speed rule's choice of where
 ``dose-optimal`` spline plus the LP speed profile of :mod:`agents.execution.dose_speed` that
 gives the
                most dose sufficiency within the adaptive executor's travel time on the same
@@ -45,7 +49,7 @@ __all__ = [
     "max_curvature",
 ]
 
-EXECUTORS = ("raw", "spline", "adaptive", "dose-optimal")
+EXECUTORS = ("raw", "spline", "adaptive", "constant-time", "dose-optimal")
 DEFAULT_EXECUTORS = ("raw", "spline", "adaptive")
 #: the TrackerConfig switches each tracker-based executor sets
 EXECUTOR_MODES: dict[str, dict[str, bool]] = {
@@ -59,7 +63,7 @@ TRACKER_EXCLUDED = ("smooth", "adaptive_speed")
 
 def executor_available(name: str) -> bool:
     """True if ``name`` can run here (``dose-optimal`` needs agents.execution.dose_speed)."""
-    if name in EXECUTOR_MODES:
+    if name in EXECUTOR_MODES or name == "constant-time":
         return True
     if name == "dose-optimal":
         return importlib.util.find_spec("agents.execution.dose_speed") is not None
@@ -79,7 +83,7 @@ def check_executor(name: Any) -> str:
     return name
 
 
-def _tracker_config(name: str, tracker: Mapping[str, Any] | None) -> TrackerConfig:
+def _tracker_table(name: str, tracker: Mapping[str, Any] | None) -> dict[str, Any]:
     tracker = dict(tracker or {})
     bad = [k for k in TRACKER_EXCLUDED if k in tracker]
     if bad:
@@ -87,7 +91,11 @@ def _tracker_config(name: str, tracker: Mapping[str, Any] | None) -> TrackerConf
             f"tracker option(s) {', '.join(bad)} are set by the executor ({name!r}), not "
             "by the tracker table"
         )
-    return TrackerConfig(**EXECUTOR_MODES[name], **tracker)
+    return tracker
+
+
+def _tracker_config(name: str, tracker: Mapping[str, Any] | None) -> TrackerConfig:
+    return TrackerConfig(**EXECUTOR_MODES[name], **_tracker_table(name, tracker))
 
 
 def make_executor(env, waypoints: np.ndarray, executor: str,
@@ -99,6 +107,10 @@ def make_executor(env, waypoints: np.ndarray, executor: str,
         from agents.execution.dose_speed import make_dose_optimal_tracker
 
         return make_dose_optimal_tracker(env, wp, dict(tracker or {}), mode="max-dose")
+    if executor == "constant-time":
+        from agents.execution.constant_time import make_constant_time_tracker
+
+        return make_constant_time_tracker(env, wp, _tracker_table(executor, tracker))
     return PathTracker.for_env(env, wp, _tracker_config(executor, tracker))
 
 

@@ -13,7 +13,9 @@ Pursuit, in our own formulation):
   (``proximity_scale``, the robot slows when something is closer than ``d_slow``).
 * Steering: the lookahead point at arc length s_near + L on the reference; heading error
   alpha to it; curvature command kappa = 2 sin(alpha) / L_d (pure pursuit), omega = v kappa.
-  When |alpha| exceeds ``rotate_in_place_deg`` the robot stops and turns in place; when
+  When |alpha| exceeds ``rotate_in_place_deg`` (before the robot first drives off the
+  start: ``depart_align_deg``, so it leaves its reset heading in place) the robot stops and
+  turns in place; when
   |omega| would exceed the robot's limit the linear speed is reduced so the curve is kept.
 
 Localisation is the env's ground-truth ``info["pose"]`` (docs/design.md), received through
@@ -23,13 +25,13 @@ Localisation is the env's ground-truth ``info["pose"]`` (docs/design.md), receiv
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
 from agents.execution.smoothing import SmoothedPath, SmoothingConfig, smooth_path
-from agents.execution.speed import SpeedConfig, proximity_scale, speed_profile
+from agents.execution.speed import SpeedConfig, proximity_scale, speed_profile, travel_time
 from disinfect_env.checks import check_positive, check_real
 from disinfect_env.geometry import points_distance
 
@@ -52,6 +54,10 @@ class TrackerConfig:
         lookahead: pure-pursuit lookahead distance on a smoothed path, m.
         lookahead_raw: lookahead on an unsmoothed polyline, m (short, so corners are not cut).
         rotate_in_place_deg: heading error above which the robot turns in place.
+        depart_align_deg: heading error above which the robot, before it has left the
+            start, turns in place (at most ``rotate_in_place_deg``): it leaves its reset
+            heading for the first segment in place, so the departure is no curve of the
+            trajectory (docs/design.md "Metrics", turns of an executed trajectory).
         heading_gain: omega = gain * alpha while turning in place (rad/s per rad).
     """
 
@@ -66,6 +72,7 @@ class TrackerConfig:
     lookahead: float = 0.6
     lookahead_raw: float = 0.3
     rotate_in_place_deg: float = 35.0
+    depart_align_deg: float = 2.0
     heading_gain: float = 3.0
 
     def __post_init__(self) -> None:
@@ -77,12 +84,30 @@ class TrackerConfig:
             raise ValueError("v_min_ratio must be <= corner_speed_ratio")
         check_real("TrackerConfig.rotate_in_place_deg", self.rotate_in_place_deg, 0.0, 180.0,
                    lo_open=True, hi_open=True)
+        check_real("TrackerConfig.depart_align_deg", self.depart_align_deg, 0.0, 180.0,
+                   lo_open=True, hi_open=True)
 
 
 def smoothing_config(config: TrackerConfig, cell_size: float, clearance: float):
     """The smoother's settings in world units: ``config.kmax`` (1/m) times the cell size."""
     return SmoothingConfig(kmax=float(config.kmax) * float(cell_size), c=config.c,
                            clearance=clearance)
+
+
+def speed_config_for(config: TrackerConfig, v_max: float, cell_size: float) -> SpeedConfig:
+    """The speed limits (world units) of a tracker that cruises at ``v_max`` (world units per
+    second): corner speed and proximity floor as fractions of ``v_max``, ramped from and to
+    ``v_min_ratio * v_max`` at ``config.a_max``."""
+    return SpeedConfig(
+        v_max=v_max,
+        v_min=config.v_min_ratio * v_max,
+        corner_speed=config.corner_speed_ratio * v_max,
+        d_slow=config.d_slow_m / cell_size,
+        a_max=config.a_max / cell_size,
+        d_max=config.a_max / cell_size,
+        v_start=config.v_min_ratio * v_max,
+        v_end=config.v_min_ratio * v_max,
+    )
 
 
 def polyline_samples(waypoints: np.ndarray, step: float = 0.05) -> SmoothedPath:
@@ -135,16 +160,7 @@ class PathTracker:
             self.path = smooth_path(wp, sc, boxes=boxes)
         else:
             self.path = polyline_samples(wp)
-        self.speed_config = SpeedConfig(
-            v_max=self.v_max,
-            v_min=config.v_min_ratio * self.v_max,
-            corner_speed=config.corner_speed_ratio * self.v_max,
-            d_slow=config.d_slow_m / self.cell_size,
-            a_max=config.a_max / self.cell_size,
-            d_max=config.a_max / self.cell_size,
-            v_start=config.v_min_ratio * self.v_max,
-            v_end=config.v_min_ratio * self.v_max,
-        )
+        self.speed_config = speed_config_for(config, self.v_max, self.cell_size)
         surface = points_distance(self.path.points, boxes) - self.robot_radius
         self.surface_clearance = surface
         self.speeds = speed_profile(
@@ -154,17 +170,20 @@ class PathTracker:
         self.lookahead = lookahead_m / self.cell_size
         self._pose: np.ndarray | None = None
         self._index = 0
+        self._departed = False
 
     # ------------------------------------------------------------------ construction
     @classmethod
-    def for_env(cls, env, waypoints: np.ndarray, config: TrackerConfig = TrackerConfig()):
-        """A tracker for ``env`` (wrapped or not), reading its map, robot and lidar settings."""
+    def for_env(cls, env, waypoints: np.ndarray, config: TrackerConfig = TrackerConfig(),
+                v_max_mps: float | None = None):
+        """A tracker for ``env`` (wrapped or not), reading its map, robot and lidar settings;
+        ``v_max_mps`` (default: the robot's v_max) is the cruise speed of the profile."""
         u = env.unwrapped
         return cls(
             waypoints,
             u.grid.boxes,
             cell_size=u.grid.cell_size,
-            v_max_mps=u.robot_config.v_max,
+            v_max_mps=u.robot_config.v_max if v_max_mps is None else v_max_mps,
             omega_max=u.robot_config.omega_max,
             robot_radius=u.robot_config.radius_m / u.grid.cell_size,
             clearance=u.clearance,
@@ -177,6 +196,18 @@ class PathTracker:
     def reset(self) -> None:
         self._pose = None
         self._index = 0
+        self._departed = False
+
+    def _turns_in_place(self, alpha: float) -> bool:
+        """True if the robot turns in place at heading error ``alpha`` (rad): above
+        ``rotate_in_place_deg``, or above ``depart_align_deg`` until it first drives off."""
+        lim = self.config.rotate_in_place_deg
+        if not self._departed:
+            lim = min(lim, self.config.depart_align_deg)
+        if abs(alpha) > math.radians(lim):
+            return True
+        self._departed = True
+        return False
 
     def observe_info(self, info: dict[str, Any]) -> None:
         self._pose = np.asarray(info["pose"], dtype=float)
@@ -202,7 +233,7 @@ class PathTracker:
             return 0.0, 0.0
         alpha = math.atan2(dy, dx) - th
         alpha = (alpha + math.pi) % (2 * math.pi) - math.pi
-        if abs(alpha) > math.radians(self.config.rotate_in_place_deg):
+        if self._turns_in_place(alpha):
             w = math.copysign(min(self.omega_max, self.config.heading_gain * abs(alpha)), alpha)
             return 0.0, w
         v = float(self.speeds[i])
@@ -227,10 +258,22 @@ class PathTracker:
     ) -> tuple[np.ndarray, Any]:
         if episode_start is not None and bool(np.asarray(episode_start).any()):
             self._index = 0
+            self._departed = False
         if self._pose is None:
             raise RuntimeError("PathTracker.predict needs observe_info(info) first (the pose)")
         v, w = self.command(self._pose, observation)
         return np.asarray(self._to_action(v, w), dtype=np.float32), state
+
+
+def adaptive_run(env, waypoints: np.ndarray,
+                 config: TrackerConfig = TrackerConfig()) -> tuple[PathTracker, float]:
+    """The ``adaptive`` executor's tracker for ``waypoints`` in ``env`` (``config`` with
+    ``smooth`` and ``adaptive_speed`` on) and the travel time of its planned speed profile
+    along the smoothed path, s (:func:`agents.execution.speed.travel_time`: the offline
+    profile, so the live lidar slow-down and turning in place are not in it). The time budget
+    of ``dose-optimal`` and ``constant-time`` ("the adaptive run's time")."""
+    tr = PathTracker.for_env(env, waypoints, replace(config, smooth=True, adaptive_speed=True))
+    return tr, travel_time(tr.path.s, tr.speeds)
 
 
 class ProfileTracker(PathTracker):
@@ -248,9 +291,9 @@ class ProfileTracker(PathTracker):
     (``info["time_s"]``) have passed since it arrived (rounded up to whole control steps),
     then drives on. At the end of the path (after the last stop) it holds still and ``done``
     is True. Steering is pure pursuit as in :class:`PathTracker` (same lookahead, turn in
-    place above ``rotate_in_place_deg``, linear speed reduced to keep omega within limits);
-    there is no live-lidar slow-down: the profile is the plan. :class:`PathTracker`'s own
-    configurations are unchanged.
+    place above ``rotate_in_place_deg`` or, at the start, ``depart_align_deg``, linear speed
+    reduced to keep omega within limits); there is no live-lidar slow-down: the profile is
+    the plan. :class:`PathTracker`'s own configurations are unchanged.
     """
 
     _WINDOW = 1.0  # world units of arc length ahead searched for the progress estimate
@@ -359,6 +402,7 @@ class ProfileTracker(PathTracker):
         self._debt = 0.0  # planned seconds of arc skipped by snapping to a corner or the end
         self._debt_since: float | None = None
         self._end_paid = False
+        self._departed = False
         self.done = False
 
     def _t_of(self, s: float) -> float:
@@ -512,7 +556,7 @@ class ProfileTracker(PathTracker):
             return self._hold(), state
         alpha = math.atan2(dy, dx) - th
         alpha = (alpha + math.pi) % (2 * math.pi) - math.pi
-        if abs(alpha) > math.radians(self.config.rotate_in_place_deg):
+        if self._turns_in_place(alpha):
             w = math.copysign(min(self.omega_max, self.config.heading_gain * abs(alpha)), alpha)
             return np.asarray(self._to_action(0.0, w), dtype=np.float32), state
         kappa = 2.0 * math.sin(alpha) / dist
