@@ -80,12 +80,13 @@ def test_prm_empty_map_returns_straight_segment(connection):
 def test_prm_around_wall():
     lengths = []
     for seed in range(5):
-        r = make_planner("prm", seed=seed, n_samples=400).plan(WALL_MAP, WALL_START, WALL_GOAL)
+        r = make_planner("prm", seed=seed, n_samples=400, shortcut=False).plan(
+            WALL_MAP, WALL_START, WALL_GOAL)
         assert path_is_valid(r.waypoints, WALL_MAP.boxes, WALL_START, WALL_GOAL)
         assert r.length >= WALL_OPT - 1e-9  # cannot beat the continuous optimum
         assert r.length == pytest.approx(r.info["roadmap_length"])
         lengths.append(r.length)
-        s = make_planner("prm", seed=seed, n_samples=400, shortcut=True).plan(
+        s = make_planner("prm", seed=seed, n_samples=400).plan(  # shortcut by default
             WALL_MAP, WALL_START, WALL_GOAL
         )
         assert WALL_OPT - 1e-9 <= s.length <= r.length + 1e-12
@@ -109,8 +110,8 @@ def test_prm_grows_and_falls_back_in_a_narrow_corridor():
 def test_rrt_star_cost_decreases_with_iterations():
     means = []
     for it in (300, 1000, 4000):
-        runs = [make_planner("rrt*", seed=s, max_iter=it).plan(WALL_MAP, WALL_START, WALL_GOAL)
-                for s in range(8)]
+        runs = [make_planner("rrt*", seed=s, max_iter=it, shortcut=False).plan(
+                    WALL_MAP, WALL_START, WALL_GOAL) for s in range(8)]
         for r in runs:
             c = np.array(r.info["cost_curve"])
             assert np.all(np.diff(c) <= 1e-12)  # the best cost never goes up
@@ -125,10 +126,11 @@ def test_rrt_star_cost_decreases_with_iterations():
 
 def test_rrt_star_empty_map_approaches_straight_line():
     s, t = (0.5, 0.5), (9.5, 9.5)
-    ratios = [make_planner("rrt*", seed=k, max_iter=4000).plan(EMPTY, s, t).length
+    ratios = [make_planner("rrt*", seed=k, max_iter=4000, shortcut=False).plan(EMPTY, s, t)
+              .length
               / math.dist(s, t) for k in range(5)]
     assert 1.0 <= min(ratios) and np.mean(ratios) < 1.01
-    r = make_planner("rrt*", seed=0, max_iter=300, shortcut=True).plan(EMPTY, s, t)
+    r = make_planner("rrt*", seed=0, max_iter=300).plan(EMPTY, s, t)  # shortcut by default
     assert np.array_equal(r.waypoints, [s, t])
 
 

@@ -7,7 +7,9 @@ node is joined to its ``k``
 nearest neighbours (``connection="knn"``) or to every node within ``radius``
 (``connection="radius"``) found with :class:`scipy.spatial.cKDTree`, start and goal also to
 each other, by every candidate edge that is collision-free; the query is Dijkstra's
-algorithm on the roadmap (edge weight = Euclidean length).
+algorithm on the roadmap (edge weight = Euclidean length). The roadmap path is then
+shortcut by line of sight (``shortcut=True``, the default; ``shortcut=False`` returns it
+raw); ``info["roadmap_length"]`` is the raw path's length either way.
 
 Budgets, failure and shortcutting: :mod:`agents.planners.sampling`.
 """
@@ -34,7 +36,7 @@ from agents.planners.sampling import (
     _warmup,
     shortcut_path,
 )
-from disinfect_env.checks import check_int, check_positive, optional
+from disinfect_env.checks import check_bool, check_int, check_positive, optional
 from disinfect_env.maps import GridMap, Point
 
 __all__ = ["PRMPlanner"]
@@ -56,7 +58,7 @@ class PRMPlanner(BasePlanner):
         k: int = 10,
         connection: str = "knn",
         radius: float = 3.0,
-        shortcut: bool = False,
+        shortcut: bool = True,
         max_rounds: int = 4,
         time_limit_s: float | None = 60.0,
     ) -> None:
@@ -67,7 +69,7 @@ class PRMPlanner(BasePlanner):
             raise ValueError(f"connection must be 'knn' or 'radius', got {connection!r}")
         self.connection = connection
         self.radius = check_positive("radius", radius)
-        self.shortcut = bool(shortcut)
+        self.shortcut = check_bool("shortcut", shortcut)
         self.max_rounds = check_int("max_rounds", max_rounds, 0)
         self.time_limit_s = optional(check_positive)("time_limit_s", time_limit_s)
         _warmup()

@@ -13,7 +13,9 @@ node with the parent that minimises its cost among the nodes within
 then rewires every node of that ball through it when that is shorter (costs propagate to the
 subtree). Nodes within ``goal_radius`` (default ``step``) of the goal that see it are goal
 candidates; the path is the tree path to the best candidate plus the exact segment to the
-goal. The run does not stop at the first solution: it always spends ``max_iter`` iterations
+goal, shortcut by line of sight (``shortcut=True``, the default; ``shortcut=False`` returns
+the tree path raw; ``info["tree_cost"]`` is the tree path's length either way). The run
+does not stop at the first solution: it always spends ``max_iter`` iterations
 improving (default :func:`default_iterations`: 8 per free cell on small maps, 2 per free
 cell beyond, at least 3000). The loop runs in numba (the random samples are drawn
 beforehand from the planner's Generator, so runs are bit-reproducible). Nearest neighbour
@@ -46,7 +48,7 @@ from agents.planners.sampling import (
     default_iterations,
     shortcut_path,
 )
-from disinfect_env.checks import check_int, check_positive, check_real, optional
+from disinfect_env.checks import check_bool, check_int, check_positive, check_real, optional
 from disinfect_env.maps import GridMap, Point
 
 __all__ = ["RRTStarPlanner"]
@@ -73,7 +75,7 @@ class RRTStarPlanner(BasePlanner):
         goal_bias: float = 0.05,
         gamma: float | None = None,
         goal_radius: float | None = None,
-        shortcut: bool = False,
+        shortcut: bool = True,
         max_extensions: int = 6,
         time_limit_s: float | None = 60.0,
     ) -> None:
@@ -83,7 +85,7 @@ class RRTStarPlanner(BasePlanner):
         self.goal_bias = check_real("goal_bias", goal_bias, 0.0, 1.0, hi_open=True)
         self.gamma = optional(check_positive)("gamma", gamma)
         self.goal_radius = optional(check_positive)("goal_radius", goal_radius)
-        self.shortcut = bool(shortcut)
+        self.shortcut = check_bool("shortcut", shortcut)
         self.max_extensions = check_int("max_extensions", max_extensions, 0)
         self.time_limit_s = optional(check_positive)("time_limit_s", time_limit_s)
         _warmup()

@@ -36,9 +36,12 @@ neighbours (a completeness fallback; ``info["fallback"]``); for clearance < 0.5 
 is connected exactly as ``grid.components`` says. A NoPathError is then raised only if even
 that fails (or the budget is spent at clearance >= 0.5).
 
-Paths are returned raw (as the paper reports them); ``shortcut=True`` post-processes them
-with greedy line-of-sight shortcutting (from each kept point jump to the farthest later point
-it sees).
+Both shortcut their paths by default (``shortcut=True``), as every practitioner does and as
+OMPL's ``PathSimplifier`` does after a sampling planner: :func:`shortcut_path`, greedy
+line-of-sight shortcutting (from each kept point jump to the farthest later point it sees,
+under the same conservative collision test), so the result is valid whenever the raw path
+is and, each jump replacing a sub-path by a straight segment, never longer.
+``shortcut=False`` returns the raw roadmap or tree path (as the paper reports them).
 """
 
 from __future__ import annotations
