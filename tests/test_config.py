@@ -67,10 +67,11 @@ def test_packaged_configs_exist():
 @needs_algos
 def test_default_config_runs_every_planner_under_every_executor():
     from agents import planner_names
-    from agents.execution.executors import (
-        EXECUTORS as DEFAULT_EXECUTORS,  # default.toml runs all four
-    )
+    from agents.execution.executors import EXECUTORS
 
+    # default.toml runs these four (constant-time, a control, is not in it)
+    DEFAULT_EXECUTORS = ("raw", "spline", "adaptive", "dose-optimal")  # noqa: N806
+    assert set(DEFAULT_EXECUTORS) <= set(EXECUTORS)
     cfg = load_config(None)
     assert cfg.name == "default"
     assert list(dict.fromkeys(m.label for m in cfg.methods)) == ALL_METHODS
