@@ -351,7 +351,8 @@ def test_keys_identical_in_a_fresh_process_with_another_hash_seed(tmp_path):
     [
         ({"colour": "red"}, "unknown top-level key.*'colour'.*valid: name"),
         ({"methods": ["astar", "warp-drive"]},
-         "unknown method 'warp-drive'; valid: csa, csa-memetic, pso-dls, pso"),
+         "unknown method 'warp-drive'; valid: csa, csa-memetic, csa-seeded, random-search, "
+         "pso-dls, pso"),
         ({"maps": ["paper20", "atlantis"]}, "unknown built-in map 'atlantis'.*paper20, rooms30"),
         ({"maps": [{"path": "/no/such/map.txt"}]}, "map file not found: /no/such/map.txt"),
         ({"maps": [{"file": "x.txt"}]}, "unknown key.*'file'.*valid: path, name"),
