@@ -30,20 +30,23 @@ GEN = {
 @pytest.mark.parametrize("name", ["paper20", "blocks24", "rooms30"])
 def test_constant_time_takes_the_adaptive_run_time_in_physics(name):
     grid = builtin_maps()["paper20"] if name == "paper20" else GEN[name]
-    env = make_env(grid)
-    try:
-        wp = make_planner("theta*", clearance=env.unwrapped.clearance).plan(grid).waypoints
-        ep_a, pol_a = execute_path(env, wp, seed=0, executor="adaptive")
-        ep_c, pol_c = execute_path(env, wp, seed=0, executor="constant-time")
-    finally:
-        env.close()
+    runs = {}
+    for ex in ("adaptive", "constant-time"):
+        env = make_env(grid)  # a fresh env per run, as the runner's jobs have (no goal yet)
+        try:
+            wp = make_planner("theta*", clearance=env.unwrapped.clearance).plan(grid).waypoints
+            runs[ex] = execute_path(env, wp, seed=0, executor=ex)
+            v_max = env.unwrapped.robot_config.v_max
+        finally:
+            env.close()
+    (ep_a, pol_a), (ep_c, pol_c) = runs["adaptive"], runs["constant-time"]
     assert ep_a.success and ep_c.success
     t_a, t_c = ep_a.info["time_s"], ep_c.info["time_s"]
     assert abs(t_c / t_a - 1) < 0.01, (t_a, t_c)
     # the same smoothed path as adaptive, a slower cruise than v_max
     assert np.array_equal(pol_c.path.points, pol_a.path.points)
     v_c = pol_c.cruise_speed_mps
-    assert 0 < v_c < env.unwrapped.robot_config.v_max
+    assert 0 < v_c < v_max
     # the profile is v_c everywhere but the start and end ramps, each at most
     # (v_c^2 - (0.2 v_c)^2) / (2 a_max) long (world units = m on these 1 m grids)
     ramp = (v_c**2 - (0.2 * v_c) ** 2) / (2 * pol_c.config.a_max) + 0.06

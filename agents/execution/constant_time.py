@@ -19,9 +19,11 @@ decreases strictly with ``v_c``, and at ``v_c = v_max`` it is at most the adapti
 to a relative time error below 1e-9.
 
 What is matched is the planned time of both profiles over the part of the path the robot
-drives: up to the first sample within the env's ``goal_tolerance`` of the goal (where a nav
-episode ends), the whole path otherwise. Turning in place (the same for both: same path,
-same start heading) and the adaptive run's live-lidar slow-down are outside the planned
+drives: up to the first sample within the env's ``goal_tolerance`` of the path's end (the
+goal :func:`~agents.execution.executors.execute_path` resets the env to, where a nav episode
+ends), the whole path in a room mission
+(:func:`~agents.execution.tracking.driven_samples`). Turning in place (the same for both: same
+path, same start heading) and the adaptive run's live-lidar slow-down are outside the planned
 times; tests/test_controls.py checks the run times in physics against each other.
 """
 
@@ -37,25 +39,11 @@ from agents.execution.tracking import (
     PathTracker,
     TrackerConfig,
     adaptive_run,
+    driven_samples,
     speed_config_for,
 )
 
-__all__ = ["constant_speed_for_time", "driven_length", "make_constant_time_tracker"]
-
-
-def driven_length(env, s: np.ndarray, points: np.ndarray) -> int:
-    """Number of leading samples of a path (arc lengths ``s``, ``points``) a nav episode
-    drives: up to and including the first one within ``goal_tolerance`` of the env's goal
-    (all of them without a goal or tolerance, e.g. a room mission)."""
-    u = env.unwrapped
-    goal = getattr(u, "goal", None)
-    tol = getattr(u, "goal_tolerance", None)
-    n = len(s)
-    if getattr(u, "room_mission", False) or goal is None or tol is None:
-        return n
-    d = np.hypot(points[:, 0] - goal[0], points[:, 1] - goal[1])
-    inside = np.flatnonzero(d <= tol)
-    return int(inside[0]) + 1 if len(inside) else n
+__all__ = ["constant_speed_for_time", "make_constant_time_tracker"]
 
 
 def constant_speed_for_time(path, time_s: float, config: TrackerConfig, v_max: float,
@@ -101,7 +89,7 @@ def make_constant_time_tracker(env, waypoints: np.ndarray,
     adaptive, _ = adaptive_run(env, wp, cfg)
     cell = float(u.grid.cell_size)
     path = adaptive.path
-    n = driven_length(env, path.s, path.points)
+    n = driven_samples(env, path.points, wp[-1])
     t_adapt = travel_time(path.s[:n], adaptive.speeds[:n])
     v_robot = float(u.robot_config.v_max) / cell
     v_c = constant_speed_for_time(path, t_adapt, cfg, v_robot, cell, n)

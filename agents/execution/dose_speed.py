@@ -518,10 +518,10 @@ def make_dose_optimal_tracker(
     tracker's a_max, so on a path that the heuristic drives at v_max throughout it can be
     faster than this profile can be; the budget is then raised to the path's least time
     (``speed_plan.info["least_time_s"]``) and ``info["budget_raised_from_s"]`` holds the
-    heuristic's time. In a nav env
-    whose episode ends within ``goal_tolerance`` of the goal, the part of the path inside that
-    radius gives no dose in the LP. The returned tracker has ``.path`` (SmoothedPath) and
-    ``.speed_plan`` (:class:`SpeedPlan`).
+    heuristic's time. In a nav env, whose episode ends within ``goal_tolerance`` of the goal
+    (the path's end, which :func:`~agents.execution.executors.execute_path` resets the env
+    to), the part of the path inside that radius gives no dose in the LP. The returned
+    tracker has ``.path`` (SmoothedPath) and ``.speed_plan`` (:class:`SpeedPlan`).
     """
     from dataclasses import replace
 
@@ -529,6 +529,7 @@ def make_dose_optimal_tracker(
         ProfileTracker,
         TrackerConfig,
         adaptive_run,
+        driven_samples,
         polyline_samples,
         smoothing_config,
     )
@@ -553,13 +554,9 @@ def make_dose_optimal_tracker(
     if auto_budget:
         _, time_budget_s = adaptive_run(env, wp, cfg)
     active = None
-    goal = getattr(u, "goal", None)
-    tol = getattr(u, "goal_tolerance", None)
-    if not getattr(u, "room_mission", False) and goal is not None and tol is not None:
-        d = np.hypot(path.points[:, 0] - goal[0], path.points[:, 1] - goal[1])
-        inside = np.flatnonzero(d <= tol)
-        if len(inside):
-            active = float(path.s[inside[0]])
+    if not getattr(u, "room_mission", False):
+        # the goal is the path's end (the env is reset to it after the tracker is built)
+        active = float(path.s[driven_samples(env, path.points, wp[-1]) - 1])
     plan = dose_optimal_profile(
         path, u.dose_model, v_max=v_max, a_max=a_max, mode=mode, time_budget_s=time_budget_s,
         segment_length=segment_length, margin=margin, dwell_ratio=dwell_ratio,

@@ -265,6 +265,23 @@ class PathTracker:
         return np.asarray(self._to_action(v, w), dtype=np.float32), state
 
 
+def driven_samples(env, points: np.ndarray, goal) -> int:
+    """How many leading samples of a path (``points``, (N, 2)) a nav episode in ``env``
+    drives when its goal is ``goal``: up to and including the first sample within the env's
+    ``goal_tolerance`` of it (the episode ends there); all N in a room mission (no goal) or
+    if no sample comes that close. The goal is passed, not read from the env: a tracker is
+    built before the reset that sets the env's goal (:func:`executors.execute_path` resets
+    to the path's end)."""
+    u = env.unwrapped
+    pts = np.asarray(points, dtype=float)
+    tol = getattr(u, "goal_tolerance", None)
+    if getattr(u, "room_mission", False) or goal is None or tol is None:
+        return len(pts)
+    d = np.hypot(pts[:, 0] - float(goal[0]), pts[:, 1] - float(goal[1]))
+    inside = np.flatnonzero(d <= tol)
+    return int(inside[0]) + 1 if len(inside) else len(pts)
+
+
 def adaptive_run(env, waypoints: np.ndarray,
                  config: TrackerConfig = TrackerConfig()) -> tuple[PathTracker, float]:
     """The ``adaptive`` executor's tracker for ``waypoints`` in ``env`` (``config`` with
