@@ -67,10 +67,11 @@ def test_packaged_configs_exist():
 @needs_algos
 def test_default_config_runs_every_planner_under_every_executor():
     from agents import planner_names
-    from agents.execution.executors import (
-        EXECUTORS as DEFAULT_EXECUTORS,  # default.toml runs all four
-    )
+    from agents.execution.executors import EXECUTORS
 
+    # default.toml runs these four (constant-time, a control, is not in it)
+    DEFAULT_EXECUTORS = ("raw", "spline", "adaptive", "dose-optimal")  # noqa: N806
+    assert set(DEFAULT_EXECUTORS) <= set(EXECUTORS)
     cfg = load_config(None)
     assert cfg.name == "default"
     assert list(dict.fromkeys(m.label for m in cfg.methods)) == ALL_METHODS
@@ -351,7 +352,8 @@ def test_keys_identical_in_a_fresh_process_with_another_hash_seed(tmp_path):
     [
         ({"colour": "red"}, "unknown top-level key.*'colour'.*valid: name"),
         ({"methods": ["astar", "warp-drive"]},
-         "unknown method 'warp-drive'; valid: csa, csa-memetic, pso-dls, pso"),
+         "unknown method 'warp-drive'; valid: csa, csa-memetic, csa-seeded, random-search, "
+         "pso-dls, pso"),
         ({"maps": ["paper20", "atlantis"]}, "unknown built-in map 'atlantis'.*paper20, rooms30"),
         ({"maps": [{"path": "/no/such/map.txt"}]}, "map file not found: /no/such/map.txt"),
         ({"maps": [{"file": "x.txt"}]}, "unknown key.*'file'.*valid: path, name"),
