@@ -13,7 +13,7 @@ blocks40   ``random_blocks(40, 40, density=0.2)``         40 x 40 (1 m)
 rooms24    ``rooms(24, 24, room=8)``                      24 x 24 (1 m)
 rooms40    ``rooms(40, 40, room=10)``                     40 x 40 (1 m)
 maze15     ``maze(15, 15)``                               15 x 15 (1 m)
-maze25     ``maze(25, 25)``                               25 x 25 (1 m)
+maze21     ``maze(21, 21)``                               21 x 21 (1 m)
 ward80     ``ward(80, 80)``: an 8 m x 8 m ward            80 x 80 (0.1 m)
 ward120    ``ward(120, 120)``: a 12 m x 12 m ward         120 x 120 (0.1 m)
 builtin    ``paper20``, ``rooms30``, ``ward200``          (test split only)
@@ -92,7 +92,7 @@ _GENERATORS: dict[str, tuple[Callable[..., GridMap], dict[str, Any]]] = {
     "rooms24": (rooms, {"height": 24, "width": 24, "room": 8}),
     "rooms40": (rooms, {"height": 40, "width": 40, "room": 10}),
     "maze15": (maze, {"height": 15, "width": 15}),
-    "maze25": (maze, {"height": 25, "width": 25}),
+    "maze21": (maze, {"height": 21, "width": 21}),
     "ward80": (ward, {"height": 80, "width": 80, "cell_size": 0.1}),
     "ward120": (ward, {"height": 120, "width": 120, "cell_size": 0.1}),
 }
