@@ -230,17 +230,20 @@ def _cmd_run(args: argparse.Namespace) -> int:
         report = write_report(out, figures=not args.no_plots)
     except Exception as e:  # noqa: BLE001 - the rows and tables are written already
         print(f"{PROG}: warning: report failed: {type(e).__name__}: {e}", file=sys.stderr)
-    print(Path(summary["leaderboard_md"]).read_text())
-    fact = summary.get("factorial_md")
-    if fact and Path(fact).exists():
-        print(Path(fact).read_text())
+    # the cross-task board (every task pooled, with intervals) when there is one, else the
+    # per-map leaderboard; the other tables are files (named on the last line)
+    board = summary.get("board_md")
+    shown = board if board and Path(board).exists() else summary["leaderboard_md"]
+    print(Path(shown).read_text())
+    tables = [Path(summary[k]).name for k in ("leaderboard_md", "factorial_md", "board_md")
+              if summary.get(k) and Path(summary[k]).exists()]
     print(
         f"{summary['jobs']} jobs: {summary['ran']} run, {summary['skipped']} resumed, "
         f"{summary['failed']} errors"
         + (f", {len(summary['invalid'])} invalid row files recomputed" if summary.get("invalid")
            else "")
         + f"; results in {out}"
-        + (f" ({len(figures)} figures)" if figures else "")
+        + (f" ({', '.join(tables)}" + (f", {len(figures)} figures)" if figures else ")"))
         + (f"; report {report}" if report else "")
     )
     return 0

@@ -108,8 +108,10 @@ def test_run_then_resume_then_leaderboard(tmp_path, capsys, monkeypatch):
             "--job-fn", "test_cli:fake_job"]
     assert main(argv) == 0
     out = capsys.readouterr().out
-    assert "# Leaderboard: cli" in out and "| 1 | astar | raw | 2 | 100% | 20.5 ± 0.71 |" in out
-    assert "2 jobs: 2 run, 0 resumed, 0 errors; results in results/cli" in out
+    # the board (tasks pooled, with intervals) is printed; the per-map leaderboard is a file
+    assert "| astar | raw | 2 | 1 | 2/2 [0.34, 1.00] |" in out
+    assert ("2 jobs: 2 run, 0 resumed, 0 errors; results in results/cli (leaderboard.md, "
+            "factorial.md, board.md)") in out
     assert (tmp_path / "results" / "cli" / "results.csv").exists()  # default --out
     assert main(argv) == 0
     assert "2 jobs: 0 run, 2 resumed" in capsys.readouterr().out
