@@ -207,7 +207,8 @@ def _planner_kwargs(env, params: dict | None) -> dict[str, Any]:
     rc = u.robot_config
     kw = {"clearance": float(u.clearance), "v_max": float(rc.v_max),
           "robot_radius": float(rc.radius_m), "uv": u.uv_config,
-          "a_max": 0.5 * float(rc.a_max)}  # half the physical limit: room to track
+          "a_max": 0.5 * float(rc.a_max),  # half the physical limit: room to track
+          "dose_step_s": float(u.world_config.physics_dt)}
     kw.update(dict(params or {}))
     return kw
 

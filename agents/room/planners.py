@@ -5,16 +5,22 @@ bring every reachable face (visible from some candidate stop, the free cell cent
 start's region) to the target UV-C dose, fast. ``make_room_planner(name, seed=..., **kw)``
 builds one; ``.plan(grid, start)`` returns a :class:`RoomPlan`.
 
-* ``lower-bound``: a dwell-only LP with travel ignored, ``min sum t_q`` subject to
-  ``sum_q U_j(q) t_q >= H_target`` for every reachable face j, over squares q of the free
-  space (``bound_split`` x ``bound_split`` per free cell) with ``U_j(q)`` an upper bound of
-  face j's irradiance anywhere in q at least the robot's radius from the obstacles. No
-  collision-free trajectory with this lamp is faster, moving or dwelling (proof in
-  :class:`LowerBound`). The same LP over the cell centres only (the first version's bound,
-  ``info["centre_lp_s"]`` of every plan) is not a bound: a lamp passing closer to a face
-  than a cell centre gives it more, and a dense dwell plan 0.3 from the walls beats it.
-* ``conroy``: stop-and-dwell after Conroy, Kroboth, Xie, Yu and Wang (ICRA 2021, "Robot
-  development and path planning for indoor ultraviolet light disinfection"): the dwell LP over
+* ``lower-bound``: the certified bound, the largest of the dwell bound, the radial LP and
+  the must-visit tour bound (``info["bound_parts"]``, seconds per part; proofs in
+  :class:`LowerBound` and :mod:`agents.room.travel`). No collision-free trajectory with this
+  lamp and speed limit is faster. Every plan's ``lower_bound_s`` is this bound, and its
+  ``plan_time_s`` leaves out the bound's computation (``info["lower_bound_time_s"]``).
+* ``dwell-bound``: the dwell bound alone, a dwell-only LP with travel ignored, ``min sum
+  t_q`` subject to ``sum_q U_j(q) t_q >= H_target`` for every reachable face j, over squares
+  q of the free space (``bound_split`` x ``bound_split`` per free cell) with ``U_j(q)`` an
+  upper bound of face j's irradiance anywhere in q at least the robot's radius from the
+  obstacles (proof in :class:`DwellBound`). The same LP over the cell centres only (the
+  first version's bound, ``info["centre_lp_s"]`` of every plan) is not a bound: a lamp
+  passing closer to a face than a cell centre gives it more, and a dense dwell plan 0.3 from
+  the walls beats it.
+* ``conroy``: stop-and-dwell after Conroy, Thierauf, Rule, Krause, Akitaya, Gonczi, Korman
+  and Scheutz (Tufts; ICRA 2021, "Robot development and path planning for indoor ultraviolet
+  light disinfection"): the dwell LP over
   the candidate stops (cell centres) picks the stops with t > 0 (with the margin), a TSP
   (OR-Tools routing, open path from the start) orders them over shortest-grid-path distances,
   the legs are those shortest 8-connected grid paths (Dijkstra over free cell centres, no corner
@@ -72,6 +78,7 @@ from agents.room.tour import (
     grid_graph,
     open_tsp,
 )
+from agents.room.travel import Geodesic, must_visit_bound, radial_bound
 from disinfect_env.checks import check_int, check_positive, check_real
 from disinfect_env.disinfection import DoseModel, SprayConfig, UVConfig
 from disinfect_env.geometry import polyline_free
@@ -80,6 +87,7 @@ from disinfect_env.maps import GridMap
 __all__ = [
     "RoomPlanner",
     "LowerBound",
+    "DwellBound",
     "Conroy",
     "Sweep",
     "CsaRoom",
@@ -89,7 +97,27 @@ __all__ = [
 ]
 
 
-_BOUND_CACHE: OrderedDict = OrderedDict()  # (map, start, radius, split, lamp) -> bound
+_BOUND_CACHE: OrderedDict = OrderedDict()  # (part, map, start, radius, split, lamp) -> bound
+
+
+def _cache_put(key, value) -> None:
+    _BOUND_CACHE[key] = value
+    while len(_BOUND_CACHE) > 16:
+        _BOUND_CACHE.popitem(last=False)
+
+
+def _travel_parts(p: dict[str, Any], dwell: float, robot_radius_m: float,
+                  dose_step_s: float) -> dict[str, float]:
+    """Every part of the certified bound (seconds): dwell, radial, must_visit."""
+    grid = p["grid"]
+    sq, _ = p["lb_regions"]
+    U = p["lb_U"]
+    req = np.where(p["reachable"], p["target"], 0.0)
+    geo = Geodesic(grid.boxes, robot_radius_m / grid.cell_size)
+    dist = geo.point_to_squares(p["start"], sq)
+    radial = radial_bound(U, req, dist, p["v"], dose_step_s)
+    b0, _ = must_visit_bound(U, req, sq, p["start"], geo, p["v"], lo=dwell)
+    return {"dwell": dwell, "radial": radial, "must_visit": b0}
 
 
 # ---------------------------------------------------------------------------- planners
@@ -107,6 +135,7 @@ class RoomPlanner:
         "margin": 0.02,
         "tsp_improve": 0,
         "bound_split": 4,
+        "dose_step_s": 0.025,
     }
 
     def __init__(self, seed: int | None = None, **kw: Any) -> None:
@@ -130,6 +159,7 @@ class RoomPlanner:
         for k in ("v_max", "a_max"):
             check_positive(k, self.params[k])
         check_int("bound_split", self.params["bound_split"], 1, 8)
+        check_real("dose_step_s", self.params["dose_step_s"], 0.0, 10.0)
         check_real("margin", self.params["margin"], 0.0, 1.0, hi_open=True)
 
     # -------------------------------------------------------------- shared problem
@@ -172,28 +202,51 @@ class RoomPlanner:
             p["centre_t"] = t
         return p["centre_lp"]
 
-    def _lower_bound(self, p: dict[str, Any]) -> float:
-        """The true lower bound: the dwell-only LP over squares of free space with the
-        irradiance bounded from above on each square (LowerBound's docstring)."""
-        if "lb" not in p:
+    def _bound_key(self, p: dict[str, Any]) -> tuple:
+        grid = p["grid"]
+        return (hashlib.sha256(np.ascontiguousarray(grid.occupancy).tobytes()).hexdigest(),
+                grid.shape, float(grid.cell_size), p["start"],
+                float(self.params["robot_radius"]) / grid.cell_size,
+                int(self.params["bound_split"]), repr(self.uv))
+
+    def _dwell_bound(self, p: dict[str, Any]) -> float:
+        """The dwell bound: the dwell-only LP over squares of free space with the irradiance
+        bounded from above on each square (:class:`DwellBound`'s docstring)."""
+        if "dwell_lb" not in p:
             t0 = time.perf_counter()
             grid = p["grid"]
             radius = float(self.params["robot_radius"]) / grid.cell_size
             split = int(self.params["bound_split"])
-            key = (hashlib.sha256(np.ascontiguousarray(grid.occupancy).tobytes()).hexdigest(),
-                   grid.shape, float(grid.cell_size), p["start"], radius, split, repr(self.uv))
+            key = ("dwell", *self._bound_key(p))
             hit = _BOUND_CACHE.get(key)
             if hit is None:
                 sq = bound_regions(grid, p["start"], radius, split)
                 U = region_irradiance_bound(p["dm"], sq, radius).tocsr()
                 req = np.where(p["reachable"], p["target"], 0.0)
                 t, _ = min_time_lp(U, np.zeros(U.shape[1]), req)
-                hit = (float(t.sum()), sq, t)
-                _BOUND_CACHE[key] = hit
-                while len(_BOUND_CACHE) > 8:
-                    _BOUND_CACHE.popitem(last=False)
-            p["lb"] = hit[0]
+                hit = (float(t.sum()) * (1.0 - 1e-6), sq, t, U)
+                _cache_put(key, hit)
+            p["dwell_lb"] = hit[0]
             p["lb_regions"] = (hit[1], hit[2])
+            p["lb_U"] = hit[3]
+            p["dwell_lb_time_s"] = time.perf_counter() - t0
+        return p["dwell_lb"]
+
+    def _lower_bound(self, p: dict[str, Any]) -> float:
+        """The certified bound: the largest of its parts (:class:`LowerBound`'s docstring);
+        ``p["bound_parts"]`` holds them (seconds)."""
+        if "lb" not in p:
+            t0 = time.perf_counter()
+            dwell = self._dwell_bound(p)
+            key = ("best", float(self.params["v_max"]), float(self.params["dose_step_s"]),
+                   *self._bound_key(p))
+            hit = _BOUND_CACHE.get(key)
+            if hit is None:
+                hit = _travel_parts(p, dwell, float(self.params["robot_radius"]),
+                                    float(self.params["dose_step_s"]))
+                _cache_put(key, hit)
+            p["bound_parts"] = dict(hit)
+            p["lb"] = max(hit.values())
             p["lb_time_s"] = time.perf_counter() - t0
         return p["lb"]
 
@@ -215,6 +268,11 @@ class RoomPlanner:
         p = self._setup(grid, start)
         out = self._plan(p)
         out.plan_time_s = time.perf_counter() - t0
+        if not self.name.endswith("bound"):
+            # the bound is measured, not planned with: its seconds are not planning time
+            out.plan_time_s -= float(p.get("lb_time_s") or 0.0)
+        if "bound_parts" in p:
+            out.info.setdefault("bound_parts", dict(p["bound_parts"]))
         out.method = self.name
         out.reachable = p["reachable"]
         out.info.setdefault("n_candidates", int(len(p["stops"])))
@@ -228,20 +286,20 @@ class RoomPlanner:
         raise NotImplementedError
 
 
-class LowerBound(RoomPlanner):
-    """No collision-free trajectory of the robot with this lamp covers the room faster.
+class DwellBound(RoomPlanner):
+    """The dwell bound: no collision-free trajectory with this lamp covers the room faster.
 
-    The bound is a dwell-only LP with travel ignored, over regions instead of points: the
-    robot's centre stays in the squares of :func:`bound_regions` (the free cells of its
-    region, each cut into ``bound_split`` x ``bound_split`` squares, at least the robot's
-    radius from every obstacle) and ``U[j, q]`` bounds face j's irradiance from above
-    everywhere in square q (:func:`region_irradiance_bound`). A trajectory that spends
-    ``tau_q`` seconds in square q (each instant counted in one square; the env integrates the
-    dose per physics step, each step's position in some square) gives face j at most
-    ``sum_q U[j, q] tau_q``; covering every reachable face needs that to reach H_target, so
-    ``tau`` is feasible for ``min sum_q tau_q s.t. U tau >= H_target`` and the trajectory's
-    time ``sum_q tau_q`` is at least the LP's optimum. Moving or dwelling, near a wall or not,
-    nothing escapes the bound; driving between squares only adds time.
+    A dwell-only LP with travel ignored, over regions instead of points: the robot's centre
+    stays in the squares of :func:`bound_regions` (the free cells of its region, each cut
+    into ``bound_split`` x ``bound_split`` squares, at least the robot's radius from every
+    obstacle) and ``U[j, q]`` bounds face j's irradiance from above everywhere in square q
+    (:func:`region_irradiance_bound`). A trajectory that spends ``tau_q`` seconds in square q
+    (each instant counted in one square; the env integrates the dose per physics step, each
+    step's position in some square) gives face j at most ``sum_q U[j, q] tau_q``; covering
+    every reachable face needs that to reach H_target, so ``tau`` is feasible for ``min
+    sum_q tau_q s.t. U tau >= H_target`` and the trajectory's time ``sum_q tau_q`` is at
+    least the LP's optimum (taken 1e-6 below HiGHS's, its tolerance). Moving or dwelling,
+    near a wall or not, nothing escapes the bound; driving between squares only adds time.
 
     The first version's bound was the same LP over the cell centres (``info["centre_lp_s"]``).
     That is a bound only for a lamp that dwells at cell centres: a lamp that passes closer to
@@ -251,10 +309,13 @@ class LowerBound(RoomPlanner):
     is only credited when it is certain).
     """
 
-    name = "lower-bound"
+    name = "dwell-bound"
+
+    def _bound(self, p) -> float:
+        return self._dwell_bound(p)
 
     def _plan(self, p):
-        lb = self._lower_bound(p)
+        lb = self._bound(p)
         sq, t = p["lb_regions"]
         sel = np.flatnonzero(t > 1e-6)
         centres = 0.5 * (sq[sel, :2] + sq[sel, 2:])
@@ -262,9 +323,41 @@ class LowerBound(RoomPlanner):
         return RoomPlan(
             tour=start, segment_times_s=np.zeros(0),
             dwell=Dwell(centres, t[sel], np.zeros(len(sel))),
-            total_time_s=lb, coverage=1.0, lower_bound_s=lb, reachable=p["reachable"],
-            info={"n_stops": int(len(sel)), "executable": False, "n_regions": int(len(sq))},
+            total_time_s=lb, coverage=1.0, lower_bound_s=self._lower_bound(p),
+            reachable=p["reachable"],
+            info={"n_stops": int(len(sel)), "executable": False, "n_regions": int(len(sq)),
+                  "dwell_lp_stops": "the dwell LP's squares (travel ignored)"},
         )
+
+
+class LowerBound(DwellBound):
+    """The certified bound: the largest of the dwell bound and two bounds that charge for
+    travel. No collision-free trajectory of this robot and lamp (speed <= ``v_max``, dose
+    added per ``dose_step_s`` physics step at the step's position) covers every reachable
+    face in less time. ``info["bound_parts"]`` gives each part in seconds:
+
+    * ``dwell``: the dwell bound (:class:`DwellBound`, also the planner ``dwell-bound``).
+    * ``radial``: the dwell LP with the time spent at geodesic distance >= rho from the start
+      capped at ``T - rho / v_max + dose_step_s`` for 24 levels rho, minimising T
+      (:func:`agents.room.travel.radial_bound`, proof there): the robot cannot be rho away
+      before rho / v_max.
+    * ``must_visit`` (B0): a T is infeasible when the shortest path from the start through
+      one point of each face's set ``{squares with U[j, q] >= H / T}`` (12 faces chosen
+      farthest-first, exact Held-Karp over lower bounds of the set-to-set geodesic
+      distances) is longer than ``v_max T``; the largest such T found by bisection
+      (:func:`agents.room.travel.must_visit_bound`, proof there).
+
+    The geodesic lower bounds (:class:`agents.room.travel.Geodesic`) go round the obstacle
+    boxes dilated by r / sqrt 2 through their corners' visibility graph; a straight piece is
+    ruled out only where one box provably meets it. Every relaxation is on the safe side:
+    distances underestimated, irradiance overestimated, constraints dropped. The bound's
+    dwell stops (``dwell``, not executable) are the dwell LP's.
+    """
+
+    name = "lower-bound"
+
+    def _bound(self, p) -> float:
+        return self._lower_bound(p)
 
 
 class Conroy(RoomPlanner):
@@ -561,6 +654,7 @@ _ROOM_PLANNERS: dict[str, type[RoomPlanner]] = {
     "sweep": Sweep,
     "csa-room": CsaRoom,
     "lower-bound": LowerBound,
+    "dwell-bound": DwellBound,
 }
 
 

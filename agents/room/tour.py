@@ -36,13 +36,14 @@ class RoomPlan:
     """A whole-room plan.
 
     Attributes:
-        tour: (N, 2) world points, first = start (a single point for ``lower-bound``).
+        tour: (N, 2) world points, first = start (a single point for the bounds).
         segment_times_s: (N - 1,) driving seconds on each tour segment (dwell excluded).
         dwell: the stops (points, seconds, arc length).
         total_time_s: predicted mission time = driving + dwell (turning in place ignored).
         coverage: predicted share of the reachable faces at the target dose.
-        lower_bound_s: the true lower bound of :class:`LowerBound` (``info["centre_lp_s"]``
-            holds the cell-centre dwell LP, margin 0, which is not a bound).
+        lower_bound_s: the certified lower bound of :class:`LowerBound` on this map
+            (``info["bound_parts"]`` its parts; ``info["centre_lp_s"]`` holds the cell-centre
+            dwell LP, margin 0, which is not a bound).
         reachable: (T,) bool, the faces that count.
         method, plan_time_s, info: name, planning wall time, method-specific details.
     """

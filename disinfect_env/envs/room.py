@@ -1,9 +1,10 @@
 """DisinfectRoomEnv: disinfect every reachable face of a room (Gymnasium API), no goal.
 
-The whole-room mission of UV-C disinfection robots (e.g. Conroy et al., ICRA 2021): start
-somewhere, bring every obstacle face that the lamp can reach at all to the target dose, in
-as little time as possible. Same robot, world, lidar and dose model as
-:class:`disinfect_env.envs.nav.DisinfectNavEnv`, which this class extends.
+The whole-room mission of UV-C disinfection robots (e.g. Conroy, Thierauf, Rule, Krause,
+Akitaya, Gonczi, Korman and Scheutz, ICRA 2021): start somewhere, bring every obstacle face
+that the lamp can reach at all to the target dose, in as little time as possible. Same
+robot, world, lidar and dose model as :class:`disinfect_env.envs.nav.DisinfectNavEnv`,
+which this class extends.
 
 Reachable faces
 ---------------
