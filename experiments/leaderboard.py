@@ -347,6 +347,8 @@ def leaderboard_markdown(
             for r in recs
         ]
         parts += [f"## {map_name}", "", _md_table(header, align, body), ""]
+        if room:
+            parts += [_room_bracket([r for r in rows if r.get("map") == map_name]), ""]
     parts += [
         "Mean ± sample std over seeds: plan time and collisions over all runs, the other "
         "metrics over successful runs. "
@@ -380,6 +382,25 @@ def leaderboard_markdown(
                          f"{msg}")
         parts.append("")
     return "\n".join(parts)
+
+
+def _room_bracket(rows: Sequence[Mapping[str, Any]]) -> str:
+    """The line under a room map's table: the optimum's bracket [certified lower bound, best
+    executed time to full coverage] and which method found that time."""
+    lbs = [float(r["lower_bound_s"]) for r in rows
+           if isinstance(r.get("lower_bound_s"), int | float) and math.isfinite(r["lower_bound_s"])]
+    done = [(float(r["time_to_full_coverage_s"]), str(r.get("method"))) for r in rows
+            if r.get("executed") is not False and r.get("success") is True
+            and isinstance(r.get("time_to_full_coverage_s"), int | float)
+            and math.isfinite(r["time_to_full_coverage_s"])]
+    lb = format_value(max(lbs)) if lbs else "–"
+    if not done:
+        return f"Bracket of the optimum: [{lb} s (lower-bound), – (no run reached 100 %)]"
+    t, m = min(done)
+    ratio = f", {t / max(lbs):.2f}x the bound" if lbs and max(lbs) > 0 else ""
+    return (f"Bracket of the optimum: [{lb} s (lower-bound), {format_value(t)} s "
+            f"({m}{ratio})]: no trajectory is faster than the bound; the best plan found "
+            "reaches 100 % of the reachable faces in the second time.")
 
 
 # ----------------------------------------------------------------------------- paper tables

@@ -39,7 +39,7 @@ __all__ = [
 ROOM_COLUMNS = [
     "method", "map", "seed", "success", "plan_time_s", "time_to_full_coverage_s",
     "total_time_s", "room_coverage", "dose_sufficiency", "predicted_coverage", "path_length",
-    "turns", "collisions", "n_dwell", "dwell_time_s", "lower_bound_s", "key",
+    "turns", "collisions", "n_dwell", "dwell_time_s", "lower_bound_s", "time_over_bound", "key",
 ]
 
 
@@ -217,7 +217,10 @@ def run_room_job(job, max_predicted_s: float | None = None) -> dict[str, Any]:
     """Plan ``job.method`` (a room planner) on ``job.map_spec``, execute it, score it.
 
     Returns a row with ROOM_COLUMNS minus method/map/seed/key (plus ``curve``, ``dose``,
-    ``tour`` and ``trajectory`` for the figures). ``lower-bound`` is not executable: its
+    ``tour`` and ``trajectory`` for the figures, and ``bound_parts``, the parts of the
+    certified bound). ``time_over_bound`` is the time to full coverage over ``lower_bound_s``
+    (the certified bound of :class:`agents.room.LowerBound` on that map; NaN unless the run
+    succeeded). ``lower-bound`` is not executable: its
     measured columns are its own prediction (success True, time = the bound), flagged by
     ``executed = False``. With ``max_predicted_s``, a plan whose own predicted time is above
     it is not simulated (a cap on simulation cost: the predictions ignore turning in place
@@ -241,6 +244,7 @@ def run_room_job(job, max_predicted_s: float | None = None) -> dict[str, Any]:
         "n_dwell": len(plan.dwell),
         "dwell_time_s": plan.dwell.total_s,
         "lower_bound_s": plan.lower_bound_s,
+        "bound_parts": dict(plan.info.get("bound_parts") or {}),
         "centre_lp_s": plan.info.get("centre_lp_s"),
         "predicted_time_s": plan.total_time_s,
         "tour": np.asarray(plan.tour).tolist(),
@@ -253,7 +257,7 @@ def run_room_job(job, max_predicted_s: float | None = None) -> dict[str, Any]:
             skipped="predicted time above max_predicted_s",
         )
         env.close()
-        return row
+        return _with_ratio(row)
     if len(plan.tour) < 2:
         row.update(
             success=True, time_to_full_coverage_s=plan.total_time_s,
@@ -262,7 +266,7 @@ def run_room_job(job, max_predicted_s: float | None = None) -> dict[str, Any]:
             executed=False,
         )
         env.close()
-        return row
+        return _with_ratio(row)
     t0 = time.perf_counter()
     m = execute_room(env, plan, seed=job.seed, tracker=tracker)
     row.update({k: m[k] for k in ("success", "time_to_full_coverage_s", "total_time_s",
@@ -273,6 +277,15 @@ def run_room_job(job, max_predicted_s: float | None = None) -> dict[str, Any]:
                curve=[list(c) for c in m["curve"]], dose=m["dose"].tolist(),
                trajectory=m["trajectory"][::4].tolist())
     env.close()
+    return _with_ratio(row)
+
+
+def _with_ratio(row: dict[str, Any]) -> dict[str, Any]:
+    """Add ``time_over_bound``: the time to full coverage over the certified bound (NaN
+    when the run did not reach it)."""
+    t, lb = row.get("time_to_full_coverage_s"), row.get("lower_bound_s")
+    ok = t is not None and lb is not None and math.isfinite(t) and lb > 0
+    row["time_over_bound"] = float(t) / float(lb) if ok else float("nan")
     return row
 
 

@@ -38,7 +38,7 @@ NAV_COLUMNS = (
 ROOM_COLUMNS = (
     "method", "map", "seed", "success", "plan_time_s", "time_to_full_coverage_s",
     "total_time_s", "room_coverage", "dose_sufficiency", "predicted_coverage", "path_length",
-    "turns", "collisions", "n_dwell", "dwell_time_s", "lower_bound_s", "key",
+    "turns", "collisions", "n_dwell", "dwell_time_s", "lower_bound_s", "time_over_bound", "key",
 )
 IDENTITY_COLUMNS = ("method", "executor", "map", "seed", "key")
 #: the columns a navigation job function returns (everything but the identity)

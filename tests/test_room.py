@@ -132,12 +132,15 @@ def small_plans():
 
 def test_room_planners_plan_collision_free_tours(small_plans):
     grid, plans = small_plans
-    assert set(plans) == {"conroy", "sweep", "csa-room", "lower-bound"}
+    assert set(plans) == {"conroy", "sweep", "csa-room", "lower-bound", "dwell-bound"}
     lb = plans["lower-bound"].total_time_s
+    parts = plans["lower-bound"].info["bound_parts"]
+    assert set(parts) == {"dwell", "radial", "must_visit"} and lb == max(parts.values())
+    assert plans["dwell-bound"].total_time_s == parts["dwell"] <= lb
     for name, p in plans.items():
         assert p.lower_bound_s == pytest.approx(lb)
         assert p.coverage == 1.0, name
-        if name == "lower-bound":
+        if name.endswith("bound"):
             assert len(p.tour) == 1
             continue
         assert np.allclose(p.tour[0], grid.start)
@@ -201,6 +204,10 @@ def test_run_room_job_row_has_the_room_columns():
     assert all(c in row for c in need), [c for c in need if c not in row]
     assert row["success"] and row["time_to_full_coverage_s"] == row["total_time_s"]
     assert row["lower_bound_s"] < row["total_time_s"]
+    assert row["time_over_bound"] == pytest.approx(row["time_to_full_coverage_s"]
+                                                   / row["lower_bound_s"])
+    assert row["time_over_bound"] > 1.0
+    assert set(row["bound_parts"]) == {"dwell", "radial", "must_visit"}
     lb = run_room_job(SimpleNamespace(method="lower-bound", map_spec=_small_room(), seed=0,
                                       params={}, env={}))
     assert lb["executed"] is False and lb["total_time_s"] == pytest.approx(row["lower_bound_s"])
@@ -286,7 +293,7 @@ def test_lower_bound_holds_against_exact_irradiance_and_a_dense_dwell_lp():
     pts, owner = pts[free], np.array(owner)[free]
     E = point_irradiance_matrix(dm, pts).toarray()
     assert (E <= U[:, owner] * (1 + 1e-12)).all()
-    plan = make_room_planner("lower-bound", bound_split=2).plan(grid)
+    plan = make_room_planner("dwell-bound", bound_split=2).plan(grid)
     reach = plan.reachable
     t, _ = min_time_lp(E, np.zeros(len(pts)), np.where(reach, dm.uv.target_dose, 0.0))
     assert plan.total_time_s <= t.sum()

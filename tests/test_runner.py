@@ -470,7 +470,7 @@ def fake_room_job(job) -> dict:
             100.0 + job.seed if job.seed == 0 else float("nan"), "total_time_s": 120.0,
             "room_coverage": 0.9, "dose_sufficiency": 0.95, "predicted_coverage": 0.92,
             "path_length": 50.0, "turns": 12, "collisions": 0, "n_dwell": 3,
-            "dwell_time_s": 20.0, "lower_bound_s": 80.0}
+            "dwell_time_s": 20.0, "lower_bound_s": 80.0, "time_over_bound": 1.25}
 
 
 def test_room_mission_jobs_and_results_use_the_room_columns(tmp_path, monkeypatch):

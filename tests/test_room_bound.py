@@ -1,0 +1,117 @@
+"""The certified room bound's parts (agents.room.travel) against closed forms and brute
+force, and against executed plans in physics on generated maps."""
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+from scipy.sparse import csr_matrix
+
+from agents import make_room_planner
+from agents.room.travel import Geodesic, held_karp_path, must_visit_bound, radial_bound
+
+# an open floor: only the four outer walls of a 20 x 20 room
+WALLS = np.array([[-1.0, -1.0, 0.0, 21.0], [20.0, -1.0, 21.0, 21.0],
+                  [-1.0, -1.0, 21.0, 0.0], [-1.0, 20.0, 21.0, 21.0]])
+
+
+def test_geodesic_is_euclidean_on_an_open_floor_and_goes_round_a_wall():
+    geo = Geodesic(WALLS, 0.3)
+    sq = np.array([[5.0, 5.0, 6.0, 6.0], [12.0, 2.0, 13.0, 3.0], [1.0, 1.0, 1.5, 1.5]])
+    d = geo.point_to_squares((2.0, 2.0), sq)
+    assert d == pytest.approx([math.hypot(3.0, 3.0), 10.0, math.hypot(0.5, 0.5)])
+    # a wall x in [9, 10], y in [0, 15]: from (5, 5) to (14, 5) the robot (radius 0.3) goes
+    # round its end at y = 15 + 0.3 / sqrt 2 (the dilated corner), never less
+    walls = np.vstack([WALLS, [[9.0, 0.0, 10.0, 15.0]]])
+    geo = Geodesic(walls, 0.3)
+    e = 0.3 / math.sqrt(2.0)
+    cy = 15.0 + e
+    around = (math.hypot(9.0 - e - 5.0, cy - 5.0) + (1.0 + 2 * e)
+              + math.hypot(14.0 - (10.0 + e), cy - 5.0))
+    d = geo.point_to_squares((5.0, 5.0), np.array([[14.0, 5.0, 14.0, 5.0]]))[0]
+    assert around * (1 - 1e-5) <= d <= around
+    # between two sets on either side: the same path less what the sets give
+    A = np.array([[4.0, 4.0, 5.0, 5.0]])
+    B = np.array([[14.0, 4.0, 15.0, 5.0]])
+    dab = geo.set_distance(A, B)
+    assert dab <= geo.point_to_squares((5.0, 5.0), B)[0] + 1e-9
+    assert dab > 9.0  # far more than the 9 units straight through the wall
+    assert geo.set_distance(A, A) == 0.0
+
+
+def test_held_karp_is_the_brute_force_shortest_open_path():
+    rng = np.random.default_rng(3)
+    for n in (1, 2, 4, 6):
+        D = rng.uniform(0.0, 10.0, (n + 1, n + 1))
+        best = min(D[0, p[0]] + sum(D[a, b] for a, b in zip(p[:-1], p[1:]))
+                   for p in itertools.permutations(range(1, n + 1)))
+        assert held_karp_path(D) == pytest.approx(best)
+
+
+def test_radial_bound_closed_form_one_face_two_squares():
+    """One face, a square A at the start (irradiance bound u_a) and a brighter square B
+    rho away (u_b). Dwell alone: H / u_b. Radial: B cannot be reached before
+    c = rho / v - dt, so at least c seconds go to A: T = c + (H - u_a c) / u_b."""
+    u_a, u_b, H, rho, v, dt = 0.5, 2.0, 100.0, 10.0, 0.5, 0.025
+    U = csr_matrix(np.array([[u_a, u_b]]))
+    c = rho / v - dt
+    got = radial_bound(U, np.array([H]), np.array([0.0, rho]), v, dt)
+    assert got == pytest.approx(c + (H - u_a * c) / u_b, rel=3e-6)
+    assert got <= c + (H - u_a * c) / u_b
+    # B next to the start: the radial constraint is slack, the dwell bound H / u_b
+    assert radial_bound(U, np.array([H]), np.array([0.0, 0.01]), v, dt) == pytest.approx(
+        H / u_b, rel=3e-6)
+
+
+@pytest.mark.parametrize("D_far", [9.5, 59.5])
+def test_must_visit_bound_closed_form_one_face(D_far):
+    """One face on an open floor: a dim cell at the start (u_a) and a bright cell D_far
+    away (u_b). Before H / u_b no trajectory can cover; up to H / u_a only the bright cell
+    serves, D_far away: T is infeasible while v T < D_far. So B0 = max(H / u_b,
+    min(H / u_a, D_far / v))."""
+    u_a, u_b, H, v = 0.5, 2.0, 100.0, 0.5
+    start = (2.5, 2.5)
+    # whole cells (the bound takes each set as the cells holding it); the bright one at box
+    # distance D_far from the start
+    sq = np.array([[2.0, 2.0, 3.0, 3.0], [2.5 + D_far, 2.0, 3.5 + D_far, 3.0]])
+    walls = np.array([[-1.0, -1.0, 0.0, 21.0], [80.0, -1.0, 81.0, 21.0],
+                      [-1.0, -1.0, 81.0, 0.0], [-1.0, 20.0, 81.0, 21.0]])
+    geo = Geodesic(walls, 0.3)
+    U = csr_matrix(np.array([[u_a, u_b]]))
+    want = max(H / u_b, min(H / u_a, D_far / v))
+    got, info = must_visit_bound(U, np.array([H]), sq, start, geo, v, lo=10.0, iters=40)
+    assert got <= want and got == pytest.approx(want, rel=1e-6)
+
+
+def test_bound_parts_on_a_generated_map():
+    """Every part on a generated 24 x 24 rooms map (never a tuning map): the bound is the
+    largest part, dwell-bound is the dwell part, and the radial part is at least the dwell
+    part (it is the dwell LP with constraints added)."""
+    from disinfect_env.maps import rooms
+
+    grid = rooms(24, 24, rng=np.random.default_rng(12))
+    lb = make_room_planner("lower-bound").plan(grid)
+    parts = lb.info["bound_parts"]
+    assert lb.total_time_s == max(parts.values()) == lb.lower_bound_s
+    assert parts["radial"] >= parts["dwell"] * (1 - 1e-6)
+    assert make_room_planner("dwell-bound").plan(grid).total_time_s == parts["dwell"]
+    assert all(v > 0 for v in parts.values())
+
+
+@pytest.mark.parametrize("kind,seed", [("rooms", 21), ("blocks", 22)])
+def test_no_executed_plan_beats_the_bound(kind, seed):
+    """conroy executed in physics on generated maps (small, to keep the test fast; the
+    bench runs larger ones) takes no less than the certified bound."""
+    from types import SimpleNamespace
+
+    from disinfect_env.maps import random_blocks, rooms
+    from experiments.room import run_room_job
+
+    gen = {"rooms": rooms, "blocks": random_blocks}[kind]
+    grid = gen(14, 14, rng=np.random.default_rng(seed))
+    row = run_room_job(SimpleNamespace(method="conroy", map_spec=grid, seed=0, params={},
+                                       env={}))
+    assert row["success"] and row["collisions"] == 0
+    assert row["time_to_full_coverage_s"] >= row["lower_bound_s"] > 0
+    assert row["time_over_bound"] >= 1.0
