@@ -115,3 +115,20 @@ def test_no_executed_plan_beats_the_bound(kind, seed):
     assert row["success"] and row["collisions"] == 0
     assert row["time_to_full_coverage_s"] >= row["lower_bound_s"] > 0
     assert row["time_over_bound"] >= 1.0
+
+
+def test_room_leaderboard_prints_the_bracket():
+    from experiments.leaderboard import aggregate, leaderboard_markdown
+    from experiments.schema import ROOM_AGG_METRICS
+
+    def row(method, t, executed=True, success=True):
+        return {"mission": "room", "method": method, "map": "m", "seed": 0, "success": success,
+                "time_to_full_coverage_s": t, "total_time_s": t, "lower_bound_s": 100.0,
+                "time_over_bound": t / 100.0, "executed": executed}
+
+    rows = [row("lower-bound", 100.0, executed=False), row("conroy", 700.0),
+            row("csa-room", 420.0), row("sweep", float("nan"), success=False)]
+    board = aggregate(rows, ROOM_AGG_METRICS, rank_by="total_time_s")
+    md = leaderboard_markdown(board, rows, room=True)
+    assert "Bracket of the optimum: [100 s (lower-bound), 420 s (csa-room, 4.20x the bound)]" in md
+    assert "time over bound" in md
