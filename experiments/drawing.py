@@ -45,7 +45,7 @@ METHOD_COLORS: dict[str, str] = {
     "astar": "#9a6324",  # brown
     "theta*": "#f032e6",  # magenta
     "optimal": "#000000",  # black
-    "grid-optimal": "#808080",  # grey
+    "grid-optimal": "#006400",  # dark green
     "q-learning": "#000075",  # navy
     "ppo": "#e377c2",  # pink
     "dqn": "#a9a9a9",  # grey
@@ -53,6 +53,7 @@ METHOD_COLORS: dict[str, str] = {
     "sweep": "#bfef45",  # lime
     "csa-room": "#fabed4",  # light pink
     "lower-bound": "#2f4f4f",  # dark slate
+    "dwell-bound": "#ff1493",  # deep pink
 }
 
 
