@@ -39,7 +39,7 @@ of silently changing ``v1``). ``python -m experiments.suite freeze v1`` writes t
 
 In a config: ``suite = "v1"``, ``split = "test"`` (the default) or ``"dev"``, optionally
 ``families = [...]`` (default: all of the split) and ``limit = N`` (at most the first N
-tasks of each family). ``maps`` is then optional; maps it lists are added to the suite's
+tasks of each generated family; the built-in maps are never left out). ``maps`` is then optional; maps it lists are added to the suite's
 tasks. Method tables' ``maps`` may use shell patterns (``"v1-maze*"``).
 """
 
@@ -121,7 +121,8 @@ def _check_suite(version: str) -> None:
 def suite_tasks(version: str = "v1", split: str = "test",
                 families: Sequence[str] | None = None, limit: int | None = None) -> list[Task]:
     """The tasks of ``version``'s ``split`` in suite order (family by family), optionally
-    only ``families`` and at most the first ``limit`` of each family."""
+    only ``families`` and at most the first ``limit`` of each generated family (the
+    built-in family is never thinned)."""
     _check_suite(version)
     if split not in SPLITS:
         raise ValueError(f"split must be one of {', '.join(SPLITS)}, got {split!r}")
@@ -144,7 +145,8 @@ def suite_tasks(version: str = "v1", split: str = "test",
             s0 = SPLIT_SEED0[split]
             mine = [Task(version, split, fam, s, q, f"{version}-{fam}-m{s}-q{q}")
                     for s in range(s0, s0 + MAPS_PER_SPLIT) for q in range(QUERIES)]
-        out.extend(mine[:limit] if limit is not None else mine)
+        # limit thins the generated families; the three built-in maps are always all in
+        out.extend(mine[:limit] if limit is not None and fam != "builtin" else mine)
     return out
 
 

@@ -92,6 +92,10 @@ def test_config_takes_the_suite_with_families_limit_and_patterns():
     cfg = config_from_dict({"suite": "v1", "families": ["builtin"], "maps": ["paper20"],
                             "seeds": [0], "methods": ["astar"]})
     assert [m.name for m in cfg.maps] == list(BUILTIN_NAMES)
+    # limit thins the generated families only
+    tasks = suite_tasks("v1", "test", limit=1)
+    assert [t.name for t in tasks if t.family == "builtin"] == list(BUILTIN_NAMES)
+    assert len(tasks) == len(suite.FAMILIES) - 1 + len(BUILTIN_NAMES)
 
 
 @pytest.mark.parametrize("extra, match", [
