@@ -27,8 +27,9 @@ from experiments.config import (
 )
 
 ALL_METHODS = [
-    "csa", "csa-memetic", "pso", "nli-pso", "sa-pso", "pso-dls", "prm", "rrt*", "dijkstra",
-    "astar", "theta*", "grid-optimal", "optimal", "q-learning", "ppo",
+    "csa", "csa-seeded", "csa-memetic", "random-search", "pso", "nli-pso", "sa-pso", "pso-dls",
+    "prm", "rrt*", "dijkstra", "astar", "theta*", "grid-optimal", "optimal", "q-learning",
+    "ppo",
 ]
 DETERMINISTIC = ("dijkstra", "astar", "theta*", "grid-optimal", "optimal")
 
@@ -69,33 +70,30 @@ def test_default_config_runs_every_planner_under_every_executor():
     from agents import planner_names
     from agents.execution.executors import EXECUTORS
 
-    # default.toml runs these four (constant-time, a control, is not in it)
-    DEFAULT_EXECUTORS = ("raw", "spline", "adaptive", "dose-optimal")  # noqa: N806
-    assert set(DEFAULT_EXECUTORS) <= set(EXECUTORS)
     cfg = load_config(None)
     assert cfg.name == "default"
     assert list(dict.fromkeys(m.label for m in cfg.methods)) == ALL_METHODS
-    assert [m.name for m in cfg.maps] == ["paper20", "rooms30", "ward200"]
-    assert cfg.executors == DEFAULT_EXECUTORS
+    small, wards = ["paper20", "rooms30"], ["ward200", "v1-ward80-m1000-q0"]
+    tasks = ["v1-blocks24-m1000-q0", "v1-rooms24-m1000-q0", "v1-ward80-m1000-q0"]
+    assert [m.name for m in cfg.maps] == [*small, "ward200", *tasks[:2], tasks[2]]
+    assert cfg.executors == EXECUTORS  # every executor, the constant-time control included
     jobs = expand_jobs(cfg)
     assert len({j.key for j in jobs}) == len(jobs)
     for m in ALL_METHODS:
         mine = [j for j in jobs if j.method == m]
+        seeds = [0] if m in DETERMINISTIC else [0, 1]
+        # the small maps: every seed; ward200 and the suite tasks: seed 0 (pso-dls: not on
+        # the 0.1 m wards)
+        runs = [(mp, s) for mp in small for s in seeds]
+        runs += [(mp, 0) for mp in ["ward200", *tasks] if not (m == "pso-dls" and mp in wards)]
         if m == "ppo":
             assert {j.executor for j in mine} == {"policy"} and mine[0].kind == "learner"
-            assert sorted((j.map_name, j.seed) for j in mine) == [
-                ("paper20", 0), ("paper20", 1), ("paper20", 2), ("rooms30", 0), ("rooms30", 1),
-                ("rooms30", 2), ("ward200", 0)]
+            assert sorted((j.map_name, j.seed) for j in mine) == sorted(runs)
             continue
         assert m in planner_names() and mine[0].kind == "planner"
-        seeds = [0] if m in DETERMINISTIC else [0, 1, 2]
-        # the small maps: every seed; ward200: seed 0 (pso-dls: not there)
-        runs = [(mp, s) for mp in ("paper20", "rooms30") for s in seeds]
-        if m != "pso-dls":
-            runs.append(("ward200", 0))
         # every (map, seed) of a planner runs under every executor, nothing else
         assert sorted((j.map_name, j.seed, j.executor) for j in mine) == sorted(
-            (mp, s, e) for mp, s in runs for e in DEFAULT_EXECUTORS), m
+            (mp, s, e) for mp, s in runs for e in EXECUTORS), m
 
 
 @needs_algos
