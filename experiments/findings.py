@@ -48,6 +48,7 @@ from experiments.stats import (
     variance_decomposition,
     wilson_interval,
 )
+from experiments.suite_board import board, format_estimate
 
 __all__ = ["compute_findings", "findings_markdown"]
 
@@ -255,6 +256,28 @@ def compute_findings(rows: Sequence[Mapping[str, Any]], seed: int = 0) -> dict[s
     return out
 
 
+def _headline(rows: Sequence[Mapping[str, Any]], seed: int) -> list[str]:
+    """The board's IQM rows of every method under ``adaptive`` (learners as they drive)."""
+    recs = [r for r in board(rows, reference=None, seed=seed)
+            if r["executor"] in ("adaptive", POLICY)]
+    if not recs:
+        return []
+    out = ["## Headline: every method under `adaptive` (learners as they drive)", "",
+           "Interquartile mean of the per-task scores (each in [0, 1], higher better, a failed "
+           "run 0) with 95 % stratified bootstrap intervals; success with its Wilson interval. "
+           "Every executor and the means are in `board.md`.", "",
+           "| method | runs | tasks | success | length | time | dose | coverage |",
+           "|---|---|---|---|---|---|---|---|"]
+    for r in sorted(recs, key=lambda r: (-(r["length_iqm"] or 0), r["method"])):
+        ok = r["n_runs"] - r["n_failed"]
+        cells = [format_estimate(r[f"{s}_iqm"], r[f"{s}_iqm_lo"], r[f"{s}_iqm_hi"], 3)
+                 for s in ("length", "time", "dose", "coverage")]
+        out.append(f"| {r['method']} | {r['n_runs']} | {r['n_tasks']} | {ok}/{r['n_runs']} "
+                   f"[{r['success_lo']:.2f}, {r['success_hi']:.2f}] | " + " | ".join(cells)
+                   + " |")
+    return [*out, ""]
+
+
 def findings_markdown(rows: Sequence[Mapping[str, Any]], source: str = "",
                       seed: int = 0) -> str:
     """findings.md of ``rows`` (see the module docstring)."""
@@ -269,6 +292,7 @@ def findings_markdown(rows: Sequence[Mapping[str, Any]], source: str = "",
         "A comparison is *distinguishable* when its interval excludes no difference "
         "(0.5 for P(X > Y), 1 for a ratio, 0 for a difference of shares).", "",
     ]
+    lines += _headline(rows, seed)
     lines += ["## 1. Which factor decides disinfection", ""]
     lines += ["Two readings: every run (a failed run scores 0, so a planner that fails often "
               "gains variance share), and finished runs only (the grid of cells where every "
