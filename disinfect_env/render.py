@@ -256,12 +256,18 @@ def save_frames(frames: list[np.ndarray], path: str | os.PathLike, fps: int = 10
         raise ValueError("no frames to save")
     path = os.fspath(path)
     ext = os.path.splitext(path)[1].lower()
+    import io
+
+    from disinfect_env.files import write_bytes_atomic
+
     images = [Image.fromarray(np.asarray(f, dtype=np.uint8)) for f in frames]
+    buf = io.BytesIO()
     if ext == ".gif":
-        images[0].save(path, save_all=True, append_images=images[1:],
+        images[0].save(buf, format="GIF", save_all=True, append_images=images[1:],
                        duration=max(1, int(1000 / fps)), loop=0)
     elif ext == ".png":
-        images[-1].save(path)
+        images[-1].save(buf, format="PNG")
     else:
         raise ValueError(f"unsupported image type {ext!r}: use .png or .gif")
+    write_bytes_atomic(path, buf.getvalue())  # atomic, never through a symbolic link
     return path

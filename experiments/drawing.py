@@ -70,9 +70,15 @@ def method_color(name: str) -> str:
 
 def save_png(fig: Figure, path: str | os.PathLike) -> Path:
     """Write ``fig`` to ``path`` (parent folders created) at :data:`DPI`, tight; the path."""
+    import io
+
+    from disinfect_env.files import write_bytes_atomic
+
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(p, dpi=DPI, bbox_inches="tight")
+    buf = io.BytesIO()
+    fig.savefig(buf, dpi=DPI, bbox_inches="tight", format="png")
+    write_bytes_atomic(p, buf.getvalue())  # atomic, never through a symbolic link
     return p
 
 

@@ -7,6 +7,10 @@
   (a live writer's temp file is left alone, whoever asks).
 * :class:`DirLock`: an exclusive ``flock`` on ``DIR/.lock`` that names its holder's PID;
   the kernel drops it when the holder exits, however it exits, so it never goes stale.
+
+No file is opened through a symbolic link (:mod:`disinfect_env.files`): a symlinked
+``.lock``, row or table is a :class:`SymlinkError` (an ``OSError``) naming the path, and
+the file the link points to is left untouched.
 """
 
 from __future__ import annotations
@@ -18,14 +22,17 @@ import json
 import os
 import re
 import sys
-import tempfile
 import time
 from pathlib import Path
 from typing import Any
 
+from disinfect_env.files import SymlinkError, fsync_dir, open_nofollow
+from disinfect_env.files import write_text_atomic as _write_text_atomic
+
 __all__ = [
     "DirLock",
     "LockedError",
+    "SymlinkError",
     "fsync_dir",
     "remove_stale_temp_files",
     "write_json_atomic",
@@ -35,32 +42,10 @@ __all__ = [
 _TMP_RE = re.compile(r"^\..+\.(\d+)\.[^.]+\.tmp$")
 
 
-def fsync_dir(path: str | os.PathLike) -> None:
-    with contextlib.suppress(OSError):
-        fd = os.open(path, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-
-
 def write_text_atomic(path: str | os.PathLike, text: str) -> None:
-    """Write a file so that readers see the old or the new content, never a part."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}.", suffix=".tmp",
-                               dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-    fsync_dir(path.parent)
+    """Write a file so that readers see the old or the new content, never a part; a
+    destination that is a symbolic link is a :class:`SymlinkError` naming it."""
+    _write_text_atomic(path, text)
 
 
 def write_json_atomic(path: str | os.PathLike, obj: Any) -> None:
@@ -129,13 +114,15 @@ class DirLock:
 
     def holder(self) -> int | None:
         try:
-            text = self.path.read_text().strip()
+            fd = open_nofollow(self.path, os.O_RDONLY)
+            with os.fdopen(fd) as f:
+                text = f.read().strip()
         except OSError:
             return None
         return int(text) if text.isdigit() else None
 
     def acquire(self) -> None:
-        fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        fd = open_nofollow(self.path, os.O_RDWR | os.O_CREAT)  # never through a link
         try:
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)

@@ -153,6 +153,8 @@ def load_rows(
         if p.name.startswith("."):
             continue
         try:
+            if p.is_symlink():
+                raise OSError("a symbolic link, not followed")
             row = json.loads(p.read_text(encoding="utf-8"))
             why = "; ".join(validate_row(row, p.stem))
         except (OSError, ValueError) as e:

@@ -82,6 +82,7 @@ from experiments.config import ExperimentConfig, Job, expand_jobs, load_config
 from experiments.io import (
     DirLock,
     LockedError,
+    SymlinkError,
     remove_stale_temp_files,
     write_json_atomic,
     write_text_atomic,
@@ -465,6 +466,9 @@ def run(
     if out.exists() and not out.is_dir():
         raise NotADirectoryError(f"output path {out} exists and is not a directory")
     rows_dir = out / "rows"
+    for d in (rows_dir, out / "artifacts"):
+        if d.is_symlink():
+            raise SymlinkError(d)
     rows_dir.mkdir(parents=True, exist_ok=True)
     with DirLock(out, wait=wait):
         return _run_locked(config, out, workers, backend, address, quiet, fn, retry_failed)
@@ -485,6 +489,8 @@ def _run_locked(
     invalid: list[str] = []
     for job in jobs:
         p = row_path(out, job.key)
+        if p.is_symlink():  # never read or replaced through a link
+            raise SymlinkError(p)
         if not p.exists():
             pending.append(job)
             continue

@@ -189,10 +189,18 @@ def save_ros_map(grid: GridMap, yaml_path: str | os.PathLike, image: str | None 
 
     yp = Path(yaml_path)
     image = image or yp.with_suffix(".pgm").name
+    import io
+
+    from disinfect_env.files import write_bytes_atomic, write_text_atomic
+
     pix = np.where(grid.occupancy == 1, 0, 254).astype(np.uint8)
-    Image.fromarray(pix).save(yp.parent / image)
+    buf = io.BytesIO()
+    fmt = Image.registered_extensions().get(Path(image).suffix.lower(), "PNG")
+    Image.fromarray(pix).save(buf, format=fmt)
+    write_bytes_atomic(yp.parent / image, buf.getvalue())
     ox, oy, yaw = grid.origin if grid.origin is not None else (0.0, 0.0, 0.0)
-    yp.write_text(
+    write_text_atomic(
+        yp,
         f"image: {image}\nresolution: {grid.cell_size!r}\norigin: [{ox!r}, {oy!r}, {yaw!r}]\n"
         "negate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\nmode: trinary\n"
     )
