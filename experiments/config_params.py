@@ -7,6 +7,7 @@ executor's TrackerConfig). Every fault is a :class:`~experiments.config.ConfigEr
 from __future__ import annotations
 
 import copy
+import os
 from collections.abc import Mapping
 from dataclasses import fields
 from typing import Any
@@ -72,7 +73,22 @@ def _check_dataclass_kwargs(cls: type, params: Mapping[str, Any], where: str,
 def _validate_ppo(where: str, params: dict[str, Any]) -> None:
     from agents.learners.ppo import PPOConfig
 
+    if "checkpoint" in params:
+        raise ConfigError(
+            f"{where}: checkpoint is not a config key: the runner keeps the trained policy "
+            "in <out>/artifacts/ppo-<hash>/ (policy.json + policy.pt); load it elsewhere "
+            "with pretrained = \"<that directory>\", or call train_ppo(checkpoint=...)")
     _check_dataclass_kwargs(PPOConfig, params, where)
+    pre = params.get("pretrained")
+    if isinstance(pre, str) and pre.lower().endswith(".zip") and os.path.isfile(pre) and (
+            params.get("trust_pickle") is not True):
+        from agents.learners.policy_io import SETTINGS_FILE
+
+        if not os.path.exists(os.path.join(os.path.dirname(pre) or ".", SETTINGS_FILE)):
+            raise ConfigError(
+                f"{where}: pretrained = {pre!r} is a stable-baselines3 zip, which holds "
+                "pickles (loading it runs code): set trust_pickle = true only if you trust "
+                "its source, or use a policy saved in the policy format")
 
 
 def _validate_env(env: dict[str, Any]) -> None:

@@ -7,11 +7,13 @@ Each test fails on the code before that round and passes after it.
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from experiments.cli import main
@@ -114,3 +116,113 @@ def test_figures_renders_and_ros_maps_are_not_written_through_links(tmp_path):
         save_ros_map(get_map("paper20"), tmp_path / "m.yaml")
     assert victim.read_text() == "precious\n"
     assert sorted(p.name for p in tmp_path.iterdir() if not p.is_symlink()) == ["victim.txt"]
+
+
+# ----------------------------------------------------------------------------- 2 policies
+TINY = dict(total_timesteps=128, n_envs=1, n_steps=64, batch_size=64, n_epochs=1,
+            eval_every=0, eval_episodes=1, max_episode_steps=30, net_arch=(8,))
+
+
+class _Payload:
+    """Unpickling it creates the directory ``marker``: code run by a loader."""
+
+    def __init__(self, marker: str) -> None:
+        self.marker = marker
+
+    def __reduce__(self):
+        return (os.mkdir, (self.marker,))
+
+
+def _evil_zip(path: Path, marker: Path) -> Path:
+    """A stable-baselines3 zip whose ``data`` holds a pickle that runs code on load."""
+    import base64
+    import pickle
+    import zipfile
+
+    from stable_baselines3 import PPO
+
+    from disinfect_env.envs import DisinfectNavEnv
+
+    model = PPO("MlpPolicy", DisinfectNavEnv(map_name="paper20"), n_steps=64,
+                batch_size=64, policy_kwargs={"net_arch": [8]}, device="cpu")
+    model.save(path)
+    with zipfile.ZipFile(path) as z:
+        files = {n: z.read(n) for n in z.namelist()}
+    data = json.loads(files["data"])
+    data["observation_space"][":serialized:"] = base64.b64encode(
+        pickle.dumps(_Payload(str(marker)))).decode()
+    files["data"] = json.dumps(data).encode()
+    with zipfile.ZipFile(path, "w") as z:
+        for n, b in files.items():
+            z.writestr(n, b)
+    return path
+
+
+def test_a_foreign_sb3_zip_loads_only_with_trust_pickle(tmp_path):
+    from agents.learners.policy_io import UntrustedPolicyError
+    from agents.learners.ppo import load_ppo, policy_for_job
+    from disinfect_env.maps import get_map
+    from experiments.config import ConfigError, config_from_dict
+
+    marker = tmp_path / "code-ran"
+    z = _evil_zip(tmp_path / "ppo.zip", marker)
+    for call in (lambda: load_ppo(str(z)), lambda: load_ppo(str(tmp_path)),
+                 lambda: policy_for_job(grid=get_map("paper20"), env_config={}, seed=0,
+                                        params={"pretrained": str(z)}, artifacts_dir=None)):
+        with pytest.raises(UntrustedPolicyError, match="trust_pickle"):
+            call()
+    assert not marker.exists()
+    with pytest.raises(ConfigError, match="trust_pickle"):
+        config_from_dict({"seeds": [0], "maps": ["paper20"], "methods": ["ppo"],
+                          "params": {"ppo": {"pretrained": str(z)}}})
+    # the gate is what stopped it: with trust_pickle the payload runs, with a warning
+    with pytest.warns(UserWarning, match="can run code"), pytest.raises(Exception):  # noqa: B017
+        load_ppo(str(z), trust_pickle=True)
+    assert marker.is_dir()
+
+
+def test_the_artifact_cache_loads_only_hashed_policy_format_files(tmp_path, monkeypatch):
+    import agents.learners.ppo as ppo_mod
+    from agents.learners.ppo import _cache_key, policy_for_job, ppo_config
+    from disinfect_env.maps import get_map
+
+    grid = get_map("paper20")
+    key = _cache_key(ppo_config(**TINY), {})
+    d = tmp_path / f"ppo-{key}"
+    d.mkdir()
+    marker = tmp_path / "code-ran"
+    _evil_zip(d / "ppo.zip", marker)  # an earlier version's cache, planted
+    (d / "done.json").write_text(json.dumps({"train_time_s": 1.0, "key": key}))
+    (d / "curve.json").write_text("{}")
+    trained = []
+    real = ppo_mod.train_ppo
+    monkeypatch.setattr(ppo_mod, "train_ppo",
+                        lambda *a, **k: trained.append(1) or real(*a, **k))
+    with pytest.warns(UserWarning, match="no recorded hashes"):
+        pol, meta = policy_for_job(grid=grid, env_config={}, seed=0, params=TINY,
+                                   artifacts_dir=str(tmp_path))
+    assert trained == [1] and not marker.exists()  # trained again, the zip never loaded
+    rec = json.loads((d / "done.json").read_text())
+    assert sorted(rec["files"]) == ["curve.json", "policy.json", "policy.pt"]
+    again, meta2 = policy_for_job(grid=grid, env_config={}, seed=0, params=TINY,
+                                  artifacts_dir=str(tmp_path))
+    assert trained == [1] and meta2["train_time_s"] == 0.0
+    obs = np.zeros(pol.obs_mean.shape)
+    assert np.array_equal(pol.predict(obs)[0], again.predict(obs)[0])
+    # a replaced weights file no longer matches its recorded hash
+    data = bytearray((d / "policy.pt").read_bytes())
+    data[-20] ^= 0xFF
+    (d / "policy.pt").write_bytes(bytes(data))
+    with pytest.raises(ValueError, match=r"policy\.pt does not match the sha256"):
+        policy_for_job(grid=grid, env_config={}, seed=0, params=TINY,
+                       artifacts_dir=str(tmp_path))
+
+
+def test_config_rejects_the_ignored_checkpoint_and_a_non_bool_trust_pickle():
+    from experiments.config import ConfigError, config_from_dict
+
+    base = {"seeds": [0], "maps": ["paper20"], "methods": ["ppo"]}
+    with pytest.raises(ConfigError, match=r"\[params.ppo\].*checkpoint is not a config key"):
+        config_from_dict({**base, "params": {"ppo": {"checkpoint": "x/ppo.zip"}}})
+    with pytest.raises(ConfigError, match="trust_pickle must be a bool"):
+        config_from_dict({**base, "params": {"ppo": {"trust_pickle": "yes"}}})

@@ -45,9 +45,10 @@ def test_train_predict_and_checkpoint(small_map, tmp_path):
     env = make_env(small_map, {}, max_episode_steps=60, **policy.env_kwargs)
     ep = rollout(env, policy, seed=0)
     assert ep.steps == 60 or ep.terminated
-    for f in ("ppo.zip", "env_kwargs.json", "obs_norm.json", "curve.json"):
+    for f in ("policy.json", "policy.pt", "curve.json"):  # the policy format, no pickle
         assert (tmp_path / f).exists(), f
-    assert json.loads((tmp_path / "env_kwargs.json").read_text()) == POLICY_ENV_KWARGS
+    assert not (tmp_path / "ppo.zip").exists()
+    assert json.loads((tmp_path / "policy.json").read_text())["env_kwargs"] == POLICY_ENV_KWARGS
     loaded = load_ppo(str(ckpt))
     assert loaded.env_kwargs == policy.env_kwargs
     obs, _ = env.reset(seed=0)
@@ -81,7 +82,8 @@ def test_shielded_policy_trains_with_the_filter_and_saves_it(small_map, tmp_path
     assert made and all(isinstance(m.env, ShieldWrapper) for m in made)  # Monitor(Shield(env))
     assert policy.shield == made[0].env.shield
     loaded = load_ppo(str(tmp_path / "ppo.zip"))
-    assert (tmp_path / "shield.json").exists() and loaded.shield == policy.shield
+    assert json.loads((tmp_path / "policy.json").read_text())["shield"] is not None
+    assert loaded.shield == policy.shield
     assert loaded.recovery is not None and loaded.recovery.to_json() == policy.recovery.to_json()
     env = make_env(small_map, {}, max_episode_steps=60, **policy.env_kwargs)
     obs, _ = env.reset(seed=0)
@@ -92,11 +94,10 @@ def test_shielded_policy_trains_with_the_filter_and_saves_it(small_map, tmp_path
         assert np.array_equal(a, policy.shield.filter(obs, raw))  # predict = filter(model)
         assert np.array_equal(a, policy.predict(obs)[0])
         obs, *_ = env.step(a)
-    # saving an unshielded policy over it removes the stale shield.json and recovery.json
+    # saving an unshielded policy over it leaves no stale shield
     loaded.shield = None
     loaded.save(str(tmp_path / "ppo.zip"))
-    assert not (tmp_path / "shield.json").exists() and load_ppo(str(tmp_path)).shield is None
-    assert not (tmp_path / "recovery.json").exists()
+    assert load_ppo(str(tmp_path)).shield is None and load_ppo(str(tmp_path)).recovery is None
     # without shield_recovery the policy has the filter only
     plain, _ = train_ppo(small_map, seed=1, shield=True, shield_recovery=False, **TINY)
     assert plain.shield is not None and plain.recovery is None

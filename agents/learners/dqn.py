@@ -130,9 +130,11 @@ def train_dqn(seed: int | None = None, progress: bool = False, **params: Any) ->
     model.learn(total_timesteps=cfg.total_timesteps, callback=_Budget(), progress_bar=progress)
     policy = NormalizedPolicy(model, env_kwargs={**POLICY_ENV_KWARGS, "discrete": True})
     if cfg.checkpoint:
+        from agents.learners.policy_io import policy_dir
+
         policy.save(cfg.checkpoint)
-        _write_json(os.path.join(os.path.dirname(os.path.abspath(cfg.checkpoint)),
-                                 "dqn_config.json"), dataclasses.asdict(cfg))
+        _write_json(os.path.join(policy_dir(cfg.checkpoint), "dqn_config.json"),
+                    dataclasses.asdict(cfg))
     venv.close()
     return policy
 

@@ -18,10 +18,12 @@ Seeding: ``set_random_seed(seed)``, the model's ``seed`` and the vec env's per-e
 a seed fixes the result. The policy is a Policy (SB3 ``predict``), evaluated by the same loop
 as every other agent (:func:`agents.execution.rollout.rollout`).
 
-Files of a saved policy (a directory, or beside ``ppo.zip``): ``ppo.zip`` (SB3; a pickle
-inside: load trusted files only), ``obs_norm.json`` (the VecNormalize observation mean,
-variance and clip), ``env_kwargs.json`` (the env options the policy expects, observation
-options included: build the evaluation env with them), ``curve.json`` (learning curve).
+Files of a saved policy (a directory; :mod:`agents.learners.policy_io`): ``policy.json``
+(settings: the network's shape, the VecNormalize observation mean, variance and clip, the
+env options the policy expects, observation options included: build the evaluation env
+with them, the shield), ``policy.pt`` (the weights, loaded with ``weights_only=True``: no
+code runs), ``curve.json`` (learning curve). A stable-baselines3 ``ppo.zip`` of earlier
+versions (pickles inside) loads only with ``trust_pickle=True``.
 """
 
 from __future__ import annotations
@@ -61,8 +63,8 @@ class PPOConfig:
     Budgets: the default experiment (``make run``) sets ``total_timesteps = 300000`` in
     ``[params.ppo]`` to keep the default run short (the policy is trained once and
     shared by every ppo job); ``bench/ppo_generalise.py`` trains up to 1M steps (or 28
-    minutes) and saves ``results/ppo_generalise/ppo.zip``, which
-    ``pretrained = "results/ppo_generalise/ppo.zip"`` puts on the leaderboard instead.
+    minutes) and saves the policy in ``results/ppo_generalise/``, which
+    ``pretrained = "results/ppo_generalise"`` puts on the leaderboard instead.
 
     Attributes:
         total_timesteps: environment steps to train for.
@@ -115,7 +117,11 @@ class PPOConfig:
         eval_every: timesteps between learning-curve evaluations (0: only at the end).
         eval_episodes: held-out tasks per generator per evaluation.
         time_budget_s: stop training after this many wall-clock seconds (None: no limit).
-        pretrained: load this ``ppo.zip`` instead of training (``policy_for_job``).
+        pretrained: load this saved policy (a policy-format directory) instead of training
+            (``policy_for_job``).
+        trust_pickle: let ``pretrained`` name a foreign stable-baselines3 ``.zip``, whose
+            pickles can run code (a warning is printed); off by default, when such a file
+            is an error.
         tensorboard_log: directory for TensorBoard logs (None: no logging).
         checkpoint: file to save the trained model to (None: not saved).
     """
@@ -149,6 +155,7 @@ class PPOConfig:
     eval_episodes: int = 5
     time_budget_s: float | None = None
     pretrained: str | None = None
+    trust_pickle: bool = False
     tensorboard_log: str | None = None
     checkpoint: str | None = None
 
@@ -180,7 +187,8 @@ class PPOConfig:
         for name in ("shield_stop_margin_m", "shield_side_margin_m"):
             check_real(c + name, getattr(self, name), 0.0, 1.0)
         check_positive(c + "shield_penalty", self.shield_penalty, allow_zero=True)
-        for name in ("normalize", "random_start_goal", "shield", "shield_recovery"):
+        for name in ("normalize", "random_start_goal", "shield", "shield_recovery",
+                     "trust_pickle"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"PPOConfig.{name} must be a bool")
         object.__setattr__(self, "net_arch", tuple(int(n) for n in self.net_arch))
@@ -251,66 +259,31 @@ class NormalizedPolicy:
             self.recovery.reset()
 
     def save(self, path: str) -> None:
-        """Save to ``path`` (``.../ppo.zip``) with obs_norm.json and env_kwargs.json beside it."""
-        d = os.path.dirname(os.path.abspath(path))
-        os.makedirs(d, exist_ok=True)
-        self.model.save(path)
-        norm = None if self.obs_mean is None else {
-            "mean": self.obs_mean.tolist(), "var": self.obs_var.tolist(),
-            "clip_obs": self.clip_obs, "epsilon": self.epsilon}
-        _write_json(os.path.join(d, "obs_norm.json"), norm)
-        _write_json(os.path.join(d, "env_kwargs.json"), self.env_kwargs)
-        for name, part in (("shield.json", self.shield), ("recovery.json", self.recovery)):
-            path = os.path.join(d, name)
-            if part is not None:
-                _write_json(path, part.to_json())
-            elif os.path.exists(path):
-                os.remove(path)
+        """Save in the policy format (:mod:`agents.learners.policy_io`: ``policy.json`` and
+        ``policy.pt``, which load no code) in ``path``, a directory, or beside it when
+        ``path`` names a file (``.../ppo.zip``, the name earlier versions wrote)."""
+        from agents.learners.policy_io import save_policy
+
+        save_policy(self, path)
 
 
 def _write_json(path: str, obj: Any) -> None:
-    tmp = f"{path}.tmp{os.getpid()}"
-    with open(tmp, "w") as f:
-        json.dump(obj, f, indent=1)
-    os.replace(tmp, path)
+    from disinfect_env.files import write_text_atomic
+
+    write_text_atomic(path, json.dumps(obj, indent=1))
 
 
-def load_ppo(path: str, algo: str = "ppo") -> NormalizedPolicy:
-    """Load a saved policy (``ppo.zip``, or its directory): a Policy with SB3's ``predict``
-    that takes raw observations of an env built with ``policy.env_kwargs`` (env_kwargs.json).
+def load_ppo(path: str, algo: str = "ppo", *, trust_pickle: bool = False) -> NormalizedPolicy:
+    """Load a saved policy (its directory, or a file path inside it): a Policy with SB3's
+    ``predict`` that takes raw observations of an env built with ``policy.env_kwargs``.
 
-    The zip holds pickled objects: load trusted files only.
+    The policy format loads no code (:mod:`agents.learners.policy_io`); a foreign
+    stable-baselines3 ``.zip`` (pickles inside) loads only with ``trust_pickle=True``, and
+    with a warning.
     """
-    if os.path.isdir(path):
-        path = os.path.join(path, "ppo.zip" if algo == "ppo" else f"{algo}.zip")
-    if not os.path.exists(path):
-        raise FileNotFoundError(f"no saved policy at {path}")
-    if algo == "ppo":
-        from stable_baselines3 import PPO as cls
-    else:
-        from stable_baselines3 import DQN as cls
-    model = cls.load(path, device="cpu")
-    d = os.path.dirname(os.path.abspath(path))
-    norm, kw = None, {}
-    if os.path.exists(os.path.join(d, "obs_norm.json")):
-        with open(os.path.join(d, "obs_norm.json")) as f:
-            norm = json.load(f)
-    if os.path.exists(os.path.join(d, "env_kwargs.json")):
-        with open(os.path.join(d, "env_kwargs.json")) as f:
-            kw = json.load(f)
-    shield = recovery = None
-    if os.path.exists(os.path.join(d, "shield.json")):
-        from agents.learners.shield import SpeedShield, StuckRecovery
+    from agents.learners.policy_io import load_policy
 
-        with open(os.path.join(d, "shield.json")) as f:
-            shield = SpeedShield.from_json(json.load(f))
-        if os.path.exists(os.path.join(d, "recovery.json")):
-            with open(os.path.join(d, "recovery.json")) as f:
-                recovery = StuckRecovery.from_json(shield, json.load(f))
-    if norm is None:
-        return NormalizedPolicy(model, env_kwargs=kw, shield=shield, recovery=recovery)
-    return NormalizedPolicy(model, norm["mean"], norm["var"], norm["clip_obs"],
-                            norm["epsilon"], env_kwargs=kw, shield=shield, recovery=recovery)
+    return load_policy(path, algo, trust_pickle=trust_pickle)
 
 
 # ----------------------------------------------------------------------------- training
@@ -526,9 +499,10 @@ def train_ppo(
         record()
     policy = frozen()
     if cfg.checkpoint:
+        from agents.learners.policy_io import policy_dir
+
         policy.save(cfg.checkpoint)
-        _write_json(os.path.join(os.path.dirname(os.path.abspath(cfg.checkpoint)),
-                                 "curve.json"), curve)
+        _write_json(os.path.join(policy_dir(cfg.checkpoint), "curve.json"), curve)
     venv.close()
     return policy, curve
 
@@ -553,7 +527,7 @@ def evaluate_policy_success(model, grid: GridMap, env_config: dict, episodes: in
 # ----------------------------------------------------------------------------- jobs
 def _cache_key(cfg: PPOConfig, env_config: dict | None) -> str:
     d = dataclasses.asdict(cfg)
-    for k in ("eval_every", "eval_episodes", "tensorboard_log", "checkpoint"):
+    for k in ("eval_every", "eval_episodes", "tensorboard_log", "checkpoint", "trust_pickle"):
         d.pop(k)
     blob = json.dumps({"ppo": d, "env": robot_env_kwargs_json(env_config),
                        "obs": POLICY_ENV_KWARGS}, sort_keys=True, default=str)
@@ -576,9 +550,10 @@ def policy_for_job(*, grid: GridMap, env_config: dict, seed: int, params: dict,
     del grid, seed  # the generalist never sees the job's map; the job seeds its episode
     cfg = ppo_config(**dict(params or {}))
     if cfg.pretrained:
-        pol = load_ppo(cfg.pretrained)
-        curve_path = os.path.join(os.path.dirname(os.path.abspath(cfg.pretrained)),
-                                  "curve.json")
+        pol = load_ppo(cfg.pretrained, trust_pickle=cfg.trust_pickle)
+        from agents.learners.policy_io import policy_dir
+
+        curve_path = os.path.join(policy_dir(cfg.pretrained), "curve.json")
         curve = None
         if os.path.exists(curve_path):
             with open(curve_path) as f:
@@ -587,7 +562,7 @@ def policy_for_job(*, grid: GridMap, env_config: dict, seed: int, params: dict,
                      "env_kwargs": dict(pol.env_kwargs)}
     key = _cache_key(cfg, env_config)
     params = {k: v for k, v in dataclasses.asdict(cfg).items()
-              if k not in ("checkpoint", "pretrained")}
+              if k not in ("checkpoint", "pretrained", "trust_pickle")}
     if artifacts_dir is None:
         if key not in _MEMORY:
             t0 = time.perf_counter()
@@ -598,25 +573,7 @@ def policy_for_job(*, grid: GridMap, env_config: dict, seed: int, params: dict,
         pol, meta = _MEMORY[key]
         return pol, {"train_time_s": 0.0, "learning_curve": meta["learning_curve"],
                      "env_kwargs": dict(pol.env_kwargs)}
-    import fcntl
+    from agents.learners.policy_io import cached_policy
 
-    d = os.path.join(artifacts_dir, f"ppo-{key}")
-    os.makedirs(artifacts_dir, exist_ok=True)
-    zpath = os.path.join(d, "ppo.zip")
-    with open(os.path.join(artifacts_dir, f"ppo-{key}.lock"), "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        try:
-            if os.path.exists(os.path.join(d, "done.json")):
-                pol = load_ppo(zpath)
-                with open(os.path.join(d, "curve.json")) as f:
-                    curve = json.load(f)
-                return pol, {"train_time_s": 0.0, "learning_curve": curve,
-                             "env_kwargs": dict(pol.env_kwargs)}
-            t0 = time.perf_counter()
-            pol, curve = train_ppo(None, env_config, **{**params, "checkpoint": zpath})
-            train_s = time.perf_counter() - t0
-            _write_json(os.path.join(d, "done.json"), {"train_time_s": train_s, "key": key})
-            return pol, {"train_time_s": train_s, "learning_curve": curve,
-                         "env_kwargs": dict(pol.env_kwargs)}
-        finally:
-            fcntl.flock(lock, fcntl.LOCK_UN)
+    return cached_policy(artifacts_dir, key,
+                         lambda d: train_ppo(None, env_config, **{**params, "checkpoint": d}))
