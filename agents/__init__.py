@@ -4,6 +4,7 @@ from agents.base import (
     BasePlanner,
     NoPathError,
     Planner,
+    PlanningBudgetError,
     PlanResult,
     Policy,
     make_planner,
@@ -15,6 +16,7 @@ from agents.room import make_room_planner, room_planner_names  # whole-room miss
 __all__ = [
     "BasePlanner",
     "NoPathError",
+    "PlanningBudgetError",
     "PlanResult",
     "Planner",
     "Policy",

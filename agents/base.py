@@ -28,6 +28,10 @@ class NoPathError(RuntimeError):
     """The query has no collision-free solution (or the planner found none within budget)."""
 
 
+class PlanningBudgetError(NoPathError):
+    """The planner's ``time_limit_s`` ran out before it returned a path."""
+
+
 @dataclass
 class PlanResult:
     """What every planner returns. ``waypoints`` (K, 2) world coords, first = start, last = goal."""
@@ -95,6 +99,9 @@ class BasePlanner:
 
     name: ClassVar[str] = ""
     grid_based: ClassVar[bool] = True
+    #: a budget enforced from outside (agents.budget), set by make_planner for planners
+    #: without a time_limit_s of their own; None: no limit
+    time_limit_s: float | None = None
 
     def __init__(self, *, seed: int | None = None, clearance: float = 0.0) -> None:
         self.seed = None if seed is None else check_int("seed", seed, 0)
@@ -114,6 +121,23 @@ class BasePlanner:
             raise TypeError(f"grid must be a GridMap, got {type(grid).__name__}{hint}")
         start, goal = grid.validate_query(start, goal, self.clearance)
         rng = np.random.default_rng(self.seed)
+        if self.time_limit_s is not None and not _has_own_clock(type(self)):
+            from agents.budget import run_with_budget
+
+            limit = self.time_limit_s
+            wp, info, elapsed = run_with_budget(
+                self._plan_checked, limit,
+                lambda: PlanningBudgetError(
+                    f"{self.name}: time_limit_s = {limit:g} s spent without a path (the "
+                    "search ran in a child process, stopped at the limit)"),
+                grid, start, goal, rng)
+        else:
+            wp, info, elapsed = self._plan_checked(grid, start, goal, rng)
+        return PlanResult(wp, path_length(wp), count_turns(wp), elapsed, self.name, dict(info))
+
+    def _plan_checked(self, grid: GridMap, start: Point, goal: Point,
+                      rng: np.random.Generator) -> tuple[np.ndarray, dict[str, Any], float]:
+        """(waypoints, info, plan time) of ``_plan``, the path checked against the rule."""
         t0 = time.perf_counter()
         waypoints, info = self._plan(grid, start, goal, rng)
         elapsed = time.perf_counter() - t0
@@ -122,7 +146,7 @@ class BasePlanner:
             raise RuntimeError(
                 f"{self.name} produced an invalid path (a bug); it is never returned"
             )
-        return PlanResult(wp, path_length(wp), count_turns(wp), elapsed, self.name, dict(info))
+        return wp, info, elapsed
 
     def _plan(
         self, grid: GridMap, start: Point, goal: Point, rng: np.random.Generator
@@ -177,10 +201,16 @@ def planner_class(name: str) -> type[BasePlanner]:
     return _REGISTRY[name]
 
 
+def _has_own_clock(cls: type) -> bool:
+    return "time_limit_s" in inspect.signature(cls.__init__).parameters
+
+
 def planner_params(name: str) -> list[str]:
-    """The keyword parameters planner ``name`` accepts."""
-    sig = inspect.signature(planner_class(name).__init__)
-    return [k for k in sig.parameters if k != "self"]
+    """The keyword parameters planner ``name`` accepts (``time_limit_s`` for every planner:
+    its own clock, or a budget enforced from outside, :mod:`agents.budget`)."""
+    cls = planner_class(name)
+    params = [k for k in inspect.signature(cls.__init__).parameters if k != "self"]
+    return params if "time_limit_s" in params else [*params, "time_limit_s"]
 
 
 def make_planner(name: str, seed: int | None = None, **params: Any) -> BasePlanner:
@@ -193,4 +223,10 @@ def make_planner(name: str, seed: int | None = None, **params: Any) -> BasePlann
             f"planner {name!r} got unknown parameter(s) {', '.join(map(repr, unknown))}; "
             f"valid: {', '.join(valid)}"
         )
-    return cls(seed=seed, **params)
+    if _has_own_clock(cls):
+        return cls(seed=seed, **params)
+    limit = params.pop("time_limit_s", None)
+    planner = cls(seed=seed, **params)
+    if limit is not None:
+        planner.time_limit_s = check_positive("time_limit_s", limit)
+    return planner

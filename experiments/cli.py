@@ -40,7 +40,6 @@ import argparse
 import json
 import os
 import sys
-import threading
 import tomllib
 from collections.abc import Sequence
 from pathlib import Path
@@ -120,25 +119,66 @@ def _make_planner(method: str, seed: int, params: dict[str, Any]):
         raise
 
 
-def _in_thread(fn, *a: Any, **kw: Any) -> Any:
-    """``fn(*a, **kw)`` in a daemon thread while the main thread stays responsive, so
-    Ctrl-C is acted on within a second even while a compiled kernel runs (the main
-    thread then exits; the planning thread dies with the process)."""
-    box: dict[str, Any] = {}
+def _child_main(conn: Any, fn: Any, a: Any, kw: Any) -> None:
+    import pickle
+    import signal
 
-    def target() -> None:
-        try:
-            box["value"] = fn(*a, **kw)
-        except BaseException as e:  # noqa: BLE001 - re-raised in the main thread
-            box["error"] = e
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent acts on Ctrl-C and kills us
+    try:
+        out: tuple[str, Any] = ("value", fn(*a, **kw))
+    except BaseException as e:  # noqa: BLE001 - re-raised in the parent
+        out = ("error", e)
+    try:
+        data = pickle.dumps(out)
+        pickle.loads(data)  # what does not come back intact is sent as text
+    except Exception:  # noqa: BLE001 - e.g. an exception class with its own __init__
+        err = out[1]
+        base = ValueError if isinstance(err, ValueError) else RuntimeError
+        data = pickle.dumps(("error", base(str(err))))
+    conn.send_bytes(data)
+    conn.close()
 
-    t = threading.Thread(target=target, daemon=True)
-    t.start()
-    while t.is_alive():
-        t.join(0.1)
-    if "error" in box:
-        raise box["error"]
-    return box["value"]
+
+def _in_child(fn, *a: Any, **kw: Any) -> Any:
+    """``fn(*a, **kw)`` in a forked child process while this one waits, so Ctrl-C stops the
+    command within a second even while a compiled kernel holds the interpreter (a thread
+    would not do: a numba kernel keeps the GIL, and the main thread never runs its signal
+    handler). On Ctrl-C the child is killed and KeyboardInterrupt raised here; the child's
+    result or exception comes back through a pipe."""
+    import multiprocessing as mp
+    import pickle
+
+    ctx = mp.get_context("fork")
+    parent, child = ctx.Pipe(duplex=False)
+    proc = ctx.Process(target=_child_main, args=(child, fn, a, kw), daemon=True)
+    proc.start()
+    child.close()
+    try:
+        data = None
+        while data is None:
+            if parent.poll(0.1):
+                try:
+                    data = parent.recv_bytes()
+                except EOFError:
+                    break
+            elif not proc.is_alive() and not parent.poll(0):
+                break
+    except BaseException:
+        proc.kill()
+        proc.join(timeout=5)
+        raise
+    proc.join(timeout=5)
+    if data is None:
+        raise RuntimeError(f"the planning process died (exit code {proc.exitcode})")
+    kind, value = pickle.loads(data)  # our own child's result
+    if kind == "error":
+        raise value
+    return value
+
+
+def _warm_and_plan(method: str, planner: Any, grid: Any, start: Any, goal: Any) -> Any:
+    _warm_up(method)
+    return planner.plan(grid, start=start, goal=goal)
 
 
 def _cmd_plan(args: argparse.Namespace) -> int:
@@ -156,8 +196,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     grid = get_map(args.map)
     start, goal = _point(args.start, "start"), _point(args.goal, "goal")
     planner = _make_planner(args.method, args.seed, _params(args.param))
-    _in_thread(_warm_up, args.method)
-    result = _in_thread(planner.plan, grid, start=start, goal=goal)
+    result = _in_child(_warm_and_plan, args.method, planner, grid, start, goal)
     if args.json:
         print(json.dumps(result.to_dict()))
     else:
@@ -183,7 +222,7 @@ def _cmd_plan_room(args: argparse.Namespace) -> int:
         raise UsageError("--mission room needs experiments.room, which this version lacks")
     from experiments.room import plan_room
 
-    result = _in_thread(plan_room, args.map, args.method, seed=args.seed, plot=args.plot)
+    result = _in_child(plan_room, args.map, args.method, seed=args.seed, plot=args.plot)
     print(json.dumps(result) if args.json else _room_summary(args, result))
     return 0
 
@@ -239,6 +278,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
         f"{summary['failed']} errors"
         + (f", {len(summary['invalid'])} invalid row files recomputed" if summary.get("invalid")
            else "")
+        + (f", {len(summary['left_out'])} row files left out of the tables (named above: "
+           "not this config's, invalid, or of a map edited since)" if summary.get("left_out")
+           else "")
         + f"; results in {out}"
         + (f" ({len(figures)} figures)" if figures else "")
         + (f"; report {report}" if report else "")
@@ -254,7 +296,10 @@ def _cmd_leaderboard(args: argparse.Namespace) -> int:
         raise UsageError(f"{out} has no rows/ directory (not a run output)")
     tables = rebuild(out)
     for w in tables.warnings:
-        print(f"{PROG}: warning: invalid row file {w} (left out)", file=sys.stderr)
+        print(f"{PROG}: warning: row file left out of the tables: {w}", file=sys.stderr)
+    if tables.warnings:
+        print(f"{PROG}: {len(tables.warnings)} row files left out (a run recomputes only the "
+              "invalid rows of its own jobs; delete the others)", file=sys.stderr)
     print(tables.markdown)
     print(f"{len(tables.results)} rows; wrote " + ", ".join(str(p) for p in tables.paths.values()))
     return 0
@@ -304,7 +349,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
         raise UsageError("render needs experiments.evaluate, which is not installed")
     from experiments.evaluate import render_run
 
-    result = _in_thread(render_run, args.map, args.method, args.out, args.seed,
+    result = _in_child(render_run, args.map, args.method, args.out, args.seed,
                         executor=args.executor)
     print(f"wrote {args.out}" if result is None else f"wrote {result}")
     return 0

@@ -142,12 +142,17 @@ def load_rows(
     """Every valid row of ``out_dir/rows`` (full rows, extras included), in the order of
     ``experiment.json`` (config order); rows it does not list follow, by (map, method,
     seed). A row file that is not a valid row of its key (:func:`validate_row`; unreadable,
-    empty, not JSON, wrong fields or types, another job's key) is left out and described in
+    empty, not JSON, wrong fields or types, another job's key, fields that do not recompute
+    the key, :func:`experiments.provenance.key_problem`) or whose map changed since it was
+    written (:class:`experiments.provenance.MapCheck`) is left out and described in
     ``problems`` (``"<path>: <why>"``) when a list is given."""
     out = Path(out_dir)
     rows_dir = out / "rows"
     if not rows_dir.is_dir():
         raise FileNotFoundError(f"no rows directory in {out}")
+    from experiments.provenance import MapCheck, key_problem
+
+    maps = MapCheck()
     rows = {}
     for p in sorted(rows_dir.glob("*.json")):
         if p.name.startswith("."):
@@ -157,6 +162,8 @@ def load_rows(
                 raise OSError("a symbolic link, not followed")
             row = json.loads(p.read_text(encoding="utf-8"))
             why = "; ".join(validate_row(row, p.stem))
+            if not why:
+                why = key_problem(row) or maps.stale(row) or ""
         except (OSError, ValueError) as e:
             why = f"unreadable or not JSON ({type(e).__name__}: {e})"
         if why:
@@ -363,8 +370,11 @@ def leaderboard_markdown(
         "",
     ]
     if invalid:
-        parts += [f"### Invalid row files (left out; the next run of their config "
-                  f"recomputes them): {len(invalid)}", ""]
+        parts += [f"### Row files left out of these tables: {len(invalid)}", "",
+                  "A run recomputes the invalid row files of its own jobs "
+                  "(`rows/<key>.json`); it never reads or replaces any other file, such as "
+                  "a copy under another name or a row of a map edited since (delete those). "
+                  "Why each was left out: `disinfect leaderboard DIR`.", ""]
         parts += [f"- {p}" for p in invalid]
         parts.append("")
     crashed = [r for r in rows if isinstance(r.get("error"), Mapping)]

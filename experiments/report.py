@@ -222,7 +222,8 @@ def _summary(data: _Data, notes: Sequence[str]) -> str:
         f"results directory: <code>{_e(data.out.resolve())}</code>",
     ]
     if data.problems:
-        items.append(f"{len(data.problems)} invalid row file(s) left out: "
+        items.append(f"{len(data.problems)} row file(s) left out (invalid, or of a map "
+                     "edited since): "
                      + "; ".join(_e(p) for p in data.problems[:5]))
     items += [_e(n) for n in notes]
     out = [f"<p class=\"desc\">{_e(data.description)}</p>" if data.description else ""]

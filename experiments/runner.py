@@ -30,16 +30,19 @@ Guarantees:
   writer is gone); no row is lost or duplicated.
 * Timeout: every job has a wall-clock limit (``Job.timeout_s``, config ``timeout_s``,
   default 1800 s). A job over it is interrupted and becomes an error row of type
-  ``JobTimeout`` naming the limit. The limit is a ``SIGALRM`` timer in the process that runs
-  the job (a local worker or a Ray worker), so it interrupts Python code; a job stuck in one
-  long compiled call is interrupted when that call returns.
+  ``JobTimeout`` naming the limit. The limit is enforced twice: a ``SIGALRM`` timer in the
+  process that runs the job interrupts Python code, and the driver, which knows when each
+  job started (:mod:`experiments.pool`), stops a job still running 1 s after its limit (a
+  long compiled call the timer cannot interrupt) from outside: the local worker process is
+  killed and replaced, a Ray task is cancelled with ``force=True`` (its worker process is
+  killed). Either way the row is written within 2 s of the limit.
 * Shared plans: jobs with the same ``Job.plan_key`` (one plan driven by several executors)
   go to one worker together, which plans once (``experiments.evaluate``).
 * Isolation: a job that raises becomes a row with ``success = false`` and
   ``error = {type, message, traceback}`` (the last lines), and the run goes on. A job that
-  kills its worker process (segfault, OOM) breaks the pool; the jobs that may have been
-  running are then re-run one by one in fresh single-worker pools, and the one that kills
-  its worker again becomes an error row of type ``WorkerDied`` (on Ray: after 3 retries).
+  kills its worker process (segfault, OOM) becomes an error row of type ``WorkerDied``: the
+  driver knows which job each worker runs, so no other job is blamed; the rest of its unit
+  runs on a fresh worker (on both backends; Ray does not retry the task).
 * Threads: worker processes start with ``OMP/MKL/OPENBLAS/NUMEXPR/NUMBA`` thread counts
   set to 1 in their environment (before they import numpy or torch) and call
   ``torch.set_num_threads(1)`` once torch is loaded, so N workers use N cores.
@@ -49,12 +52,12 @@ Modules: this one schedules the jobs and writes the rows; what runs in a worker 
 limits, the timeout, building a row) is :mod:`experiments.worker`, whose public names are
 re-exported here.
 
-Backends: ``local`` is a ``ProcessPoolExecutor`` on the ``spawn`` context (workers default
-``min(2, cpu count)``); ``ray`` runs each job as a ``@ray.remote(num_cpus=1, max_retries=3,
-retry_exceptions=False)`` task (re-run on worker loss, not on a Python exception) on
-``ray.init(address=...)`` or a fresh local instance with ``workers`` CPUs, bound to
-127.0.0.1 (no dashboard) so it listens on no outside interface; the driver writes the rows
-in both cases, so both give the same rows (timing fields aside: ``plan_time_s``,
+Backends: ``local`` is a pool of spawned worker processes (:mod:`experiments.pool`;
+workers default ``min(2, cpu count)``); ``ray`` runs each unit as a
+``@ray.remote(num_cpus=1, max_retries=0)`` streaming-generator task (at most ``workers`` in
+flight) on ``ray.init(address=...)`` or a fresh local instance with ``workers`` CPUs, bound
+to 127.0.0.1 (no dashboard) so it listens on no outside interface; the driver writes the
+rows in both cases, so both give the same rows (timing fields aside: ``plan_time_s``,
 ``wall_time_s``, ``finished_at``).
 
 Security: a Ray cluster has no authentication: anyone who can reach its address can run
@@ -68,13 +71,10 @@ import contextlib
 import importlib
 import importlib.util
 import json
-import multiprocessing as mp
 import os
 import sys
 import time
 from collections.abc import Callable, Iterable, Mapping
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any
 
@@ -98,8 +98,6 @@ from experiments.worker import (
     TIMING_FIELDS,
     JobFn,
     JobTimeout,
-    _init_worker,
-    _thread_env,
     _worker_died,
     error_info,
     execute_job,
@@ -202,6 +200,11 @@ def check_row_file(path: Path, job: Job) -> tuple[dict[str, Any] | None, str | N
     problems = validate_row(row, job.key, columns_for(job.mission))
     if problems:
         return None, "; ".join(problems)
+    from experiments.provenance import key_problem
+
+    why = key_problem(row)
+    if why:
+        return None, why
     return row, None
 
 
@@ -220,93 +223,12 @@ def group_units(jobs: Iterable[Job]) -> list[Unit]:
     return sorted(units.values(), key=lambda unit: unit[0].kind != "learner")
 
 
-def _pool(workers: int) -> ProcessPoolExecutor:
-    return ProcessPoolExecutor(
-        max_workers=workers,
-        mp_context=mp.get_context("spawn"),
-        initializer=_init_worker,
-        initargs=(os.getpid(),),
-    )
-
-
-def _shared_pool_pass(units: list[Unit], job_fn: JobFn, workers: int, sink: RowSink) -> bool:
-    """Run units in one pool, rows to ``sink``; True if the pool broke (a worker died)."""
-    ex = _pool(min(workers, len(units)))
-    with _thread_env():  # the first submit starts the worker processes
-        futures = {ex.submit(execute_jobs, job_fn, unit): unit for unit in units}
-    pending = set(futures)
-    broken = False
-    try:
-        while pending and not broken:
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in done:
-                unit = futures[fut]
-                try:
-                    rows = fut.result()
-                except BrokenProcessPool:
-                    broken = True
-                    continue
-                except Exception as e:  # e.g. an unpicklable job function or result
-                    rows = [make_row(job, None, error_info(e)) for job in unit]
-                for job, row in zip(unit, rows, strict=True):
-                    sink(job, row)
-    except BaseException:  # Ctrl-C (or a failing row write): stop now, not after the queue
-        _terminate(ex)
-        raise
-    ex.shutdown(wait=not broken, cancel_futures=True)
-    return broken
-
-
-def _terminate(ex: ProcessPoolExecutor) -> None:
-    """Cancel what is queued and stop the workers without waiting for their jobs; the rows
-    already written stay, the interrupted jobs run again on the next run."""
-    procs = list((getattr(ex, "_processes", None) or {}).values())  # no public API in 3.11
-    ex.shutdown(wait=False, cancel_futures=True)
-    for p in procs:
-        with contextlib.suppress(Exception):
-            p.terminate()
-    for p in procs:
-        with contextlib.suppress(Exception):
-            p.join(timeout=5)
-
-
-
-def _run_isolated(job: Job, job_fn: JobFn) -> dict[str, Any]:
-    """One job in its own single-worker pool: a dead worker is this job's fault."""
-    ex = _pool(1)
-    try:
-        with _thread_env():
-            fut = ex.submit(execute_job, job_fn, job)
-        return fut.result()
-    except BrokenProcessPool as e:
-        return make_row(job, None, _worker_died(e))
-    except BaseException:
-        _terminate(ex)
-        raise
-    finally:
-        ex.shutdown(wait=True)
-
-
 def _run_local(jobs: list[Job], job_fn: JobFn, workers: int, sink: RowSink) -> None:
-    finished: set[str] = set()
+    """The local backend: :func:`experiments.pool.run_units` (workers stopped from outside
+    at their job's limit, dead workers attributed exactly)."""
+    from experiments.pool import run_units
 
-    def record(job: Job, row: dict[str, Any]) -> None:
-        finished.add(job.key)
-        sink(job, row)
-
-    todo = group_units(jobs)
-    while todo:
-        if not _shared_pool_pass(todo, job_fn, workers, record):
-            return
-        # A worker died. The pool hands out work in submission order, at most workers + 1
-        # items ahead, so the culprit is among the first workers + 1 unfinished units: re-run
-        # their jobs one by one in isolation, then the rest in a fresh shared pool.
-        unfinished = [[j for j in u if j.key not in finished] for u in todo]
-        unfinished = [u for u in unfinished if u]
-        suspects, todo = unfinished[: workers + 1], unfinished[workers + 1 :]
-        for unit in suspects:
-            for job in unit:
-                record(job, _run_isolated(job, job_fn))
+    run_units(group_units(jobs), job_fn, workers, sink)
 
 
 def _ray_init_kwargs(workers: int, address: str | None, quiet: bool) -> dict[str, Any]:
@@ -380,23 +302,90 @@ def _run_ray(
         ray_init(workers, address, quiet)
         started = True
     try:
-        task = ray.remote(num_cpus=1, max_retries=3, retry_exceptions=False)(execute_jobs)
-        refs = {task.remote(job_fn, unit): unit for unit in group_units(jobs)}
-        while refs:
-            done, _ = ray.wait(list(refs), num_returns=1)
-            for ref in done:
-                unit = refs.pop(ref)
-                try:
-                    rows = ray.get(ref)
-                except ray.exceptions.WorkerCrashedError as e:  # lost after max_retries
-                    rows = [make_row(job, None, _worker_died(e)) for job in unit]
-                except Exception as e:  # any other Ray error
-                    rows = [make_row(job, None, error_info(e)) for job in unit]
-                for job, row in zip(unit, rows, strict=True):
-                    sink(job, row)
+        _ray_loop(ray, group_units(jobs), job_fn, workers, sink)
     finally:
         if started:
             ray.shutdown()
+
+
+def _ray_unit(job_fn: JobFn, unit: Unit) -> Iterable[tuple[str, int, Any]]:
+    """A Ray streaming-generator task: ("start", i, None) before job i, ("row", i, row)
+    after it, so the driver knows which job runs and since when."""
+    for i, job in enumerate(unit):
+        yield ("start", i, None)
+        yield ("row", i, execute_job(job_fn, job))
+
+
+def _ray_loop(ray: Any, units: list[Unit], job_fn: JobFn, workers: int,
+              sink: RowSink) -> None:
+    """At most ``workers`` unit tasks in flight; a job still running KILL_GRACE_S after its
+    timeout_s is cancelled with force (its Ray worker process is killed) and becomes a
+    JobTimeout row; a task lost with its worker makes a WorkerDied row of the job it ran
+    (no retry: exact attribution); the rest of such a unit goes to a new task."""
+    import collections
+    import math
+
+    from experiments.pool import KILL_GRACE_S, timeout_row
+
+    task = ray.remote(num_cpus=1, max_retries=0)(_ray_unit)
+    queue = collections.deque(units)
+    inflight: dict[Any, dict[str, Any]] = {}
+
+    def requeue(st: dict[str, Any]) -> None:
+        rest = st["unit"][st["index"] + 1:]
+        if rest:
+            queue.appendleft(rest)
+
+    try:
+        while queue or inflight:
+            while queue and len(inflight) < workers:
+                unit = queue.popleft()
+                inflight[task.remote(job_fn, unit)] = {
+                    "unit": unit, "index": -1, "finished": False, "deadline": math.inf}
+            now = time.monotonic()
+            wait_s = min(max(0.0, min(st["deadline"] for st in inflight.values()) - now), 1.0)
+            ready, _ = ray.wait(list(inflight), num_returns=1, timeout=wait_s)
+            for gen in ready:
+                st = inflight[gen]
+                try:
+                    kind, i, row = ray.get(next(gen))
+                except StopIteration:
+                    del inflight[gen]
+                    continue
+                except Exception as e:  # noqa: BLE001 - the worker or the task was lost
+                    del inflight[gen]
+                    if st["index"] >= 0 and not st["finished"]:
+                        job = st["unit"][st["index"]]
+                        lost = isinstance(e, ray.exceptions.WorkerCrashedError)
+                        sink(job, make_row(job, None, _worker_died(e) if lost
+                                           else error_info(e)))
+                        requeue(st)
+                    elif st["index"] < 0:
+                        for job in st["unit"]:
+                            sink(job, make_row(job, None, error_info(e)))
+                    else:
+                        requeue(st)
+                    continue
+                if kind == "start":
+                    st.update(index=i, finished=False,
+                              deadline=time.monotonic() + st["unit"][i].timeout_s
+                              + KILL_GRACE_S)
+                else:
+                    sink(st["unit"][i], row)
+                    st.update(finished=True, deadline=math.inf)
+            now = time.monotonic()
+            for gen, st in list(inflight.items()):
+                if now > st["deadline"]:
+                    ray.cancel(gen, force=True)
+                    del inflight[gen]
+                    job = st["unit"][st["index"]]
+                    sink(job, timeout_row(job))
+                    requeue(st)
+    except BaseException:
+        for gen in inflight:
+            with contextlib.suppress(Exception):
+                ray.cancel(gen, force=True)
+        raise
 
 
 # ----------------------------------------------------------------------------- run
@@ -527,7 +516,8 @@ def _run_locked(
         if bar is not None:
             bar.close()
     tables = rebuild(out)
-    warnings_ += tables.warnings
+    for w in tables.warnings:
+        _warn(f"row file left out of the tables: {w}", warnings_)
     return {
         "name": config.name,
         "out_dir": str(out),
@@ -537,6 +527,7 @@ def _run_locked(
         "skipped": skipped,
         **counts,
         "invalid": invalid,
+        "left_out": list(tables.warnings),
         "warnings": warnings_,
         "wall_time_s": time.perf_counter() - t0,
         **{k: str(v) for k, v in tables.paths.items()},

@@ -151,10 +151,11 @@ def test_console_script_exit_status_and_no_traceback(tmp_path):
 def test_plan_mission_room_calls_experiments_room_plan_room(monkeypatch, capsys, tmp_path):
     import types
 
-    calls = []
+    log = tmp_path / "calls"  # plan runs in a child process (Ctrl-C): it logs to a file
 
     def plan_room(map_spec, method, seed=0, plot=None):
-        calls.append((map_spec, method, seed, plot))
+        with open(log, "a") as f:
+            f.write(json.dumps([map_spec, method, seed, plot]) + "\n")
         return {"total_time_s": 321.0, "room_coverage": 0.95}
 
     fake = types.ModuleType("experiments.room")
@@ -167,7 +168,8 @@ def test_plan_mission_room_calls_experiments_room_plan_room(monkeypatch, capsys,
     png = str(tmp_path / "r.png")
     assert main(["plan", "--mission", "room", "--map", "rooms30", "--method", "sweep",
                  "--seed", "3", "--plot", png, "--json"]) == 0
-    assert calls == [("rooms30", "sweep", 3, png)]
+    assert [json.loads(x) for x in log.read_text().splitlines()] == [["rooms30", "sweep", 3,
+                                                                       png]]
     assert json.loads(capsys.readouterr().out) == {"total_time_s": 321.0,
                                                    "room_coverage": 0.95}
     assert main(["plan", "--mission", "room", "--map", "rooms30", "--method", "sweep",

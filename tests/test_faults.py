@@ -99,7 +99,7 @@ def test_bad_row_files_are_reported_by_path_and_recomputed_by_a_plain_rerun(tmp_
     assert {r["method"] for r in recs} == {"astar", "dijkstra"}  # no phantom method "5"
     assert all(r["success"] == "True" for r in recs)
     board = (out / "leaderboard.md").read_text()
-    assert "| astar | raw | 6 | 100% |" in board and "Invalid row files" not in board
+    assert "| astar | raw | 6 | 100% |" in board and "Row files left out" not in board
 
 
 # ----------------------------------------------------------------------------- item 2

@@ -7,10 +7,13 @@ Each test fails on the code before that round and passes after it.
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -226,3 +229,165 @@ def test_config_rejects_the_ignored_checkpoint_and_a_non_bool_trust_pickle():
         config_from_dict({**base, "params": {"ppo": {"checkpoint": "x/ppo.zip"}}})
     with pytest.raises(ConfigError, match="trust_pickle must be a bool"):
         config_from_dict({**base, "params": {"ppo": {"trust_pickle": "yes"}}})
+
+
+# ----------------------------------------------------------------------------- 3 limits
+def compiled_hang_job(job) -> dict:
+    """Stands for a long compiled call: SIGALRM is blocked, so the in-worker timer cannot
+    interrupt it; only a stop from outside can. Logs its start beside the artifacts dir."""
+    if job.seed == 1:
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGALRM, signal.SIGINT})
+        with open(os.path.join(os.path.dirname(job.artifacts_dir), "started"), "a") as f:
+            f.write(f"{time.time()}\n")
+        time.sleep(120)
+    return {"success": True, "path_length": 1.0}
+
+
+def _check_outside_timeout(out: Path, limit: float) -> None:
+    started = out / "started"
+    rows = [json.loads(p.read_text()) for p in (out / "rows").glob("*.json")]
+    assert len(rows) == 2
+    (bad,) = [r for r in rows if r["seed"] == 1]
+    (good,) = [r for r in rows if r["seed"] == 0]
+    assert good["error"] is None and good["success"] is True
+    assert bad["error"]["type"] == "JobTimeout" and "stopped from outside" in \
+        bad["error"]["message"]
+    t_start = float(started.read_text().split()[0])
+    written = (out / "rows" / f"{bad['key']}.json").stat().st_mtime
+    assert written - t_start < limit + 2.0, written - t_start
+
+
+def test_a_job_stuck_in_a_compiled_call_is_stopped_from_outside_at_its_limit(
+        tmp_path):
+    from experiments.runner import run
+
+    cfg = config_file(tmp_path, seeds=[0, 1], extra="timeout_s = 2.0\n")
+    t0 = time.monotonic()
+    summary = run(cfg, tmp_path / "out", workers=2, quiet=True,
+                  job_fn="test_faults_2:compiled_hang_job")
+    assert time.monotonic() - t0 < 60
+    assert summary["failed"] == 1
+    _check_outside_timeout(tmp_path / "out", 2.0)
+
+
+@pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="ray not installed")
+@pytest.mark.xdist_group("ray")
+def test_ray_cancels_a_stuck_job_with_force_at_its_limit(tmp_path, local_ray):
+    import ray.cloudpickle
+    import test_faults_2
+
+    from experiments.runner import run
+
+    ray.cloudpickle.register_pickle_by_value(test_faults_2)
+    cfg = config_file(tmp_path, seeds=[0, 1], extra="timeout_s = 2.0\n")
+    run(cfg, tmp_path / "out", workers=2, backend="ray", quiet=True,
+        job_fn=test_faults_2.compiled_hang_job)
+    _check_outside_timeout(tmp_path / "out", 2.0)
+
+
+def test_every_planner_takes_time_limit_s_and_stops_at_it():
+    import numpy as np
+
+    from agents import PlanningBudgetError, make_planner, planner_names, planner_params
+    from disinfect_env.maps import maze
+
+    for name in planner_names():
+        assert "time_limit_s" in planner_params(name), name
+        make_planner(name, seed=0, time_limit_s=5.0)
+        with pytest.raises(ValueError, match="time_limit_s"):
+            make_planner(name, seed=0, time_limit_s=-1.0)
+    grid = maze(201, 201, rng=np.random.default_rng(0))
+    for name, kw in (("optimal", {}), ("q-learning", {"episodes": 10**8}), ("astar", {})):
+        t0 = time.monotonic()
+        with pytest.raises(PlanningBudgetError, match=rf"{name}: time_limit_s = 0.5 s"):
+            make_planner(name, seed=0, time_limit_s=0.5, **kw).plan(grid)
+        assert time.monotonic() - t0 < 1.5, name
+    # a budget that suffices changes nothing
+    a = make_planner("astar", seed=0).plan(maze(21, 21, rng=np.random.default_rng(0)))
+    b = make_planner("astar", seed=0, time_limit_s=30.0).plan(
+        maze(21, 21, rng=np.random.default_rng(0)))
+    assert np.array_equal(a.waypoints, b.waypoints)
+
+
+def test_ctrl_c_stops_plan_inside_a_gil_holding_compiled_call():
+    p = cli("plan", "--map", "rooms30", "--method", "q-learning", "-p", "episodes=100000000",
+            start_new_session=True,
+            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    try:
+        time.sleep(8.0)  # past start-up and warm-up, into the kernel
+        assert p.poll() is None, p.stderr.read()
+        t0 = time.monotonic()
+        os.killpg(p.pid, signal.SIGINT)
+        rc = p.wait(timeout=60)
+        dt = time.monotonic() - t0
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait()
+    assert rc == 130 and "disinfect: interrupted" in p.stderr.read()
+    assert dt < 1.0, dt
+
+
+# ----------------------------------------------------------------------------- 4 rows
+def test_stale_rows_of_an_edited_map_are_left_out_and_counted(tmp_path):
+    import csv
+
+    mp = tmp_path / "office.txt"
+    mp.write_text("S....\n.##..\n....T\n")
+    cfg = config_file(tmp_path, seeds=[0, 1], maps='[{ path = "office.txt" }]')
+    out = tmp_path / "out"
+    rc, _, err = run_cli("run", "--config", str(cfg), "--out", str(out), *RUN)
+    assert rc == 0, err
+    old = sorted(p for p in (out / "rows").glob("*.json"))
+    assert len(old) == 2
+    mp.write_text("S....\n.###.\n....T\n")  # the map is edited
+    rc, stdout, err = run_cli("run", "--config", str(cfg), "--out", str(out), *RUN)
+    assert rc == 0, err
+    for p in old:  # each stale row is named, with the reason
+        assert str(p) in err and "changed since the row was written" in err
+    assert "2 row files left out of the tables" in stdout
+    with open(out / "results.csv", newline="") as f:
+        recs = list(csv.DictReader(f))
+    assert len(recs) == 2 and not {r["key"] for r in recs} & {p.stem for p in old}
+    board = (out / "leaderboard.md").read_text()
+    assert "| astar | raw | 2 |" in board and "Row files left out of these tables: 2" in board
+
+
+def test_a_row_copied_over_another_jobs_file_with_its_key_edited_is_rejected(tmp_path):
+    cfg = config_file(tmp_path, seeds=[0, 1])
+    out = tmp_path / "out"
+    log = tmp_path / "log"
+    rc, _, err = run_cli("run", "--config", str(cfg), "--out", str(out), *RUN)
+    assert rc == 0, err
+    files = {json.loads(p.read_text())["seed"]: p for p in (out / "rows").glob("*.json")}
+    forged = {**json.loads(files[0].read_text()), "key": files[1].stem}
+    files[1].write_text(json.dumps(forged))
+    rc, stdout, err = run_cli("run", "--config", str(cfg), "--out", str(out), *RUN,
+                              env_extra={"FAKE_JOB_LOG": str(log)})
+    assert rc == 0, err
+    assert str(files[1]) in err and "it is another job's row" in err
+    assert log.read_text().split() == [files[1].stem]  # recomputed, and only it
+    assert json.loads(files[1].read_text())["seed"] == 1
+    # the leaderboard applies the same check to rows no config lists
+    files[1].write_text(json.dumps(forged))
+    from experiments.leaderboard import rebuild
+
+    tables = rebuild(out)
+    assert len(tables.results) == 1 and "another job's row" in tables.warnings[0]
+
+
+def test_a_stray_copy_is_reported_truthfully(tmp_path):
+    cfg = config_file(tmp_path, seeds=[0])
+    out = tmp_path / "out"
+    rc, _, err = run_cli("run", "--config", str(cfg), "--out", str(out), *RUN)
+    assert rc == 0, err
+    (row,) = (out / "rows").glob("*.json")
+    copy = out / "rows" / f"{row.stem} (copy).json"
+    copy.write_text(row.read_text())
+    rc, _, err = run_cli("leaderboard", str(out))
+    assert rc == 0 and str(copy) in err and "delete the others" in err
+    board = (out / "leaderboard.md").read_text()
+    assert "recomputes them" not in board  # no run ever looks at that file
+    assert "never reads or replaces any other file" in board
+    rc, _, _ = run_cli("run", "--config", str(cfg), "--out", str(out), *RUN)
+    assert rc == 0 and copy.exists()  # indeed: the run left it alone

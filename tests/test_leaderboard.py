@@ -298,4 +298,4 @@ def test_invalid_row_files_are_left_out_and_reported(tmp_path):
     assert "is not the file's key 'otherkey'" in text
     tables = rebuild(out)
     assert len(tables.warnings) == len(bad)
-    assert "Invalid row files" in tables.markdown
+    assert "Row files left out of these tables" in tables.markdown
