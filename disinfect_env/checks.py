@@ -76,10 +76,22 @@ def check_real(name: str, value: object, lo: float = -math.inf, hi: float = math
         and (v > lo if lo_open else v >= lo)
         and (v < hi if hi_open else v <= hi)
     )
+    if ok and hi == math.inf and math.isfinite(v):
+        _check_cap(name, v)
     if not ok:
         raise ValueError(f"{name} must be {_range_text(lo, hi, lo_open, hi_open, allow_inf)}, "
                          f"got {value!r}")
     return v
+
+
+def _check_cap(name: str, value: float) -> None:
+    """ValueError if ``value`` exceeds the cap of ``name`` (:mod:`disinfect_env.limits`)."""
+    from disinfect_env.limits import cap_for
+
+    cap = cap_for(name)
+    if cap is not None and value > cap:
+        raise ValueError(f"{name} must be <= {cap:g} (its cap, disinfect_env.limits.CAPS: "
+                         f"sizes beyond it exhaust memory or time), got {value!r}")
 
 
 def check_positive(name: str, value: object, *, allow_zero: bool = False,
@@ -97,6 +109,8 @@ def check_int(name: str, value: object, lo: int | None = None, hi: int | None = 
     """
     if not is_int(value):
         raise ValueError(f"{name} must be an integer, got {value!r}")
+    if hi is None:
+        _check_cap(name, value)
     if (lo is not None and value < lo) or (hi is not None and value > hi):
         if hi is None:
             what = f"an integer >= {lo}"

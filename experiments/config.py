@@ -217,6 +217,11 @@ def _parse(
     if (isinstance(timeout_s, bool) or not isinstance(timeout_s, int | float)
             or not math.isfinite(timeout_s) or timeout_s <= 0):
         raise ConfigError(f"timeout_s must be a positive number of seconds, got {timeout_s!r}")
+    from disinfect_env.limits import DURATION_CAP_S
+
+    if timeout_s > DURATION_CAP_S:
+        raise ConfigError(f"timeout_s must be <= {DURATION_CAP_S:g} s (30 days, its cap), got "
+                          f"{timeout_s!r}")
     cold_start = data.get("cold_start", True)
     if not isinstance(cold_start, bool):
         raise ConfigError(f"cold_start must be true or false, got {cold_start!r}")
@@ -349,7 +354,7 @@ def _find_file(path: str, base_dir: Path | None) -> Path | None:
     p = Path(path).expanduser()
     candidates = [p] if p.is_absolute() else [*([base_dir / p] if base_dir else []), p]
     for c in candidates:
-        if c.is_file():
+        if c.exists():  # a device, FIFO or directory is then refused by the map loader
             return c.resolve()
     return None
 

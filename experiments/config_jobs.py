@@ -18,6 +18,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from disinfect_env.limits import DURATION_CAP_S
 from disinfect_env.maps import GridMap, get_map, load_map
 
 KEY_VERSION = 2
@@ -222,8 +223,10 @@ class Job:
         if not isinstance(self.cold_start, bool):
             raise ValueError(f"cold_start must be true or false, got {self.cold_start!r}")
         t = self.timeout_s
-        if isinstance(t, bool) or not isinstance(t, int | float) or not t > 0:
-            raise ValueError(f"timeout_s must be a positive number of seconds, got {t!r}")
+        if (isinstance(t, bool) or not isinstance(t, int | float) or not t > 0
+                or not t <= DURATION_CAP_S):
+            raise ValueError(f"timeout_s must be a positive number of seconds <= "
+                             f"{DURATION_CAP_S:g} (its cap), got {t!r}")
         object.__setattr__(self, "timeout_s", float(t))
         if not isinstance(self.artifacts_dir, str):
             raise ValueError(f"artifacts_dir must be a string, got {self.artifacts_dir!r}")

@@ -10,6 +10,7 @@ from __future__ import annotations
 import importlib.util
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -391,3 +392,96 @@ def test_a_stray_copy_is_reported_truthfully(tmp_path):
     assert "never reads or replaces any other file" in board
     rc, _, _ = run_cli("run", "--config", str(cfg), "--out", str(out), *RUN)
     assert rc == 0 and copy.exists()  # indeed: the run left it alone
+
+
+# ----------------------------------------------------------------------------- 5 sizes
+@pytest.mark.parametrize("table, key, value, cap", [
+    ("env", "max_episode_steps", 10**12, "1e+07"),
+    ("csa", "n_nests", 10**12, "100000"),
+    ("pso", "n_particles", 10**11, "100000"),
+    ("pso", "iterations", 10**12, "1e+07"),
+    ("rrt*", "max_iter", 10**30, "1e+07"),
+    ("q-learning", "episodes", 10**12, "1e+08"),
+    ("prm", "n_samples", 10**12, "1e+07"),
+    ("ppo", "total_timesteps", 10**15, "1e+10"),
+    ("astar", "time_limit_s", 1e300, "2.592e+06"),
+    ("top", "timeout_s", 1e300, "2.592e+06"),
+])
+def test_sizes_are_checked_against_a_documented_cap_before_anything_runs(table, key, value,
+                                                                         cap):
+    from disinfect_env.limits import CAPS
+    from experiments.config import ConfigError, config_from_dict
+
+    assert key in CAPS
+    data = {"seeds": [0], "maps": ["paper20"], "methods": ["astar"]}
+    if table == "env":
+        data["env"] = {key: value}
+    elif table == "top":
+        data[key] = value
+    else:
+        data.update(methods=[table], params={table: {key: value}})
+    with pytest.raises(ConfigError, match=re.escape(f"{key} must be <= {cap}") + ".*cap"):
+        config_from_dict(data)
+
+
+def test_the_env_caps_max_episode_steps_before_allocating():
+    from disinfect_env.envs import DisinfectNavEnv
+
+    with pytest.raises(ValueError, match=r"max_episode_steps must be <= 1e\+07"):
+        DisinfectNavEnv(map_name="paper20", max_episode_steps=10**12)
+
+
+def test_map_files_must_be_regular_files_under_the_cap(tmp_path, capsys):
+    from disinfect_env.maps import MapFormatError, load_map
+
+    fifo = tmp_path / "m.txt"
+    os.mkfifo(fifo)
+    t0 = time.monotonic()
+    for path, kind in (("/dev/zero", "a device"), (str(fifo), "a FIFO"),
+                       (str(tmp_path), "a directory")):
+        with pytest.raises(MapFormatError, match=f"is {kind}, not a regular file"):
+            load_map(path)
+        assert main(["plan", "--map", path, "--method", "astar"]) == 2
+        one_line(capsys, path, kind)
+    assert time.monotonic() - t0 < 30  # nothing blocked on the FIFO or read /dev/zero
+    big = tmp_path / "big.txt"
+    with open(big, "wb") as f:
+        f.truncate(300 * 1024 * 1024)  # sparse: 300 MB on paper
+    with pytest.raises(MapFormatError, match="more than the cap"):
+        load_map(big)
+
+
+def _ros(tmp_path: Path, resolution: str) -> Path:
+    from PIL import Image
+
+    Image.fromarray(np.full((4, 5), 254, dtype=np.uint8)).save(tmp_path / "m.pgm")
+    y = tmp_path / "m.yaml"
+    y.write_text(f"image: m.pgm\nresolution: {resolution}\norigin: [0.0, 0.0, 0.0]\n")
+    return y
+
+
+@pytest.mark.parametrize("text, value", [("5e-2", 0.05), ("1e-1", 0.1), ("0.05", 0.05),
+                                          ("1", 1.0), ("2.5E+0", 2.5)])
+def test_ros_numbers_parse_as_yaml_1_2_floats(tmp_path, text, value):
+    from disinfect_env.maps import load_ros_map
+
+    assert load_ros_map(_ros(tmp_path, text)).cell_size == value
+
+
+@pytest.mark.parametrize("text", ["1e308", "1e-9", "0", "-0.05", "101", ".inf", ".nan"])
+def test_ros_resolution_out_of_its_range_is_an_error(tmp_path, text):
+    from disinfect_env.maps import MapFormatError, load_ros_map
+
+    with pytest.raises(MapFormatError, match="key 'resolution'"):
+        load_ros_map(_ros(tmp_path, text))
+
+
+# ----------------------------------------------------------------------------- 7 loaders
+def test_movingai_accepts_octile_only():
+    from disinfect_env.maps import MapFormatError, parse_movingai_map
+
+    body = "height 2\nwidth 3\nmap\n...\n.@.\n"
+    assert parse_movingai_map("type octile\n" + body).occupancy.shape == (2, 3)
+    for kind in ("hexagonal", "tile", "rectangular"):
+        with pytest.raises(MapFormatError, match=f"map type '{kind}' is not supported"):
+            parse_movingai_map(f"type {kind}\n" + body)

@@ -29,9 +29,15 @@ DESIGN_HEADER = (
 
 
 def row(method, map_name, seed, success, executor="raw", **metrics):
+    from experiments.config import job_key
+
     r = {c: None for c in RESULT_COLUMNS}
+    # the identity fields a runner row has, so that they recompute the key
+    ident = dict(base_method=method, mission="nav", map_hash=f"hash-{map_name}",
+                 map_spec=map_name, params={}, tracker={}, env={})
     r.update(method=method, executor=executor, map=map_name, seed=seed, success=success,
-             key=f"{method}-{executor}-{map_name}-{seed}", error=None)
+             key=job_key(method, method, ident["map_hash"], seed, {}, executor, {}),
+             error=None, **ident)
     r.update(metrics)
     return r
 
@@ -121,7 +127,7 @@ def test_rebuild_writes_design_header_and_round_trips_numbers(tmp_path):
     with open(out / "results.csv", newline="") as f:
         recs = list(csv.DictReader(f))
     assert [r["key"] for r in recs] == [r["key"] for r in reversed(rows)]  # experiment order
-    a0 = next(r for r in recs if r["key"] == "A-raw-m1-0")
+    a0 = next(r for r in recs if r["key"] == row("A", "m1", 0, True)["key"])
     assert a0["success"] == "True" and float(a0["path_length"]) == 10.0
     assert a0["max_curvature"] == ""
     with open(out / "leaderboard.csv", newline="") as f:

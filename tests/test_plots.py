@@ -53,6 +53,17 @@ def mkrow(method, seed=0, **extra):
     return r
 
 
+def runner_row(r):
+    """``r`` with the identity fields of a runner row and the key they give (rows whose
+    fields do not recompute their key are left out, experiments.provenance)."""
+    from experiments.config import job_key
+
+    r = {"mission": "nav", "params": {}, "tracker": {}, "env": {}, **r}
+    r["key"] = job_key(r["base_method"], r["method"], r["map_hash"], r["seed"], r["params"],
+                       r["executor"], r["env"], r["tracker"], r["mission"])
+    return r
+
+
 WP = [[0.5, 0.5], [1.5, 1.5], [5.5, 1.5], [9.5, 5.5], [19.5, 19.5]]
 
 
@@ -171,7 +182,8 @@ def test_plot_all_writes_figures_dir(tmp_path):
                   coverage=0.0, travel_time_s=50.0),
             mkrow("astar", 0, waypoints=WP, key="k2"),
             {**mkrow("csa", 0, waypoints=WP, key="k3"), "map": "unknown-map",
-             "map_spec": {"path": "/no/such/file.txt"}}]
+             "map_spec": {"path": "/no/such/file.txt"}, "map_hash": "unknown"}]
+    rows = [runner_row(r) for r in rows]
     for r in rows:
         (tmp_path / "rows" / f"{r['key']}.json").write_text(json.dumps(r))
     (tmp_path / "rows" / "bad.json").write_text("{}")  # invalid rows are left out

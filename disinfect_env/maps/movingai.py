@@ -19,7 +19,8 @@ _MOVINGAI_BLOCKED = {"@", "O", "T", "W"}
 
 
 def parse_movingai_map(text: str, source: str = "<string>", cell_size: float = 1.0) -> GridMap:
-    """Parse a MovingAI ``.map`` file (first map row is y = 0)."""
+    """Parse a MovingAI ``.map`` file (first map row is y = 0). Only ``type octile`` (square
+    cells) is read; another type is a MapFormatError."""
     if not isinstance(text, str):
         raise TypeError(f"text must be a str, got {type(text).__name__}")
     lines = text.splitlines()
@@ -38,12 +39,22 @@ def parse_movingai_map(text: str, source: str = "<string>", cell_size: float = 1
         header[parts[0].lower()] = parts[1]
     else:
         raise MapFormatError(source, None, None, "no 'map' line: not a MovingAI .map file")
+    kind = header.get("type")
+    if kind is not None and kind.lower() != "octile":
+        raise MapFormatError(source, None, None,
+                             f"map type {kind!r} is not supported: only 'type octile' (a "
+                             "square grid) is; a hexagonal or other grid reads differently")
     for key in ("height", "width"):
         if key not in header:
             raise MapFormatError(source, None, None, f"header has no '{key}'")
         if not header[key].isdigit() or int(header[key]) < 1:
             raise MapFormatError(source, None, None, f"bad {key} {header[key]!r}")
     h, w = int(header["height"]), int(header["width"])
+    from disinfect_env.limits import MAX_MAP_CELLS
+
+    if h * w > MAX_MAP_CELLS:
+        raise MapFormatError(source, None, None, f"{h} x {w} cells, more than the cap of "
+                             f"{MAX_MAP_CELLS} (disinfect_env.limits.MAX_MAP_CELLS)")
     rows = []
     for j in range(i, len(lines)):
         line = lines[j].rstrip("\r\n")

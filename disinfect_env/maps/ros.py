@@ -8,15 +8,18 @@ from __future__ import annotations
 
 import math
 import os
+import re
 from pathlib import Path
 
 import numpy as np
 
 from disinfect_env.maps.grid import GridMap, MapFormatError, _as_origin
-from disinfect_env.maps.text import _read_text
+from disinfect_env.maps.text import _read_text, check_map_file
 
 _ROS_KEYS = ("image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh", "mode")
 _ROS_MODES = ("trinary", "scale", "raw")
+#: accepted ``resolution`` (m per pixel): 0.1 mm to 100 m
+RESOLUTION_RANGE = (1e-4, 100.0)
 
 
 def load_ros_map(
@@ -25,7 +28,8 @@ def load_ros_map(
     """Load a ROS ``map_server`` map: a YAML file and the PGM/PNG image it names.
 
     Keys (after the ROS map_server documentation): ``image`` (path, relative to the YAML
-    file), ``resolution`` (m per pixel, > 0), ``origin`` ([x, y, yaw]: pose of the image's
+    file), ``resolution`` (m per pixel, in [1e-4, 100]; numbers are read as YAML 1.2, so ``5e-2``
+    is a float), ``origin`` ([x, y, yaw]: pose of the image's
     lower-left pixel corner in the map frame) are required; ``negate`` (0/1, default 0),
     ``occupied_thresh`` (default 0.65), ``free_thresh`` (default 0.196, below
     occupied_thresh) and ``mode`` (``trinary`` default, ``scale`` or ``raw``) are optional;
@@ -75,8 +79,9 @@ def load_ros_map(
         return float(v)
 
     res = num("resolution")
-    if res <= 0:
-        raise bad("resolution", f"must be > 0, got {res:g}")
+    if not RESOLUTION_RANGE[0] <= res <= RESOLUTION_RANGE[1]:
+        raise bad("resolution", f"must be in [{RESOLUTION_RANGE[0]:g}, "
+                  f"{RESOLUTION_RANGE[1]:g}] m per pixel, got {res:g}")
     try:
         origin = _as_origin(meta["origin"], "origin")
     except ValueError as e:
@@ -125,6 +130,29 @@ def load_ros_map(
     return GridMap(occ.astype(np.int8), None, None, res * f, p.stem, origin)
 
 
+#: YAML 1.2 core-schema floats (``5e-2``, ``1e3``, ``.5``), which PyYAML's YAML 1.1
+#: resolver reads as strings unless they have a dot and a signed exponent
+_YAML12_FLOAT = re.compile(
+    r"^[-+]?(\.[0-9]+|[0-9]+(\.[0-9]*)?)([eE][-+]?[0-9]+)?$|^[-+]?\.(inf|Inf|INF)$"
+    r"|^\.(nan|NaN|NAN)$")
+
+
+def _yaml12_loader(yaml):
+    """PyYAML's SafeLoader that also reads YAML 1.2 floats as floats (ROS's map_server, a
+    yaml-cpp reader, accepts ``resolution: 5e-2``); integers stay integers."""
+
+    class Loader(yaml.SafeLoader):
+        pass
+
+    Loader.add_implicit_resolver("tag:yaml.org,2002:float", _YAML12_FLOAT,
+                                 list("-+0123456789."))
+    # integers keep their tag: the int resolver of SafeLoader is consulted first for them
+    Loader.yaml_implicit_resolvers = {
+        k: sorted(v, key=lambda r: r[0] != "tag:yaml.org,2002:int")
+        for k, v in Loader.yaml_implicit_resolvers.items()}
+    return Loader
+
+
 def _read_ros_yaml(p: Path) -> dict:
     text = _read_text(p)
     try:
@@ -132,7 +160,7 @@ def _read_ros_yaml(p: Path) -> dict:
     except ImportError as e:  # pragma: no cover - a declared dependency
         raise ImportError("ROS maps need PyYAML (pip install pyyaml)") from e
     try:
-        meta = yaml.safe_load(text)
+        meta = yaml.load(text, Loader=_yaml12_loader(yaml))  # noqa: S506 - a SafeLoader
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None)
         line = None if mark is None else mark.line + 1
@@ -149,10 +177,17 @@ def _read_image(img_path: Path, src: str) -> tuple[np.ndarray, np.ndarray | None
     """(grey value float64 in 0..255, alpha or None) of a PGM/PNG image."""
     from PIL import Image, UnidentifiedImageError
 
-    if not img_path.is_file():
+    if not img_path.exists():
         raise MapFormatError(src, None, None, f"key 'image': no such file {str(img_path)!r}")
+    check_map_file(img_path, "the image of key 'image'")
     try:
         with Image.open(img_path) as im:
+            from disinfect_env.limits import MAX_MAP_CELLS
+
+            if im.size[0] * im.size[1] > MAX_MAP_CELLS:
+                raise MapFormatError(src, None, None, f"key 'image': {im.size[0]} x "
+                                     f"{im.size[1]} pixels, more than the cap of "
+                                     f"{MAX_MAP_CELLS} cells (disinfect_env.limits)")
             im.load()
             mode = im.mode
             if mode in ("1", "L", "P", "RGB", "LA", "RGBA", "PA"):

@@ -84,7 +84,30 @@ def parse_text_map(text: str, source: str = "<string>", cell_size: float = 1.0) 
     return GridMap(np.array(rows, dtype=np.int8), start, goal, cell_size, name)
 
 
+def check_map_file(path: Path, what: str = "map file") -> None:
+    """A map file must be a regular file (not a device such as /dev/zero, a FIFO, which
+    would block, or a directory) of at most ``MAX_MAP_FILE_BYTES``; else MapFormatError."""
+    import os
+    import stat
+
+    from disinfect_env.limits import MAX_MAP_FILE_BYTES
+
+    st = os.stat(path)  # follows a link to its target, which must be a regular file too
+    if not stat.S_ISREG(st.st_mode):
+        kind = ("a directory" if stat.S_ISDIR(st.st_mode) else "a FIFO" if
+                stat.S_ISFIFO(st.st_mode) else "a device" if stat.S_ISCHR(st.st_mode)
+                or stat.S_ISBLK(st.st_mode) else "a socket" if stat.S_ISSOCK(st.st_mode)
+                else "not a regular file")
+        raise MapFormatError(str(path), None, None,
+                             f"{what} is {kind}, not a regular file")
+    if st.st_size > MAX_MAP_FILE_BYTES:
+        raise MapFormatError(str(path), None, None,
+                             f"{what} has {st.st_size} bytes, more than the cap of "
+                             f"{MAX_MAP_FILE_BYTES} (disinfect_env.limits.MAX_MAP_FILE_BYTES)")
+
+
 def _read_text(path: Path) -> str:
+    check_map_file(path)
     try:
         return path.read_bytes().decode("utf-8")
     except UnicodeDecodeError as e:
