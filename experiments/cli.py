@@ -30,8 +30,11 @@ a second ``run`` on an output directory in use (it names the PID of the run hold
 stops any command within a second (status 130); the rows written so far stay.
 
 ``--backend ray`` without ``--address`` starts a local Ray instance bound to 127.0.0.1.
-Ray has no authentication: give ``--address`` only for a cluster on a trusted network.
-PPO checkpoints are pickles: load only checkpoints you trust.
+Ray has no authentication: give ``--address`` only for a cluster on a trusted network;
+``--address`` without ``--backend ray`` is an error, and an address nothing answers on fails
+within 30 s naming it. After ``kill -9`` of a ``run --backend ray`` that started its own Ray
+instance, run ``ray stop`` to end Ray's processes (they outlive the driver for minutes).
+Saved policies load no pickle; a foreign stable-baselines3 zip needs ``trust_pickle = true``.
 """
 
 from __future__ import annotations
@@ -240,6 +243,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from experiments.config import load_config
     from experiments.runner import run
 
+    if args.address is not None and args.backend != "ray":
+        raise UsageError(f"--address {args.address} applies to --backend ray only; add "
+                         "--backend ray (the local backend would ignore it)")
     config = load_config(args.config)
     out = Path(args.out) if args.out else Path("results") / config.name
     summary = run(

@@ -60,9 +60,19 @@ to 127.0.0.1 (no dashboard) so it listens on no outside interface; the driver wr
 rows in both cases, so both give the same rows (timing fields aside: ``plan_time_s``,
 ``wall_time_s``, ``finished_at``).
 
+Ray's processes and a killed driver: ``address`` must be reachable (a dead one is a
+:class:`RunnerError` naming it within 30 s); ``address`` with the local backend is an error.
+When the driver stops normally or by Ctrl-C it ends the local Ray instance it started
+(``ray.shutdown``) and cancels its tasks. A driver killed with ``kill -9`` cannot: the Ray
+instance it started (GCS server, raylet and workers, listening on 127.0.0.1) stays up until
+Ray notices, which can take minutes; run ``ray stop`` to end it at once (with ``address``,
+the cluster is yours to manage: its workers finish or fail the tasks they hold).
+
 Security: a Ray cluster has no authentication: anyone who can reach its address can run
-code on it. Pass ``address`` only for a cluster on a trusted network. PPO checkpoints are
-pickles (loading one runs code): load only checkpoints you or a trusted run wrote.
+code on it. Pass ``address`` only for a cluster on a trusted network. Saved policies are
+read without pickle (:mod:`agents.learners.policy_io`: weights and JSON, sha256-checked in
+the artifact cache), so a results folder from someone else runs no code when resumed; a
+foreign stable-baselines3 zip loads only with ``trust_pickle = true``.
 """
 
 from __future__ import annotations
@@ -274,6 +284,54 @@ def _ray_loopback_only() -> Any:
             os.environ[_RAY_LOCAL_ONLY_ENV] = saved
 
 
+#: seconds to reach and join a Ray cluster at a given address before giving up
+RAY_CONNECT_TIMEOUT_S = 25.0
+
+
+def _check_reachable(address: str) -> None:
+    """RunnerError naming ``address`` if nothing accepts a TCP connection there (Ray itself
+    retries a dead address for minutes). ``auto``/``local`` are left to Ray."""
+    import socket
+
+    if address in ("auto", "local"):
+        return
+    hostport = address.split("://", 1)[-1]
+    host, sep, port = hostport.rpartition(":")
+    if not sep or not port.isdigit():
+        raise RunnerError(f"Ray address {address!r} must be HOST:PORT (or ray://HOST:PORT)")
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=5.0):
+            pass
+    except OSError as e:
+        raise RunnerError(f"cannot reach the Ray cluster at {address}: "
+                          f"{e.strerror or type(e).__name__}") from None
+
+
+def _init_within(ray: Any, kwargs: dict[str, Any], address: str, timeout_s: float) -> None:
+    """``ray.init(**kwargs)`` that gives up after ``timeout_s`` (a port that answers but is
+    not a Ray cluster would otherwise hang the run)."""
+    import threading
+
+    box: dict[str, BaseException] = {}
+
+    def target() -> None:
+        try:
+            ray.init(**kwargs)
+        except BaseException as e:  # noqa: BLE001 - re-raised below
+            box["error"] = e
+
+    t = threading.Thread(target=target, daemon=True)
+    t.start()
+    t.join(timeout_s)
+    if t.is_alive():
+        raise RunnerError(f"could not join the Ray cluster at {address} within "
+                          f"{timeout_s:g} s (is it a Ray cluster, of a matching version?)")
+    if "error" in box:
+        e = box["error"]
+        raise RunnerError(f"could not join the Ray cluster at {address}: "
+                          f"{type(e).__name__}: {e}") from None
+
+
 def ray_init(workers: int, address: str | None = None, quiet: bool = True) -> None:
     """``ray.init`` as the runner does it: ``address`` (a cluster on a trusted network), or
     a fresh local instance with ``workers`` CPUs listening on 127.0.0.1 only."""
@@ -281,7 +339,8 @@ def ray_init(workers: int, address: str | None = None, quiet: bool = True) -> No
 
     kwargs = _ray_init_kwargs(workers, address, quiet)
     if address:
-        ray.init(**kwargs)
+        _check_reachable(address)
+        _init_within(ray, kwargs, address, RAY_CONNECT_TIMEOUT_S)
         return
     with _ray_loopback_only():
         ray.init(**kwargs)
@@ -444,6 +503,10 @@ def run(
     config = _as_config(config)
     if backend not in BACKENDS:
         raise ValueError(f"unknown backend {backend!r}; valid: {', '.join(BACKENDS)}")
+    if address is not None and backend != "ray":
+        raise ValueError(f"address {address!r} applies to the ray backend only (the {backend} "
+                         "backend would ignore it); add backend=\"ray\" (--backend ray) or "
+                         "drop it")
     workers = default_workers() if workers is None else int(workers)
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")

@@ -485,3 +485,40 @@ def test_movingai_accepts_octile_only():
     for kind in ("hexagonal", "tile", "rectangular"):
         with pytest.raises(MapFormatError, match=f"map type '{kind}' is not supported"):
             parse_movingai_map(f"type {kind}\n" + body)
+
+
+# ----------------------------------------------------------------------------- 6 options
+def test_address_without_the_ray_backend_is_an_error(tmp_path, capsys):
+    from experiments.runner import run
+
+    cfg = config_file(tmp_path)
+    assert main(["run", "--config", str(cfg), "--out", str(tmp_path / "o"), "--address",
+                 "10.0.0.1:6379", *RUN]) == 2
+    one_line(capsys, "--address 10.0.0.1:6379 applies to --backend ray only")
+    with pytest.raises(ValueError, match="applies to the ray backend only"):
+        run(cfg, tmp_path / "o", address="10.0.0.1:6379", job_fn="test_runner:fake_job")
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="ray not installed")
+def test_a_dead_ray_address_fails_quickly_naming_it(tmp_path):
+    import socket
+
+    with socket.socket() as s:  # a port nothing listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    cfg = config_file(tmp_path)
+    t0 = time.monotonic()
+    rc, _, err = run_cli("run", "--config", str(cfg), "--out", str(tmp_path / "o"),
+                         "--backend", "ray", "--address", f"127.0.0.1:{port}", *RUN,
+                         timeout=60)
+    assert time.monotonic() - t0 < 30
+    assert rc == 2 and f"cannot reach the Ray cluster at 127.0.0.1:{port}" in err
+
+
+def test_ray_after_a_killed_driver_is_documented():
+    from experiments import cli as cli_mod
+    from experiments import runner
+
+    for doc in (runner.__doc__, cli_mod.__doc__):
+        assert "kill -9" in doc and "ray stop" in doc
