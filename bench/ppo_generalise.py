@@ -14,8 +14,9 @@ that scrapes along a wall can make dozens in one episode, so the share of episod
 contact is printed beside it) against the targets (>= 90 % blocks, >= 70 % rooms,
 collisions < 0.5 on both). The training throughput (steps/s, evaluation pauses included)
 and the machine's load (``os.getloadavg``, before and after) are printed: the machine may
-be shared. Saves ``results/ppo_generalise/ppo.zip`` with ``env_kwargs.json``,
-``obs_norm.json``, ``curve.json``, ``report.json`` and the learning curves (success rate and
+be shared. Saves the policy in ``results/ppo_generalise/`` (``policy.json`` and
+``policy.pt``, :mod:`agents.learners.policy_io`, which load no code), ``curve.json``,
+``report.json`` and the learning curves (success rate and
 collisions per episode against training steps, on held-out
 validation tasks that are not the test tasks) in ``learning_curve.png``.
 

@@ -289,17 +289,18 @@ def _load_sb3_zip(zpath: Path, algo: str) -> Any:
 def load_policy(path: str | os.PathLike, algo: str = "ppo", *,
                 trust_pickle: bool = False) -> Any:
     """Load a saved policy: a directory in the policy format (or a file path inside it,
-    such as the ``.../ppo.zip`` name a checkpoint was given), or, with
+    such as the ``.../ppo.zip`` name a checkpoint was given; the policy format wins when a
+    directory holds both), or, with
     ``trust_pickle=True`` only, a foreign stable-baselines3 ``.zip`` (a warning says that
     it may run code). Returns a :class:`agents.learners.ppo.NormalizedPolicy`."""
     if not isinstance(trust_pickle, bool):
         raise TypeError(f"trust_pickle must be True or False, got {trust_pickle!r}")
     p = Path(path)
     zpath = None
+    if (policy_dir(p) / SETTINGS_FILE).exists():  # the policy format first, always
+        return _load_native(policy_dir(p))
     if p.suffix.lower() == ".zip" and p.is_file():
         zpath = p
-    elif (policy_dir(p) / SETTINGS_FILE).exists():
-        return _load_native(policy_dir(p))
     elif p.is_dir() and (p / f"{algo}.zip").is_file():
         zpath = p / f"{algo}.zip"
     if zpath is None:
