@@ -18,12 +18,30 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-__all__ = ["run_with_budget"]
+__all__ = ["die_with_parent", "run_with_budget"]
+
+
+def die_with_parent() -> None:
+    """Ask the kernel to SIGKILL this process when its parent dies (Linux
+    ``PR_SET_PDEATHSIG``; a no-op elsewhere): a child stuck in a compiled call, which no
+    Python thread can watch, then does not outlive a parent killed with ``kill -9``."""
+    import ctypes
+    import signal
+    import sys
+
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, int(signal.SIGKILL), 0, 0, 0)  # PR_SET_PDEATHSIG = 1
+    except (OSError, AttributeError):
+        pass
 
 
 def _child(conn: Any, fn: Callable[..., Any], a: tuple, kw: dict) -> None:
     import signal
 
+    die_with_parent()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C
     try:
         out: tuple[str, Any] = ("value", fn(*a, **kw))
@@ -46,7 +64,8 @@ def run_with_budget(fn: Callable[..., Any], limit_s: float, on_timeout: Callable
     ``limit_s`` seconds (the child is killed). Exceptions of ``fn`` are re-raised here."""
     ctx = mp.get_context("fork")
     parent, child = ctx.Pipe(duplex=False)
-    proc = ctx.Process(target=_child, args=(child, fn, a, kw), daemon=True)
+    # not a daemon: a daemonic process may not start children of its own
+    proc = ctx.Process(target=_child, args=(child, fn, a, kw), daemon=False)
     deadline = time.monotonic() + limit_s
     proc.start()
     child.close()

@@ -126,6 +126,9 @@ def _child_main(conn: Any, fn: Any, a: Any, kw: Any) -> None:
     import pickle
     import signal
 
+    from agents.budget import die_with_parent
+
+    die_with_parent()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent acts on Ctrl-C and kills us
     try:
         out: tuple[str, Any] = ("value", fn(*a, **kw))
@@ -153,7 +156,8 @@ def _in_child(fn, *a: Any, **kw: Any) -> Any:
 
     ctx = mp.get_context("fork")
     parent, child = ctx.Pipe(duplex=False)
-    proc = ctx.Process(target=_child_main, args=(child, fn, a, kw), daemon=True)
+    # not a daemon, so that a planner's time_limit_s (agents.budget) may fork its own child
+    proc = ctx.Process(target=_child_main, args=(child, fn, a, kw), daemon=False)
     proc.start()
     child.close()
     try:

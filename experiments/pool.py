@@ -47,6 +47,9 @@ RowSink = Callable[[Job, dict[str, Any]], None]
 
 
 def _worker_main(conn: Connection, parent_pid: int) -> None:
+    from agents.budget import die_with_parent
+
+    die_with_parent()  # also when stuck in a compiled call, where no thread can watch
     _init_worker(parent_pid)
     while True:
         try:
@@ -87,7 +90,8 @@ def died_row(job: Job, exitcode: int | None) -> dict[str, Any]:
 class _Worker:
     def __init__(self, ctx: Any) -> None:
         self.conn, child = ctx.Pipe()
-        self.proc = ctx.Process(target=_worker_main, args=(child, os.getpid()), daemon=True)
+        # not a daemon: a job's planner may fork a child of its own (agents.budget)
+        self.proc = ctx.Process(target=_worker_main, args=(child, os.getpid()), daemon=False)
         with _thread_env():
             self.proc.start()
         child.close()

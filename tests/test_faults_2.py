@@ -522,3 +522,18 @@ def test_ray_after_a_killed_driver_is_documented():
 
     for doc in (runner.__doc__, cli_mod.__doc__):
         assert "kill -9" in doc and "ray stop" in doc
+
+
+def test_plan_with_a_time_limit_from_the_cli_stops_at_it(tmp_path):
+    from disinfect_env.maps import maze
+
+    g = maze(201, 201, rng=np.random.default_rng(0))
+    rows = ["".join("#" if v else "." for v in r) for r in g.occupancy]
+    rows[1] = rows[1][:1] + "S" + rows[1][2:]
+    rows[-2] = rows[-2][:-2] + "T" + rows[-2][-1:]
+    (tmp_path / "maze.txt").write_text("\n".join(rows) + "\n")
+    t0 = time.monotonic()
+    rc, _, err = run_cli("plan", "--map", str(tmp_path / "maze.txt"), "--method", "optimal",
+                         "-p", "time_limit_s=1.0", timeout=60)
+    assert rc == 1 and "optimal: time_limit_s = 1 s spent" in err, err
+    assert "Traceback" not in err and time.monotonic() - t0 < 20

@@ -411,6 +411,8 @@ class DisinfectNavEnv(gym.Env):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
+        if seed is not None:  # gymnasium's own check raises its Error, not a ValueError
+            check_int("seed", seed, 0)
         opts = self._check_reset_options(options)
         old_rng = self._np_random
         old_seed = self._np_random_seed

@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from disinfect_env.checks import check_positive, check_real
+from disinfect_env.checks import check_int, check_positive, check_real
 from disinfect_env.envs.nav import DisinfectNavEnv
 from disinfect_env.maps import GridMap
 
@@ -143,6 +143,8 @@ class DisinfectRoomEnv(DisinfectNavEnv):
 
     # ----------------------------------------------------------------- reset / step
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        if seed is not None:  # gymnasium's own check raises its Error, not a ValueError
+            check_int("seed", seed, 0)
         opts = dict(options or {})
         for k in opts:
             if k not in _ROOM_OPTION_KEYS:
