@@ -303,7 +303,7 @@ def test_disk_full_read_only_and_permission_errors_are_one_line(tmp_path, capsys
 
 def test_ctrl_c_in_plan_acts_within_a_second(tmp_path):
     # csa with a huge iteration budget plans for minutes inside compiled kernels
-    p = cli("plan", "--map", "rooms30", "--method", "csa", "-p", "max_iter=100000000",
+    p = cli("plan", "--map", "rooms30", "--method", "csa", "-p", "max_iter=10000000",
             start_new_session=True,
             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:

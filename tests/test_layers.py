@@ -87,7 +87,10 @@ def test_no_module_imports_from_a_higher_layer():
 
 
 def test_checks_is_the_lowest_module():
-    assert _graph()["disinfect_env.checks"] == set()
+    # with the caps it applies (disinfect_env.limits, which imports nothing)
+    g = _graph()
+    assert g["disinfect_env.checks"] <= {"disinfect_env.limits"}
+    assert g["disinfect_env.limits"] == set()
 
 
 def _cycles(g: dict[str, set[str]]) -> list[list[str]]:

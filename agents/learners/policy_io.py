@@ -206,10 +206,8 @@ def _read_settings(path: Path) -> dict[str, Any]:
     return s
 
 
-def _load_native(d: Path) -> Any:
+def _load_native(d: Path, policy_cls: Any) -> Any:
     import torch
-
-    from agents.learners.ppo import NormalizedPolicy
 
     s = _read_settings(d / SETTINGS_FILE)
     wpath = d / WEIGHTS_FILE
@@ -252,15 +250,13 @@ def _load_native(d: Path) -> Any:
     norm = s.get("obs_norm")
     env_kwargs = s.get("env_kwargs") or {}
     if norm is None:
-        return NormalizedPolicy(net, env_kwargs=env_kwargs, shield=shield, recovery=recovery)
-    return NormalizedPolicy(net, norm["mean"], norm["var"], norm["clip_obs"], norm["epsilon"],
-                            env_kwargs=env_kwargs, shield=shield, recovery=recovery)
+        return policy_cls(net, env_kwargs=env_kwargs, shield=shield, recovery=recovery)
+    return policy_cls(net, norm["mean"], norm["var"], norm["clip_obs"], norm["epsilon"],
+                      env_kwargs=env_kwargs, shield=shield, recovery=recovery)
 
 
-def _load_sb3_zip(zpath: Path, algo: str) -> Any:
+def _load_sb3_zip(zpath: Path, algo: str, policy_cls: Any) -> Any:
     """The first versions' files: an SB3 zip (pickles) with JSON side files."""
-    from agents.learners.ppo import NormalizedPolicy
-
     if algo == "ppo":
         from stable_baselines3 import PPO as cls
     else:
@@ -281,24 +277,26 @@ def _load_sb3_zip(zpath: Path, algo: str) -> Any:
         if side("recovery.json") is not None:
             recovery = StuckRecovery.from_json(shield, side("recovery.json"))
     if norm is None:
-        return NormalizedPolicy(model, env_kwargs=kw, shield=shield, recovery=recovery)
-    return NormalizedPolicy(model, norm["mean"], norm["var"], norm["clip_obs"],
-                            norm["epsilon"], env_kwargs=kw, shield=shield, recovery=recovery)
+        return policy_cls(model, env_kwargs=kw, shield=shield, recovery=recovery)
+    return policy_cls(model, norm["mean"], norm["var"], norm["clip_obs"], norm["epsilon"],
+                      env_kwargs=kw, shield=shield, recovery=recovery)
 
 
-def load_policy(path: str | os.PathLike, algo: str = "ppo", *,
-                trust_pickle: bool = False) -> Any:
+def load_policy(path: str | os.PathLike, algo: str = "ppo", *, trust_pickle: bool = False,
+                policy_cls: Any) -> Any:
     """Load a saved policy: a directory in the policy format (or a file path inside it,
     such as the ``.../ppo.zip`` name a checkpoint was given; the policy format wins when a
     directory holds both), or, with
     ``trust_pickle=True`` only, a foreign stable-baselines3 ``.zip`` (a warning says that
-    it may run code). Returns a :class:`agents.learners.ppo.NormalizedPolicy`."""
+    it may run code). Returns ``policy_cls(model, obs_mean, obs_var, clip_obs, epsilon,
+    env_kwargs=, shield=, recovery=)``: :class:`agents.learners.ppo.NormalizedPolicy`, which
+    :func:`agents.learners.ppo.load_ppo` passes (this module imports no learner)."""
     if not isinstance(trust_pickle, bool):
         raise TypeError(f"trust_pickle must be True or False, got {trust_pickle!r}")
     p = Path(path)
     zpath = None
     if (policy_dir(p) / SETTINGS_FILE).exists():  # the policy format first, always
-        return _load_native(policy_dir(p))
+        return _load_native(policy_dir(p), policy_cls)
     if p.suffix.lower() == ".zip" and p.is_file():
         zpath = p
     elif p.is_dir() and (p / f"{algo}.zip").is_file():
@@ -315,7 +313,7 @@ def load_policy(path: str | os.PathLike, algo: str = "ppo", *,
         )
     warnings.warn(f"loading {zpath}, a pickle-based stable-baselines3 zip "
                   "(trust_pickle=True): it can run code", stacklevel=2)
-    return _load_sb3_zip(zpath, algo)
+    return _load_sb3_zip(zpath, algo, policy_cls)
 
 
 # ----------------------------------------------------------------------------- cache
@@ -323,7 +321,8 @@ def load_policy(path: str | os.PathLike, algo: str = "ppo", *,
 CACHED_FILES = (SETTINGS_FILE, WEIGHTS_FILE, "curve.json")
 
 
-def cached_policy(artifacts_dir: str | os.PathLike, key: str, train: Any) -> tuple[Any, dict]:
+def cached_policy(artifacts_dir: str | os.PathLike, key: str, train: Any,
+                  policy_cls: Any) -> tuple[Any, dict]:
     """The runner's artifact cache of a trained policy: ``artifacts_dir/ppo-<key>/`` in the
     policy format plus ``curve.json`` and ``done.json``, which records the sha256 of each
     of them when they were written. Behind a file lock, so parallel jobs train once.
@@ -362,7 +361,7 @@ def cached_policy(artifacts_dir: str | os.PathLike, key: str, train: Any) -> tup
                             f"cached policy file {p} does not match the sha256 recorded in "
                             f"{done} when it was written (damaged or replaced); delete {d} "
                             "to train it again")
-                pol = _load_native(d)
+                pol = _load_native(d, policy_cls)
                 curve = json.loads((d / "curve.json").read_text(encoding="utf-8"))
                 return pol, {"train_time_s": 0.0, "learning_curve": curve,
                              "env_kwargs": dict(pol.env_kwargs)}

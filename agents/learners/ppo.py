@@ -283,7 +283,7 @@ def load_ppo(path: str, algo: str = "ppo", *, trust_pickle: bool = False) -> Nor
     """
     from agents.learners.policy_io import load_policy
 
-    return load_policy(path, algo, trust_pickle=trust_pickle)
+    return load_policy(path, algo, trust_pickle=trust_pickle, policy_cls=NormalizedPolicy)
 
 
 # ----------------------------------------------------------------------------- training
@@ -576,4 +576,5 @@ def policy_for_job(*, grid: GridMap, env_config: dict, seed: int, params: dict,
     from agents.learners.policy_io import cached_policy
 
     return cached_policy(artifacts_dir, key,
-                         lambda d: train_ppo(None, env_config, **{**params, "checkpoint": d}))
+                         lambda d: train_ppo(None, env_config, **{**params, "checkpoint": d}),
+                         NormalizedPolicy)
