@@ -30,16 +30,19 @@ Guarantees:
   writer is gone); no row is lost or duplicated.
 * Timeout: every job has a wall-clock limit (``Job.timeout_s``, config ``timeout_s``,
   default 1800 s). A job over it is interrupted and becomes an error row of type
-  ``JobTimeout`` naming the limit. The limit is a ``SIGALRM`` timer in the process that runs
-  the job (a local worker or a Ray worker), so it interrupts Python code; a job stuck in one
-  long compiled call is interrupted when that call returns.
+  ``JobTimeout`` naming the limit. The limit is enforced twice: a ``SIGALRM`` timer in the
+  process that runs the job interrupts Python code, and the driver, which knows when each
+  job started (:mod:`experiments.pool`), stops a job still running 1 s after its limit (a
+  long compiled call the timer cannot interrupt) from outside: the local worker process is
+  killed and replaced, a Ray task is cancelled with ``force=True`` (its worker process is
+  killed). Either way the row is written within 2 s of the limit.
 * Shared plans: jobs with the same ``Job.plan_key`` (one plan driven by several executors)
   go to one worker together, which plans once (``experiments.evaluate``).
 * Isolation: a job that raises becomes a row with ``success = false`` and
   ``error = {type, message, traceback}`` (the last lines), and the run goes on. A job that
-  kills its worker process (segfault, OOM) breaks the pool; the jobs that may have been
-  running are then re-run one by one in fresh single-worker pools, and the one that kills
-  its worker again becomes an error row of type ``WorkerDied`` (on Ray: after 3 retries).
+  kills its worker process (segfault, OOM) becomes an error row of type ``WorkerDied``: the
+  driver knows which job each worker runs, so no other job is blamed; the rest of its unit
+  runs on a fresh worker (on both backends; Ray does not retry the task).
 * Threads: worker processes start with ``OMP/MKL/OPENBLAS/NUMEXPR/NUMBA`` thread counts
   set to 1 in their environment (before they import numpy or torch) and call
   ``torch.set_num_threads(1)`` once torch is loaded, so N workers use N cores.
@@ -49,17 +52,27 @@ Modules: this one schedules the jobs and writes the rows; what runs in a worker 
 limits, the timeout, building a row) is :mod:`experiments.worker`, whose public names are
 re-exported here.
 
-Backends: ``local`` is a ``ProcessPoolExecutor`` on the ``spawn`` context (workers default
-``min(2, cpu count)``); ``ray`` runs each job as a ``@ray.remote(num_cpus=1, max_retries=3,
-retry_exceptions=False)`` task (re-run on worker loss, not on a Python exception) on
-``ray.init(address=...)`` or a fresh local instance with ``workers`` CPUs, bound to
-127.0.0.1 (no dashboard) so it listens on no outside interface; the driver writes the rows
-in both cases, so both give the same rows (timing fields aside: ``plan_time_s``,
+Backends: ``local`` is a pool of spawned worker processes (:mod:`experiments.pool`;
+workers default ``min(2, cpu count)``); ``ray`` runs each unit as a
+``@ray.remote(num_cpus=1, max_retries=0)`` streaming-generator task (at most ``workers`` in
+flight) on ``ray.init(address=...)`` or a fresh local instance with ``workers`` CPUs, bound
+to 127.0.0.1 (no dashboard) so it listens on no outside interface; the driver writes the
+rows in both cases, so both give the same rows (timing fields aside: ``plan_time_s``,
 ``wall_time_s``, ``finished_at``).
 
+Ray's processes and a killed driver: ``address`` must be reachable (a dead one is a
+:class:`RunnerError` naming it within 30 s); ``address`` with the local backend is an error.
+When the driver stops normally or by Ctrl-C it ends the local Ray instance it started
+(``ray.shutdown``) and cancels its tasks. A driver killed with ``kill -9`` cannot: the Ray
+instance it started (GCS server, raylet and workers, listening on 127.0.0.1) stays up until
+Ray notices, which can take minutes; run ``ray stop`` to end it at once (with ``address``,
+the cluster is yours to manage: its workers finish or fail the tasks they hold).
+
 Security: a Ray cluster has no authentication: anyone who can reach its address can run
-code on it. Pass ``address`` only for a cluster on a trusted network. PPO checkpoints are
-pickles (loading one runs code): load only checkpoints you or a trusted run wrote.
+code on it. Pass ``address`` only for a cluster on a trusted network. Saved policies are
+read without pickle (:mod:`agents.learners.policy_io`: weights and JSON, sha256-checked in
+the artifact cache), so a results folder from someone else runs no code when resumed; a
+foreign stable-baselines3 zip loads only with ``trust_pickle = true``.
 """
 
 from __future__ import annotations
@@ -68,13 +81,10 @@ import contextlib
 import importlib
 import importlib.util
 import json
-import multiprocessing as mp
 import os
 import sys
 import time
 from collections.abc import Callable, Iterable, Mapping
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any
 
@@ -82,6 +92,7 @@ from experiments.config import ExperimentConfig, Job, expand_jobs, load_config
 from experiments.io import (
     DirLock,
     LockedError,
+    SymlinkError,
     remove_stale_temp_files,
     write_json_atomic,
     write_text_atomic,
@@ -97,8 +108,6 @@ from experiments.worker import (
     TIMING_FIELDS,
     JobFn,
     JobTimeout,
-    _init_worker,
-    _thread_env,
     _worker_died,
     error_info,
     execute_job,
@@ -201,6 +210,11 @@ def check_row_file(path: Path, job: Job) -> tuple[dict[str, Any] | None, str | N
     problems = validate_row(row, job.key, columns_for(job.mission))
     if problems:
         return None, "; ".join(problems)
+    from experiments.provenance import key_problem
+
+    why = key_problem(row)
+    if why:
+        return None, why
     return row, None
 
 
@@ -219,93 +233,12 @@ def group_units(jobs: Iterable[Job]) -> list[Unit]:
     return sorted(units.values(), key=lambda unit: unit[0].kind != "learner")
 
 
-def _pool(workers: int) -> ProcessPoolExecutor:
-    return ProcessPoolExecutor(
-        max_workers=workers,
-        mp_context=mp.get_context("spawn"),
-        initializer=_init_worker,
-        initargs=(os.getpid(),),
-    )
-
-
-def _shared_pool_pass(units: list[Unit], job_fn: JobFn, workers: int, sink: RowSink) -> bool:
-    """Run units in one pool, rows to ``sink``; True if the pool broke (a worker died)."""
-    ex = _pool(min(workers, len(units)))
-    with _thread_env():  # the first submit starts the worker processes
-        futures = {ex.submit(execute_jobs, job_fn, unit): unit for unit in units}
-    pending = set(futures)
-    broken = False
-    try:
-        while pending and not broken:
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in done:
-                unit = futures[fut]
-                try:
-                    rows = fut.result()
-                except BrokenProcessPool:
-                    broken = True
-                    continue
-                except Exception as e:  # e.g. an unpicklable job function or result
-                    rows = [make_row(job, None, error_info(e)) for job in unit]
-                for job, row in zip(unit, rows, strict=True):
-                    sink(job, row)
-    except BaseException:  # Ctrl-C (or a failing row write): stop now, not after the queue
-        _terminate(ex)
-        raise
-    ex.shutdown(wait=not broken, cancel_futures=True)
-    return broken
-
-
-def _terminate(ex: ProcessPoolExecutor) -> None:
-    """Cancel what is queued and stop the workers without waiting for their jobs; the rows
-    already written stay, the interrupted jobs run again on the next run."""
-    procs = list((getattr(ex, "_processes", None) or {}).values())  # no public API in 3.11
-    ex.shutdown(wait=False, cancel_futures=True)
-    for p in procs:
-        with contextlib.suppress(Exception):
-            p.terminate()
-    for p in procs:
-        with contextlib.suppress(Exception):
-            p.join(timeout=5)
-
-
-
-def _run_isolated(job: Job, job_fn: JobFn) -> dict[str, Any]:
-    """One job in its own single-worker pool: a dead worker is this job's fault."""
-    ex = _pool(1)
-    try:
-        with _thread_env():
-            fut = ex.submit(execute_job, job_fn, job)
-        return fut.result()
-    except BrokenProcessPool as e:
-        return make_row(job, None, _worker_died(e))
-    except BaseException:
-        _terminate(ex)
-        raise
-    finally:
-        ex.shutdown(wait=True)
-
-
 def _run_local(jobs: list[Job], job_fn: JobFn, workers: int, sink: RowSink) -> None:
-    finished: set[str] = set()
+    """The local backend: :func:`experiments.pool.run_units` (workers stopped from outside
+    at their job's limit, dead workers attributed exactly)."""
+    from experiments.pool import run_units
 
-    def record(job: Job, row: dict[str, Any]) -> None:
-        finished.add(job.key)
-        sink(job, row)
-
-    todo = group_units(jobs)
-    while todo:
-        if not _shared_pool_pass(todo, job_fn, workers, record):
-            return
-        # A worker died. The pool hands out work in submission order, at most workers + 1
-        # items ahead, so the culprit is among the first workers + 1 unfinished units: re-run
-        # their jobs one by one in isolation, then the rest in a fresh shared pool.
-        unfinished = [[j for j in u if j.key not in finished] for u in todo]
-        unfinished = [u for u in unfinished if u]
-        suspects, todo = unfinished[: workers + 1], unfinished[workers + 1 :]
-        for unit in suspects:
-            for job in unit:
-                record(job, _run_isolated(job, job_fn))
+    run_units(group_units(jobs), job_fn, workers, sink)
 
 
 def _ray_init_kwargs(workers: int, address: str | None, quiet: bool) -> dict[str, Any]:
@@ -351,6 +284,54 @@ def _ray_loopback_only() -> Any:
             os.environ[_RAY_LOCAL_ONLY_ENV] = saved
 
 
+#: seconds to reach and join a Ray cluster at a given address before giving up
+RAY_CONNECT_TIMEOUT_S = 25.0
+
+
+def _check_reachable(address: str) -> None:
+    """RunnerError naming ``address`` if nothing accepts a TCP connection there (Ray itself
+    retries a dead address for minutes). ``auto``/``local`` are left to Ray."""
+    import socket
+
+    if address in ("auto", "local"):
+        return
+    hostport = address.split("://", 1)[-1]
+    host, sep, port = hostport.rpartition(":")
+    if not sep or not port.isdigit():
+        raise RunnerError(f"Ray address {address!r} must be HOST:PORT (or ray://HOST:PORT)")
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=5.0):
+            pass
+    except OSError as e:
+        raise RunnerError(f"cannot reach the Ray cluster at {address}: "
+                          f"{e.strerror or type(e).__name__}") from None
+
+
+def _init_within(ray: Any, kwargs: dict[str, Any], address: str, timeout_s: float) -> None:
+    """``ray.init(**kwargs)`` that gives up after ``timeout_s`` (a port that answers but is
+    not a Ray cluster would otherwise hang the run)."""
+    import threading
+
+    box: dict[str, BaseException] = {}
+
+    def target() -> None:
+        try:
+            ray.init(**kwargs)
+        except BaseException as e:  # noqa: BLE001 - re-raised below
+            box["error"] = e
+
+    t = threading.Thread(target=target, daemon=True)
+    t.start()
+    t.join(timeout_s)
+    if t.is_alive():
+        raise RunnerError(f"could not join the Ray cluster at {address} within "
+                          f"{timeout_s:g} s (is it a Ray cluster, of a matching version?)")
+    if "error" in box:
+        e = box["error"]
+        raise RunnerError(f"could not join the Ray cluster at {address}: "
+                          f"{type(e).__name__}: {e}") from None
+
+
 def ray_init(workers: int, address: str | None = None, quiet: bool = True) -> None:
     """``ray.init`` as the runner does it: ``address`` (a cluster on a trusted network), or
     a fresh local instance with ``workers`` CPUs listening on 127.0.0.1 only."""
@@ -358,7 +339,8 @@ def ray_init(workers: int, address: str | None = None, quiet: bool = True) -> No
 
     kwargs = _ray_init_kwargs(workers, address, quiet)
     if address:
-        ray.init(**kwargs)
+        _check_reachable(address)
+        _init_within(ray, kwargs, address, RAY_CONNECT_TIMEOUT_S)
         return
     with _ray_loopback_only():
         ray.init(**kwargs)
@@ -379,23 +361,90 @@ def _run_ray(
         ray_init(workers, address, quiet)
         started = True
     try:
-        task = ray.remote(num_cpus=1, max_retries=3, retry_exceptions=False)(execute_jobs)
-        refs = {task.remote(job_fn, unit): unit for unit in group_units(jobs)}
-        while refs:
-            done, _ = ray.wait(list(refs), num_returns=1)
-            for ref in done:
-                unit = refs.pop(ref)
-                try:
-                    rows = ray.get(ref)
-                except ray.exceptions.WorkerCrashedError as e:  # lost after max_retries
-                    rows = [make_row(job, None, _worker_died(e)) for job in unit]
-                except Exception as e:  # any other Ray error
-                    rows = [make_row(job, None, error_info(e)) for job in unit]
-                for job, row in zip(unit, rows, strict=True):
-                    sink(job, row)
+        _ray_loop(ray, group_units(jobs), job_fn, workers, sink)
     finally:
         if started:
             ray.shutdown()
+
+
+def _ray_unit(job_fn: JobFn, unit: Unit) -> Iterable[tuple[str, int, Any]]:
+    """A Ray streaming-generator task: ("start", i, None) before job i, ("row", i, row)
+    after it, so the driver knows which job runs and since when."""
+    for i, job in enumerate(unit):
+        yield ("start", i, None)
+        yield ("row", i, execute_job(job_fn, job))
+
+
+def _ray_loop(ray: Any, units: list[Unit], job_fn: JobFn, workers: int,
+              sink: RowSink) -> None:
+    """At most ``workers`` unit tasks in flight; a job still running KILL_GRACE_S after its
+    timeout_s is cancelled with force (its Ray worker process is killed) and becomes a
+    JobTimeout row; a task lost with its worker makes a WorkerDied row of the job it ran
+    (no retry: exact attribution); the rest of such a unit goes to a new task."""
+    import collections
+    import math
+
+    from experiments.pool import KILL_GRACE_S, timeout_row
+
+    task = ray.remote(num_cpus=1, max_retries=0)(_ray_unit)
+    queue = collections.deque(units)
+    inflight: dict[Any, dict[str, Any]] = {}
+
+    def requeue(st: dict[str, Any]) -> None:
+        rest = st["unit"][st["index"] + 1:]
+        if rest:
+            queue.appendleft(rest)
+
+    try:
+        while queue or inflight:
+            while queue and len(inflight) < workers:
+                unit = queue.popleft()
+                inflight[task.remote(job_fn, unit)] = {
+                    "unit": unit, "index": -1, "finished": False, "deadline": math.inf}
+            now = time.monotonic()
+            wait_s = min(max(0.0, min(st["deadline"] for st in inflight.values()) - now), 1.0)
+            ready, _ = ray.wait(list(inflight), num_returns=1, timeout=wait_s)
+            for gen in ready:
+                st = inflight[gen]
+                try:
+                    kind, i, row = ray.get(next(gen))
+                except StopIteration:
+                    del inflight[gen]
+                    continue
+                except Exception as e:  # noqa: BLE001 - the worker or the task was lost
+                    del inflight[gen]
+                    if st["index"] >= 0 and not st["finished"]:
+                        job = st["unit"][st["index"]]
+                        lost = isinstance(e, ray.exceptions.WorkerCrashedError)
+                        sink(job, make_row(job, None, _worker_died(e) if lost
+                                           else error_info(e)))
+                        requeue(st)
+                    elif st["index"] < 0:
+                        for job in st["unit"]:
+                            sink(job, make_row(job, None, error_info(e)))
+                    else:
+                        requeue(st)
+                    continue
+                if kind == "start":
+                    st.update(index=i, finished=False,
+                              deadline=time.monotonic() + st["unit"][i].timeout_s
+                              + KILL_GRACE_S)
+                else:
+                    sink(st["unit"][i], row)
+                    st.update(finished=True, deadline=math.inf)
+            now = time.monotonic()
+            for gen, st in list(inflight.items()):
+                if now > st["deadline"]:
+                    ray.cancel(gen, force=True)
+                    del inflight[gen]
+                    job = st["unit"][st["index"]]
+                    sink(job, timeout_row(job))
+                    requeue(st)
+    except BaseException:
+        for gen in inflight:
+            with contextlib.suppress(Exception):
+                ray.cancel(gen, force=True)
+        raise
 
 
 # ----------------------------------------------------------------------------- run
@@ -454,6 +503,10 @@ def run(
     config = _as_config(config)
     if backend not in BACKENDS:
         raise ValueError(f"unknown backend {backend!r}; valid: {', '.join(BACKENDS)}")
+    if address is not None and backend != "ray":
+        raise ValueError(f"address {address!r} applies to the ray backend only (the {backend} "
+                         "backend would ignore it); add backend=\"ray\" (--backend ray) or "
+                         "drop it")
     workers = default_workers() if workers is None else int(workers)
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
@@ -465,6 +518,9 @@ def run(
     if out.exists() and not out.is_dir():
         raise NotADirectoryError(f"output path {out} exists and is not a directory")
     rows_dir = out / "rows"
+    for d in (rows_dir, out / "artifacts"):
+        if d.is_symlink():
+            raise SymlinkError(d)
     rows_dir.mkdir(parents=True, exist_ok=True)
     with DirLock(out, wait=wait):
         return _run_locked(config, out, workers, backend, address, quiet, fn, retry_failed)
@@ -485,6 +541,8 @@ def _run_locked(
     invalid: list[str] = []
     for job in jobs:
         p = row_path(out, job.key)
+        if p.is_symlink():  # never read or replaced through a link
+            raise SymlinkError(p)
         if not p.exists():
             pending.append(job)
             continue
@@ -521,7 +579,8 @@ def _run_locked(
         if bar is not None:
             bar.close()
     tables = rebuild(out)
-    warnings_ += tables.warnings
+    for w in tables.warnings:
+        _warn(f"row file left out of the tables: {w}", warnings_)
     return {
         "name": config.name,
         "out_dir": str(out),
@@ -531,6 +590,7 @@ def _run_locked(
         "skipped": skipped,
         **counts,
         "invalid": invalid,
+        "left_out": list(tables.warnings),
         "warnings": warnings_,
         "wall_time_s": time.perf_counter() - t0,
         **{k: str(v) for k, v in tables.paths.items()},
