@@ -61,6 +61,7 @@ nav:
   - Experiments and config: experiments.md
   - Benchmarks: benchmarks.md
   - Findings: findings.md
+  - PPO and the speed shield: ppo.md
   - Design contract: design.md
   - API reference:
       - Environments and simulation: api/env.md

@@ -319,6 +319,7 @@ def _cmd_leaderboard(args: argparse.Namespace) -> int:
 
 
 def _cmd_findings(args: argparse.Namespace) -> int:
+    from disinfect_env.files import write_bytes_atomic
     from experiments.findings import findings_markdown
     from experiments.io import write_text_atomic
     from experiments.leaderboard import load_rows
@@ -332,8 +333,14 @@ def _cmd_findings(args: argparse.Namespace) -> int:
         print(f"{PROG}: warning: invalid row file {w} (left out)", file=sys.stderr)
     if not rows:
         raise UsageError(f"{out} has no valid row")
-    text = findings_markdown(rows, source=args.source or out.name)
     path = Path(args.out) if args.out else out / "findings.md"
+    fig = out / "figures" / "profiles.png"
+    link = None
+    if fig.is_file():  # the profile figure beside the text, so the link works where it lands
+        dest = path.with_name(path.stem + "_profiles.png")
+        write_bytes_atomic(dest, fig.read_bytes())
+        link = dest.name
+    text = findings_markdown(rows, source=args.source or out.name, profiles=link)
     write_text_atomic(path, text)
     print(text)
     print(f"wrote {path}")

@@ -279,8 +279,10 @@ def _headline(rows: Sequence[Mapping[str, Any]], seed: int) -> list[str]:
 
 
 def findings_markdown(rows: Sequence[Mapping[str, Any]], source: str = "",
-                      seed: int = 0) -> str:
-    """findings.md of ``rows`` (see the module docstring)."""
+                      seed: int = 0, profiles: str | None = None) -> str:
+    """findings.md of ``rows`` (see the module docstring); ``profiles``, when given, is the
+    link (relative to the file) of the run's performance-profile figure, shown after the
+    headline table."""
     f = compute_findings(rows, seed=seed)
     src = f" of `{source}`" if source else ""
     lines = [
@@ -293,6 +295,11 @@ def findings_markdown(rows: Sequence[Mapping[str, Any]], source: str = "",
         "(0.5 for P(X > Y), 1 for a ratio, 0 for a difference of shares).", "",
     ]
     lines += _headline(rows, seed)
+    if profiles:
+        lines += ["Performance profiles: the share of runs whose score exceeds tau, per method "
+                  "under each executor, with 95 % stratified bootstrap bands "
+                  "(`figures/profiles.png` of the run).", "",
+                  f"![Performance profiles of the run]({profiles})", ""]
     lines += ["## 1. Which factor decides disinfection", ""]
     lines += ["Two readings: every run (a failed run scores 0, so a planner that fails often "
               "gains variance share), and finished runs only (the grid of cells where every "

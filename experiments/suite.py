@@ -39,8 +39,9 @@ of silently changing ``v1``). ``python -m experiments.suite freeze v1`` writes t
 
 In a config: ``suite = "v1"``, ``split = "test"`` (the default) or ``"dev"``, optionally
 ``families = [...]`` (default: all of the split) and ``limit = N`` (at most the first N
-tasks of each generated family; the built-in maps are never left out). ``maps`` is then optional; maps it lists are added to the suite's
-tasks. Method tables' ``maps`` may use shell patterns (``"v1-maze*"``).
+tasks of each generated family; the built-in maps are never left out). ``maps`` is then
+optional; maps it lists are added to the suite's tasks. Method tables' ``maps`` may use
+shell patterns (``"v1-maze*"``).
 """
 
 from __future__ import annotations

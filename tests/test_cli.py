@@ -117,10 +117,17 @@ def test_run_then_resume_then_leaderboard(tmp_path, capsys, monkeypatch):
     assert "2 jobs: 0 run, 2 resumed" in capsys.readouterr().out
     assert main(["leaderboard", "results/cli"]) == 0
     assert "| 1 | astar | raw | 2 | 100% |" in capsys.readouterr().out
+    # a profile figure in the run (the fake rows have too little for plot_profiles to draw)
+    (tmp_path / "results" / "cli" / "figures").mkdir()
+    (tmp_path / "results" / "cli" / "figures" / "profiles.png").write_bytes(b"\x89PNG fake")
     assert main(["findings", "results/cli", "--out", "f.md"]) == 0
     out = capsys.readouterr().out
     assert "# Findings" in out and "| astar | all | 2/2 |" in out
     assert (tmp_path / "f.md").read_text().startswith("# Findings")
+    # the run's profile figure is copied beside the text and linked from it
+    assert ((tmp_path / "f_profiles.png").read_bytes()
+            == (tmp_path / "results" / "cli" / "figures" / "profiles.png").read_bytes())
+    assert "![Performance profiles of the run](f_profiles.png)" in (tmp_path / "f.md").read_text()
     assert main(["findings", str(tmp_path)]) == 2  # not a run output
 
 
