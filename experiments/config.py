@@ -147,7 +147,8 @@ def load_config(path: str | os.PathLike | None = None) -> ExperimentConfig:
     else:
         stem = p.name[:-5] if p.name.endswith(".toml") else p.name
         if str(p) in (stem, f"{stem}.toml") and stem in packaged_configs():
-            source, base_dir = f"<packaged {stem}.toml>", None
+            # a packaged config's relative map paths are relative to its folder
+            source, base_dir = f"<packaged {stem}.toml>", CONFIG_DIR
             raw = (CONFIG_DIR / f"{stem}.toml").read_bytes()
         else:
             raise ConfigError(
@@ -252,7 +253,7 @@ def _parse(
     if not isinstance(env, Mapping):
         raise ConfigError("env must be a table: [env]")
     env = _canonical(env, "[env]")
-    _validate_env(env)
+    _validate_env(env, mission)
     tracker = data.get("tracker", {})
     _validate_tracker(tracker)
     if mission == "room" and tracker:

@@ -7,6 +7,7 @@ executor's TrackerConfig). Every fault is a :class:`~experiments.config.ConfigEr
 from __future__ import annotations
 
 import copy
+import math
 import os
 from collections.abc import Mapping
 from dataclasses import fields
@@ -91,9 +92,14 @@ def _validate_ppo(where: str, params: dict[str, Any]) -> None:
                 "its source, or use a policy saved in the policy format")
 
 
-def _validate_env(env: dict[str, Any]) -> None:
-    """``[env]`` goes through ``disinfect_env.envs.env_kwargs_from_config``. The first
-    version's ``[env.tracker]`` is an error that says where it moved."""
+ROOM_ENV_KEYS = ("coverage_target", "time_limit_s")
+
+
+def _validate_env(env: dict[str, Any], mission: str = "nav") -> None:
+    """``[env]`` goes through ``disinfect_env.envs.env_kwargs_from_config``; with
+    ``mission = "room"`` it may also hold DisinfectRoom-v0's own keys (``ROOM_ENV_KEYS``),
+    which must be positive finite numbers. The first version's ``[env.tracker]`` is an
+    error that says where it moved."""
     from disinfect_env.envs import env_kwargs_from_config
 
     if "tracker" in env:
@@ -102,6 +108,17 @@ def _validate_env(env: dict[str, Any]) -> None:
             "settings are part of the job, not of the env); the smooth/adaptive_speed "
             "switches are now executors = [\"raw\", \"spline\", \"adaptive\"]"
         )
+    env = dict(env)
+    if mission == "room":
+        for key in ROOM_ENV_KEYS:
+            if key not in env:
+                continue
+            value = env.pop(key)
+            if (isinstance(value, bool) or not isinstance(value, (int, float))
+                    or not math.isfinite(value) or value <= 0):
+                raise ConfigError(f"[env]: {key} must be a positive finite number, got {value!r}")
+            if key == "coverage_target" and value > 1:
+                raise ConfigError(f"[env]: coverage_target is a fraction in (0, 1], got {value!r}")
     try:
         env_kwargs_from_config(copy.deepcopy(env))
     except (TypeError, ValueError, KeyError) as e:

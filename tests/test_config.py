@@ -122,6 +122,27 @@ def test_ablation_config_is_the_executor_factor_of_csa_and_astar():
     assert len({j.plan_key for j in jobs if j.method == "csa"}) == 10
 
 
+def test_room_config_loads_by_name_and_by_path():
+    # its map paths are relative to the packaged folder, its [env] holds the room env's keys
+    path = Path(__file__).resolve().parents[1] / "experiments" / "configs" / "room.toml"
+    by_name, by_path = load_config("room"), load_config(path)
+    assert by_name.mission == by_path.mission == "room"
+    assert by_name.env == {"coverage_target": 1.0, "time_limit_s": 7200.0}
+    jobs = expand_jobs(by_name)
+    assert [j.key for j in jobs] == [j.key for j in expand_jobs(by_path)]
+    assert len(jobs) == len(by_name.maps) * len(by_name.methods) == 20
+    base = {"mission": "room", "maps": ["paper20"], "methods": ["conroy"], "seeds": [0]}
+    for env, match in [({"coverage_target": 1.5}, "coverage_target is a fraction"),
+                       ({"time_limit_s": 0}, "time_limit_s must be a positive"),
+                       ({"coverage_target": "all"}, "coverage_target must be a positive")]:
+        with pytest.raises(ConfigError, match=match):
+            config_from_dict({**base, "env": env})
+    # the room keys are not nav env keys
+    with pytest.raises(ConfigError, match="unknown key 'coverage_target'"):
+        config_from_dict({"maps": ["paper20"], "methods": ["astar"], "seeds": [0],
+                          "env": {"coverage_target": 1.0}})
+
+
 @needs_algos
 def test_load_by_path_equals_load_by_name():
     path = Path(__file__).resolve().parents[1] / "experiments" / "configs" / "paper.toml"
