@@ -1,8 +1,8 @@
 """The task suite through both backends: the same rows, timing aside.
 
-Runs one task of every family of suite v1's test split (``limit = 1``: nine tasks, the three
-built-in maps included) for a few planners under two executors, once with the local process
-pool and once with Ray (a local instance on 127.0.0.1), then compares every row field but
+Runs one map of every family of suite v1's test split (``limit = 1``: eleven tasks, the
+three built-in maps included) for a few planners under two executors, once with the local
+process pool and once with Ray (a local instance on 127.0.0.1), then compares every row field but
 the timing ones (``plan_time_s``, ``wall_time_s``, ``finished_at``) and the fields that
 describe where it ran. The whole test split goes through Ray the same way
 (``disinfect run --config suite --backend ray``); this checks the claim on a subset that
