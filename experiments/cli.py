@@ -2,7 +2,8 @@
 
 ::
 
-    disinfect plan --map PATH|NAME [--start X,Y --goal X,Y] --method NAME [--seed N]
+    disinfect plan --map PATH|NAME [--start X,Y --goal X,Y [--frame world|cells|map]
+                   | --scen FILE --query K] --method NAME [--seed N]
                    [--param KEY=VALUE ...] [--json] [--plot FILE.png] [--mission nav|room]
     disinfect run [--config FILE.toml|NAME] [--out DIR] [--workers N] [--backend local|ray]
                   [--address ADDR] [--quiet] [--retry-failed] [--no-plots] [--wait]
@@ -183,6 +184,43 @@ def _in_child(fn, *a: Any, **kw: Any) -> Any:
     return value
 
 
+def _query(args: argparse.Namespace, grid: Any) -> tuple[Any, Any]:
+    """Start and goal of ``disinfect plan`` in world coordinates: from ``--scen``/``--query``
+    (checked against the map) or from ``--start``/``--goal`` in ``--frame``."""
+    if args.scen is not None or args.query is not None:
+        if args.scen is None or args.query is None:
+            raise UsageError("--scen and --query go together (--query K: the K-th line of the "
+                             "scenario file, from 0)")
+        if args.start or args.goal:
+            raise UsageError("--start/--goal and --scen/--query are exclusive")
+        from disinfect_env.maps import load_scen
+
+        scenarios = load_scen(args.scen, grid)
+        if not 0 <= args.query < len(scenarios):
+            raise UsageError(f"--query {args.query} is out of range: {args.scen} holds "
+                             f"{len(scenarios)} scenarios (0..{len(scenarios) - 1})")
+        sc = scenarios[args.query]
+        return sc.start, sc.goal
+    points = []
+    for what in ("start", "goal"):
+        text = getattr(args, what)
+        p = _point(text, what)
+        if p is not None and args.frame == "cells":
+            if not all(float(v).is_integer() for v in p):
+                raise UsageError(f"--{what} with --frame cells takes cell indices COLUMN,ROW "
+                                 f"(integers), got {text!r}")
+            col, row = int(p[0]), int(p[1])
+            if not (0 <= col < grid.width and 0 <= row < grid.height):
+                raise UsageError(f"--{what} cell {col},{row} lies outside the "
+                                 f"{grid.width} x {grid.height} map")
+            p = grid.cell_center(row, col)
+        elif p is not None and args.frame == "map":
+            x, y = grid.from_map_frame(p)
+            p = (float(x), float(y))
+        points.append(p)
+    return points[0], points[1]
+
+
 def _warm_and_plan(method: str, planner: Any, grid: Any, start: Any, goal: Any) -> Any:
     _warm_up(method)
     return planner.plan(grid, start=start, goal=goal)
@@ -201,7 +239,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     if args.method not in planner_names():
         raise UsageError(f"unknown method {args.method!r}; valid: {', '.join(planner_names())}")
     grid = resolve_map(args.map)
-    start, goal = _point(args.start, "start"), _point(args.goal, "goal")
+    start, goal = _query(args, grid)
     planner = _make_planner(args.method, args.seed, _params(args.param))
     result = _in_child(_warm_and_plan, args.method, planner, grid, start, goal)
     if args.json:
@@ -223,8 +261,9 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 def _cmd_plan_room(args: argparse.Namespace) -> int:
     import importlib.util
 
-    if args.start or args.goal or args.param:
-        raise UsageError("--start, --goal and --param do not apply to --mission room")
+    if args.start or args.goal or args.param or args.scen or args.query is not None:
+        raise UsageError("--start, --goal, --scen, --query and --param do not apply to "
+                         "--mission room")
     if importlib.util.find_spec("experiments.room") is None:
         raise UsageError("--mission room needs experiments.room, which this version lacks")
     from experiments.room import plan_room
@@ -409,8 +448,17 @@ def build_parser() -> argparse.ArgumentParser:
     q = sub.add_parser("plan", help="plan one path and print length, turns and time")
     q.add_argument("--map", required=True, help="built-in map name or map file")
     q.add_argument("--method", required=True, help="planner name (e.g. csa, astar)")
-    q.add_argument("--start", help="start point X,Y (default: the map's S)")
-    q.add_argument("--goal", help="goal point X,Y (default: the map's T)")
+    q.add_argument("--start", help="start point X,Y in --frame (default: the map's S)")
+    q.add_argument("--goal", help="goal point X,Y in --frame (default: the map's T)")
+    q.add_argument("--frame", choices=("world", "cells", "map"), default="world",
+                   help="--start/--goal frame: world (default: the env's frame, one unit a "
+                   "cell, cell COLUMN,ROW spans [COLUMN, COLUMN+1] x [ROW, ROW+1], row 0 the "
+                   "map's first row), cells (integer cell indices COLUMN,ROW: the cell's "
+                   "centre) or map (metres in the map frame: a ROS map's origin and y up)")
+    q.add_argument("--scen", metavar="FILE.scen",
+                   help="take start and goal from a MovingAI scenario file (with --query)")
+    q.add_argument("--query", type=int, metavar="K",
+                   help="the K-th scenario of --scen (from 0)")
     q.add_argument("--seed", type=int, default=0, help="planner seed (default 0)")
     q.add_argument("--param", "-p", action="append", metavar="KEY=VALUE",
                    help="planner keyword argument (repeatable; VALUE read as TOML)")

@@ -393,6 +393,9 @@ def _parse_maps(value: Any, base_dir: Path | None, mission: str = "nav") -> list
                 raise ConfigError(f"maps[{i}]: map file not found: {item['path']}"
                                   + _tried(item["path"], base_dir))
             spec: str | dict[str, Any] = {"path": str(path)}
+            for key in ("downsample", "downsample_rule"):  # ROS maps (load_ros_map)
+                if key in item:
+                    spec[key] = item[key]
             name = name or path.stem
         elif isinstance(item, str):
             if item in BUILTIN_NAMES or is_task_name(item):
@@ -409,7 +412,7 @@ def _parse_maps(value: Any, base_dir: Path | None, mission: str = "nav") -> list
             raise ConfigError(f"maps[{i}]: expected a map name or {{path = ...}}, got {item!r}")
         try:
             grid = _resolve_map_spec(spec)
-        except (ValueError, OSError) as e:  # MapFormatError is a ValueError
+        except (ValueError, TypeError, OSError) as e:  # MapFormatError is a ValueError
             raise ConfigError(f"maps[{i}]: {e}") from None
         why = _check_map(grid, mission)
         if why:

@@ -28,7 +28,7 @@ TOP_LEVEL_KEYS = ("name", "description", "mission", "seeds", "maps", "methods", 
                   "tracker", "env", "params", "timeout_s", "cold_start", "suite", "split",
                   "families", "limit")
 METHOD_TABLE_KEYS = ("label", "method", "maps", "executors", "seeds")
-MAP_TABLE_KEYS = ("path", "name")
+MAP_TABLE_KEYS = ("path", "name", "downsample", "downsample_rule")
 MISSIONS = ("nav", "room")
 KINDS = ("planner", "learner", "room")
 #: learners (they act in the env themselves) and what their executor column holds

@@ -99,6 +99,45 @@ def test_plan_prints_the_planners_numbers(tmp_path, capsys):
     assert png.read_bytes()[:4] == b"\x89PNG"
 
 
+def test_plan_takes_a_scenario_or_cells_or_map_frame(tmp_path, capsys):
+    (tmp_path / "my room.map").write_text("type octile\nheight 3\nwidth 4\nmap\n....\n"
+                                          ".@..\n....\n")
+    scen = tmp_path / "a.scen"
+    scen.write_text("version 1\n0\tmaps/my room.map\t4\t3\t0\t0\t3\t2\t3.8\n"
+                    "1\tmaps/my room.map\t4\t3\t3\t0\t0\t2\t3.8\n")
+    m = str(tmp_path / "my room.map")
+
+    def plan(*extra):
+        assert main(["plan", "--map", m, "--method", "astar", "--json", *extra]) == 0
+        return np.asarray(json.loads(capsys.readouterr().out)["waypoints"])
+
+    wp = plan("--scen", str(scen), "--query", "1")
+    np.testing.assert_allclose([wp[0], wp[-1]], [(3.5, 0.5), (0.5, 2.5)])
+    # the same query three ways: cell indices, world, map frame (no origin: y up from the
+    # bottom edge, one metre a cell)
+    cells = plan("--start", "3,0", "--goal", "0,2", "--frame", "cells")
+    world = plan("--start", "3.5,0.5", "--goal", "0.5,2.5")
+    frame = plan("--start", "3.5,2.5", "--goal", "0.5,0.5", "--frame", "map")
+    np.testing.assert_allclose(cells, wp)
+    np.testing.assert_allclose(world, wp)
+    np.testing.assert_allclose(frame, wp)
+    for argv, part in [
+        (["--scen", str(scen)], "--scen and --query go together"),
+        (["--scen", str(scen), "--query", "2"], "--query 2 is out of range"),
+        (["--scen", str(scen), "--query", "0", "--start", "0,0"], "exclusive"),
+        (["--start", "0.5,0", "--goal", "3,2", "--frame", "cells"], "cell indices"),
+        (["--start", "0,0", "--goal", "4,2", "--frame", "cells"], "outside the 4 x 3 map"),
+    ]:
+        assert main(["plan", "--map", m, "--method", "astar", *argv]) == 2
+        one_line_error(capsys, 2, part)
+    # a scenario of another map is refused, naming line and column
+    bad = tmp_path / "b.scen"
+    bad.write_text("version 1\n0\tmaps/arena.map\t4\t3\t0\t0\t3\t2\t3.8\n")
+    assert main(["plan", "--map", m, "--method", "astar", "--scen", str(bad), "--query",
+                 "0"]) == 2
+    one_line_error(capsys, 2, "line 2, column 2", "is not this map ('my room')")
+
+
 def test_run_then_resume_then_leaderboard(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
     cfg = tmp_path / "c.toml"

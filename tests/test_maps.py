@@ -122,8 +122,10 @@ def test_movingai_no_map_line():
 
 def test_scen(tmp_path):
     p = write(tmp_path, "x.scen", "version 1\n0\tx.map\t4\t3\t0\t0\t3\t2\t3.8284\n")
-    (s, g, opt), = load_scen(p)
-    assert s == (0.5, 0.5) and g == (3.5, 2.5) and opt == pytest.approx(3.8284)
+    (sc,) = load_scen(p)
+    assert sc.start == (0.5, 0.5) and sc.goal == (3.5, 2.5)
+    assert sc.optimal_length == pytest.approx(3.8284)
+    assert (sc.bucket, sc.map_name, sc.width, sc.height) == (0, "x.map", 4, 3)
 
 
 # ------------------------------------------------------------------ bad queries
@@ -283,3 +285,64 @@ def test_random_query_is_reachable_and_far():
         s, t = random_query(g, rng)
         assert g.is_reachable(s, t)
         assert np.hypot(s[0] - t[0], s[1] - t[1]) >= np.hypot(30, 30) / 3
+
+
+# ------------------------------------------------------------------ MovingAI scenarios
+SCEN_MAP = "type octile\nheight 3\nwidth 4\nmap\n....\n.@..\n....\n"
+
+
+def _scen_line(*cols) -> str:
+    return "\t".join(str(c) for c in cols)
+
+
+def test_scen_reads_tabs_a_map_name_with_a_space_and_the_bucket(tmp_path):
+    lines = ["version 1", _scen_line(3, "maps/my room.map", 4, 3, 0, 0, 3, 2, 3.8284),
+             _scen_line(7, "maps/my room.map", 4, 3, 3, 0, 0, 2, 3.8284)]
+    p = write(tmp_path, "x.scen", "\n".join(lines) + "\n")
+    grid = parse_movingai_map(SCEN_MAP, source="my room.map")
+    a, b = load_scen(p, grid)
+    assert (a.bucket, b.bucket) == (3, 7) and a.map_name == "maps/my room.map"
+    assert a.start == (0.5, 0.5) and b.start == (3.5, 0.5) and b.goal == (0.5, 2.5)
+    # the older space-separated files: accepted when they split into exactly nine fields
+    q = write(tmp_path, "y.scen", "version 1\n0 a.map 4 3 0 0 3 2 3.8\n")
+    assert load_scen(q)[0].goal == (3.5, 2.5)
+
+
+@pytest.mark.parametrize("line, column, match", [
+    (_scen_line(0, "maps/my room.map", 4, 3, 0, 0, 3, 2), None, "expected 9 tab-separated"),
+    ("0 maps/my room.map 4 3 0 0 3 2 3.8", None, "expected 9 tab-separated"),
+    (_scen_line("x", "a.map", 4, 3, 0, 0, 3, 2, 1.0), 1, "bucket must be an integer"),
+    (_scen_line(-1, "a.map", 4, 3, 0, 0, 3, 2, 1.0), 1, r"bucket -1 is not >= 0"),
+    (_scen_line(0, " ", 4, 3, 0, 0, 3, 2, 1.0), 2, "map is empty"),
+    (_scen_line(0, "a.map", 0, 3, 0, 0, 3, 2, 1.0), 3, "width 0 is not >= 1"),
+    (_scen_line(0, "a.map", 4, "3.5", 0, 0, 3, 2, 1.0), 4, "height must be an integer"),
+    (_scen_line(0, "a.map", 4, 3, 4, 0, 3, 2, 1.0), 5, r"start x 4 is not in \[0, 3\]"),
+    (_scen_line(0, "a.map", 4, 3, 0, "1.5", 3, 2, 1.0), 6, "start y must be an integer"),
+    (_scen_line(0, "a.map", 4, 3, 0, 0, -1, 2, 1.0), 7, r"goal x -1 is not in \[0, 3\]"),
+    (_scen_line(0, "a.map", 4, 3, 0, 0, 3, 3, 1.0), 8, r"goal y 3 is not in \[0, 2\]"),
+    (_scen_line(0, "a.map", 4, 3, 0, 0, 3, 2, "nan"), 9, "optimal length must be a finite"),
+    (_scen_line(0, "a.map", 4, 3, 0, 0, 3, 2, "-2"), 9, "optimal length must be a finite"),
+    (_scen_line(0, "a.map", 4, 3, 0, 0, 3, 2, "long"), 9, "optimal length must be a finite"),
+])
+def test_scen_faults_name_their_line_and_column(tmp_path, line, column, match):
+    p = write(tmp_path, "x.scen", f"version 1\n{_scen_line(0, 'a.map', 4, 3, 0, 0, 3, 2, 1)}\n"
+                                  f"{line}\n")
+    with pytest.raises(MapFormatError, match=match) as e:
+        load_scen(p)
+    assert (e.value.line, e.value.column) == (3, column)
+    assert str(p) in str(e.value) and "line 3" in str(e.value)
+
+
+@pytest.mark.parametrize("line, column, match", [
+    (_scen_line(0, "maps/other.map", 4, 3, 0, 0, 3, 2, 1.0), 2, "is not this map"),
+    (_scen_line(0, "maps/a.map", 5, 3, 0, 0, 3, 2, 1.0), 3, "5 x 3 is not the map's 4 x 3"),
+    (_scen_line(0, "maps/a.map", 4, 3, 1, 1, 3, 2, 1.0), 5, r"start cell \(1, 1\) is blocked"),
+    (_scen_line(0, "maps/a.map", 4, 3, 0, 0, 1, 1, 1.0), 7, r"goal cell \(1, 1\) is blocked"),
+])
+def test_scen_is_checked_against_its_map(tmp_path, line, column, match):
+    grid = parse_movingai_map(SCEN_MAP, source="a.map")
+    p = write(tmp_path, "x.scen", f"version 1\n{line}\n")
+    load_scen(p)  # well-formed on its own
+    with pytest.raises(MapFormatError, match=match) as e:
+        load_scen(p, grid)
+    assert (e.value.line, e.value.column) == (2, column)

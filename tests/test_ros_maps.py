@@ -101,7 +101,8 @@ def test_downsampling_blocks_a_coarse_cell_if_any_source_cell_is(tmp_path):
     occ = (rng.random((9, 10)) < 0.1).astype(np.int8)
     g = GridMap.from_array(occ, cell_size=0.05, origin=(0.0, 0.0, 0.0))
     y = save_ros_map(g, tmp_path / "d.yaml")
-    d = load_map(y, downsample=2)
+    with pytest.warns(UserWarning, match="split"):  # 10 % random obstacles: some region splits
+        d = load_map(y, downsample=2)
     assert d.shape == (5, 5) and d.cell_size == pytest.approx(0.1)
     for r in range(5):
         for c in range(5):
@@ -111,6 +112,42 @@ def test_downsampling_blocks_a_coarse_cell_if_any_source_cell_is(tmp_path):
     # the same physical point in the map frame before and after downsampling
     assert d.to_map_frame((2.0, 2.0)) == pytest.approx(g.to_map_frame((4.0, 4.0)))
     assert load_map(y, downsample=1) == g.replace(name="d")
+
+
+def _two_rooms_with_a_door(door_px: int) -> np.ndarray:
+    """Two 8 x 8 rooms (0.05 m pixels) side by side, a 1-pixel wall between them with a door
+    ``door_px`` pixels wide, a 1-pixel outer wall."""
+    occ = np.zeros((10, 19), dtype=np.int8)
+    occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = 1
+    occ[:, 9] = 1
+    occ[4:4 + door_px, 9] = 0
+    return occ
+
+
+def test_downsample_rule_any_closes_a_narrow_door_and_says_so(tmp_path):
+    from scipy import ndimage
+
+    g = GridMap.from_array(_two_rooms_with_a_door(1), cell_size=0.05)
+    y = save_ros_map(g, tmp_path / "b.yaml")
+    assert ndimage.label(load_map(y).occupancy == 0)[1] == 1  # one free region at 0.05 m
+    with pytest.warns(UserWarning, match=r"split 1 connected free region"):
+        anyr = load_map(y, downsample=2)
+    assert ndimage.label(anyr.occupancy == 0)[1] == 2  # the door closed
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        major = load_map(y, downsample=2, downsample_rule="majority")
+    assert ndimage.label(major.occupancy == 0)[1] == 1  # the door stays open
+    # majority: blocked where at least half of the 2 x 2 pixels are
+    blocks = np.ones((10, 20), dtype=np.int8)
+    blocks[:, :19] = g.occupancy
+    half = blocks.reshape(5, 2, 10, 2).sum(axis=(1, 3)) >= 2
+    assert np.array_equal(major.occupancy, half.astype(np.int8))
+    with pytest.raises(ValueError, match="downsample_rule must be one of"):
+        load_map(y, downsample=2, downsample_rule="most")
+    with pytest.raises(ValueError, match="ROS"):
+        load_map(tmp_path / "b.pgm", downsample_rule="majority")
 
 
 @pytest.mark.parametrize(
@@ -260,3 +297,23 @@ def test_ward200_builtin_is_the_seeded_generator():
     w = builtin_maps()["ward200"]
     g = ward(200, 200, rng=np.random.default_rng(0))
     assert w == g and w.shape == (200, 200) and w.cell_size == 0.1 and w.name == "ward200"
+
+
+def test_config_map_tables_take_downsample_and_its_rule(tmp_path):
+    from experiments.config import ConfigError, config_from_dict
+    from experiments.suite import resolve_map
+
+    g = GridMap.from_array(_two_rooms_with_a_door(1), cell_size=0.05)
+    y = save_ros_map(g, tmp_path / "b.yaml")
+    # a ROS map has no start or goal: the room mission takes it as it is
+    base = {"seeds": [0], "methods": ["conroy"], "mission": "room"}
+    cfg = config_from_dict({**base, "maps": [{"path": str(y), "downsample": 2,
+                                              "downsample_rule": "majority"}]}, base_dir=tmp_path)
+    (entry,) = cfg.maps
+    grid = resolve_map(entry.spec)
+    assert grid.shape == (5, 10) and grid.cell_size == pytest.approx(0.1)
+    assert entry.map_hash == load_map(y, downsample=2,
+                                      downsample_rule="majority").content_hash()
+    with pytest.raises(ConfigError, match=r"maps\[0\]: downsample_rule must be one of"):
+        config_from_dict({**base, "maps": [{"path": str(y), "downsample": 2,
+                                            "downsample_rule": "most"}]})

@@ -40,7 +40,7 @@ from __future__ import annotations
 from disinfect_env.maps.builtin import BUILTIN_NAMES, builtin_maps, get_map, load_map
 from disinfect_env.maps.generators import GENERATORS, maze, random_blocks, rooms, ward
 from disinfect_env.maps.grid import GridMap, MapFormatError, Point, merge_rectangles, random_query
-from disinfect_env.maps.movingai import load_scen, parse_movingai_map
+from disinfect_env.maps.movingai import SCEN_COLUMNS, Scenario, load_scen, parse_movingai_map
 from disinfect_env.maps.ros import load_ros_map, save_ros_map
 from disinfect_env.maps.text import parse_text_map
 
@@ -50,6 +50,8 @@ __all__ = [
     "GridMap",
     "MapFormatError",
     "Point",
+    "SCEN_COLUMNS",
+    "Scenario",
     "builtin_maps",
     "get_map",
     "load_map",

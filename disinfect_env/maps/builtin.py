@@ -24,12 +24,13 @@ def load_map(
     *,
     unknown: str = "obstacle",
     downsample: int = 1,
+    downsample_rule: str = "any",
 ) -> GridMap:
     """Load a ``.txt``, MovingAI ``.map`` or ROS ``.yaml``/``.yml`` map file.
 
     ``cell_size`` (metres per cell, default 1.0) applies to text and MovingAI maps; a ROS
-    map takes it from its ``resolution`` (times ``downsample``). ``unknown`` and
-    ``downsample`` are the options of :func:`load_ros_map` (ROS maps only).
+    map takes it from its ``resolution`` (times ``downsample``). ``unknown``, ``downsample``
+    and ``downsample_rule`` are the options of :func:`load_ros_map` (ROS maps only).
     """
     p = Path(path)
     if not p.exists():
@@ -37,9 +38,11 @@ def load_map(
     if p.suffix.lower() in (".yaml", ".yml"):
         if cell_size is not None:
             raise ValueError("cell_size: a ROS map takes its cell size from 'resolution'")
-        return load_ros_map(p, unknown=unknown, downsample=downsample)
-    if unknown != "obstacle" or downsample != 1:
-        raise ValueError("unknown and downsample apply to ROS (.yaml) maps only")
+        return load_ros_map(p, unknown=unknown, downsample=downsample,
+                            downsample_rule=downsample_rule)
+    if unknown != "obstacle" or downsample != 1 or downsample_rule != "any":
+        raise ValueError("unknown, downsample and downsample_rule apply to ROS (.yaml) maps "
+                         "only")
     cs = 1.0 if cell_size is None else check_positive("cell_size", cell_size, wrong_type=TypeError)
     text = _read_text(p)
     if p.suffix.lower() == ".map":

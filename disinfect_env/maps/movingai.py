@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 import os
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -77,29 +78,106 @@ def parse_movingai_map(text: str, source: str = "<string>", cell_size: float = 1
     return GridMap(np.array(rows, dtype=np.int8), None, None, cell_size, name)
 
 
-def load_scen(path: str | os.PathLike) -> list[tuple[Point, Point, float]]:
-    """Read a MovingAI ``.scen`` file: a list of (start, goal, optimal_length) in world coords.
+#: the nine tab-separated columns of a MovingAI ``.scen`` line (version 1)
+SCEN_COLUMNS = ("bucket", "map", "width", "height", "start x", "start y", "goal x", "goal y",
+                "optimal length")
 
-    MovingAI cells are integers (x = column, y = row); they become cell centres here.
+
+class Scenario(NamedTuple):
+    """One ``.scen`` query: start and goal are cell centres in world coordinates (MovingAI's
+    integer x = column, y = row, row 0 the map's first row, as here)."""
+
+    bucket: int
+    map_name: str
+    width: int
+    height: int
+    start: Point
+    goal: Point
+    optimal_length: float
+
+
+def _scen_fields(line: str) -> list[str]:
+    """The nine columns of a line: tab-separated (the format); a line without a tab is split
+    on whitespace only if that gives exactly nine fields (older space-separated files)."""
+    if "\t" in line:
+        return line.split("\t")
+    parts = line.split()
+    return parts if len(parts) == len(SCEN_COLUMNS) else [line]
+
+
+def _scen_int(parts: list[str], col: int, low: int, high: int | None, src: str,
+              line: int) -> int:
+    """Column ``col`` (from 0) of a scenario line as an integer in [low, high)."""
+    text = parts[col].strip()
+    what = SCEN_COLUMNS[col]
+    try:
+        value = int(text)
+    except ValueError:
+        raise MapFormatError(src, line, col + 1,
+                             f"{what} must be an integer, got {text!r}") from None
+    if value < low or (high is not None and value >= high):
+        bound = f">= {low}" if high is None else f"in [{low}, {high - 1}]"
+        raise MapFormatError(src, line, col + 1, f"{what} {value} is not {bound}")
+    return value
+
+
+def load_scen(path: str | os.PathLike, grid: GridMap | None = None) -> list[Scenario]:
+    """Read a MovingAI ``.scen`` file (version 1: nine tab-separated columns, see
+    ``SCEN_COLUMNS``) into a list of :class:`Scenario`.
+
+    A map name may hold spaces (the columns are split on tabs). Every fault is a
+    :class:`MapFormatError` naming the file, the line and the column: a wrong number of
+    columns, a bucket, width or height that is not a non-negative (width, height: positive)
+    integer, a coordinate that is not an integer inside width x height, an optimal length
+    that is not a finite number >= 0. With ``grid``, each line is also checked against it:
+    the map column's file name (without folder or extension) must be ``grid.name`` when the
+    grid has a name, width and height must be the grid's, and start and goal must be free
+    cells.
     """
     path = Path(path)
-    out = []
+    src = str(path)
+    out: list[Scenario] = []
     lines = _read_text(path).splitlines()
-    for n, line in enumerate(lines, start=1):
-        s = line.strip()
-        if not s or s.lower().startswith("version"):
+    for n, raw in enumerate(lines, start=1):
+        line = raw.rstrip("\r\n")
+        if not line.strip() or (not out and line.strip().lower().startswith("version")):
             continue
-        parts = s.split()
-        if len(parts) < 9:
-            raise MapFormatError(str(path), n, None, f"expected 9 fields, found {len(parts)}")
+        parts = _scen_fields(line)
+        if len(parts) != len(SCEN_COLUMNS):
+            raise MapFormatError(src, n, None, f"expected {len(SCEN_COLUMNS)} tab-separated "
+                                 f"columns ({', '.join(SCEN_COLUMNS)}), found {len(parts)}")
+
+        def integer(col: int, low: int, high: int | None = None, _p=parts, _n=n) -> int:
+            return _scen_int(_p, col, low, high, src, _n)
+
+        bucket = integer(0, 0)
+        map_name = parts[1].strip()
+        if not map_name:
+            raise MapFormatError(src, n, 2, "map is empty")
+        w, h = integer(2, 1), integer(3, 1)
+        sx, sy, gx, gy = integer(4, 0, w), integer(5, 0, h), integer(6, 0, w), integer(7, 0, h)
+        text = parts[8].strip()
         try:
-            sx, sy, gx, gy = (int(v) for v in parts[4:8])
-            opt = float(parts[8])
-            if not math.isfinite(opt):
-                raise ValueError
+            opt = float(text)
         except ValueError:
-            raise MapFormatError(str(path), n, None, "start/goal must be integers") from None
-        out.append(((sx + 0.5, sy + 0.5), (gx + 0.5, gy + 0.5), opt))
+            opt = math.nan
+        if not math.isfinite(opt) or opt < 0:
+            raise MapFormatError(src, n, 9, f"optimal length must be a finite number >= 0, "
+                                 f"got {text!r}")
+        if grid is not None:
+            stem = Path(map_name.replace("\\", "/")).stem
+            if grid.name and stem != grid.name:
+                raise MapFormatError(src, n, 2, f"map {map_name!r} is not this map "
+                                     f"({grid.name!r})")
+            if (w, h) != (grid.width, grid.height):
+                raise MapFormatError(src, n, 3, f"width x height {w} x {h} is not the map's "
+                                     f"{grid.width} x {grid.height}")
+            for col, (x, y) in ((5, (sx, sy)), (7, (gx, gy))):
+                if grid.occupancy[y, x]:
+                    raise MapFormatError(src, n, col, f"{SCEN_COLUMNS[col - 1][:-2]} cell "
+                                         f"({x}, {y}) is blocked on the map")
+        out.append(Scenario(bucket, map_name, w, h, (sx + 0.5, sy + 0.5), (gx + 0.5, gy + 0.5),
+                            opt))
     if not out:
-        raise MapFormatError(str(path), None, None, "no scenarios in file")
+        raise MapFormatError(src, None, None, "no scenarios in file")
     return out

@@ -18,12 +18,15 @@ from disinfect_env.maps.text import _read_text, check_map_file
 
 _ROS_KEYS = ("image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh", "mode")
 _ROS_MODES = ("trinary", "scale", "raw")
+#: when a merged cell of a downsampled map is blocked (:func:`load_ros_map`)
+DOWNSAMPLE_RULES = ("any", "majority")
 #: accepted ``resolution`` (m per pixel): 0.1 mm to 100 m
 RESOLUTION_RANGE = (1e-4, 100.0)
 
 
 def load_ros_map(
-    path: str | os.PathLike, *, unknown: str = "obstacle", downsample: int = 1
+    path: str | os.PathLike, *, unknown: str = "obstacle", downsample: int = 1,
+    downsample_rule: str = "any",
 ) -> GridMap:
     """Load a ROS ``map_server`` map: a YAML file and the PGM/PNG image it names.
 
@@ -45,15 +48,24 @@ def load_ros_map(
       v <= 100 free_thresh free, else unknown.
 
     ``unknown`` = ``"obstacle"`` (default: a robot does not drive into unmapped space) or
-    ``"free"``. ``downsample`` = f >= 1 merges f x f pixels into one cell, blocked if any of
-    them is (a partial block at the right/bottom edge is padded with obstacles); the cell
-    size becomes f * resolution. The YAML ``origin`` is kept (adjusted for padding) so
+    ``"free"``. ``downsample`` = f >= 1 merges f x f pixels into one cell (a partial block at
+    the right/bottom edge is padded with obstacles); the cell size becomes f * resolution.
+    ``downsample_rule`` says when a merged cell is blocked: ``"any"`` (default, safe: if any
+    of its pixels is; narrow doors may close) or ``"majority"`` (if at least half of them
+    are; keeps doors about one coarse cell wide open, but a wall thinner than half a coarse
+    cell may vanish: check the result). A
+    ``UserWarning`` names how many connected free regions of the image the downsampling
+    split into several, since a start and goal in one of them may no longer connect. The
+    YAML ``origin`` is kept (adjusted for padding) so
     :meth:`GridMap.to_map_frame` reports poses in the map frame. Image row 0 (top) is
     occupancy row 0 (docs/design.md "Coordinates and map files"). Every problem is a
     :class:`MapFormatError` naming the file and the key.
     """
     if unknown not in ("obstacle", "free"):
         raise ValueError(f"unknown must be 'obstacle' or 'free', got {unknown!r}")
+    if downsample_rule not in DOWNSAMPLE_RULES:
+        raise ValueError(f"downsample_rule must be one of {', '.join(map(repr, DOWNSAMPLE_RULES))}"
+                         f", got {downsample_rule!r}")
     if isinstance(downsample, bool) or not isinstance(downsample, int | np.integer) or (
         downsample < 1
     ):
@@ -122,12 +134,44 @@ def load_ros_map(
         hc, wc = -(-occ.shape[0] // f), -(-occ.shape[1] // f)
         padded = np.ones((hc * f, wc * f), dtype=bool)
         padded[: occ.shape[0], : occ.shape[1]] = occ
-        occ = padded.reshape(hc, f, wc, f).any(axis=(1, 3))
+        fine = padded
+        blocks = padded.reshape(hc, f, wc, f)
+        if downsample_rule == "any":
+            occ = blocks.any(axis=(1, 3))
+        else:
+            occ = 2 * blocks.sum(axis=(1, 3)) >= f * f
+        split = _split_regions(fine, occ, f)
+        if split:
+            import warnings
+
+            warnings.warn(f"{src}: downsampling by {f} (rule {downsample_rule!r}) split {split} "
+                          "connected free region(s) of the image into several: a start and "
+                          "goal that were connected may not be (downsample_rule=\"majority\" "
+                          "or a smaller factor keeps narrow passages open)", UserWarning,
+                          stacklevel=2)
         # the padded rows lie below the image's bottom row: move the origin down to them
         drop = (hc * f - h_src) * res
         ox, oy, yaw = origin
         origin = (ox + math.sin(yaw) * drop, oy - math.cos(yaw) * drop, yaw)
     return GridMap(occ.astype(np.int8), None, None, res * f, p.stem, origin)
+
+
+def _split_regions(fine: np.ndarray, coarse: np.ndarray, f: int) -> int:
+    """How many 4-connected free regions of ``fine`` (True = blocked) meet two or more
+    4-connected free regions of ``coarse`` (its f x f downsampling); a coarse free cell
+    belongs to the fine regions of its free pixels."""
+    from scipy import ndimage
+
+    fine_lab, _ = ndimage.label(~fine)
+    coarse_lab, n = ndimage.label(~coarse)
+    if n < 2:
+        return 0
+    per_pixel = np.repeat(np.repeat(coarse_lab, f, axis=0), f, axis=1)[: fine.shape[0],
+                                                                        : fine.shape[1]]
+    both = (fine_lab > 0) & (per_pixel > 0)
+    pairs = np.unique(np.stack([fine_lab[both], per_pixel[both]]), axis=1)
+    _, counts = np.unique(pairs[0], return_counts=True)
+    return int((counts > 1).sum())
 
 
 #: YAML 1.2 core-schema floats (``5e-2``, ``1e3``, ``.5``), which PyYAML's YAML 1.1
