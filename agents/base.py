@@ -88,6 +88,36 @@ class Policy(Protocol):
     ) -> tuple[Any, Any]: ...
 
 
+def provably_unreachable(grid: GridMap, start: Point, goal: Point, clearance: float) -> bool:
+    """True only if no path from start to goal keeps a distance > ``clearance`` from every
+    obstacle square (border included); False means "maybe reachable".
+
+    clearance < 0.5: the 4-connected components of the free cells are exact
+    (:meth:`GridMap.components`). Otherwise: let D(cell) be the distance from the cell's
+    centre to the nearest obstacle cell's centre (border cells included). The farthest
+    point of a cell from an obstacle square at integer offset (a, b) is a corner at distance
+    hypot(a, b), so no point of a cell with D <= clearance is farther than the clearance
+    from every obstacle: a valid path only crosses cells with D > clearance, from one to the
+    next through a shared edge or corner. Different 8-connected components of those cells
+    for the start's and the goal's cells therefore prove that no path exists.
+    The labels are computed once per (map, clearance) and kept in the map's cache.
+    """
+    if clearance < 0.5:
+        return not grid.is_reachable(start, goal)
+    key = ("clearance_components", float(clearance))
+    lab = grid._cache.get(key)
+    if lab is None:
+        from scipy import ndimage
+
+        padded = np.pad(grid.occupancy == 0, 1, constant_values=False)
+        dist = ndimage.distance_transform_edt(padded)[1:-1, 1:-1]
+        lab, _ = ndimage.label(dist > clearance, structure=np.ones((3, 3), dtype=bool))
+        grid._cache[key] = lab
+    a = lab[grid.cell_of(start)]
+    b = lab[grid.cell_of(goal)]
+    return bool(a == 0 or b == 0 or a != b)
+
+
 class BasePlanner:
     """Base class: subclasses set ``name``, take their parameters as keyword-only arguments
     in ``__init__`` (calling ``super().__init__(seed=seed, clearance=clearance)``) and
@@ -120,6 +150,10 @@ class BasePlanner:
             hint = " (wrap it with GridMap.from_array)" if isinstance(grid, np.ndarray) else ""
             raise TypeError(f"grid must be a GridMap, got {type(grid).__name__}{hint}")
         start, goal = grid.validate_query(start, goal, self.clearance)
+        if provably_unreachable(grid, start, goal, self.clearance):
+            # at once, for every planner: no budget is spent on a query without a path
+            raise NoPathError(f"{self.name}: the goal is not reachable from the start at "
+                              f"clearance {self.clearance:g} (checked before planning)")
         rng = np.random.default_rng(self.seed)
         if self.time_limit_s is not None and not _has_own_clock(type(self)):
             from agents.budget import run_with_budget

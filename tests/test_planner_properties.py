@@ -9,6 +9,8 @@ arbitrary points inside cells, so some queries are unreachable.
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 from scipy.sparse.csgraph import dijkstra as csgraph_dijkstra
@@ -120,3 +122,26 @@ def test_random_maps_with_clearance():
             assert got["astar"] == pytest.approx(got["dijkstra"], abs=1e-9), k
         done += 1
     assert done >= 10
+
+
+def test_a_goal_the_clearance_cuts_off_is_a_nopatherror_at_once_for_every_planner(monkeypatch):
+    """A door 1 cell wide and a clearance of 1.2 cells: no planner runs its search (the
+    proof is BasePlanner's clearance-component check), each raises NoPathError naming it."""
+    from agents import NoPathError, make_planner, planner_names
+    from agents.base import BasePlanner, provably_unreachable
+
+    occ = np.zeros((12, 25), dtype=np.int8)
+    occ[:, 12] = 1
+    occ[6, 12] = 0
+    grid = GridMap.from_array(occ, start=(2.5, 6.5), goal=(22.5, 6.5))
+    assert grid.is_reachable(grid.start, grid.goal)  # at clearance 0 there is a path
+    assert provably_unreachable(grid, grid.start, grid.goal, 1.2)
+
+    def searched(*a, **k):
+        raise AssertionError("the search ran")
+
+    monkeypatch.setattr(BasePlanner, "_plan_checked", searched)
+    for name in planner_names():
+        planner = make_planner(name, seed=0, clearance=1.2)
+        with pytest.raises(NoPathError, match=rf"^{re.escape(name)}: the goal is not reachable"):
+            planner.plan(grid)

@@ -51,9 +51,8 @@ import time
 
 import numpy as np
 from numba import njit
-from scipy import ndimage
 
-from agents.base import NoPathError
+from agents.base import NoPathError, provably_unreachable
 from disinfect_env.geometry import BoxIndex, seg_free_idx_nb
 from disinfect_env.maps import GridMap, Point
 
@@ -387,29 +386,6 @@ def _dedupe(pts: np.ndarray) -> np.ndarray:
     keep[1:] = np.any(pts[1:] != pts[:-1], axis=1)
     out = pts[keep]
     return out if len(out) >= 2 else np.vstack([pts[0], pts[-1]])
-
-
-def provably_unreachable(grid: GridMap, start: Point, goal: Point, clearance: float) -> bool:
-    """True only if no path from start to goal keeps a distance > ``clearance`` from every
-    obstacle square (border included); False means "maybe reachable".
-
-    clearance < 0.5: the 4-connected components of the free cells are exact
-    (:meth:`GridMap.components`). Otherwise: let D(cell) be the distance from the cell's
-    centre to the nearest obstacle cell's centre (border cells included). The farthest
-    point of a cell from an obstacle square at integer offset (a, b) is a corner at distance
-    hypot(a, b), so no point of a cell with D <= clearance is farther than the clearance
-    from every obstacle: a valid path only crosses cells with D > clearance, from one to the
-    next through a shared edge or corner. Different 8-connected components of those cells
-    for the start's and the goal's cells therefore prove that no path exists.
-    """
-    if clearance < 0.5:
-        return not grid.is_reachable(start, goal)
-    padded = np.pad(grid.occupancy == 0, 1, constant_values=False)
-    dist = ndimage.distance_transform_edt(padded)[1:-1, 1:-1]
-    lab, _ = ndimage.label(dist > clearance, structure=np.ones((3, 3), dtype=bool))
-    a = lab[grid.cell_of(start)]
-    b = lab[grid.cell_of(goal)]
-    return bool(a == 0 or b == 0 or a != b)
 
 
 def _unreachable(grid: GridMap, start: Point, goal: Point, clearance: float, name: str) -> None:
