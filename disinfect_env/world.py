@@ -40,7 +40,7 @@ the cost is one replay: unpickling re-runs the physics of every control step tak
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 import pymunk
@@ -51,6 +51,8 @@ from disinfect_env.maps import GridMap
 __all__ = [
     "WorldConfig",
     "RobotConfig",
+    "ROBOT_PRESETS",
+    "robot_config",
     "World",
     "ROBOT_TYPE",
     "OBSTACLE_TYPE",
@@ -160,6 +162,41 @@ class RobotConfig:
     def clearance_m(self) -> float:
         """Safety clearance radius + margin, m."""
         return float(self.radius_m) + float(self.safety_margin_m)
+
+
+#: Named robots (``robot_config``, ``[env.robot] preset = ...``, ``disinfect plan --robot``).
+#: ``paper``: the defaults (a 0.3 m disc at 0.5 m/s, the paper's scale). The TurtleBot3
+#: entries take ROBOTIS's published speed limits (Burger 0.22 m/s and 2.84 rad/s, Waffle Pi
+#: 0.26 m/s and 1.82 rad/s) and masses (1.0 kg, 1.8 kg), the footprint radius of TurtleBot3's
+#: navigation parameter files (0.105 m, 0.22 m), their acceleration limits (2.5 m/s^2,
+#: 3.2 rad/s^2) and a 0.05 m safety margin (ours).
+ROBOT_PRESETS: dict[str, RobotConfig] = {
+    "paper": RobotConfig(),
+    "turtlebot3-burger": RobotConfig(radius_m=0.105, safety_margin_m=0.05, v_max=0.22,
+                                     omega_max=2.84, a_max=2.5, alpha_max=3.2, mass_kg=1.0),
+    "turtlebot3-waffle-pi": RobotConfig(radius_m=0.22, safety_margin_m=0.05, v_max=0.26,
+                                        omega_max=1.82, a_max=2.5, alpha_max=3.2,
+                                        mass_kg=1.8),
+}
+
+
+def robot_config(value: object, label: str = "robot") -> RobotConfig:
+    """A RobotConfig from an instance, None (the defaults), a preset name
+    (``ROBOT_PRESETS``) or a dict of field overrides, which may start from ``preset``:
+    ``{"preset": "turtlebot3-burger", "safety_margin_m": 0.1}``."""
+    if isinstance(value, str):
+        value = {"preset": value}
+    if isinstance(value, dict) and "preset" in value:
+        value = dict(value)
+        name = value.pop("preset")
+        if name not in ROBOT_PRESETS:
+            raise ValueError(f"{label}: unknown robot preset {name!r} (known: "
+                             f"{', '.join(ROBOT_PRESETS)})")
+        base = ROBOT_PRESETS[name]
+        over = config_from(RobotConfig, value, label)  # names checked, values validated
+        given = {k: getattr(over, k) for k in value}
+        return replace(base, **given)
+    return config_from(RobotConfig, value, label)
 
 
 #: The largest distance the robot may move in one physics step, as a fraction of its radius.

@@ -3,7 +3,7 @@
 ::
 
     disinfect plan --map PATH|NAME [--start X,Y --goal X,Y [--frame world|cells|map]
-                   | --scen FILE --query K] --method NAME [--seed N]
+                   | --scen FILE --query K] --method NAME [--seed N] [--robot PRESET]
                    [--param KEY=VALUE ...] [--json] [--plot FILE.png] [--mission nav|room]
     disinfect run [--config FILE.toml|NAME] [--out DIR] [--workers N] [--backend local|ray]
                   [--address ADDR] [--quiet] [--retry-failed] [--no-plots] [--wait]
@@ -240,7 +240,19 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         raise UsageError(f"unknown method {args.method!r}; valid: {', '.join(planner_names())}")
     grid = resolve_map(args.map)
     start, goal = _query(args, grid)
-    planner = _make_planner(args.method, args.seed, _params(args.param))
+    params = _params(args.param)
+    if args.robot is not None:
+        from disinfect_env.world import robot_config
+
+        if "clearance" in params:
+            raise UsageError("--robot sets the planner's clearance; do not also pass "
+                             "--param clearance")
+        try:
+            robot = robot_config(args.robot, "--robot")
+        except ValueError as e:
+            raise UsageError(str(e)) from None
+        params["clearance"] = robot.clearance_m / grid.cell_size
+    planner = _make_planner(args.method, args.seed, params)
     result = _in_child(_warm_and_plan, args.method, planner, grid, start, goal)
     if args.json:
         print(json.dumps(result.to_dict()))
@@ -455,6 +467,10 @@ def build_parser() -> argparse.ArgumentParser:
                    "cell, cell COLUMN,ROW spans [COLUMN, COLUMN+1] x [ROW, ROW+1], row 0 the "
                    "map's first row), cells (integer cell indices COLUMN,ROW: the cell's "
                    "centre) or map (metres in the map frame: a ROS map's origin and y up)")
+    q.add_argument("--robot", metavar="PRESET",
+                   help="plan at this robot's clearance (radius + safety margin, in cells of "
+                   "the map): paper, turtlebot3-burger, turtlebot3-waffle-pi (default: the "
+                   "planner's clearance parameter, 0)")
     q.add_argument("--scen", metavar="FILE.scen",
                    help="take start and goal from a MovingAI scenario file (with --query)")
     q.add_argument("--query", type=int, metavar="K",

@@ -253,7 +253,20 @@ def _parse(
     if not isinstance(env, Mapping):
         raise ConfigError("env must be a table: [env]")
     env = _canonical(env, "[env]")
+    if "robot" in data:
+        if "robot" in env:
+            raise ConfigError("give the robot once: a [robot] table or [env] robot, not both")
+        env = {**env, "robot": _robot_table(data["robot"])}
     _validate_env(env, mission)
+    robot = env.get("robot")
+    if isinstance(robot, str) or (isinstance(robot, Mapping) and "preset" in robot):
+        # a preset becomes its values, so a job's key says which robot ran
+        from dataclasses import asdict
+
+        from disinfect_env.world import robot_config
+
+        env = {**env, "robot": _canonical(asdict(robot_config(robot, "[env.robot]")),
+                                          "[env.robot]")}
     tracker = data.get("tracker", {})
     _validate_tracker(tracker)
     if mission == "room" and tracker:
@@ -366,6 +379,34 @@ def _check_map(grid: GridMap, mission: str) -> str | None:
         if missing:
             return f"has no {' and no '.join(missing)} (a nav experiment needs both)"
     return None
+
+
+def _robot_table(value: Any) -> dict[str, Any]:
+    """The top-level ``[robot]`` table as ``[env] robot`` overrides: ``preset`` (a name of
+    ``disinfect_env.world.ROBOT_PRESETS``), ``radius_m``, ``clearance_m`` (radius + safety
+    margin: the distance paths keep from obstacles) and any other ``RobotConfig`` field."""
+    if isinstance(value, str):
+        value = {"preset": value}
+    if not isinstance(value, Mapping):
+        raise ConfigError(f"[robot] must be a table or a preset name, got {value!r}")
+    table = _canonical(value, "[robot]")
+    if "clearance_m" in table:
+        if "safety_margin_m" in table:
+            raise ConfigError("[robot]: give clearance_m or safety_margin_m, not both")
+        from disinfect_env.world import ROBOT_PRESETS, RobotConfig
+
+        clearance = table.pop("clearance_m")
+        radius = table.get("radius_m")
+        if radius is None:
+            preset = table.get("preset")
+            base = ROBOT_PRESETS.get(preset, RobotConfig()) if preset else RobotConfig()
+            radius = base.radius_m
+        if (isinstance(clearance, bool) or not isinstance(clearance, int | float)
+                or not isinstance(radius, int | float) or clearance < radius):
+            raise ConfigError(f"[robot]: clearance_m must be a number >= radius_m ({radius!r}),"
+                              f" got {clearance!r}")
+        table["safety_margin_m"] = round(float(clearance) - float(radius), 12)
+    return table
 
 
 def _parse_maps(value: Any, base_dir: Path | None, mission: str = "nav") -> list[MapEntry]:

@@ -26,7 +26,7 @@ from experiments.suite import resolve_map
 KEY_VERSION = 3
 TOP_LEVEL_KEYS = ("name", "description", "mission", "seeds", "maps", "methods", "executors",
                   "tracker", "env", "params", "timeout_s", "cold_start", "suite", "split",
-                  "families", "limit")
+                  "families", "limit", "robot")
 METHOD_TABLE_KEYS = ("label", "method", "maps", "executors", "seeds")
 MAP_TABLE_KEYS = ("path", "name", "downsample", "downsample_rule")
 MISSIONS = ("nav", "room")

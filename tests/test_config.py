@@ -502,3 +502,55 @@ def test_method_names_are_the_registered_planners_plus_ppo(monkeypatch):
     monkeypatch.setitem(agents.base._REGISTRY, "astar-copy", agents.base.planner_class("astar"))
     cfg = config_from_dict(base(methods=["astar-copy"]))
     assert {j.method for j in expand_jobs(cfg)} == {"astar-copy"}
+
+
+def test_robot_table_and_presets_become_the_env_robot():
+    from dataclasses import asdict
+
+    from disinfect_env.world import ROBOT_PRESETS
+
+    base = {"seeds": [0], "maps": ["paper20"], "methods": ["astar"]}
+    burger = asdict(ROBOT_PRESETS["turtlebot3-burger"])
+    # a preset becomes its values (the job key says which robot ran), wherever it is given
+    for extra in ({"robot": "turtlebot3-burger"}, {"robot": {"preset": "turtlebot3-burger"}},
+                  {"env": {"robot": "turtlebot3-burger"}}):
+        cfg = config_from_dict({**base, **extra})
+        assert cfg.env == {"robot": burger}
+    keys = {expand_jobs(config_from_dict({**base, **e}))[0].key
+            for e in ({"robot": "turtlebot3-burger"}, {"env": {"robot": burger}})}
+    assert len(keys) == 1
+    cfg = config_from_dict({**base, "robot": {"preset": "turtlebot3-burger", "clearance_m": 0.3}})
+    assert cfg.env["robot"]["radius_m"] == 0.105
+    assert cfg.env["robot"]["safety_margin_m"] == pytest.approx(0.195)
+    cfg = config_from_dict({**base, "robot": {"radius_m": 0.2, "clearance_m": 0.25}})
+    assert cfg.env["robot"] == {"radius_m": 0.2, "safety_margin_m": 0.05}
+    for extra, match in [
+        ({"robot": {"clearance_m": 0.1}}, "clearance_m must be a number >= radius_m"),
+        ({"robot": {"clearance_m": 0.5, "safety_margin_m": 0.1}}, "not both"),
+        ({"robot": "roomba"}, "unknown robot preset 'roomba'"),
+        ({"robot": {"radius": 0.2}}, "unknown key 'radius'"),
+        ({"robot": "paper", "env": {"robot": {}}}, "give the robot once"),
+    ]:
+        with pytest.raises(ConfigError, match=match):
+            config_from_dict({**base, **extra})
+
+
+def test_plan_robot_sets_the_clearance_in_cells(capsys):
+    from disinfect_env.world import ROBOT_PRESETS
+    from experiments.cli import main
+
+    grid = builtin_maps()["ward200"]
+    c = ROBOT_PRESETS["turtlebot3-waffle-pi"].clearance_m / grid.cell_size
+    assert main(["plan", "--map", "ward200", "--method", "astar", "--json", "--robot",
+                 "turtlebot3-waffle-pi"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    from agents import make_planner
+
+    # the same plan as astar at the robot's clearance in cells, and not the point robot's
+    assert out["length"] == make_planner("astar", clearance=c).plan(grid).length
+    assert out["length"] != make_planner("astar").plan(grid).length
+    assert main(["plan", "--map", "ward200", "--method", "astar", "--robot", "roomba"]) == 2
+    assert "unknown robot preset 'roomba'" in capsys.readouterr().err
+    assert main(["plan", "--map", "ward200", "--method", "astar", "--robot", "paper",
+                 "-p", "clearance=1"]) == 2
+    assert "do not also pass --param clearance" in capsys.readouterr().err

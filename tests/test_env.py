@@ -940,3 +940,18 @@ def test_docstring_reward_weights_are_reward_configs_defaults():
     assert {k for k, _ in quoted} == set(fields)
     for k, v in quoted:
         assert float(v.split(" -> ")[-1].rstrip(".")) == getattr(RewardConfig(), fields[k]), (k, v)
+
+
+@pytest.mark.parametrize("preset", ["paper", "turtlebot3-burger", "turtlebot3-waffle-pi"])
+def test_robot_presets_build_the_pymunk_body_of_their_size(preset):
+    from disinfect_env.world import ROBOT_PRESETS
+
+    env = gym.make("DisinfectNav-v0", map_name="ward200", robot=preset)
+    env.reset(seed=0)
+    u = env.unwrapped
+    robot = ROBOT_PRESETS[preset]
+    assert u.world.robot == robot
+    # pymunk's own circle: the preset's radius in cells of the 0.1 m map
+    assert u.world.shape.radius == pytest.approx(robot.radius_m / u.grid.cell_size)
+    env.step(env.action_space.sample())
+    env.close()

@@ -19,7 +19,13 @@ from disinfect_env.checks import check_bool, check_int, check_positive, is_real,
 from disinfect_env.disinfection import SprayConfig, UVConfig
 from disinfect_env.envs.interface import RANDOM_MAP_KINDS
 from disinfect_env.lidar import LidarConfig
-from disinfect_env.world import RobotConfig, WorldConfig, check_step_size, config_from
+from disinfect_env.world import (
+    RobotConfig,
+    WorldConfig,
+    check_step_size,
+    config_from,
+    robot_config,
+)
 
 
 # ============================================================================ checks
@@ -147,8 +153,10 @@ class EnvOptions:
                           check_bool, "bool")
     world: WorldConfig = _opt(None, "WorldConfig: physics_dt, control_dt, solver",
                               _config_check(WorldConfig), "WorldConfig | dict")
-    robot: RobotConfig = _opt(None, "RobotConfig: radius, speed and acceleration limits",
-                              _config_check(RobotConfig), "RobotConfig | dict")
+    robot: RobotConfig = _opt(None, "RobotConfig: radius, speed and acceleration limits; or "
+                              "a preset name of ``ROBOT_PRESETS`` (``turtlebot3-burger``), or a "
+                              "dict of overrides that may start from ``preset``",
+                              lambda n, v: robot_config(v, n), "RobotConfig | str | dict")
     lidar: LidarConfig = _opt(None, "LidarConfig: rays, range, noise",
                               _config_check(LidarConfig), "LidarConfig | dict")
     uv: UVConfig = _opt(None, "UVConfig: the lamp and the target dose",
