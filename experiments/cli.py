@@ -254,13 +254,17 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         params["clearance"] = robot.clearance_m / grid.cell_size
     planner = _make_planner(args.method, args.seed, params)
     result = _in_child(_warm_and_plan, args.method, planner, grid, start, goal)
+    cs = float(grid.cell_size)
     if args.json:
-        print(json.dumps(result.to_dict()))
+        # the PlanResult in world units (cells), plus its length in metres
+        print(json.dumps({**result.to_dict(), "length_m": result.length * cs,
+                          "cell_size": cs}))
     else:
         name = grid.name or args.map
         print(
-            f"{args.method} on {name}: length {result.length:.4f}, turns {result.turns}, "
-            f"plan time {result.plan_time_s:.3f} s, {len(result.waypoints)} waypoints"
+            f"{args.method} on {name}: length {result.length * cs:.4f} m, turns "
+            f"{result.turns}, plan time {result.plan_time_s:.3f} s, "
+            f"{len(result.waypoints)} waypoints"
         )
     if args.plot:
         from experiments.plots import plot_plan

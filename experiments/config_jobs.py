@@ -23,7 +23,7 @@ from disinfect_env.limits import DURATION_CAP_S
 from disinfect_env.maps import GridMap
 from experiments.suite import resolve_map
 
-KEY_VERSION = 3
+KEY_VERSION = 4  # 4: lengths, clearances and curvature of rows in metres
 TOP_LEVEL_KEYS = ("name", "description", "mission", "seeds", "maps", "methods", "executors",
                   "tracker", "env", "params", "timeout_s", "cold_start", "suite", "split",
                   "families", "limit", "robot")

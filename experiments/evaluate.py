@@ -22,6 +22,8 @@ sufficiency and dose per second, clearance of the executed path, collisions, the
 reference's maximum curvature, the planner's fitness evaluations, the optimality gap against
 the exact continuous optimum (``optimal``'s ``info["exact_length"]``) at the env's clearance,
 and ``grid_gap``, the gap to the centre optimum (``grid-optimal``) at that clearance.
+Lengths and clearances are in metres and curvature in 1/m on every map (planners and the
+env's trajectory work in cells; a row converts with the map's ``cell_size``).
 """
 
 from __future__ import annotations
@@ -159,9 +161,14 @@ def _score_episode(ep: Episode, env) -> dict[str, Any]:
 def _finish(row: dict[str, Any], ep: Episode, env, grid: GridMap, clearance: float) -> dict:
     row.update(_score_episode(ep, env))
     opt = optimal_length(grid, clearance)
-    row["optimal_length"] = opt
     row["optimality_gap"] = optimality_gap(row["path_length"], opt)
     row["grid_gap"] = optimality_gap(row["path_length"], grid_optimal_length(grid, clearance))
+    # lengths in metres, curvature per metre, on every map (the gaps are ratios)
+    cs = float(grid.cell_size)
+    row["optimal_length"] = opt * cs
+    row["path_length"] = row["path_length"] * cs
+    row["traj_length"] = row["traj_length"] * cs
+    row["max_curvature"] = row["max_curvature"] / cs
     row["trajectory"] = ep.trajectory[::2].tolist()
     row["speeds"] = ep.speeds[::2].tolist()
     row["dose"] = env.unwrapped.dose_model.dose.tolist()
@@ -199,7 +206,7 @@ def _no_path_row(grid: GridMap, clearance: float, e: NoPathError) -> dict[str, A
     return {
         **{m: float("nan") for m in METRIC_COLUMNS},
         "success": False,
-        "optimal_length": optimal_length(grid, clearance),
+        "optimal_length": optimal_length(grid, clearance) * float(grid.cell_size),
         "collisions": 0,
         "evaluations": None,
         "error": f"NoPathError: {e}",

@@ -114,19 +114,19 @@ ROUNDING_MODES = ("round", "paper")
 
 # markdown leaderboard columns: (metric, header)
 _MD_COLUMNS = (
-    ("path_length", "path length"),
+    ("path_length", "path length (m)"),
     ("turns", "turns"),
     ("optimality_gap", "opt. gap"),
-    ("traj_length", "traj. length"),
+    ("traj_length", "traj. length (m)"),
     ("traj_turns", "traj. turns"),
     ("travel_time_s", "travel time (s)"),
     ("coverage", "coverage"),
     ("mean_dose", "mean dose"),
     ("dose_sufficiency", "dose suff."),
     ("dose_per_s", "dose/s"),
-    ("min_clearance", "min clearance"),
+    ("min_clearance", "min clearance (m)"),
     ("collisions", "collisions"),
-    ("max_curvature", "max curvature"),
+    ("max_curvature", "max curvature (1/m)"),
     ("evaluations", "evaluations"),
     ("plan_time_s", "plan time (s)"),
 )

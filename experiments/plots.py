@@ -69,14 +69,14 @@ SPEED_CMAP = LinearSegmentedColormap.from_list(
 )
 _BAR_METRICS = (
     ("success_rate", "success rate"),
-    ("path_length", "path length"),
+    ("path_length", "path length (m)"),
     ("turns", "turns"),
     ("traj_turns", "trajectory turns"),
     ("travel_time_s", "travel time (s)"),
     ("coverage", "coverage"),
     ("dose_sufficiency", "dose sufficiency"),
     ("dose_per_s", "dose per second (J/m²/s)"),
-    ("min_clearance", "min clearance"),
+    ("min_clearance", "min clearance (m)"),
     ("plan_time_s", "plan time (s)"),
 )
 _FACTORIAL_PLOT = (

@@ -61,10 +61,10 @@ _FIGURE_KINDS = (  # (file suffix, title), in page order
     ("convergence", "convergence"),
 )
 _INFO_FIELDS = (
-    ("success", "success"), ("path_length", "path length"), ("turns", "turns"),
-    ("traj_length", "trajectory length"), ("travel_time_s", "travel time (s)"),
+    ("success", "success"), ("path_length", "path length (m)"), ("turns", "turns"),
+    ("traj_length", "trajectory length (m)"), ("travel_time_s", "travel time (s)"),
     ("coverage", "coverage"), ("dose_sufficiency", "dose sufficiency"),
-    ("mean_dose", "mean dose"), ("min_clearance", "min clearance"),
+    ("mean_dose", "mean dose"), ("min_clearance", "min clearance (m)"),
     ("collisions", "collisions"), ("plan_time_s", "plan time (s)"),
     ("total_time_s", "total time (s)"), ("room_coverage", "room coverage"),
 )

@@ -189,7 +189,7 @@ def execute_room(env, plan: RoomPlan, *, seed: int, tracker: dict | None = None,
         "dose_sufficiency": float(info["dose_sufficiency"]),
         "room_dose_sufficiency": float(info["room_dose_sufficiency"]),
         "collisions": int(info["collisions"]),
-        "path_length": path_length(traj) if len(traj) > 1 else 0.0,
+        "path_length": (path_length(traj) if len(traj) > 1 else 0.0) * cell,  # metres
         "turns": trajectory_turns(traj) if len(traj) > 2 else 0,
         "trajectory": traj,
         "curve": curve,
@@ -253,7 +253,8 @@ def run_room_job(job, max_predicted_s: float | None = None) -> dict[str, Any]:
         row.update(
             success=False, time_to_full_coverage_s=float("nan"), total_time_s=float("nan"),
             room_coverage=float("nan"), dose_sufficiency=float("nan"),
-            path_length=plan.path_length, turns=0, collisions=0, executed=False,
+            path_length=plan.path_length * float(grid.cell_size), turns=0, collisions=0,
+            executed=False,
             skipped="predicted time above max_predicted_s",
         )
         env.close()
@@ -305,7 +306,7 @@ def plan_room(map_spec: Any, method: str, seed: int = 0, plot: str | None = None
         "total_time_s": plan.total_time_s,
         "lower_bound_s": plan.lower_bound_s,
         "predicted_coverage": plan.coverage,
-        "path_length": plan.path_length,
+        "path_length": plan.path_length * float(grid.cell_size),  # metres
         "n_dwell": len(plan.dwell),
         "dwell_time_s": plan.dwell.total_s,
         "tour": np.asarray(plan.tour).tolist(),

@@ -84,6 +84,7 @@ def test_plan_prints_the_planners_numbers(tmp_path, capsys):
     res = json.loads(capsys.readouterr().out)
     wp = np.asarray(res["waypoints"])
     grid = builtin_maps()["paper20"]
+    assert res["length_m"] == res["length"] * grid.cell_size and res["cell_size"] == 1.0
     np.testing.assert_allclose(wp[0], grid.start)
     np.testing.assert_allclose(wp[-1], grid.goal)
     assert res["length"] == pytest.approx(path_length(wp))
@@ -93,7 +94,7 @@ def test_plan_prints_the_planners_numbers(tmp_path, capsys):
                  "--goal", "19.5,0.5", "--plot", str(png)]) == 0
     out = capsys.readouterr().out
     assert out.startswith("astar on paper20: length ")
-    length = float(out.split("length ")[1].split(",")[0])
+    length = float(out.split("length ")[1].split(" m,")[0])  # metres (1 m cells here)
     # (0.5, 0.5) to (19.5, 0.5): row 0 of paper20 is free, a straight line
     assert grid.occupancy[0].sum() == 0 and length == pytest.approx(19.0, abs=1e-4)
     assert png.read_bytes()[:4] == b"\x89PNG"

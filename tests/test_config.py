@@ -291,11 +291,12 @@ def test_job_key_is_sha256_of_the_documented_payload():
                   {"lookahead": 0.5})
     payload = ('{"env":{"uv":{"p":1.5}},"executor":"raw","label":"csa-raw","map":"abc",'
                '"method":"csa","mission":"nav","params":{"n":5},"seed":3,'
-               '"tracker":{"lookahead":0.5},"v":3}')
+               '"tracker":{"lookahead":0.5},"v":4}')
     assert key == hashlib.sha256(payload.encode()).hexdigest()
-    # pinned literal: a change of the key format would orphan every stored row (version 3:
-    # the planner `optimal` and the optimal_length column changed meaning, grid_gap is new)
-    assert key == "31821424d61106149b8439af68f620b028c5ece4ca4d0e5df075574759e6bb9a"
+    # pinned literal: a change of the key format would orphan every stored row (version 4:
+    # lengths, clearances and curvature of rows in metres; 3: the planner `optimal` and the
+    # optimal_length column changed meaning, grid_gap is new)
+    assert key == "58ea5bc535a68e077988b347f147c9733f42159cf193123b8c593aabd90ba26c"
 
 
 def _job(**over) -> Job:

@@ -208,3 +208,44 @@ def test_slow_executors_get_a_time_limit_that_lets_them_finish():
     assert ep.info["time_s"] > default_s  # the env's default alone would have cut it off
     assert ep.success and not ep.truncated
     assert ep.info["time_s"] < executor_time_limit_s(env, plan.waypoints, pol)
+
+
+def test_rows_and_info_are_in_metres_on_every_cell_size(monkeypatch):
+    """The same room at 1 m cells and at 0.05 m cells (each cell split 20 x 20): the env's
+    info and the row report the same metres (within 3 %; the same physical goal
+    tolerance), and the gaps, being ratios, agree too."""
+    from agents import make_planner
+    from disinfect_env.maps import GridMap
+
+    coarse = np.zeros((8, 14), dtype=np.int8)
+    coarse[0, :] = coarse[-1, :] = coarse[:, 0] = coarse[:, -1] = 1
+    coarse[3:5, 6:8] = 1
+    rows, infos = {}, {}
+    for f, cs in ((1, 1.0), (20, 0.05)):
+        occ = np.kron(coarse, np.ones((f, f), dtype=np.int8))
+        grid = GridMap.from_array(occ, start=(1.5 * f, 4.0 * f), goal=(12.5 * f, 4.0 * f),
+                                  cell_size=cs)
+        env_cfg = {"goal_tolerance": 0.5 / cs}  # world units: 0.5 m on both maps
+        # the job's map: this grid (a text or MovingAI file would be read at 1 m cells)
+        import experiments.evaluate as ev
+
+        monkeypatch.setattr(ev, "resolve_map", lambda spec, g=grid: g)
+        job = Job(method="optimal", executor="adaptive", map_name=f"room{f}",
+                  map_spec={"path": f"room{f}"}, map_hash=grid.content_hash(), seed=0,
+                  env=env_cfg)
+        rows[f] = run_job(job)
+        env = make_env(grid, env_cfg)
+        c = float(env.unwrapped.clearance)
+        res = make_planner("optimal", clearance=c).plan(grid)
+        ep, _ = execute_path(env, res.waypoints, seed=0, executor="adaptive")
+        infos[f] = ep.info
+        env.close()
+    for k in ("path_length", "min_clearance", "goal_distance"):
+        assert infos[20][k] == pytest.approx(infos[1][k], rel=0.03, abs=0.02), k
+    assert infos[1]["path_length"] > 10.0  # metres, not cells, on the fine map too
+    for k in ("path_length", "traj_length", "optimal_length", "min_clearance"):
+        assert rows[20][k] == pytest.approx(rows[1][k], rel=0.03), k
+    # per metre on both (per cell it would differ 20x); within 10 %: the optimum's arcs are
+    # polylines whose vertex spacing follows the cells, and the spline sees the vertices
+    assert rows[20]["max_curvature"] == pytest.approx(rows[1]["max_curvature"], rel=0.1)
+    assert rows[20]["optimality_gap"] == pytest.approx(rows[1]["optimality_gap"], abs=0.03)

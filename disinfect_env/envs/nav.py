@@ -162,16 +162,17 @@ class DisinfectNavEnv(gym.Env):
     ``cost``, ``MINIMAL_INFO_KEYS``, except on the terminal or truncated step, which carries the
     full dict): ``success``/``is_success``; ``collisions`` (pymunk contact episodes so far);
     ``coverage``, ``mean_dose`` (J/m^2) and ``dose_sufficiency`` (``DoseModel.dose_sufficiency``)
-    of the dose model; ``path_length`` (travelled, world
-    units, the length of ``trajectory``); ``turns`` (``metrics.trajectory_turns`` of
+    of the dose model; ``path_length`` (travelled, metres: the length of ``trajectory``
+    times ``cell_size``); ``turns`` (``metrics.trajectory_turns`` of
     ``trajectory``, recomputed every ``turns_every`` control steps and exactly on the terminal
     or truncated step, held in between); ``time_s`` (simulated); ``min_clearance`` (minimum
     distance so far from the robot-centre path, the polyline ``trajectory``, to any obstacle
-    square or wall, world units; the robot touches an obstacle at ``radius = radius_m /
-    cell_size``); ``cost`` (1.0 on a step that collides, touches or whose path segment comes
-    within ``clearance = (radius_m + safety_margin_m) / cell_size`` of an obstacle, else 0.0);
-    ``pose`` (x, y, heading in [-pi, pi)) float64; plus ``geodesic_distance`` and
-    ``goal_distance`` (world units) and the reward terms.
+    square or wall, metres; the robot touches an obstacle at ``radius_m``); ``cost`` (1.0
+    on a step that collides, touches or whose path segment comes within ``clearance =
+    (radius_m + safety_margin_m) / cell_size`` (world units) of an obstacle, else 0.0);
+    ``pose`` (x, y in world units, heading in [-pi, pi)) float64; plus ``geodesic_distance``
+    and ``goal_distance`` (metres) and the reward terms. Every length in info is in metres,
+    on every map; ``trajectory`` and ``pose`` are world coordinates (cells).
 
     ## Arguments
     ``DisinfectNavEnv(map_name=None, grid=None, render_mode=None, **options)``: ``grid`` (a
@@ -571,6 +572,7 @@ class DisinfectNavEnv(gym.Env):
         if goal_d is None:
             goal_d = math.hypot(self.goal[0] - self._x, self.goal[1] - self._y)
         dm = self.dose_model
+        cs = self.cell_size  # info lengths are metres on every map; internals are cells
         info = {
             "success": self._success,
             "is_success": self._success,
@@ -578,14 +580,14 @@ class DisinfectNavEnv(gym.Env):
             "coverage": dm.coverage,
             "mean_dose": dm.mean_dose,
             "dose_sufficiency": dm.dose_sufficiency,
-            "path_length": self._path_length,
+            "path_length": self._path_length * cs,
             "turns": self._turns,
             "time_s": self._n * self.world.control_dt,
-            "min_clearance": self._min_clearance,
+            "min_clearance": self._min_clearance * cs,
             "cost": cost,
             "pose": np.array([self._x, self._y, _wrap_angle(self._h)]),
-            "geodesic_distance": self._last_geo,
-            "goal_distance": goal_d,
+            "geodesic_distance": self._last_geo * cs,
+            "goal_distance": goal_d * cs,
         }
         for k, v in terms.items():
             info[f"reward_{k}"] = v
