@@ -2,13 +2,15 @@
 
 Runs one map of every family of suite v1's test split (``limit = 1``: eleven tasks, the
 three built-in maps included) for a few planners under two executors, once with the local
-process pool and once with Ray (a local instance on 127.0.0.1), then compares every row field but
-the timing ones (``plan_time_s``, ``wall_time_s``, ``finished_at``) and the fields that
-describe where it ran. The whole test split goes through Ray the same way
-(``disinfect run --config suite --backend ray``); this checks the claim on a subset that
-runs in a few minutes.
+process pool and once with Ray (a local instance on 127.0.0.1), then compares every row
+field but the timing ones (``plan_time_s``, ``wall_time_s``, ``finished_at``, a learning
+curve's ``wall_s``) and the fields that describe where it ran (NaN equals NaN). The whole
+test split goes through Ray the same way (``disinfect run --config suite --backend ray``);
+this checks the claim on a subset that runs in a few minutes, and with two folders it
+compares two finished runs.
 
     python bench/suite_backends.py            # prints the table and "identical: N of N"
+    python bench/suite_backends.py DIR_A DIR_B  # compares two finished runs' rows instead
 """
 
 from __future__ import annotations
@@ -36,12 +38,35 @@ CONFIG = {
 WHERE = set(TIMING_FIELDS)
 
 
+def comparable(row: dict) -> str:
+    """A row without the fields that say where or when it ran (the learning curve's
+    wall-clock column included), as canonical JSON: NaN equals NaN, as it should here."""
+    out = {k: v for k, v in row.items() if k not in WHERE}
+    curve = out.get("learning_curve")
+    if isinstance(curve, dict):
+        out["learning_curve"] = {k: v for k, v in curve.items() if k != "wall_s"}
+    return json.dumps(out, sort_keys=True)
+
+
 def _rows(out: Path) -> dict[str, dict]:
     return {p.stem: json.loads(p.read_text()) for p in sorted((out / "rows").glob("*.json"))}
 
 
+def compare_dirs(a: Path, b: Path) -> int:
+    """Compare the rows of two finished runs (e.g. the whole suite, local and Ray)."""
+    ra, rb = _rows(a), _rows(b)
+    same = sum(1 for k, r in ra.items() if k in rb and comparable(r) == comparable(rb[k]))
+    print(f"rows {a}: {len(ra)}, {b}: {len(rb)}; identical (timing aside): {same} of "
+          f"{len(ra)}")
+    return 0 if same == len(ra) == len(rb) else 1
+
+
 def main() -> int:
     import importlib.util
+    import sys
+
+    if len(sys.argv) == 3:
+        return compare_dirs(Path(sys.argv[1]), Path(sys.argv[2]))
 
     if importlib.util.find_spec("ray") is None:
         print("ray is not installed (pip install -e '.[ray]')")
@@ -57,12 +82,11 @@ def main() -> int:
     same, differ = 0, []
     for key, row in local.items():
         other = ray_.get(key)
-        a = {k: v for k, v in row.items() if k not in WHERE}
-        b = None if other is None else {k: v for k, v in other.items() if k not in WHERE}
-        if a == b:
+        if other is not None and comparable(row) == comparable(other):
             same += 1
         else:
-            fields = sorted(k for k in set(a) | set(b or {}) if b is None or a.get(k) != b.get(k))
+            a, b = json.loads(comparable(row)), json.loads(comparable(other or {}))
+            fields = sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
             differ.append((key[:12], row["method"], row["map"], fields[:6]))
     print(f"{len(cfg.maps)} tasks, {len(local)} rows local, {len(ray_)} rows Ray")
     print(f"wall time: local {t['local']:.0f} s, ray {t['ray']:.0f} s (ray / local "
