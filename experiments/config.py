@@ -393,16 +393,15 @@ def _robot_table(value: Any) -> dict[str, Any]:
     if "clearance_m" in table:
         if "safety_margin_m" in table:
             raise ConfigError("[robot]: give clearance_m or safety_margin_m, not both")
-        from disinfect_env.world import ROBOT_PRESETS, RobotConfig
+        from disinfect_env.world import robot_config
 
         clearance = table.pop("clearance_m")
-        radius = table.get("radius_m")
-        if radius is None:
-            preset = table.get("preset")
-            base = ROBOT_PRESETS.get(preset, RobotConfig()) if preset else RobotConfig()
-            radius = base.radius_m
+        try:
+            radius = robot_config(table, "[robot]").radius_m  # the preset's or the table's
+        except (TypeError, ValueError) as e:
+            raise ConfigError(str(e)) from None
         if (isinstance(clearance, bool) or not isinstance(clearance, int | float)
-                or not isinstance(radius, int | float) or clearance < radius):
+                or clearance < radius):
             raise ConfigError(f"[robot]: clearance_m must be a number >= radius_m ({radius!r}),"
                               f" got {clearance!r}")
         table["safety_margin_m"] = round(float(clearance) - float(radius), 12)

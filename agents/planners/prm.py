@@ -32,7 +32,6 @@ from agents.planners.sampling import (
     _sample_free,
     _segs_clear,
     _unique_rows,
-    _unreachable,
     _warmup,
     shortcut_path,
 )
@@ -132,7 +131,6 @@ class PRMPlanner(BasePlanner):
         self, grid: GridMap, start: Point, goal: Point, rng: np.random.Generator
     ) -> tuple[np.ndarray, dict[str, Any]]:
         clock = _Clock(self.name, self.time_limit_s)
-        _unreachable(grid, start, goal, self.clearance, self.name)
         thr = self.clearance + MARGIN
         idx = _index(grid, thr)
         W, H = grid.width, grid.height

@@ -43,7 +43,6 @@ from agents.planners.sampling import (
     _rrt_extend,
     _sample_free,
     _seg_clear,
-    _unreachable,
     _warmup,
     default_iterations,
     shortcut_path,
@@ -94,7 +93,6 @@ class RRTStarPlanner(BasePlanner):
         self, grid: GridMap, start: Point, goal: Point, rng: np.random.Generator
     ) -> tuple[np.ndarray, dict[str, Any]]:
         clock = _Clock(self.name, self.time_limit_s)
-        _unreachable(grid, start, goal, self.clearance, self.name)
         thr = self.clearance + MARGIN
         idx = _index(grid, thr)
         W, H = grid.width, grid.height

@@ -54,7 +54,7 @@ from numba import njit
 
 from agents.base import NoPathError, provably_unreachable
 from disinfect_env.geometry import BoxIndex, seg_free_idx_nb
-from disinfect_env.maps import GridMap, Point
+from disinfect_env.maps import GridMap
 
 __all__ = ["default_iterations", "provably_unreachable", "shortcut_path"]
 
@@ -386,12 +386,6 @@ def _dedupe(pts: np.ndarray) -> np.ndarray:
     keep[1:] = np.any(pts[1:] != pts[:-1], axis=1)
     out = pts[keep]
     return out if len(out) >= 2 else np.vstack([pts[0], pts[-1]])
-
-
-def _unreachable(grid: GridMap, start: Point, goal: Point, clearance: float, name: str) -> None:
-    if provably_unreachable(grid, start, goal, clearance):
-        raise NoPathError(f"{name}: the goal is not reachable from the start at clearance "
-                          f"{clearance:g}")
 
 
 def default_iterations(n_free: int) -> int:
