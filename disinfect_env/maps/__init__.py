@@ -30,7 +30,7 @@ Modules
 * :mod:`~disinfect_env.maps.builtin`: :func:`load_map` (any file), ``BUILTIN_NAMES``,
   :func:`builtin_maps` and :func:`get_map`.
 * :mod:`~disinfect_env.maps.generators`: :func:`random_blocks`, :func:`rooms`, :func:`maze`,
-  :func:`ward` and ``GENERATORS``.
+  :func:`ward`, :func:`floor_plan` and ``GENERATORS``.
 
 Every name above is importable from ``disinfect_env.maps`` itself.
 """
@@ -38,7 +38,14 @@ Every name above is importable from ``disinfect_env.maps`` itself.
 from __future__ import annotations
 
 from disinfect_env.maps.builtin import BUILTIN_NAMES, builtin_maps, get_map, load_map
-from disinfect_env.maps.generators import GENERATORS, maze, random_blocks, rooms, ward
+from disinfect_env.maps.generators import (
+    GENERATORS,
+    floor_plan,
+    maze,
+    random_blocks,
+    rooms,
+    ward,
+)
 from disinfect_env.maps.grid import GridMap, MapFormatError, Point, merge_rectangles, random_query
 from disinfect_env.maps.movingai import SCEN_COLUMNS, Scenario, load_scen, parse_movingai_map
 from disinfect_env.maps.ros import load_ros_map, save_ros_map
@@ -48,6 +55,7 @@ __all__ = [
     "BUILTIN_NAMES",
     "GENERATORS",
     "GridMap",
+    "floor_plan",
     "MapFormatError",
     "Point",
     "SCEN_COLUMNS",

@@ -1,7 +1,8 @@
 """Random map generators, each deterministic for a given ``rng`` state:
 :func:`random_blocks` (rectangular blocks up to a density), :func:`rooms` (rooms joined by
-doors, with furniture), :func:`maze` (a perfect maze) and :func:`ward` (a hospital ward in
-metres), collected by kind in ``GENERATORS``.
+doors, with furniture), :func:`maze` (a perfect maze), :func:`ward` (a hospital ward in
+metres), the four collected by kind in ``GENERATORS``, and :func:`floor_plan` (a multi-room
+building in metres, at any resolution).
 """
 
 from __future__ import annotations
@@ -262,4 +263,133 @@ def ward(
     return grid.replace(start=start, goal=goal)
 
 
+def floor_plan(
+    width_m: float = 40.0,
+    height_m: float = 40.0,
+    cell_size: float = 0.05,
+    rng: np.random.Generator | None = None,
+    door_m: tuple[float, float] = (0.8, 1.0),
+    clearance_m: float = 0.4,
+) -> GridMap:
+    """A multi-room building floor plan in metres, rasterised at ``cell_size``.
+
+    Like a ROS ``map_server`` map of an office or hospital floor: a 0.2 m outer wall, 0.1 m
+    interior walls, east-west corridors 1.8 m wide every 11-13 m joined by a north-south
+    corridor at either end (so the corridors form loops), offices 3-5 m wide and 4-5.6 m
+    deep on both sides of each corridor, each with a door on its corridor ``door_m`` wide
+    (uniform in the range, default 0.8-1.0 m), a door into its neighbour in one case in
+    three, and furniture: a desk (0.7 m x 1.4 m) against the back wall and a cabinet
+    (0.4 m x 0.8 m) in a corner away from the door.
+
+    Start and goal are two offices far apart, found by a double sweep over the cells whose
+    centre is provably farther than ``clearance_m`` from every obstacle (so the query
+    is feasible at the env's clearance): the office cell geodesically farthest from the west
+    corridor's end, then the office cell farthest from that one. Deterministic for a given
+    ``rng`` state. At 0.05 m the default 40 m x 40 m is 800 x 800 cells, about 500k free.
+    """
+    from scipy.ndimage import distance_transform_edt
+
+    from disinfect_env.envs.kernels import geodesic_distance_field
+
+    rng = np.random.default_rng(0) if rng is None else rng
+    cs = check_positive("cell_size", cell_size, wrong_type=TypeError)
+    lo_d, hi_d = (float(v) for v in door_m)
+    if not 0.0 < lo_d <= hi_d:
+        raise ValueError(f"door_m must be (low, high) with 0 < low <= high, got {door_m}")
+    if width_m < 12.0 or height_m < 12.0:
+        raise ValueError(f"a floor plan needs at least 12 m x 12 m, got {width_m} x {height_m}")
+
+    def m(x: float) -> int:
+        return max(1, int(round(x / cs)))
+
+    h, w = m(height_m), m(width_m)
+    outer, inner, corr = m(0.2), m(0.1), m(1.8)
+    occ = np.zeros((h, w), dtype=np.int8)
+    occ[:outer, :] = 1
+    occ[-outer:, :] = 1
+    occ[:, :outer] = 1
+    occ[:, -outer:] = 1
+    # north-south corridors at both ends: x in [outer, outer + corr) and its mirror
+    x_lo, x_hi = outer + corr, w - outer - corr  # the office block between them
+    occ[outer:h - outer, x_lo:x_lo + inner] = 1
+    occ[outer:h - outer, x_hi - inner:x_hi] = 1
+    # east-west corridors: bands of (office, corridor, office) 11-13 m deep, the offices of
+    # neighbouring bands back to back; the bands split the height between them
+    inside = h - 2 * outer
+    n_bands = max(1, int(round(inside / m(12.0))))
+    sizes = rng.uniform(11.0, 13.0, size=n_bands)
+    cuts = np.round(np.cumsum(sizes) / sizes.sum() * (inside - (n_bands - 1) * inner)).astype(int)
+    corridors = []
+    in_office = np.zeros((h, w), dtype=bool)
+    y = outer
+    for k in range(n_bands):
+        band = int(cuts[k] - (cuts[k - 1] if k else 0))
+        c0 = y + (band - corr) // 2
+        corridors.append((c0, c0 + corr, y, y + band))
+        y += band
+        if k + 1 < n_bands:
+            occ[y:y + inner, x_lo:x_hi] = 1  # the wall between two bands
+            y += inner
+    for c0, c1, b0, b1 in corridors:
+        occ[c0 - inner:c0, x_lo:x_hi] = 1
+        occ[c1:c1 + inner, x_lo:x_hi] = 1
+        occ[c0:c1, x_lo:x_lo + inner] = 0  # corridor ends open onto the end corridors
+        occ[c0:c1, x_hi - inner:x_hi] = 0
+        for r_lo, r_hi, side in ((b0, c0 - inner, "low"), (c1 + inner, b1, "high")):
+            if r_hi - r_lo < m(2.5):
+                occ[r_lo:r_hi, x_lo:x_hi] = 1  # too shallow for an office: a service duct
+                continue
+            x = x_lo + inner
+            offices = []
+            while x < x_hi - inner:
+                wo = m(float(rng.uniform(3.0, 5.0)))
+                if x_hi - inner - (x + wo) < m(3.0):
+                    wo = x_hi - inner - x
+                offices.append((x, x + wo))
+                if x + wo < x_hi - inner:
+                    occ[r_lo:r_hi, x + wo:x + wo + inner] = 1
+                x += wo + inner
+            for k, (o0, o1) in enumerate(offices):
+                in_office[r_lo:r_hi, o0:o1] = True
+                dw = m(float(rng.uniform(lo_d, hi_d)))
+                d0 = int(rng.integers(o0 + m(0.3), max(o0 + m(0.3), o1 - dw - m(0.3)) + 1))
+                rows = slice(r_hi, r_hi + inner) if side == "low" else slice(r_lo - inner, r_lo)
+                occ[rows, d0:d0 + dw] = 0
+                if k + 1 < len(offices) and rng.random() < 1.0 / 3.0:
+                    dw2 = m(float(rng.uniform(lo_d, hi_d)))
+                    far = (r_lo + m(0.4), r_hi - dw2 - m(0.4))
+                    if far[1] > far[0]:
+                        e0 = int(rng.integers(far[0], far[1] + 1))
+                        occ[e0:e0 + dw2, o1:o1 + inner] = 0
+                # desk against the back wall, cabinet in the back corner away from the door
+                back = slice(r_lo, r_lo + m(0.7)) if side == "low" else slice(r_hi - m(0.7), r_hi)
+                desk0 = (o0 + o1 - m(1.4)) // 2
+                occ[back, desk0:desk0 + m(1.4)] = 1
+                cab_rows = (slice(r_lo, r_lo + m(0.8)) if side == "low"
+                            else slice(r_hi - m(0.8), r_hi))
+                cab_cols = (slice(o1 - m(0.4), o1) if d0 - o0 < o1 - (d0 + dw)
+                            else slice(o0, o0 + m(0.4)))
+                if o1 - o0 > m(1.4) + 2 * m(0.4) + m(1.0):
+                    occ[cab_rows, cab_cols] = 1
+    grid = GridMap(occ, None, None, cs, f"floor{w}x{h}")
+    # the query: a double sweep over the cells the robot's centre may occupy
+    # a cell centre's distance to the nearest obstacle square is at least the distance
+    # between the two centres minus half the square's diagonal
+    ok = distance_transform_edt(occ == 0) - 0.5 * np.sqrt(2.0) > clearance_m / cs
+    field0 = geodesic_distance_field(np.where(ok, 0, 1).astype(np.int8),
+                                     GridMap.cell_center((corridors[0][0] + corridors[0][1]) // 2,
+                                                         outer + corr // 2))
+    if not (np.isfinite(field0) & in_office).any():
+        raise ValueError("no cell of the floor plan fits the robot at this clearance")
+    fin = np.where(np.isfinite(field0) & in_office, field0, -1.0)
+    a = np.unravel_index(int(np.argmax(fin)), fin.shape)
+    field1 = geodesic_distance_field(np.where(ok, 0, 1).astype(np.int8),
+                                     GridMap.cell_center(int(a[0]), int(a[1])))
+    fin = np.where(np.isfinite(field1) & in_office, field1, -1.0)
+    b = np.unravel_index(int(np.argmax(fin)), fin.shape)
+    return grid.replace(start=GridMap.cell_center(int(a[0]), int(a[1])),
+                        goal=GridMap.cell_center(int(b[0]), int(b[1])))
+
+
+#: the generators of the generated tasks (``floor_plan``, building-sized, is not one of them)
 GENERATORS = {"blocks": random_blocks, "rooms": rooms, "maze": maze, "ward": ward}
