@@ -27,6 +27,17 @@ optimal.
 
 Run: ``python bench/scale.py`` (about 10 min on 2 shared cores; ``--quick``: 64 and 128
 only, shorter caps; ``--sizes 64 256``; ``--cap 30``).
+
+Buildings: ``python bench/scale.py --buildings`` (about 15 min) runs the generated floor plan
+``floor_plan(40, 40, cell_size)`` (a 40 m x 40 m office building, 0.8-1.0 m doors, start and
+goal two far-apart offices; disinfect_env.maps.floor_plan) at 0.1, 0.05 and 0.03 m
+(``--cells 0.1 0.05``), with the paper robot's clearance (0.4 m, in cells), instead of the
+maps above. Per map and planner: time, peak memory, length in metres and the ratio to the
+exact optimum (``optimal``'s ``exact_length``), with a 30 s cap (``--cap``); a planner that
+timed out is skipped on the finer maps. Then the same office query with a 0.55 m clearance,
+which closes every door: each planner's time to its NoPathError (no budget may be spent).
+Then the env on each floor plan: the first reset and steps/s against paper20's, exact dose
+model and 10 m cut-off, side by side in one run. None of these maps is in the leaderboard.
 """
 
 from __future__ import annotations
@@ -47,7 +58,7 @@ from scipy.sparse.csgraph import dijkstra as cs_dijkstra
 
 import disinfect_env  # noqa: F401  (registers the env ids)
 from agents import NoPathError, make_planner, planner_names
-from disinfect_env.maps import GridMap, random_blocks, rooms
+from disinfect_env.maps import GridMap, floor_plan, random_blocks, rooms
 
 SQRT2 = math.sqrt(2.0)
 
@@ -108,10 +119,16 @@ def run_capped(fn, cap: float) -> dict:
 CSA_INFO = ("n_waypoints", "graph", "graph_radius", "evaluations", "search_fitness")
 
 
-def plan_job(name: str, grid: GridMap):
+def plan_job(name: str, grid: GridMap, clearance: float = 0.0):
     def fn():
-        res = make_planner(name, seed=0).plan(grid)
-        out = {"status": "ok", "time_s": res.plan_time_s, "length": res.length}
+        t0 = time.perf_counter()
+        try:
+            res = make_planner(name, seed=0, clearance=clearance).plan(grid)
+        except NoPathError as e:
+            return {"status": "NoPath", "time_s": time.perf_counter() - t0,
+                    "note": str(e)[:60]}
+        out = {"status": "ok", "time_s": res.plan_time_s, "length": res.length,
+               "exact": res.info.get("exact_length", math.nan)}
         if name.startswith("csa"):
             out["csa"] = {k: res.info[k] for k in CSA_INFO}
         return out
@@ -201,14 +218,88 @@ def warm_up() -> None:
         env.step(np.zeros(2, dtype=np.float32))
 
 
+def buildings(cells: list[float], cap: float, env_seconds: float) -> None:
+    """The --buildings run (module docstring)."""
+    t_all = time.perf_counter()
+    warm_up()
+    names = planner_names()
+    print(f"warmed-up process: {current_rss_mb():.0f} MB resident")
+    print(f"planners: {', '.join(names)}; cap {cap:g} s per run; clearance 0.4 m; seed 0\n")
+    skip: set[str] = set()
+    print(f"{'map':<14}{'free':>8}  {'planner':<14}{'status':<9}{'time_s':>8}{'peak_MB':>9}"
+          f"{'length_m':>10}{'vs_opt':>8}")
+    env_rows, closed_rows = [], []
+    fails: dict[str, int] = {}
+    for cs in cells:
+        grid = floor_plan(40.0, 40.0, cell_size=cs)
+        label = f"floor@{cs:g}m"
+        free = int((grid.occupancy == 0).sum())
+        clr = 0.4 / cs
+        outs = {}
+        for name in ["optimal", *[n for n in names if n != "optimal"]]:
+            if name in skip:
+                print(f"{label:<14}{free:>8}  {name:<14}{'skip':<9}")
+                fails[name] = fails.get(name, 0) + 1
+                continue
+            out = run_capped(plan_job(name, grid, clr), cap)
+            outs[name] = out
+            if out["status"] == "timeout":
+                skip.add(name)
+            if out["status"] != "ok":
+                fails[name] = fails.get(name, 0) + 1
+            ref = outs["optimal"].get("exact", math.nan) if "optimal" in outs else math.nan
+            ln = out.get("length", math.nan)
+            print(f"{label:<14}{free:>8}  {name:<14}{out['status']:<9}"
+                  f"{out.get('time_s', math.nan):>8.2f}{out.get('peak_mb', math.nan):>9.0f}"
+                  f"{ln * cs:>10.2f}{ln / ref:>8.4f}"
+                  + (f"  {out['note']}" if "note" in out else ""), flush=True)
+        closed = []
+        for name in names:  # 0.55 m: every 0.8-1.0 m door is closed
+            out = run_capped(plan_job(name, grid, 0.55 / cs), cap)
+            closed.append((name, out))
+        closed_rows.append((label, closed))
+        env_rows.append((label, free, run_capped(env_job(grid, None, env_seconds), 120.0),
+                         run_capped(env_job(grid, {"range_m": 10.0}, env_seconds), 120.0)))
+    print(f"\nfailures out of {len(cells)} maps (the 4-waypoint PSO family cannot: README, "
+          "\"At scale\"): " + ", ".join(f"{k} {v}" for k, v in sorted(fails.items())))
+    print("\nclearance 0.55 m (every door closed): time to NoPathError, s")
+    for label, closed in closed_rows:
+        worst = max(o.get("time_s", math.inf) for _, o in closed)
+        bad = [n for n, o in closed if o["status"] != "NoPath"]
+        print(f"{label:<14} all NoPath: {not bad}; slowest {worst:.3f} s"
+              + (f"; not NoPath: {', '.join(bad)}" if bad else ""))
+    ref = run_capped(env_job("paper20", None, env_seconds), 60.0)
+    ref_cut = run_capped(env_job("paper20", {"range_m": 10.0}, env_seconds), 60.0)
+    print("\nenv DisinfectNav-v0 on the floor plans: first reset and steps/s (random actions); "
+          "ratios to paper20 with the same dose model, measured in this run")
+    print(f"{'map':<14}{'free':>8}{'reset_s':>9}{'steps/s':>9}{'ratio':>7}"
+          f"{'reset_s(10m)':>13}{'steps/s(10m)':>13}{'ratio':>7}")
+    print(f"{'paper20':<14}{400:>8}{ref['time_s']:>9.3f}{ref['steps_s']:>9.0f}{1.0:>7.2f}"
+          f"{ref_cut['time_s']:>13.3f}{ref_cut['steps_s']:>13.0f}{1.0:>7.2f}")
+    for label, free, exact, cut in env_rows:
+        def col(o, r, w1, w2):
+            if o.get("status") != "ok":
+                return f"{o.get('status'):>{w1}}{'':>{w2}}{'':>7}"
+            return (f"{o['time_s']:>{w1}.3f}{o['steps_s']:>{w2}.0f}"
+                    f"{o['steps_s'] / r['steps_s']:>7.2f}")
+        print(f"{label:<14}{free:>8}{col(exact, ref, 9, 9)}{col(cut, ref_cut, 13, 13)}")
+    print(f"\ntotal {time.perf_counter() - t_all:.0f} s")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--buildings", action="store_true",
+                    help="generated floor plans at --cells metres per cell (module docstring)")
+    ap.add_argument("--cells", type=float, nargs="*", default=[0.1, 0.05, 0.03])
     ap.add_argument("--sizes", type=int, nargs="*", default=None)
     ap.add_argument("--cap", type=float, default=None, help="per-planner cap, s")
     ap.add_argument("--env-only", action="store_true",
                     help="only the env rows (first reset and steps/s), no planners")
     args = ap.parse_args()
+    if args.buildings:
+        buildings(args.cells, args.cap or 30.0, 1.0 if args.quick else 3.0)
+        return
     sizes = args.sizes or ([64, 128] if args.quick else [64, 128, 256, 512])
     cap = args.cap or (8.0 if args.quick else 15.0)
     env_seconds = 1.0 if args.quick else 2.0

@@ -188,9 +188,12 @@ def _build_cell(x0, y0, geo, reach, bidx, out_ptr, out_idx, out_act, stamp, cull
     ``reach`` (world units) from F, nor targets that one candidate box shadows from all of F
     (:func:`_shadows_cell`: exact, so the doses are unchanged); the others are listed in
     ``out_act``, and entry a gets the candidates out_idx[out_ptr[a]:out_ptr[a + 1]]. The boxes
-    are gathered from the bucket index ``bidx`` over the hull's bounding box (every box meeting
-    it is listed in a bucket it overlaps; ``stamp`` removes repeats). All quantities are small
-    dyadic numbers, so these tests are exact. Returns the numbers of candidates and of active
+    are gathered from the bucket index ``bidx`` (every box is listed in every bucket it meets)
+    column by column over the buckets the hull can meet (its y-range over each column's strip,
+    padded), not over the hull's whole bounding box, so a far target costs buckets in
+    proportion to its distance, not to its distance squared; ``stamp`` removes repeats. The
+    box tests use small dyadic numbers only, so they are exact (the column bounds are
+    rounded, but padded, and only choose buckets). Returns the numbers of candidates and of active
     targets written.
     """
     tgt = geo.tgt
@@ -239,8 +242,43 @@ def _build_cell(x0, y0, geo, reach, bidx, out_ptr, out_idx, out_act, stamp, cull
         j0 = min(max(int(math.floor((hy0 - oy) / bs)), 0), nby - 1)
         j1 = min(max(int(math.floor((hy1 - oy) / bs)), 0), nby - 1)
         mark = t + 1  # stamps of this target (reset by the caller per cell)
-        for bj in range(j0, j1 + 1):
-            for bi in range(i0, i1 + 1):
+        # from F's end towards M: a box that shadows the target is usually near the lamp
+        fi = min(max(int(math.floor((x0 + 0.5 - ox) / bs)), 0), nbx - 1)
+        fj = min(max(int(math.floor((y0 + 0.5 - oy) / bs)), 0), nby - 1)
+        step_i = 1 if fi <= i0 else -1
+        step_j = 1 if fj <= j0 else -1
+        for ki in range(i1 - i0 + 1):
+            bi = i0 + ki if step_i > 0 else i1 - ki
+            # the buckets of this column that the hull can meet: over the column's strip the
+            # hull lies between its boundary pieces there (F's edges and the segments from
+            # F's corners to M), so their y-range over the strip, padded, bounds it
+            sx0 = max(ox + bi * bs, hx0)
+            sx1 = min(ox + (bi + 1) * bs, hx1)
+            ylo = math.inf
+            yhi = -math.inf
+            if sx0 <= x1 and sx1 >= x0:
+                ylo = y0
+                yhi = y1
+            for i in range(4):
+                ax = max(sx0, min(fx[i], mx))
+                bx_ = min(sx1, max(fx[i], mx))
+                if ax > bx_:
+                    continue
+                if fx[i] == mx:
+                    ylo = min(ylo, min(fy[i], my))
+                    yhi = max(yhi, max(fy[i], my))
+                    continue
+                slope = (my - fy[i]) / (mx - fx[i])
+                ya = fy[i] + slope * (ax - fx[i])
+                yb = fy[i] + slope * (bx_ - fx[i])
+                ylo = min(ylo, min(ya, yb))
+                yhi = max(yhi, max(ya, yb))
+            if ylo > yhi:
+                continue
+            cj0 = max(j0, min(max(int(math.floor((ylo - 1e-7 - oy) / bs)), 0), nby - 1))
+            cj1 = min(j1, min(max(int(math.floor((yhi + 1e-7 - oy) / bs)), 0), nby - 1))
+            for kj in range(cj1 - cj0 + 1):
+                bj = cj0 + kj if step_j > 0 else cj1 - kj
                 q = bj * nbx + bi
                 for e in range(bptr[q], bptr[q + 1]):
                     b = bitems[e]
@@ -345,8 +383,12 @@ def _accumulate_kernel(pos, k0, dt, geo, lists, prm, acc, stats):
     change), or the index k of the first position whose cell has not been visited yet
     (positions before it are done; prepare the cell and call again from k). Only the cell's
     active targets are visited (in front of some point of it and within the list reach);
-    spray without line of sight has its own pass over every target. When done, ``stats``
-    receives [number of UV-covered targets, number of sprayed targets, sum of doses].
+    spray without line of sight has its own pass over every target. ``stats`` holds [number
+    of UV-covered targets, number of sprayed targets, sum of doses, sum over targets of
+    min(H, H_target) / H_target] and is updated by the increments as they are added (doses
+    only grow, so a target crosses a threshold once): the work per step scales with the
+    targets the lamp reaches, not with the map. The sums are running sums (sequential in
+    target and position order: deterministic, within a few ulps per step of a fresh sum).
     """
     k_n = pos.shape[0]
     if k0 == 0:
@@ -360,11 +402,21 @@ def _accumulate_kernel(pos, k0, dt, geo, lists, prm, acc, stats):
     spray_on = prm.spray_on
     spray_los = prm.spray_los
     n_t = tgt.shape[0]
+    uv_t = prm.uv_target
+    sp_t = prm.spray_target
+    n_uv = stats[0]
+    n_sp = stats[1]
+    total = stats[2]
+    suff = stats[3]
     for k in range(k0, k_n):
         lx = pos[k, 0]
         ly = pos[k, 1]
         s = _cell_slot(lx, ly, lists.slot, geo.occ.shape[1], geo.occ.shape[0])
         if s < 0:
+            stats[0] = n_uv
+            stats[1] = n_sp
+            stats[2] = total
+            stats[3] = suff
             return k
         for a in range(lists.act_rng[s, 0], lists.act_rng[s, 1]):
             t = lists.act[a]
@@ -376,29 +428,38 @@ def _accumulate_kernel(pos, k0, dt, geo, lists, prm, acc, stats):
             in_spray = spray_on and spray_los and proj > 0.0 and dist * cell_size <= prm.spray_r_m
             if not (want_uv or in_spray):
                 continue
-            if not _visible(lx, ly, t, ux, uy, a, s, geo, lists):
+            # an entry without candidate boxes is visible (most are): no call, which would
+            # pass the array tuples and cost more than the rest of the loop body
+            if (s == _SWEEP or lists.aptr[a] != lists.aptr[a + 1]) and not _visible(
+                    lx, ly, t, ux, uy, a, s, geo, lists):
                 continue
             if want_uv:
                 d_m = max(dist * cell_size, prm.dmin_m)
-                acc[0, t] += prm.coef * (proj / dist) / (d_m * d_m) * dt
+                before = acc[0, t]
+                inc = prm.coef * (proj / dist) / (d_m * d_m) * dt
+                after = before + inc
+                acc[0, t] = after
+                total += inc
+                if before < uv_t:
+                    suff += (min(after, uv_t) - before) / uv_t
+                    if after >= uv_t:
+                        n_uv += 1
             if in_spray:
-                acc[1, t] += spray_amount
+                before = acc[1, t]
+                acc[1, t] = before + spray_amount
+                if before < sp_t <= acc[1, t]:
+                    n_sp += 1
         if spray_on and not spray_los:
             for t in range(n_t):
                 ux = lx - tgt[t, 0]
                 uy = ly - tgt[t, 1]
                 if math.sqrt(ux * ux + uy * uy) * cell_size <= prm.spray_r_m:
-                    acc[1, t] += spray_amount
-    n_uv = 0
-    n_sp = 0
-    total = 0.0
-    for t in range(n_t):
-        total += acc[0, t]
-        if acc[0, t] >= prm.uv_target:
-            n_uv += 1
-        if acc[1, t] >= prm.spray_target:
-            n_sp += 1
+                    before = acc[1, t]
+                    acc[1, t] = before + spray_amount
+                    if before < sp_t <= acc[1, t]:
+                        n_sp += 1
     stats[0] = n_uv
     stats[1] = n_sp
     stats[2] = total
+    stats[3] = suff
     return KernelStatus.DONE

@@ -19,7 +19,6 @@ from disinfect_env.disinfection.kernels import (
 from disinfect_env.disinfection.occlusion import _geometry
 from disinfect_env.geometry import segment_distances
 from disinfect_env.maps.grid import GridMap
-from disinfect_env.metrics import dose_sufficiency
 
 
 class DoseModel:
@@ -93,7 +92,7 @@ class DoseModel:
         self._acc = np.zeros((2, n))
         self.dose = _readonly_view(self._acc[0])
         self.deposit = _readonly_view(self._acc[1])
-        self._stats = np.zeros(3)
+        self._stats = np.zeros(4)
 
         # the numpy reference occludes with unit squares: every obstacle cell + the border
         occ_cells = np.argwhere(grid.occupancy == 1)
@@ -146,9 +145,10 @@ class DoseModel:
     def dose_sufficiency(self) -> float:
         """Mean over targets of min(H, H_target) / H_target (:func:`disinfect_env.metrics.
         dose_sufficiency`, the results column of that name); 1.0 on a map without targets."""
-        if not self._tgt.shape[0]:
+        n = self._tgt.shape[0]
+        if not n:
             return 1.0
-        return dose_sufficiency(self._acc[0], self.uv.target_dose)
+        return float(self._stats[3]) / n
 
     @property
     def mean_dose(self) -> float:
@@ -273,6 +273,8 @@ class DoseModel:
         self._stats[0] = np.count_nonzero(dose >= self.uv.target_dose)
         self._stats[1] = np.count_nonzero(deposit >= self.spray.target_deposit)
         self._stats[2] = float(np.sum(dose))
+        h_t = self.uv.target_dose
+        self._stats[3] = float(np.sum(np.minimum(dose, h_t))) / h_t
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:

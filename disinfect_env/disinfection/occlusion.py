@@ -30,9 +30,10 @@ class _Geometry:
     visited once the lists would exceed MEMORY_BYTES, and (without a cut-off) maps where
     building one cell's lists (T x B box tests) would exceed MAX_BUILD.
 
-    The kernels take ``lists`` (a :class:`CellLists`), republished as a whole after each
-    change (slot copy-on-write; entries are only ever appended), so a call always sees a
-    consistent snapshot.
+    The kernels take ``lists`` (a :class:`CellLists`), republished as a whole when a buffer
+    grows (slot copy-on-write; entries are only ever appended, and a slot is set only after
+    its entries are written), so a call always sees a consistent snapshot; without growth
+    the slot is set in place (the snapshot's buffers already hold the entries).
     """
 
     MEMORY_BYTES = 1 << 25
@@ -106,6 +107,7 @@ class _Geometry:
         if self.slot[r * w + c] >= 0:
             return
         slot = _SWEEP
+        before = (self.act_rng, self.aptr, self.pool, self.act)
         if self.lists:
             while True:
                 self._stamp[:] = 0
@@ -117,6 +119,12 @@ class _Geometry:
                 self._idx = np.empty(2 * len(self._idx), dtype=np.int32)  # full: retry bigger
             if self._bytes() + 4 * (2 * n_act + n + 2) <= self.MEMORY_BYTES:
                 slot = self._add(self._ptr[: n_act + 1], self._idx[:n], self._act[:n_act])
+        if all(a is b for a, b in zip(before, (self.act_rng, self.aptr, self.pool, self.act),
+                                      strict=True)):
+            # no buffer was reallocated: the published snapshot already holds the new
+            # entries (appended past its ends), so the slot can be set in place
+            self.slot[r * w + c] = slot
+            return
         new_slot = self.slot.copy()
         new_slot[r * w + c] = slot
         self.slot = new_slot

@@ -283,8 +283,9 @@ def floor_plan(
 
     Start and goal are two offices far apart, found by a double sweep over the cells whose
     centre is provably farther than ``clearance_m`` from every obstacle (so the query
-    is feasible at the env's clearance): the office cell geodesically farthest from the west
-    corridor's end, then the office cell farthest from that one. Deterministic for a given
+    is feasible at the env's clearance): the office geodesically farthest from the west
+    corridor's end, then the office farthest from that one, each at its most open cell
+    (farthest from any obstacle). Deterministic for a given
     ``rng`` state. At 0.05 m the default 40 m x 40 m is 800 x 800 cells, about 500k free.
     """
     from scipy.ndimage import distance_transform_edt
@@ -320,7 +321,7 @@ def floor_plan(
     sizes = rng.uniform(11.0, 13.0, size=n_bands)
     cuts = np.round(np.cumsum(sizes) / sizes.sum() * (inside - (n_bands - 1) * inner)).astype(int)
     corridors = []
-    in_office = np.zeros((h, w), dtype=bool)
+    office_id = np.zeros((h, w), dtype=np.int64)  # 0: not in an office
     y = outer
     for k in range(n_bands):
         band = int(cuts[k] - (cuts[k - 1] if k else 0))
@@ -350,7 +351,7 @@ def floor_plan(
                     occ[r_lo:r_hi, x + wo:x + wo + inner] = 1
                 x += wo + inner
             for k, (o0, o1) in enumerate(offices):
-                in_office[r_lo:r_hi, o0:o1] = True
+                office_id[r_lo:r_hi, o0:o1] = office_id.max() + 1
                 dw = m(float(rng.uniform(lo_d, hi_d)))
                 d0 = int(rng.integers(o0 + m(0.3), max(o0 + m(0.3), o1 - dw - m(0.3)) + 1))
                 rows = slice(r_hi, r_hi + inner) if side == "low" else slice(r_lo - inner, r_lo)
@@ -375,20 +376,25 @@ def floor_plan(
     # the query: a double sweep over the cells the robot's centre may occupy
     # a cell centre's distance to the nearest obstacle square is at least the distance
     # between the two centres minus half the square's diagonal
-    ok = distance_transform_edt(occ == 0) - 0.5 * np.sqrt(2.0) > clearance_m / cs
-    field0 = geodesic_distance_field(np.where(ok, 0, 1).astype(np.int8),
-                                     GridMap.cell_center((corridors[0][0] + corridors[0][1]) // 2,
-                                                         outer + corr // 2))
-    if not (np.isfinite(field0) & in_office).any():
-        raise ValueError("no cell of the floor plan fits the robot at this clearance")
-    fin = np.where(np.isfinite(field0) & in_office, field0, -1.0)
-    a = np.unravel_index(int(np.argmax(fin)), fin.shape)
-    field1 = geodesic_distance_field(np.where(ok, 0, 1).astype(np.int8),
-                                     GridMap.cell_center(int(a[0]), int(a[1])))
-    fin = np.where(np.isfinite(field1) & in_office, field1, -1.0)
-    b = np.unravel_index(int(np.argmax(fin)), fin.shape)
-    return grid.replace(start=GridMap.cell_center(int(a[0]), int(a[1])),
-                        goal=GridMap.cell_center(int(b[0]), int(b[1])))
+    edt = distance_transform_edt(occ == 0)
+    ok = edt - 0.5 * np.sqrt(2.0) > clearance_m / cs
+    in_office = office_id > 0
+    feasible = np.where(ok, 0, 1).astype(np.int8)
+
+    def farthest_office(src: tuple[int, int]) -> tuple[int, int]:
+        field = geodesic_distance_field(feasible, GridMap.cell_center(*src))
+        fin = np.where(np.isfinite(field) & in_office, field, -1.0)
+        if fin.max() < 0:
+            raise ValueError("no office of the floor plan is reachable at this clearance")
+        far = np.unravel_index(int(np.argmax(fin)), fin.shape)
+        # that office's most open cell (the first in row-major order among equals)
+        room = np.where((office_id == office_id[far]) & np.isfinite(field), edt, -1.0)
+        best = np.unravel_index(int(np.argmax(room)), room.shape)
+        return int(best[0]), int(best[1])
+
+    a = farthest_office(((corridors[0][0] + corridors[0][1]) // 2, outer + corr // 2))
+    b = farthest_office(a)
+    return grid.replace(start=GridMap.cell_center(*a), goal=GridMap.cell_center(*b))
 
 
 #: the generators of the generated tasks (``floor_plan``, building-sized, is not one of them)
