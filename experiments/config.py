@@ -433,7 +433,8 @@ def _parse_maps(value: Any, base_dir: Path | None, mission: str = "nav") -> list
                 raise ConfigError(f"maps[{i}]: map file not found: {item['path']}"
                                   + _tried(item["path"], base_dir))
             spec: str | dict[str, Any] = {"path": str(path)}
-            for key in ("downsample", "downsample_rule"):  # ROS maps (load_ros_map)
+            # cell_size: text and MovingAI maps; downsample(_rule): ROS maps (load_ros_map)
+            for key in ("cell_size", "downsample", "downsample_rule"):
                 if key in item:
                     spec[key] = item[key]
             name = name or path.stem

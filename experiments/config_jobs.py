@@ -28,7 +28,7 @@ TOP_LEVEL_KEYS = ("name", "description", "mission", "seeds", "maps", "methods", 
                   "tracker", "env", "params", "timeout_s", "cold_start", "suite", "split",
                   "families", "limit", "robot")
 METHOD_TABLE_KEYS = ("label", "method", "maps", "executors", "seeds")
-MAP_TABLE_KEYS = ("path", "name", "downsample", "downsample_rule")
+MAP_TABLE_KEYS = ("path", "name", "cell_size", "downsample", "downsample_rule")
 MISSIONS = ("nav", "room")
 KINDS = ("planner", "learner", "room")
 #: learners (they act in the env themselves) and what their executor column holds
@@ -214,9 +214,13 @@ class Job:
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ValueError(f"seed must be a non-negative int, got {self.seed!r}")
         if isinstance(self.map_spec, Mapping):
-            if set(self.map_spec) != {"path"}:
-                raise ValueError(f"map_spec table must be {{'path': ...}}, got {self.map_spec!r}")
-            object.__setattr__(self, "map_spec", {"path": str(self.map_spec["path"])})
+            options = set(MAP_TABLE_KEYS) - {"path", "name"}
+            if "path" not in self.map_spec or set(self.map_spec) - {"path"} - options:
+                raise ValueError(f"map_spec table must be {{'path': ...}} with optional "
+                                 f"{', '.join(sorted(options))}, got {self.map_spec!r}")
+            spec = {"path": str(self.map_spec["path"])}
+            spec.update({k: self.map_spec[k] for k in sorted(options) if k in self.map_spec})
+            object.__setattr__(self, "map_spec", spec)
         elif not isinstance(self.map_spec, str):
             raise ValueError(
                 f"map_spec must be a map name or {{'path': ...}}, got {self.map_spec!r}"

@@ -64,15 +64,18 @@ class MapCheck:
                 else:
                     self._hash[ident] = None  # not a map this version knows: unchecked
         elif isinstance(spec, Mapping) and isinstance(spec.get("path"), str):
-            ident = spec["path"]
+            # the file with its load options (a cell size, a downsampling)
+            options = {k: spec[k] for k in ("cell_size", "downsample", "downsample_rule")
+                       if k in spec}
+            ident = spec["path"] + "".join(f" {k}={v}" for k, v in sorted(options.items()))
             if ident not in self._hash:
                 import os
 
-                if not os.path.exists(ident):
+                if not os.path.exists(spec["path"]):
                     self._hash[ident] = None
                 else:
                     try:
-                        self._hash[ident] = load_map(ident).content_hash()
+                        self._hash[ident] = load_map(spec["path"], **options).content_hash()
                     except (OSError, ValueError) as e:
                         self._hash[ident] = ""
                         self._why[ident] = f"it no longer loads ({e})"

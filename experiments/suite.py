@@ -238,7 +238,8 @@ def resolve_map(spec: Any) -> GridMap:
     if isinstance(spec, GridMap):
         return spec
     if isinstance(spec, Mapping):
-        options = {k: spec[k] for k in ("downsample", "downsample_rule") if k in spec}
+        options = {k: spec[k] for k in ("cell_size", "downsample", "downsample_rule")
+                   if k in spec}
         return load_map(spec["path"], **options)
     if is_task_name(spec):
         return task_map(spec)

@@ -67,15 +67,22 @@ def test_packaged_configs_exist():
 
 @needs_algos
 def test_default_config_runs_every_planner_under_every_executor():
+    import numpy as np
+
     from agents import planner_names
     from agents.execution.executors import EXECUTORS
+    from disinfect_env.maps import floor_plan
+    from experiments.suite import resolve_map
 
     cfg = load_config(None)
     assert cfg.name == "default"
     assert list(dict.fromkeys(m.label for m in cfg.methods)) == ALL_METHODS
     small, wards = ["paper20", "rooms30"], ["ward200", "v1-ward80-m1000-q0"]
     tasks = ["v1-blocks24-m1000-q0", "v1-rooms24-m1000-q0", "v1-ward80-m1000-q0"]
-    assert [m.name for m in cfg.maps] == [*small, "ward200", *tasks[:2], tasks[2]]
+    assert [m.name for m in cfg.maps] == [*small, "ward200", *tasks[:2], tasks[2], "floor20"]
+    floor = resolve_map(cfg.maps[-1].spec)  # the shipped floor plan is the generator's
+    assert floor.cell_size == 0.05 and floor == floor_plan(
+        20.0, 20.0, cell_size=0.05, rng=np.random.default_rng(0)).replace(name=floor.name)
     assert cfg.executors == EXECUTORS  # every executor, the constant-time control included
     jobs = expand_jobs(cfg)
     assert len({j.key for j in jobs}) == len(jobs)
@@ -86,6 +93,9 @@ def test_default_config_runs_every_planner_under_every_executor():
         # the 0.1 m wards)
         runs = [(mp, s) for mp in small for s in seeds]
         runs += [(mp, 0) for mp in ["ward200", *tasks] if not (m == "pso-dls" and mp in wards)]
+        # floor20: every planner but pso-dls, no learner
+        if m not in ("pso-dls", "q-learning", "ppo"):
+            runs.append(("floor20", 0))
         if m == "ppo":
             assert {j.executor for j in mine} == {"policy"} and mine[0].kind == "learner"
             assert sorted((j.map_name, j.seed) for j in mine) == sorted(runs)
@@ -555,3 +565,29 @@ def test_plan_robot_sets_the_clearance_in_cells(capsys):
     assert main(["plan", "--map", "ward200", "--method", "astar", "--robot", "paper",
                  "-p", "clearance=1"]) == 2
     assert "do not also pass --param clearance" in capsys.readouterr().err
+
+
+def test_map_tables_carry_cell_size_and_downsampling_into_the_jobs(tmp_path):
+    """A text map at 0.1 m reaches the jobs with its cell size and the map a job loads is the
+    one the table says; a job keeps a ROS map's downsampling (before: Job refused both)."""
+    from disinfect_env.maps import floor_plan, save_ros_map
+    from experiments.suite import resolve_map
+
+    g = floor_plan(12.0, 12.0, cell_size=0.1)
+    (tmp_path / "f.txt").write_text(g.to_text())
+    cfg = config_from_dict({
+        "name": "t", "seeds": [0], "executors": ["raw"], "methods": ["astar"],
+        "maps": [{"path": "f.txt", "name": "f", "cell_size": 0.1}],
+    }, base_dir=tmp_path)
+    (job,) = expand_jobs(cfg)
+    assert job.map_spec["cell_size"] == 0.1
+    text = resolve_map(job.map_spec)
+    assert text.cell_size == 0.1 and text == g.replace(name=text.name)
+    save_ros_map(g, tmp_path / "f.yaml")
+    spec = {"path": str(tmp_path / "f.yaml"), "downsample": 2}
+    half = Job(method="astar", executor="raw", map_name="half", map_spec=spec, seed=0)
+    assert half.map_spec == spec
+    assert resolve_map(half.map_spec).shape == (60, 60)
+    with pytest.raises(ValueError, match="map_spec table"):
+        Job(method="astar", executor="raw", map_name="f", map_spec={"path": "f.txt", "x": 1},
+            seed=0)
