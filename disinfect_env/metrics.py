@@ -14,6 +14,7 @@
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from disinfect_env.geometry import polyline_distance
 
@@ -129,21 +130,35 @@ def turn_stretches(
     h = np.arctan2(d[:, 1], d[:, 0])
     dh = (np.diff(h) + np.pi) % (2 * np.pi) - np.pi
     turning = np.flatnonzero(np.abs(dh) > kappa_min * seg)
-    out: list[float] = []
-    total, sign, last = 0.0, 0, -np.inf
-    for i in turning:
-        x = float(dh[i])
+    return [float(x) for x in _stretches(dh, turning, seg, float(gap))]
+
+
+@njit(cache=True)
+def _stretches(dh, turning, seg, gap):  # pragma: no cover - numba
+    """The stretch totals of :func:`turn_stretches` (its loop, compiled: a 0.05 m map's
+    trajectories have tens of thousands of samples)."""
+    out = np.empty(len(turning))
+    n = 0
+    total = 0.0
+    sign = 0
+    last = -1
+    for k in range(len(turning)):
+        i = turning[k]
+        x = dh[i]
         sx = 1 if x > 0 else -1
-        if sign and sx == sign and (i - last) * seg <= gap + 1e-12:
+        if sign != 0 and sx == sign and (i - last) * seg <= gap + 1e-12:
             total += x
         else:
-            if sign:
-                out.append(total)
-            total, sign = x, sx
+            if sign != 0:
+                out[n] = total
+                n += 1
+            total = x
+            sign = sx
         last = i
-    if sign:
-        out.append(total)
-    return out
+    if sign != 0:
+        out[n] = total
+        n += 1
+    return out[:n]
 
 
 def trajectory_turns(points: np.ndarray, threshold_deg: float = TRAJ_TURN_DEG) -> int:

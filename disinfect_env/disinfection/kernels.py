@@ -174,6 +174,10 @@ def _shadows_cell(mx, my, fx, fy, bx0, by0, bx1, by1):
     return True
 
 
+#: shadowing boxes :func:`_build_cell` tries first (the last ones found)
+_N_RECENT = 4
+
+
 @njit(cache=True, fastmath=False)
 def _build_cell(x0, y0, geo, reach, bidx, out_ptr, out_idx, out_act, stamp, cull):
     """Occluder candidates of every target for lamps in the closed cell F = [x0, x0+1] x
@@ -214,6 +218,8 @@ def _build_cell(x0, y0, geo, reach, bidx, out_ptr, out_idx, out_act, stamp, cull
     fx = (x0, x1, x0, x1)
     fy = (y0, y0, y1, y1)
     reach2 = reach * reach
+    recent = np.full(_N_RECENT, -1, dtype=np.int64)
+    n_recent = 0
     for t in range(tgt.shape[0]):
         mx = tgt[t, 0]
         my = tgt[t, 1]
@@ -228,6 +234,20 @@ def _build_cell(x0, y0, geo, reach, bidx, out_ptr, out_idx, out_act, stamp, cull
             if (fx[i] - mx) * nx + (fy[i] - my) * ny > 0.0:
                 front = True
         if not front:
+            continue
+        # the boxes that shadowed the last few shadowed targets (targets come row by row, so
+        # one of them often shadows this one too): a few tests instead of a walk. A box that
+        # shadows the target meets the hull and passes every filter below, so the walk would
+        # find a shadow too: the verdict is the walk's
+        hit = False
+        if cull:
+            for q in range(_N_RECENT):
+                b = recent[q]
+                if b >= 0 and b != own[t, 0] and _shadows_cell(
+                        mx, my, fx, fy, boxes[b, 0], boxes[b, 1], boxes[b, 2], boxes[b, 3]):
+                    hit = True
+                    break
+        if hit:
             continue
         out_act[n_act] = t
         n_start = n
@@ -320,6 +340,8 @@ def _build_cell(x0, y0, geo, reach, bidx, out_ptr, out_idx, out_act, stamp, cull
                     if not separated:
                         if cull and _shadows_cell(mx, my, fx, fy, bx0, by0, bx1, by1):
                             shadowed = True
+                            recent[n_recent % _N_RECENT] = b
+                            n_recent += 1
                             break
                         if n >= out_idx.shape[0]:
                             return -1, n_act  # buffer full: the caller grows it and retries
