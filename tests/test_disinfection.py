@@ -33,8 +33,11 @@ def grid_with(cells: list[tuple[int, int]], h: int = 12, w: int = 12, cell_size:
 OCCLUSION_MODES = {
     # the kernel's two exact occlusion paths: per-cell candidate lists (with and without
     # the shadow cull), the column sweep over the grid, and a memory budget so small that
-    # most cells fall back to the sweep
+    # most cells fall back to the sweep; lists per block of 2 x 2 and 3 x 3 cells (the
+    # block of a fine map, _Geometry.BLOCK_M)
     "lists": {},
+    "block2": {"block": 2},
+    "block3": {"block": 3},
     "no-cull": {"shadow_cull": False},
     "sweep": {"lists": False},
     "budget": {"MEMORY_BYTES": 1000},
@@ -44,8 +47,9 @@ OCCLUSION_MODES = {
 def fast_model(mode: str, grid: GridMap, *args) -> DoseModel:
     """A numba model with its own (uncached) geometry set up for ``mode``."""
     model = DoseModel(grid, *args)
-    model._geo = occlusion._Geometry(grid)
-    for name, value in OCCLUSION_MODES[mode].items():
+    settings = dict(OCCLUSION_MODES[mode])
+    model._geo = occlusion._Geometry(grid, block=settings.pop("block", None))
+    for name, value in settings.items():
         setattr(model._geo, name, value)
     return model
 
@@ -462,7 +466,8 @@ def test_fast_kernel_equals_numpy_reference_on_random_maps():
         visited = np.concatenate(arrays)
         visited = visited[visited >= 0]
         n_sweep = np.count_nonzero(visited == kernels._SWEEP)
-        expected = {"lists": n_sweep == 0, "no-cull": n_sweep == 0,
+        expected = {"lists": n_sweep == 0, "no-cull": n_sweep == 0, "block2": n_sweep == 0,
+                    "block3": n_sweep == 0,
                     "sweep": n_sweep == len(visited),
                     "budget": 0 < n_sweep < len(visited)}
         assert expected[mode], (mode, n_sweep, len(visited))

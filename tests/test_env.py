@@ -955,3 +955,33 @@ def test_robot_presets_build_the_pymunk_body_of_their_size(preset):
     assert u.world.shape.radius == pytest.approx(robot.radius_m / u.grid.cell_size)
     env.step(env.action_space.sample())
     env.close()
+
+
+def test_min_clearance_through_the_box_index_equals_every_box_tested():
+    """On a map with many boxes the clearance update tests the boxes near the step once the
+    minimum is within the index margin: info["min_clearance"] is still the minimum over the
+    whole trajectory against every box, bit for bit."""
+    from disinfect_env.geometry import seg_boxes_distance_nb
+    from disinfect_env.maps import random_blocks
+
+    grid = random_blocks(60, 60, 0.2, rng=np.random.default_rng(3), max_block=3)
+    assert len(grid.boxes) > 64
+    env = gym.make("DisinfectNav-v0").unwrapped
+    rng = np.random.default_rng(1)
+    used = 0
+    for episode in range(3):
+        env.reset(seed=episode, options={"map": grid})
+        assert env._clear_index is not None
+        for _ in range(300):
+            _, _, term, trunc, info = env.step(rng.uniform(-1, 1, 2).astype(np.float32))
+            if term or trunc:
+                break
+        traj = env._traj[: env._n + 1]
+        boxes = np.ascontiguousarray(grid.boxes, dtype=np.float64)
+        brute = min(seg_boxes_distance_nb(a[0], a[1], b[0], b[1], boxes)
+                    for a, b in zip(traj[:-1], traj[1:], strict=True))
+        brute = min(brute, seg_boxes_distance_nb(*traj[0], *traj[0], boxes))
+        assert info["min_clearance"] == brute * grid.cell_size
+        used += brute < env._clear_margin  # the indexed update ran in this episode
+    assert used >= 2
+    env.close()

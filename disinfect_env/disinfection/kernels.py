@@ -49,15 +49,17 @@ class DoseGeometry(NamedTuple):
 
 
 class CellLists(NamedTuple):
-    """Per-cell occluder candidates (see :class:`_Geometry`): ``slot[r * W + c]`` (-1: not
-    built), ``act[act_rng[s, 0]:act_rng[s, 1]]`` the active targets of slot s and, for the
-    active entry a, ``pool[aptr[a]:aptr[a + 1]]`` its candidate boxes."""
+    """Per-block occluder candidates (see :class:`_Geometry`): the lamp's block is ``block``
+    x ``block`` cells, ``slot[(r // block) * ceil(W / block) + c // block]`` (-1: not built),
+    ``act[act_rng[s, 0]:act_rng[s, 1]]`` the active targets of slot s and, for the active
+    entry a, ``pool[aptr[a]:aptr[a + 1]]`` its candidate boxes."""
 
     slot: np.ndarray
     aptr: np.ndarray
     pool: np.ndarray
     act_rng: np.ndarray
     act: np.ndarray
+    block: int
 
 
 _SWEEP = 0  # slot of lamps outside the map and of cells without candidate lists
@@ -66,13 +68,14 @@ _SHADOW_EPS = 1e-6  # inward margin of the boxes that prove a target shadowed fr
 
 
 @njit(cache=True, fastmath=False)
-def _cell_slot(lx, ly, slot, width, height):
-    """Slot of the lamp's cell (closed squares: floor, the far map edge to the last cell); the
-    sweep slot outside the map; -1 if the cell has not been visited yet."""
+def _cell_slot(lx, ly, lists, width, height):
+    """Slot of the lamp's block (closed squares: floor, the far map edge to the last cell);
+    the sweep slot outside the map; -1 if the block has not been visited yet."""
     if lx >= 0.0 and lx <= width and ly >= 0.0 and ly <= height:
-        c = min(int(math.floor(lx)), width - 1)
-        r = min(int(math.floor(ly)), height - 1)
-        return slot[r * width + c]
+        b = lists.block
+        c = min(int(math.floor(lx)), width - 1) // b
+        r = min(int(math.floor(ly)), height - 1) // b
+        return lists.slot[r * ((width + b - 1) // b) + c]
     return _SWEEP
 
 
@@ -179,9 +182,9 @@ _N_RECENT = 4
 
 
 @njit(cache=True, fastmath=False)
-def _build_cell(x0, y0, geo, reach, bidx, out_ptr, out_idx, out_act, stamp, cull):
-    """Occluder candidates of every target for lamps in the closed cell F = [x0, x0+1] x
-    [y0, y0+1].
+def _build_cell(x0, y0, x1, y1, geo, reach, bidx, out_ptr, out_idx, out_act, stamp, cull):
+    """Occluder candidates of every target for lamps in the closed block of cells F = [x0, x1]
+    x [y0, y1] (integer corners).
 
     Any segment from a point of F to M lies in hull(F + {M}). A box is kept unless it is the
     target's own box or a certificate shows it disjoint from that hull: it does not reach into
@@ -213,8 +216,6 @@ def _build_cell(x0, y0, geo, reach, bidx, out_ptr, out_idx, out_act, stamp, cull
     n = 0
     n_act = 0
     out_ptr[0] = 0
-    x1 = x0 + 1.0
-    y1 = y0 + 1.0
     fx = (x0, x1, x0, x1)
     fy = (y0, y0, y1, y1)
     reach2 = reach * reach
@@ -374,7 +375,7 @@ def _visible(lx, ly, t, ux, uy, a, s, geo, lists):
 def _irradiance_kernel(lx, ly, geo, lists, prm, out, vis):
     """out[t] = E at target t from a lamp at (lx, ly), vis[t] = visibility (within the
     cut-off); False if the lamp's cell has not been visited yet (nothing written)."""
-    s = _cell_slot(lx, ly, lists.slot, geo.occ.shape[1], geo.occ.shape[0])
+    s = _cell_slot(lx, ly, lists, geo.occ.shape[1], geo.occ.shape[0])
     if s < 0:
         return False
     tgt = geo.tgt
@@ -433,7 +434,7 @@ def _accumulate_kernel(pos, k0, dt, geo, lists, prm, acc, stats):
     for k in range(k0, k_n):
         lx = pos[k, 0]
         ly = pos[k, 1]
-        s = _cell_slot(lx, ly, lists.slot, geo.occ.shape[1], geo.occ.shape[0])
+        s = _cell_slot(lx, ly, lists, geo.occ.shape[1], geo.occ.shape[0])
         if s < 0:
             stats[0] = n_uv
             stats[1] = n_sp

@@ -21,14 +21,18 @@ class _Geometry:
     """Occupancy-dependent precomputation shared by the DoseModels of one map and list reach
     (cached).
 
-    ``tgt`` (T, 4) targets, ``own`` (T, 3) [own box, row, col], and per-cell occluder candidate
-    lists, built on a lamp's first visit to each cell (:meth:`prepare`): ``slot[r * W + c]``
-    is a slot s; ``act[act_rng[s, 0]:act_rng[s, 1]]`` are the targets in front of some point
-    of the cell and within ``reach`` (world units) of it, and active entry a has the
-    candidate boxes ``pool[aptr[a]:aptr[a + 1]]``. Slot 0 (_SWEEP) means "no lists: column
-    sweep over the occupancy grid, all targets"; it serves lamps outside the map, cells
-    visited once the lists would exceed MEMORY_BYTES, and (without a cut-off) maps where
-    building one cell's lists (T x B box tests) would exceed MAX_BUILD.
+    ``tgt`` (T, 4) targets, ``own`` (T, 3) [own box, row, col], and per-block occluder
+    candidate lists, built on a lamp's first visit to each block of ``block`` x ``block``
+    cells (:meth:`prepare`; ``block`` is ``BLOCK_M`` metres in cells, at least 1, so a lamp
+    on a fine map does not rebuild lists at every cell it enters): ``slot[(r // block) * bw
+    + c // block]`` is a slot s; ``act[act_rng[s, 0]:act_rng[s, 1]]`` are the targets in
+    front of some point of the block and within ``reach`` (world units) of it, and active
+    entry a has the candidate boxes ``pool[aptr[a]:aptr[a + 1]]`` (every box that can meet a
+    segment from the block to the target, so the verdicts are the same for any block size).
+    Slot 0 (_SWEEP) means "no lists: column sweep over the occupancy grid, all targets"; it
+    serves lamps outside the map, blocks visited once the lists would exceed MEMORY_BYTES,
+    and (without a cut-off) maps where building one block's lists (T x B box tests) would
+    exceed MAX_BUILD.
 
     The kernels take ``lists`` (a :class:`CellLists`), republished as a whole when a buffer
     grows (slot copy-on-write; entries are only ever appended, and a slot is set only after
@@ -47,7 +51,10 @@ class _Geometry:
     # what it saves, bench/dose_model.py)
     shadow_cull = True
 
-    def __init__(self, grid: GridMap, reach: float = math.inf) -> None:
+    #: side of a lamp block in metres (``block`` = this over the cell size, rounded, >= 1)
+    BLOCK_M = 0.25
+
+    def __init__(self, grid: GridMap, reach: float = math.inf, block: int | None = None) -> None:
         self.mid, self.nrm, self.cells = edge_targets(grid.occupancy)
         n_t = len(self.mid)
         self.tgt = np.ascontiguousarray(np.hstack([self.mid, self.nrm]), dtype=np.float64)
@@ -65,7 +72,10 @@ class _Geometry:
         self.own = np.ascontiguousarray(np.column_stack([own_box, self.cells]), dtype=np.int64)
         self.geo = DoseGeometry(self.tgt, self.own, self.boxes, self.occ)
         self.index = BoxIndex(self.boxes, margin=0.0, size=4.0).arrays
-        self.slot = np.full(self.width * self.height, -1, dtype=np.int32)
+        self.block = (max(1, int(round(self.BLOCK_M / grid.cell_size))) if block is None
+                      else int(block))
+        self.bw = -(-self.width // self.block)  # blocks per row
+        self.slot = np.full(self.bw * -(-self.height // self.block), -1, dtype=np.int32)
         self.act_rng = np.zeros((8, 2), dtype=np.int32)
         self.aptr = np.zeros(64, dtype=np.int32)
         self.pool = np.zeros(64, dtype=np.int32)
@@ -80,7 +90,8 @@ class _Geometry:
         self._publish()
 
     def _publish(self) -> None:
-        self.state = CellLists(self.slot, self.aptr, self.pool, self.act_rng, self.act)
+        self.state = CellLists(self.slot, self.aptr, self.pool, self.act_rng, self.act,
+                               self.block)
 
     def _bytes(self) -> int:
         return 4 * (2 * self.n_act + self.n_pool + 2 * self.n_slots)
@@ -100,19 +111,20 @@ class _Geometry:
         return self.n_slots - 1
 
     def prepare(self, lx: float, ly: float) -> None:
-        """Give the cell holding the lamp (lx, ly), inside the map, a slot."""
-        w, h = self.width, self.height
-        c = min(int(math.floor(lx)), w - 1)
-        r = min(int(math.floor(ly)), h - 1)
-        if self.slot[r * w + c] >= 0:
+        """Give the block holding the lamp (lx, ly), inside the map, a slot."""
+        w, h, k = self.width, self.height, self.block
+        c = min(int(math.floor(lx)), w - 1) // k
+        r = min(int(math.floor(ly)), h - 1) // k
+        if self.slot[r * self.bw + c] >= 0:
             return
         slot = _SWEEP
         before = (self.act_rng, self.aptr, self.pool, self.act)
         if self.lists:
             while True:
                 self._stamp[:] = 0
-                n, n_act = _build_cell(float(c), float(r), self.geo, self.reach, self.index,
-                                       self._ptr, self._idx, self._act, self._stamp,
+                n, n_act = _build_cell(float(c * k), float(r * k), float(min((c + 1) * k, w)),
+                                       float(min((r + 1) * k, h)), self.geo, self.reach,
+                                       self.index, self._ptr, self._idx, self._act, self._stamp,
                                        self.shadow_cull)
                 if n >= 0:
                     break
@@ -123,10 +135,10 @@ class _Geometry:
                                       strict=True)):
             # no buffer was reallocated: the published snapshot already holds the new
             # entries (appended past its ends), so the slot can be set in place
-            self.slot[r * w + c] = slot
+            self.slot[r * self.bw + c] = slot
             return
         new_slot = self.slot.copy()
-        new_slot[r * w + c] = slot
+        new_slot[r * self.bw + c] = slot
         self.slot = new_slot
         self._publish()
 
@@ -149,7 +161,7 @@ _GEOMETRY_CACHE_SIZE = 32
 def _geometry(grid: GridMap, reach: float = math.inf) -> _Geometry:
     occ = grid.occupancy
     key = (f"{occ.shape}:" + hashlib.sha256(np.ascontiguousarray(occ).tobytes()).hexdigest(),
-           float(reach))
+           float(reach), max(1, int(round(_Geometry.BLOCK_M / grid.cell_size))))
     geo = _GEOMETRY_CACHE.get(key)
     if geo is None:
         geo = _Geometry(grid, reach)

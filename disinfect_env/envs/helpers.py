@@ -63,3 +63,7 @@ class _Bundle(NamedTuple):
     dose_model: DoseModel
     nav_grid: GridMap
     boxes: np.ndarray
+    #: BoxIndex.arrays with margin ``clear_margin`` for the clearance update on maps with many
+    #: boxes (None: every box is tested)
+    clear_index: tuple | None = None
+    clear_margin: float = 0.0

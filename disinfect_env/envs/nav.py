@@ -40,12 +40,15 @@ from disinfect_env.envs.options import (
     _as_xy,
     _options_signature,
 )
-from disinfect_env.geometry import seg_boxes_distance_nb
+from disinfect_env.geometry import BoxIndex, seg_boxes_distance_idx_nb, seg_boxes_distance_nb
 from disinfect_env.lidar import Lidar, LidarConfig
 from disinfect_env.maps import GENERATORS, GridMap, get_map, random_query
 from disinfect_env.metrics import trajectory_turns
 from disinfect_env.tasks import split_seed
 from disinfect_env.world import RobotConfig, World, WorldConfig
+
+#: maps with more boxes than this update the clearance through a bucket index
+_CLEAR_INDEX_MIN_BOXES = 64
 
 
 class DisinfectNavEnv(gym.Env):
@@ -319,7 +322,13 @@ class DisinfectNavEnv(gym.Env):
             dose = DoseModel(grid, self.uv_config, self.spray_config)
             nav = grid.inflate(radius) if radius >= 0.5 else grid
             boxes = np.ascontiguousarray(grid.boxes, dtype=np.float64)
-            return _Bundle(grid, lid, dose, nav, boxes)
+            if len(boxes) <= _CLEAR_INDEX_MIN_BOXES:
+                return _Bundle(grid, lid, dose, nav, boxes)
+            # the clearance update tests the boxes near the step only, once the minimum so far
+            # is within the index margin (1 m): the same minimum, bit for bit
+            margin = max(2.0, 1.0 / float(grid.cell_size))
+            index = BoxIndex(boxes, margin=margin, size=max(4.0, margin))
+            return _Bundle(grid, lid, dose, nav, boxes, index.arrays, margin)
 
         b = self._map_cache.get_or(grid.content_hash(), make)
         return b if b.grid is grid else b._replace(grid=grid)
@@ -331,6 +340,7 @@ class DisinfectNavEnv(gym.Env):
         self.clearance = self.robot_config.clearance_m / self.cell_size
         self.lidar, self.dose_model, self._nav_grid = b.lidar, b.dose_model, b.nav_grid
         self._boxes = b.boxes
+        self._clear_index, self._clear_margin = b.clear_index, b.clear_margin
 
     def _field(self, goal: tuple[float, float], nav: GridMap | None = None) -> np.ndarray:
         nav = self._nav_grid if nav is None else nav
@@ -502,7 +512,12 @@ class DisinfectNavEnv(gym.Env):
         speed = world.speed
         self._speeds[n] = speed
         self._path_length += math.hypot(x - px, y - py)
-        seg = seg_boxes_distance_nb(px, py, x, y, self._boxes)
+        if self._clear_index is not None and self._min_clearance <= self._clear_margin:
+            # min(minimum so far, distance): exact below the margin (BoxIndex)
+            seg = seg_boxes_distance_idx_nb(px, py, x, y, *self._clear_index,
+                                            self._min_clearance)
+        else:
+            seg = seg_boxes_distance_nb(px, py, x, y, self._boxes)
         if seg < self._min_clearance:
             self._min_clearance = seg
 
