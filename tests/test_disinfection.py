@@ -575,3 +575,21 @@ def test_bad_range_and_named_kernel_inputs():
     m = DoseModel(builtin_maps()["paper20"], UVConfig(range_m=7.0))
     assert m._params.range_m == 7.0 and m._params.uv_on is True
     assert int(kernels.KernelStatus.DONE) == -1 and int(kernels.KernelStatus.NOT_FINITE) == -2
+
+
+@pytest.mark.parametrize("block", [1, 3])
+def test_one_call_with_k_positions_gives_the_doses_of_k_calls(block):
+    grid = random_blocks(30, 30, 0.25, rng=np.random.default_rng(8), max_block=3)
+    pos = grid.free_centers()[np.random.default_rng(9).integers(0, 400, 60)]
+    pos = np.repeat(pos, 3, axis=0) + np.random.default_rng(10).uniform(-0.4, 0.4, (180, 2))
+    whole, parts = DoseModel(grid), DoseModel(grid)
+    whole._geo = occlusion._Geometry(grid, block=block)
+    parts._geo = occlusion._Geometry(grid, block=block)
+    whole.accumulate(pos, 0.05)
+    for p in pos:
+        parts.accumulate(p[None, :], 0.05)
+    np.testing.assert_array_equal(whole.dose, parts.dose)
+    assert whole.coverage == parts.coverage
+    assert whole.mean_dose == pytest.approx(parts.mean_dose, rel=1e-12)
+    assert whole.dose_sufficiency == pytest.approx(parts.dose_sufficiency, rel=1e-12)
+    assert whole.mean_dose == pytest.approx(float(np.mean(whole.dose)), rel=1e-12)

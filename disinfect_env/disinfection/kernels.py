@@ -412,6 +412,8 @@ def _accumulate_kernel(pos, k0, dt, geo, lists, prm, acc, stats):
     only grow, so a target crosses a threshold once): the work per step scales with the
     targets the lamp reaches, not with the map. The sums are running sums (sequential in
     target and position order: deterministic, within a few ulps per step of a fresh sum).
+    Consecutive positions in the same block are taken target by target, each target's
+    positions in order, so a target's dose is the same sum in the same order.
     """
     k_n = pos.shape[0]
     if k0 == 0:
@@ -431,56 +433,75 @@ def _accumulate_kernel(pos, k0, dt, geo, lists, prm, acc, stats):
     n_sp = stats[1]
     total = stats[2]
     suff = stats[3]
-    for k in range(k0, k_n):
-        lx = pos[k, 0]
-        ly = pos[k, 1]
-        s = _cell_slot(lx, ly, lists, geo.occ.shape[1], geo.occ.shape[0])
+    w_map = geo.occ.shape[1]
+    h_map = geo.occ.shape[0]
+    k = k0
+    while k < k_n:
+        s = _cell_slot(pos[k, 0], pos[k, 1], lists, w_map, h_map)
         if s < 0:
             stats[0] = n_uv
             stats[1] = n_sp
             stats[2] = total
             stats[3] = suff
             return k
+        # the run of positions in the same block: target by target, its positions in order
+        # (each target's dose gets the same additions in the same order as one position at
+        # a time; the loads of a target are shared)
+        k2 = k + 1
+        while k2 < k_n and _cell_slot(pos[k2, 0], pos[k2, 1], lists, w_map, h_map) == s:
+            k2 += 1
         for a in range(lists.act_rng[s, 0], lists.act_rng[s, 1]):
             t = lists.act[a]
-            ux = lx - tgt[t, 0]
-            uy = ly - tgt[t, 1]
-            proj = ux * tgt[t, 2] + uy * tgt[t, 3]
-            dist = math.sqrt(ux * ux + uy * uy)
-            want_uv = uv_on and proj > 0.0 and dist * cell_size <= prm.range_m
-            in_spray = spray_on and spray_los and proj > 0.0 and dist * cell_size <= prm.spray_r_m
-            if not (want_uv or in_spray):
-                continue
+            mx = tgt[t, 0]
+            my = tgt[t, 1]
+            nx = tgt[t, 2]
+            ny = tgt[t, 3]
             # an entry without candidate boxes is visible (most are): no call, which would
             # pass the array tuples and cost more than the rest of the loop body
-            if (s == _SWEEP or lists.aptr[a] != lists.aptr[a + 1]) and not _visible(
-                    lx, ly, t, ux, uy, a, s, geo, lists):
-                continue
-            if want_uv:
-                d_m = max(dist * cell_size, prm.dmin_m)
-                before = acc[0, t]
-                inc = prm.coef * (proj / dist) / (d_m * d_m) * dt
-                after = before + inc
-                acc[0, t] = after
-                total += inc
-                if before < uv_t:
-                    suff += (min(after, uv_t) - before) / uv_t
-                    if after >= uv_t:
-                        n_uv += 1
-            if in_spray:
-                before = acc[1, t]
-                acc[1, t] = before + spray_amount
-                if before < sp_t <= acc[1, t]:
-                    n_sp += 1
-        if spray_on and not spray_los:
-            for t in range(n_t):
-                ux = lx - tgt[t, 0]
-                uy = ly - tgt[t, 1]
-                if math.sqrt(ux * ux + uy * uy) * cell_size <= prm.spray_r_m:
+            check = s == _SWEEP or lists.aptr[a] != lists.aptr[a + 1]
+            for q in range(k, k2):
+                lx = pos[q, 0]
+                ly = pos[q, 1]
+                ux = lx - mx
+                uy = ly - my
+                proj = ux * nx + uy * ny
+                dist = math.sqrt(ux * ux + uy * uy)
+                want_uv = uv_on and proj > 0.0 and dist * cell_size <= prm.range_m
+                in_spray = (spray_on and spray_los and proj > 0.0
+                            and dist * cell_size <= prm.spray_r_m)
+                if not (want_uv or in_spray):
+                    continue
+                if check and not _visible(lx, ly, t, ux, uy, a, s, geo, lists):
+                    continue
+                if want_uv:
+                    d_m = max(dist * cell_size, prm.dmin_m)
+                    before = acc[0, t]
+                    inc = prm.coef * (proj / dist) / (d_m * d_m) * dt
+                    after = before + inc
+                    acc[0, t] = after
+                    total += inc
+                    if before < uv_t:
+                        suff += (min(after, uv_t) - before) / uv_t
+                        if after >= uv_t:
+                            n_uv += 1
+                if in_spray:
                     before = acc[1, t]
                     acc[1, t] = before + spray_amount
                     if before < sp_t <= acc[1, t]:
                         n_sp += 1
+        if spray_on and not spray_los:
+            for q in range(k, k2):
+                lx = pos[q, 0]
+                ly = pos[q, 1]
+                for t in range(n_t):
+                    ux = lx - tgt[t, 0]
+                    uy = ly - tgt[t, 1]
+                    if math.sqrt(ux * ux + uy * uy) * cell_size <= prm.spray_r_m:
+                        before = acc[1, t]
+                        acc[1, t] = before + spray_amount
+                        if before < sp_t <= acc[1, t]:
+                            n_sp += 1
+        k = k2
     stats[0] = n_uv
     stats[1] = n_sp
     stats[2] = total

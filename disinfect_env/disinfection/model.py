@@ -201,7 +201,9 @@ class DoseModel:
     def accumulate(self, positions: np.ndarray, dt: float) -> None:
         """Add the dose of K lamp positions (K, 2), each held for ``dt`` seconds, in order.
 
-        One call with K positions gives the same bits as K calls with one position each.
+        One call with K positions gives the same doses, bit for bit, as K calls with one
+        position each (``mean_dose`` and ``dose_sufficiency`` are running sums: the same to
+        rounding).
         Raises ValueError for a wrong shape, a non-finite position, or dt not finite >= 0
         (the state is then unchanged).
         """
