@@ -170,3 +170,25 @@ def test_rrt_budget_grows_with_free_area():
     assert default_iterations(750) == 6000  # rooms30-sized: as before (8 per free cell)
     assert default_iterations(46000) == 16000 + 92000
     assert default_iterations(46000) > default_iterations(12000)
+
+
+@pytest.mark.parametrize("clearance", [1.0, 1.5, 1.9])
+def test_grid_optimal_at_a_clearance_of_cells_equals_the_all_pairs_reference(clearance):
+    """Clearance >= 1 cell: the lower bounds run over the crossable cells only (not every
+    free cell); the optimum is still the all-pairs reference's (12 m floor plans at 0.25 m
+    cells, 0.8-1.0 m doors: 3-4 cells, some closed at the larger clearances)."""
+    from disinfect_env.maps import floor_plan
+
+    done = 0
+    for k in range(6):
+        g = floor_plan(12.0, 12.0, cell_size=0.25, rng=np.random.default_rng(300 + k),
+                       clearance_m=0.2)
+        try:
+            ref = optimal_path_all_pairs(g, g.start, g.goal, clearance)[1]
+        except NoPathError:
+            with pytest.raises(NoPathError):  # every door closed at this clearance: both agree
+                optimal_path(g, g.start, g.goal, clearance)
+            continue
+        assert optimal_path(g, g.start, g.goal, clearance)[1] == pytest.approx(ref, rel=1e-12)
+        done += 1
+    assert done >= 2
