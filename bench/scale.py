@@ -260,8 +260,9 @@ def buildings(cells: list[float], cap: float, env_seconds: float) -> None:
         closed_rows.append((label, closed))
         env_rows.append((label, free, run_capped(env_job(grid, None, env_seconds), 120.0),
                          run_capped(env_job(grid, {"range_m": 10.0}, env_seconds), 120.0)))
-    print(f"\nfailures out of {len(cells)} maps (the 4-waypoint PSO family cannot: README, "
-          "\"At scale\"): " + ", ".join(f"{k} {v}" for k, v in sorted(fails.items())))
+    print(f"\nfailures (NoPath, timeout or skip) out of {len(cells)} maps (why: "
+          "docs/benchmarks.md, \"Buildings\"): "
+          + ", ".join(f"{k} {v}" for k, v in sorted(fails.items())))
     print("\nclearance 0.55 m (every door closed): time to NoPathError, s")
     for label, closed in closed_rows:
         worst = max(o.get("time_s", math.inf) for _, o in closed)
