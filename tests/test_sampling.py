@@ -195,3 +195,20 @@ def test_builtin_maps_and_determinism(method):
 def test_bad_parameters(method, kw):
     with pytest.raises(ValueError, match=next(iter(kw))):
         make_planner(method, **kw)
+
+
+def test_prm_roadmap_is_one_node_per_free_cell_down_to_0_1_m_then_per_floor_area():
+    """The default roadmap: every free cell on maps of 0.1 m cells or coarser; on finer maps
+    one node per 0.01 m^2 of free floor (the roadmap of the same floor at 0.1 m)."""
+    from agents.planners.prm import default_samples
+    from disinfect_env.maps import floor_plan
+
+    coarse = floor_plan(16.0, 16.0, cell_size=0.1)
+    fine = floor_plan(16.0, 16.0, cell_size=0.05)
+    free_c = int((coarse.occupancy == 0).sum())
+    free_f = int((fine.occupancy == 0).sum())
+    assert default_samples(coarse) == free_c
+    assert default_samples(fine) == round(free_f / 4)
+    assert abs(default_samples(fine) - free_c) < 0.05 * free_c  # the same floor, metres
+    res = make_planner("prm", seed=0, clearance=8.0).plan(fine)
+    assert res.info["n_samples"] == default_samples(fine)

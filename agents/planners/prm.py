@@ -2,7 +2,8 @@
 
 PRM (Kavraki, Svestka, Latombe & Overmars 1996)
 -----------------------------------------------
-``n_samples`` uniform free points (default: one per free cell) plus start and goal; each
+``n_samples`` uniform free points (default: one per free cell, and on maps finer than 0.1 m
+one per 0.1 m x 0.1 m of free floor, ``default_samples``) plus start and goal; each
 node is joined to its ``k``
 nearest neighbours (``connection="knn"``) or to every node within ``radius``
 (``connection="radius"``) found with :class:`scipy.spatial.cKDTree`, start and goal also to
@@ -42,6 +43,20 @@ __all__ = ["PRMPlanner"]
 
 
 # --------------------------------------------------------------------------- PRM
+#: the finest resolution, metres per cell, at which the default roadmap has a node per cell
+SAMPLE_CELL_M = 0.1
+
+
+def default_samples(grid: GridMap) -> int:
+    """PRM's default roadmap size: one node per free cell, at most one per
+    ``SAMPLE_CELL_M`` x ``SAMPLE_CELL_M`` of free floor (a 0.05 m floor plan gets a quarter
+    of its cells, the roadmap a 0.1 m map of it would get): a roadmap's density is a property
+    of the floor, not of the map's resolution. Maps of 0.1 m cells or coarser: every cell."""
+    free = int((grid.occupancy == 0).sum())
+    scale = min(1.0, (float(grid.cell_size) / SAMPLE_CELL_M) ** 2)
+    return max(1, int(round(free * scale))) if scale < 1.0 else free
+
+
 @register("prm")
 class PRMPlanner(BasePlanner):
     """Probabilistic roadmap (k-nearest or radius connections) queried with Dijkstra."""
@@ -136,7 +151,7 @@ class PRMPlanner(BasePlanner):
         W, H = grid.width, grid.height
         ends = np.array([start, goal], dtype=float)
         samples = np.empty((0, 2))
-        target = int((grid.occupancy == 0).sum()) if self.n_samples is None else self.n_samples
+        target = (default_samples(grid) if self.n_samples is None else self.n_samples)
         path = None
         fallback = False
         n_edges = 0
