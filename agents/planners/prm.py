@@ -34,6 +34,7 @@ from agents.planners.sampling import (
     _segs_clear,
     _unique_rows,
     _warmup,
+    free_at_ref,
     shortcut_path,
 )
 from disinfect_env.checks import check_bool, check_int, check_positive, optional
@@ -43,18 +44,12 @@ __all__ = ["PRMPlanner"]
 
 
 # --------------------------------------------------------------------------- PRM
-#: the finest resolution, metres per cell, at which the default roadmap has a node per cell
-SAMPLE_CELL_M = 0.1
-
-
 def default_samples(grid: GridMap) -> int:
-    """PRM's default roadmap size: one node per free cell, at most one per
-    ``SAMPLE_CELL_M`` x ``SAMPLE_CELL_M`` of free floor (a 0.05 m floor plan gets a quarter
-    of its cells, the roadmap a 0.1 m map of it would get): a roadmap's density is a property
-    of the floor, not of the map's resolution. Maps of 0.1 m cells or coarser: every cell."""
-    free = int((grid.occupancy == 0).sum())
-    scale = min(1.0, (float(grid.cell_size) / SAMPLE_CELL_M) ** 2)
-    return max(1, int(round(free * scale))) if scale < 1.0 else free
+    """PRM's default roadmap size: one node per free cell, at most one per 0.1 m x 0.1 m of
+    free floor (:func:`agents.planners.sampling.free_at_ref`: a 0.05 m floor plan gets a
+    quarter of its cells, the roadmap a 0.1 m map of it would get). Maps of 0.1 m cells or
+    coarser: every cell."""
+    return free_at_ref(grid)
 
 
 @register("prm")

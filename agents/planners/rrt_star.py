@@ -17,7 +17,10 @@ goal, shortcut by line of sight (``shortcut=True``, the default; ``shortcut=Fals
 the tree path raw; ``info["tree_cost"]`` is the tree path's length either way). The run
 does not stop at the first solution: it always spends ``max_iter`` iterations
 improving (default :func:`default_iterations`: 8 per free cell on small maps, 2 per free
-cell beyond, at least 3000). The loop runs in numba (the random samples are drawn
+cell beyond, at least 3000; on maps finer than 0.1 m the cells counted and ``step`` are
+those of the same floor at 0.1 m, :func:`agents.planners.sampling.free_at_ref`, so a 0.03 m
+building plans in seconds, not in a tree of 3 cm steps). ``step`` defaults to one cell
+(0.1 m on finer maps). The loop runs in numba (the random samples are drawn
 beforehand from the planner's Generator, so runs are bit-reproducible). Nearest neighbour
 and the rewiring ball come from a bucket grid of the tree's nodes (bucket side = ``step``,
 at least the ball radius) with the tie-breaking of a linear scan, so the tree is the one a
@@ -36,6 +39,7 @@ import numpy as np
 from agents.base import BasePlanner, NoPathError, register
 from agents.planners.sampling import (
     MARGIN,
+    REF_CELL_M,
     _Clock,
     _dedupe,
     _free_area,
@@ -45,6 +49,7 @@ from agents.planners.sampling import (
     _seg_clear,
     _warmup,
     default_iterations,
+    free_at_ref,
     shortcut_path,
 )
 from disinfect_env.checks import check_bool, check_int, check_positive, check_real, optional
@@ -70,7 +75,7 @@ class RRTStarPlanner(BasePlanner):
         seed: int | None = None,
         clearance: float = 0.0,
         max_iter: int | None = None,
-        step: float = 1.0,
+        step: float | None = None,
         goal_bias: float = 0.05,
         gamma: float | None = None,
         goal_radius: float | None = None,
@@ -80,7 +85,7 @@ class RRTStarPlanner(BasePlanner):
     ) -> None:
         super().__init__(seed=seed, clearance=clearance)
         self.max_iter = None if max_iter is None else check_int("max_iter", max_iter, 1)
-        self.step = check_positive("step", step)
+        self.step = optional(check_positive)("step", step)
         self.goal_bias = check_real("goal_bias", goal_bias, 0.0, 1.0, hi_open=True)
         self.gamma = optional(check_positive)("gamma", gamma)
         self.goal_radius = optional(check_positive)("goal_radius", goal_radius)
@@ -93,15 +98,18 @@ class RRTStarPlanner(BasePlanner):
         self, grid: GridMap, start: Point, goal: Point, rng: np.random.Generator
     ) -> tuple[np.ndarray, dict[str, Any]]:
         clock = _Clock(self.name, self.time_limit_s)
+        # world units; default 1 cell, and 0.1 m on finer maps (the tree of that floor at 0.1 m)
+        step = (max(1.0, REF_CELL_M / float(grid.cell_size)) if self.step is None
+                else self.step)
         thr = self.clearance + MARGIN
         idx = _index(grid, thr)
         W, H = grid.width, grid.height
         gamma = (1.1 * math.sqrt(3.0 * _free_area(grid) / math.pi)
                  if self.gamma is None else self.gamma)
-        goal_r = self.step if self.goal_radius is None else self.goal_radius
+        goal_r = step if self.goal_radius is None else self.goal_radius
         gx, gy = float(goal[0]), float(goal[1])
         # bucket grid of the tree's nodes, buckets no smaller than the rewiring ball (<= step)
-        cs = max(self.step, 1e-9)
+        cs = max(step, 1e-9)
         nbx = int(math.floor(W / cs)) + 1
         nby = int(math.floor(H / cs)) + 1
         if nbx * nby > 4 * W * H + 16:  # tiny steps: coarser buckets (correct at any size)
@@ -131,7 +139,7 @@ class RRTStarPlanner(BasePlanner):
             n_cand = 1
         curves = []
         done = 0
-        n_free = int((grid.occupancy == 0).sum())
+        n_free = free_at_ref(grid)  # the free cells, or of the floor at 0.1 m on finer maps
         budget = self.max_iter if self.max_iter is not None else default_iterations(n_free)
         extensions = 0
         while True:
@@ -153,7 +161,7 @@ class RRTStarPlanner(BasePlanner):
             for c0 in range(0, m, _CHUNK):
                 c1 = min(c0 + _CHUNK, m)
                 n, n_cand = _rrt_extend(nodes, parent, cost, child_head, child_next, n,
-                                        samples[c0:c1], idx, thr, self.step, gamma, gx, gy,
+                                        samples[c0:c1], idx, thr, step, gamma, gx, gy,
                                         goal_r, cand, n_cand, dgoal, curve[c0:c1], near, stack,
                                         head, nxt, cs, nbx, nby)
                 if n_cand == 0:
@@ -180,6 +188,7 @@ class RRTStarPlanner(BasePlanner):
         first = int(np.argmax(found))
         info: dict[str, Any] = {
             "iterations": done,
+            "step": step,
             "extensions": extensions,
             "n_nodes": n,
             "first_solution_iter": first + 1,

@@ -56,7 +56,8 @@ from agents.base import NoPathError, provably_unreachable
 from disinfect_env.geometry import BoxIndex, seg_free_idx_nb
 from disinfect_env.maps import GridMap
 
-__all__ = ["default_iterations", "provably_unreachable", "shortcut_path"]
+__all__ = ["REF_CELL_M", "default_iterations", "free_at_ref", "provably_unreachable",
+           "shortcut_path"]
 
 MARGIN = 1e-9  # conservative margin of the numba collision kernel (world units)
 
@@ -386,6 +387,20 @@ def _dedupe(pts: np.ndarray) -> np.ndarray:
     keep[1:] = np.any(pts[1:] != pts[:-1], axis=1)
     out = pts[keep]
     return out if len(out) >= 2 else np.vstack([pts[0], pts[-1]])
+
+
+#: metres per cell below which the sampling planners' defaults count floor area, not cells
+REF_CELL_M = 0.1
+
+
+def free_at_ref(grid: GridMap) -> int:
+    """The free cells of ``grid``, or on a map finer than ``REF_CELL_M`` the free cells a
+    ``REF_CELL_M`` map of the same floor would have (free cells x (cell_size / REF_CELL_M)^2):
+    a sampling planner's budget is a property of the floor, not of the map's resolution.
+    Maps of 0.1 m cells or coarser (every map of the suite): the free cells."""
+    free = int((grid.occupancy == 0).sum())
+    scale = (float(grid.cell_size) / REF_CELL_M) ** 2
+    return max(1, int(round(free * scale))) if scale < 1.0 else free
 
 
 def default_iterations(n_free: int) -> int:
