@@ -593,3 +593,20 @@ def test_one_call_with_k_positions_gives_the_doses_of_k_calls(block):
     assert whole.mean_dose == pytest.approx(parts.mean_dose, rel=1e-12)
     assert whole.dose_sufficiency == pytest.approx(parts.dose_sufficiency, rel=1e-12)
     assert whole.mean_dose == pytest.approx(float(np.mean(whole.dose)), rel=1e-12)
+
+
+def test_dose_sufficiency_stays_in_0_1_and_old_pickles_load():
+    """The running sufficiency sum of a fully covered map may round above 1: the property
+    is clamped; a model pickled with three statistics (before the sum was kept) gets it."""
+    import pickle
+
+    grid = random_blocks(12, 12, 0.2, rng=np.random.default_rng(4), max_block=2)
+    m = DoseModel(grid, UVConfig(target_dose=1e-6))
+    m.accumulate(grid.free_centers(), 1.0)
+    assert m.coverage == 1.0 and m.dose_sufficiency == 1.0
+    old = pickle.loads(pickle.dumps(m))
+    old._stats = old._stats[:3].copy()
+    again = pickle.loads(pickle.dumps(old))
+    assert len(again._stats) == 4 and again.dose_sufficiency == 1.0
+    again.accumulate(grid.free_centers()[:3], 0.1)
+    assert again.coverage == 1.0

@@ -114,6 +114,10 @@ class DoseModel:
         self.__dict__.update(state)
         self.dose = _readonly_view(self._acc[0])
         self.deposit = _readonly_view(self._acc[1])
+        if len(self._stats) < 4:  # pickled before the sufficiency sum was kept
+            h_t = self.uv.target_dose
+            self._stats = np.append(self._stats[:3],
+                                    float(np.sum(np.minimum(self._acc[0], h_t) / h_t)))
 
     @property
     def n_targets(self) -> int:
@@ -148,7 +152,8 @@ class DoseModel:
         n = self._tgt.shape[0]
         if not n:
             return 1.0
-        return float(self._stats[3]) / n
+        # a running sum: a fully covered map can round to a hair above 1
+        return min(1.0, float(self._stats[3]) / n)
 
     @property
     def mean_dose(self) -> float:
@@ -276,7 +281,7 @@ class DoseModel:
         self._stats[1] = np.count_nonzero(deposit >= self.spray.target_deposit)
         self._stats[2] = float(np.sum(dose))
         h_t = self.uv.target_dose
-        self._stats[3] = float(np.sum(np.minimum(dose, h_t))) / h_t
+        self._stats[3] = float(np.sum(np.minimum(dose, h_t) / h_t))
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
