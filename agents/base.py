@@ -88,18 +88,36 @@ class Policy(Protocol):
     ) -> tuple[Any, Any]: ...
 
 
+def crossable_cells(grid: GridMap, clearance: float) -> np.ndarray:
+    """(H, W) bool, read-only: the cells whose centre is farther than ``clearance`` from the
+    centre of every obstacle cell (the cells outside the map count as obstacles). The
+    farthest point of a cell from an obstacle square at integer offset (a, b) is a corner at
+    distance hypot(a, b), so every point of any other cell is within the clearance of an
+    obstacle: a valid path crosses these cells only. Below a clearance of 1 they are the
+    free cells. Computed once per (map, clearance), kept in the map's cache."""
+    if clearance < 1.0:
+        return grid.occupancy == 0
+    key = ("crossable", float(clearance))
+    out = grid._cache.get(key)
+    if out is None:
+        from scipy import ndimage
+
+        padded = np.pad(grid.occupancy == 0, 1, constant_values=False)
+        out = ndimage.distance_transform_edt(padded)[1:-1, 1:-1] > clearance
+        out.setflags(write=False)
+        grid._cache[key] = out
+    return out
+
+
 def provably_unreachable(grid: GridMap, start: Point, goal: Point, clearance: float) -> bool:
     """True only if no path from start to goal keeps a distance > ``clearance`` from every
     obstacle square (border included); False means "maybe reachable".
 
     clearance < 0.5: the 4-connected components of the free cells are exact
-    (:meth:`GridMap.components`). Otherwise: let D(cell) be the distance from the cell's
-    centre to the nearest obstacle cell's centre (border cells included). The farthest
-    point of a cell from an obstacle square at integer offset (a, b) is a corner at distance
-    hypot(a, b), so no point of a cell with D <= clearance is farther than the clearance
-    from every obstacle: a valid path only crosses cells with D > clearance, from one to the
-    next through a shared edge or corner. Different 8-connected components of those cells
-    for the start's and the goal's cells therefore prove that no path exists.
+    (:meth:`GridMap.components`). Otherwise a valid path only crosses the
+    :func:`crossable_cells`, from one to the next through a shared edge or corner, so
+    different 8-connected components of those cells for the start's and the goal's cells
+    prove that no path exists.
     The labels are computed once per (map, clearance) and kept in the map's cache.
     """
     if clearance < 0.5:
@@ -109,9 +127,8 @@ def provably_unreachable(grid: GridMap, start: Point, goal: Point, clearance: fl
     if lab is None:
         from scipy import ndimage
 
-        padded = np.pad(grid.occupancy == 0, 1, constant_values=False)
-        dist = ndimage.distance_transform_edt(padded)[1:-1, 1:-1]
-        lab, _ = ndimage.label(dist > clearance, structure=np.ones((3, 3), dtype=bool))
+        lab, _ = ndimage.label(crossable_cells(grid, clearance),
+                               structure=np.ones((3, 3), dtype=bool))
         grid._cache[key] = lab
     a = lab[grid.cell_of(start)]
     b = lab[grid.cell_of(goal)]

@@ -103,7 +103,7 @@ from experiments.config_jobs import (
     method_names,
 )
 from experiments.config_params import _validate_env, _validate_params, _validate_tracker
-from experiments.suite import is_task_name
+from experiments.suite import MAP_LOAD_OPTIONS, is_task_name
 
 __all__ = [
     "ConfigError",
@@ -433,8 +433,7 @@ def _parse_maps(value: Any, base_dir: Path | None, mission: str = "nav") -> list
                 raise ConfigError(f"maps[{i}]: map file not found: {item['path']}"
                                   + _tried(item["path"], base_dir))
             spec: str | dict[str, Any] = {"path": str(path)}
-            # cell_size: text and MovingAI maps; downsample(_rule): ROS maps (load_ros_map)
-            for key in ("cell_size", "downsample", "downsample_rule"):
+            for key in MAP_LOAD_OPTIONS:  # load_map's options (cell size, downsampling)
                 if key in item:
                     spec[key] = item[key]
             name = name or path.stem

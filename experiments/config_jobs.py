@@ -21,14 +21,14 @@ from typing import Any
 
 from disinfect_env.limits import DURATION_CAP_S
 from disinfect_env.maps import GridMap
-from experiments.suite import resolve_map
+from experiments.suite import MAP_LOAD_OPTIONS, resolve_map
 
 KEY_VERSION = 4  # 4: lengths, clearances and curvature of rows in metres
 TOP_LEVEL_KEYS = ("name", "description", "mission", "seeds", "maps", "methods", "executors",
                   "tracker", "env", "params", "timeout_s", "cold_start", "suite", "split",
                   "families", "limit", "robot")
 METHOD_TABLE_KEYS = ("label", "method", "maps", "executors", "seeds")
-MAP_TABLE_KEYS = ("path", "name", "cell_size", "downsample", "downsample_rule")
+MAP_TABLE_KEYS = ("path", "name", *MAP_LOAD_OPTIONS)
 MISSIONS = ("nav", "room")
 KINDS = ("planner", "learner", "room")
 #: learners (they act in the env themselves) and what their executor column holds
@@ -214,12 +214,11 @@ class Job:
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ValueError(f"seed must be a non-negative int, got {self.seed!r}")
         if isinstance(self.map_spec, Mapping):
-            options = set(MAP_TABLE_KEYS) - {"path", "name"}
-            if "path" not in self.map_spec or set(self.map_spec) - {"path"} - options:
+            if "path" not in self.map_spec or set(self.map_spec) - {"path", *MAP_LOAD_OPTIONS}:
                 raise ValueError(f"map_spec table must be {{'path': ...}} with optional "
-                                 f"{', '.join(sorted(options))}, got {self.map_spec!r}")
+                                 f"{', '.join(MAP_LOAD_OPTIONS)}, got {self.map_spec!r}")
             spec = {"path": str(self.map_spec["path"])}
-            spec.update({k: self.map_spec[k] for k in sorted(options) if k in self.map_spec})
+            spec.update({k: self.map_spec[k] for k in MAP_LOAD_OPTIONS if k in self.map_spec})
             object.__setattr__(self, "map_spec", spec)
         elif not isinstance(self.map_spec, str):
             raise ValueError(

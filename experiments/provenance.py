@@ -19,6 +19,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from experiments.config_jobs import job_key
+from experiments.suite import MAP_LOAD_OPTIONS
 
 __all__ = ["KEY_FIELDS", "MapCheck", "key_problem"]
 
@@ -65,8 +66,7 @@ class MapCheck:
                     self._hash[ident] = None  # not a map this version knows: unchecked
         elif isinstance(spec, Mapping) and isinstance(spec.get("path"), str):
             # the file with its load options (a cell size, a downsampling)
-            options = {k: spec[k] for k in ("cell_size", "downsample", "downsample_rule")
-                       if k in spec}
+            options = {k: spec[k] for k in MAP_LOAD_OPTIONS if k in spec}
             ident = spec["path"] + "".join(f" {k}={v}" for k, v in sorted(options.items()))
             if ident not in self._hash:
                 import os

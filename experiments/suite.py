@@ -232,14 +232,18 @@ def task_map(name: str, *, check: bool = True) -> GridMap:
     return grid
 
 
+#: the load options a ``{"path": ...}`` map spec may carry (load_map's keywords): a text or
+#: MovingAI map's cell size, a ROS map's downsampling
+MAP_LOAD_OPTIONS = ("cell_size", "downsample", "downsample_rule")
+
+
 def resolve_map(spec: Any) -> GridMap:
     """A GridMap from any map spec of a job or config: a built-in name, a suite task name,
     a path, a ``{"path": ...}`` table, or a GridMap as it is."""
     if isinstance(spec, GridMap):
         return spec
     if isinstance(spec, Mapping):
-        options = {k: spec[k] for k in ("cell_size", "downsample", "downsample_rule")
-                   if k in spec}
+        options = {k: spec[k] for k in MAP_LOAD_OPTIONS if k in spec}
         return load_map(spec["path"], **options)
     if is_task_name(spec):
         return task_map(spec)

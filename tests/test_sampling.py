@@ -200,7 +200,7 @@ def test_bad_parameters(method, kw):
 def test_prm_roadmap_is_one_node_per_free_cell_down_to_0_1_m_then_per_floor_area():
     """The default roadmap: every free cell on maps of 0.1 m cells or coarser; on finer maps
     one node per 0.01 m^2 of free floor (the roadmap of the same floor at 0.1 m)."""
-    from agents.planners.prm import default_samples
+    from agents.planners.sampling import free_at_ref as default_samples
     from disinfect_env.maps import floor_plan
 
     coarse = floor_plan(16.0, 16.0, cell_size=0.1)

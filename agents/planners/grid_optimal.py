@@ -30,7 +30,7 @@ import math
 import numpy as np
 from numba import njit
 
-from agents.base import NoPathError, register
+from agents.base import NoPathError, crossable_cells, register
 from agents.planners.grid_search import (
     OCTILE_RATIO,
     SQRT2,
@@ -160,11 +160,11 @@ def optimal_path(
     1. Upper bound U: the 8-connected Dijkstra path shortcut greedily by line of sight (a
        valid path through centres, so U >= L*, the optimum).
     2. Lower bounds: d_t(v) = 8-connected distance from the goal's cell to v's cell over the
-       crossable cells (:func:`_crossable`: the free cells whose centre is farther than the
-       clearance from every obstacle cell's centre) with *every* diagonal allowed (a
-       relaxation). A collision-free segment touches only crossable closed squares, and the
-       cells it crosses form a monotone chain of them that diagonal moves shorten to the
-       segment's octile length, at most
+       crossable cells (:func:`agents.base.crossable_cells`: the free cells whose centre is
+       farther than the clearance from every obstacle cell's centre) with *every* diagonal
+       allowed (a relaxation). A collision-free segment touches only crossable closed
+       squares, and the cells it crosses form a monotone chain of them that diagonal moves
+       shorten to the segment's octile length, at most
        OCTILE_RATIO times its Euclidean length; the last segment ends at the goal, at most
        |goal - centre of its cell| + sqrt 2 (one move, if the goal lies on a cell boundary)
        from that chain's end. Hence every valid path from v to the goal has length
@@ -200,10 +200,8 @@ def optimal_path(
         upper = path_length(_shortcut(graph.points(nodes[::-1]), index, clearance))
     else:
         upper = math.inf  # the grid misses a path the visibility graph may still have
-    # the cells a valid path can cross: those whose centre is farther than the clearance
-    # from every obstacle cell's centre (agents.base.provably_unreachable: no point of any
-    # other cell is valid), so the relaxed distances run over them only
-    free = _crossable(grid, clearance)
+    # the relaxed distances run over the cells a valid path can cross only
+    free = crossable_cells(grid, clearance)
     lab = grid.components()
     sr, sc = grid.cell_of(start)
     tr, tc = grid.cell_of(goal)
@@ -241,20 +239,6 @@ def optimal_path(
             "upper_bound": float(upper), "grid_length": float(g8)}
     optimal_path.last_info = info
     return drop_collinear(dedupe(pts), index.boxes, clearance), float(length)
-
-
-def _crossable(grid: GridMap, clearance: float) -> np.ndarray:
-    """(H, W) bool: cells whose centre is farther than ``clearance`` from the centre of every
-    obstacle cell (the cells outside the map count as obstacles); every point of any other
-    closed cell is within the clearance of an obstacle square, so a valid path crosses
-    these cells only. With clearance < 1 every free cell is one."""
-    free = grid.occupancy == 0
-    if clearance < 1.0:
-        return free
-    from scipy import ndimage
-
-    padded = np.pad(free, 1, constant_values=False)
-    return ndimage.distance_transform_edt(padded)[1:-1, 1:-1] > clearance
 
 
 def _shortcut(points: np.ndarray, index: BoxIndex, clearance: float) -> np.ndarray:

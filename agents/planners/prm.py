@@ -3,7 +3,8 @@
 PRM (Kavraki, Svestka, Latombe & Overmars 1996)
 -----------------------------------------------
 ``n_samples`` uniform free points (default: one per free cell, and on maps finer than 0.1 m
-one per 0.1 m x 0.1 m of free floor, ``default_samples``) plus start and goal; each
+one per 0.1 m x 0.1 m of free floor, :func:`agents.planners.sampling.free_at_ref`) plus
+start and goal; each
 node is joined to its ``k``
 nearest neighbours (``connection="knn"``) or to every node within ``radius``
 (``connection="radius"``) found with :class:`scipy.spatial.cKDTree`, start and goal also to
@@ -44,14 +45,6 @@ __all__ = ["PRMPlanner"]
 
 
 # --------------------------------------------------------------------------- PRM
-def default_samples(grid: GridMap) -> int:
-    """PRM's default roadmap size: one node per free cell, at most one per 0.1 m x 0.1 m of
-    free floor (:func:`agents.planners.sampling.free_at_ref`: a 0.05 m floor plan gets a
-    quarter of its cells, the roadmap a 0.1 m map of it would get). Maps of 0.1 m cells or
-    coarser: every cell."""
-    return free_at_ref(grid)
-
-
 @register("prm")
 class PRMPlanner(BasePlanner):
     """Probabilistic roadmap (k-nearest or radius connections) queried with Dijkstra."""
@@ -146,7 +139,7 @@ class PRMPlanner(BasePlanner):
         W, H = grid.width, grid.height
         ends = np.array([start, goal], dtype=float)
         samples = np.empty((0, 2))
-        target = (default_samples(grid) if self.n_samples is None else self.n_samples)
+        target = free_at_ref(grid) if self.n_samples is None else self.n_samples
         path = None
         fallback = False
         n_edges = 0

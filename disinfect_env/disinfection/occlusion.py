@@ -54,6 +54,11 @@ class _Geometry:
     #: side of a lamp block in metres (``block`` = this over the cell size, rounded, >= 1)
     BLOCK_M = 0.25
 
+    @classmethod
+    def block_for(cls, cell_size: float) -> int:
+        """The default block side in cells: ``BLOCK_M`` over the cell size, rounded, >= 1."""
+        return max(1, int(round(cls.BLOCK_M / float(cell_size))))
+
     def __init__(self, grid: GridMap, reach: float = math.inf, block: int | None = None) -> None:
         self.mid, self.nrm, self.cells = edge_targets(grid.occupancy)
         n_t = len(self.mid)
@@ -72,8 +77,7 @@ class _Geometry:
         self.own = np.ascontiguousarray(np.column_stack([own_box, self.cells]), dtype=np.int64)
         self.geo = DoseGeometry(self.tgt, self.own, self.boxes, self.occ)
         self.index = BoxIndex(self.boxes, margin=0.0, size=4.0).arrays
-        self.block = (max(1, int(round(self.BLOCK_M / grid.cell_size))) if block is None
-                      else int(block))
+        self.block = self.block_for(grid.cell_size) if block is None else int(block)
         self.bw = -(-self.width // self.block)  # blocks per row
         self.slot = np.full(self.bw * -(-self.height // self.block), -1, dtype=np.int32)
         self.act_rng = np.zeros((8, 2), dtype=np.int32)
@@ -161,7 +165,7 @@ _GEOMETRY_CACHE_SIZE = 32
 def _geometry(grid: GridMap, reach: float = math.inf) -> _Geometry:
     occ = grid.occupancy
     key = (f"{occ.shape}:" + hashlib.sha256(np.ascontiguousarray(occ).tobytes()).hexdigest(),
-           float(reach), max(1, int(round(_Geometry.BLOCK_M / grid.cell_size))))
+           float(reach), _Geometry.block_for(grid.cell_size))
     geo = _GEOMETRY_CACHE.get(key)
     if geo is None:
         geo = _Geometry(grid, reach)
