@@ -1,6 +1,8 @@
 """Vector-env throughput: env steps/s (all envs together) of ``gymnasium.make_vec(num_envs=4)``,
-sync and async, against one ``gymnasium.make`` env, measured side by side in one run
-(targets: sync >= 0.9x single; async >= 1.7x single on 2 idle cores). The ``loop`` column steps the
+sync and async, and of ``disinfect_env.make_batched`` (the sub-envs in one group per core,
+:mod:`disinfect_env.envs.batched`), against one ``gymnasium.make`` env, measured side by side
+in one run (targets: sync >= 0.9x single; async or batched >= 1.7x single on 2 cores). The
+``loop`` column steps the
 sync vector env's own sub-envs in a plain Python loop (the same env steps and resets without
 gymnasium's batching), so ``sync / loop`` is the vector wrapper's own overhead.
 
@@ -9,19 +11,26 @@ the last step of each episode) and, for comparison, the full per-step info. Rand
 drawn beforehand; resets (autoreset in the vector env) are included. Best of several repeats,
 alternating single and vector passes, since the machine is shared.
 
-    python bench/vector_throughput.py [--steps 2000] [--repeats 5]
+    python bench/vector_throughput.py [--steps 2000] [--repeats 5] [--num-envs 4]
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
 import time
 
 import gymnasium as gym
 import numpy as np
 
-import disinfect_env  # noqa: F401  (registers the ids)
+import disinfect_env  # registers the ids
+
+COLS = ("single", "sync", "loop", "async", "batched")
+
+
+def _load() -> str:
+    return "/".join(f"{v:.1f}" for v in os.getloadavg())
 
 
 def _single_pass(env, actions) -> float:
@@ -51,8 +60,9 @@ def _loop_pass(envs, batch) -> float:
 
 
 def rates(kw: dict, actions: np.ndarray, repeats: int, n: int) -> dict[str, float]:
-    """Per-env steps/s of: one env, the sync vector env, its sub-envs in a plain loop, the
-    async vector env; the passes alternate so all see the same load (best of ``repeats``)."""
+    """Steps/s of: one env, the sync vector env, its sub-envs in a plain loop, the async
+    vector env, the batched one; the passes alternate so all see the same load (best of
+    ``repeats``)."""
     env = gym.make("DisinfectNav-v0", **kw)
     env.reset(seed=0)
     sync = gym.make_vec("DisinfectNav-v0", num_envs=n, vectorization_mode="sync", **kw)
@@ -61,15 +71,18 @@ def rates(kw: dict, actions: np.ndarray, repeats: int, n: int) -> dict[str, floa
     loop.reset(seed=0)
     asyn = gym.make_vec("DisinfectNav-v0", num_envs=n, vectorization_mode="async", **kw)
     asyn.reset(seed=0)
+    batched = disinfect_env.make_batched("DisinfectNav-v0", num_envs=n, **kw)
+    batched.reset(seed=0)
     steps = len(actions) // n
     batch = actions[: steps * n].reshape(steps, n, 2)
-    best = dict.fromkeys(("single", "sync", "loop", "async"), math.inf)
+    best = dict.fromkeys(COLS, math.inf)
     for _ in range(repeats):
         best["single"] = min(best["single"], _single_pass(env, actions[: steps * n]))
         best["sync"] = min(best["sync"], _vector_pass(sync, batch))
         best["loop"] = min(best["loop"], _loop_pass(loop.envs, batch))
         best["async"] = min(best["async"], _vector_pass(asyn, batch))
-    for e in (env, sync, loop, asyn):
+        best["batched"] = min(best["batched"], _vector_pass(batched, batch))
+    for e in (env, sync, loop, asyn, batched):
         e.close()
     return {k: steps * n / t for k, t in best.items()}
 
@@ -86,16 +99,18 @@ def main() -> None:
     base = {"map_name": "paper20", "max_episode_steps": 500}
     print(f"DisinfectNav-v0 on paper20, {a.steps} env steps per pass, episodes of 500 steps, "
           f"best of {a.repeats}")
-    cols = ("single", "sync", "loop", "async")
+    cols = COLS
     print(f"{'info':14s}" + "".join(f"{c:>9s}" for c in cols)
-          + f"{'sync/1':>8s}{'sync/loop':>10s}{'async/1':>9s}  (x{a.num_envs} envs)")
+          + f"{'sync/1':>8s}{'sync/loop':>10s}{'async/1':>9s}{'batched/1':>10s}"
+          f"  (x{a.num_envs} envs, {os.cpu_count()} cores, load {_load()})")
     for label, extra in (("minimal_info", {"minimal_info": True}), ("full info", {})):
         r = rates({**base, **extra}, actions, a.repeats, a.num_envs)
         print(f"{label:14s}" + "".join(f"{r[c]:9.0f}" for c in cols)
               + f"{r['sync'] / r['single']:8.2f}{r['sync'] / r['loop']:10.2f}"
-              f"{r['async'] / r['single']:9.2f}")
+              f"{r['async'] / r['single']:9.2f}{r['batched'] / r['single']:10.2f}")
     print("each column: env steps per second, all envs together (one env: its own); targets "
-          "(minimal_info): sync/1 >= 0.90, async/1 >= 1.7 on 2 idle cores")
+          "(minimal_info): sync/1 >= 0.90, async/1 or batched/1 >= 1.7 on 2 cores; "
+          f"load after: {_load()}")
 
 
 if __name__ == "__main__":

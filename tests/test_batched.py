@@ -1,0 +1,91 @@
+"""disinfect_env.make_batched: the same trajectories as gymnasium's SyncVectorEnv, bit for bit
+(next-step autoreset, seeds s + i, info masks), for box and dict observations; worker errors
+reach the caller."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import disinfect_env
+from disinfect_env.envs.batched import BatchedVectorEnv
+
+KW = {"map_name": "paper20", "max_episode_steps": 40, "minimal_info": True}
+
+
+def _same(a, b) -> bool:
+    if isinstance(a, dict):
+        return a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
+    return np.array_equal(np.asarray(a), np.asarray(b))
+
+
+@pytest.mark.parametrize(("num_envs", "workers", "extra"), [
+    (3, 2, {}),
+    (2, 1, {}),
+    (2, 2, {"observation_mode": "dict"}),
+])
+def test_matches_sync_vector_env(num_envs, workers, extra):
+    kw = {**KW, **extra}
+    b = disinfect_env.make_batched("DisinfectNav-v0", num_envs, workers, **kw)
+    s = gym.make_vec("DisinfectNav-v0", num_envs, vectorization_mode="sync", **kw)
+    try:
+        assert b.single_observation_space == s.single_observation_space
+        assert b.action_space == s.action_space
+        o1, i1 = b.reset(seed=7)
+        o2, i2 = s.reset(seed=7)
+        assert _same(o1, o2) and _same(i1, i2)
+        rng = np.random.default_rng(1)
+        ends = 0
+        for _ in range(130):  # three episodes of 40 steps: autoresets included
+            a = rng.uniform(-1, 1, (num_envs, 2)).astype(np.float32)
+            r1, r2 = b.step(a), s.step(a)
+            for x, y in zip(r1, r2, strict=True):
+                assert _same(x, y)
+            ends += int(np.sum(r1[2] | r1[3]))
+        assert ends >= 3 * num_envs
+        assert b.get_attr("goal_tolerance") == s.get_attr("goal_tolerance")
+    finally:
+        b.close()
+        s.close()
+
+
+def test_step_returns_copies_and_set_attr_reaches_workers():
+    b = BatchedVectorEnv("DisinfectNav-v0", 2, 2, **KW)
+    try:
+        obs, _ = b.reset(seed=0)
+        before = obs.copy()
+        b.step(np.zeros((2, 2), np.float32))
+        assert np.array_equal(obs, before)  # the caller's array is not the buffer
+        b.set_attr("goal_tolerance", [0.25, 0.75])
+        assert b.get_attr("goal_tolerance") == (0.25, 0.75)
+    finally:
+        b.close()
+    b.close()  # closing twice is a no-op
+
+
+def test_errors_reach_the_caller_and_the_env_stays_usable():
+    b = BatchedVectorEnv("DisinfectNav-v0", 2, 2, **KW)
+    try:
+        b.reset(seed=0)
+        with pytest.raises(AttributeError):  # group 0, in this process
+            b.call("no_such_method_or_attribute")
+        goals = b.get_attr("goal")
+        b.set_attr("goal", [goals[0], None])  # breaks the worker's env only
+        with pytest.raises(RuntimeError, match="worker failed"):
+            b.step(np.zeros((2, 2), np.float32))
+        b.set_attr("goal", list(goals))
+        b.reset(seed=0)
+        obs, *_ = b.step(np.zeros((2, 2), np.float32))  # the pipes are still in step
+        assert obs.shape == (2, *b.single_observation_space.shape)
+    finally:
+        b.close()
+
+
+@pytest.mark.parametrize(("n", "w"), [(0, None), (2, 3), (2, 0), (True, None)])
+def test_bad_sizes_are_clear_errors(n, w):
+    with pytest.raises(ValueError, match="num_"):
+        BatchedVectorEnv("DisinfectNav-v0", n, w, **KW)
+
+
+def test_a_bad_env_option_fails_at_construction():
+    with pytest.raises((RuntimeError, TypeError, ValueError)):
+        BatchedVectorEnv("DisinfectNav-v0", 2, 2, map_name="no-such-map")
