@@ -6,6 +6,9 @@ Gymnasium environments. Importing the package registers the environments (every 
 * ``DisinfectNavDiscrete-v0``: a small discrete action set (with ``reverse``).
 * ``DisinfectRoom-v0``: the whole-room mission (no goal: bring every reachable obstacle face
   to the target dose), :class:`disinfect_env.envs.room.DisinfectRoomEnv`.
+* ``DisinfectRoom-v1``: the same mission for learners (``guidance=True``): the observation
+  adds the way to the next viewpoint with work left, the room coverage and that viewpoint's
+  deficit; the reward pays 100 for a full room plus 50 on completion.
 * Tasks by difficulty, ``DisinfectNav-v0`` with random start/goal and a train/test seed split
   (:mod:`disinfect_env.tasks`): a new generated map per reset in
   ``DisinfectNav-Blocks-v0``, ``DisinfectNav-Maze-v0``, ``DisinfectNav-Rooms-v0``,
@@ -18,13 +21,15 @@ the dose model in :mod:`disinfect_env.disinfection`. Every id is also reachable 
 episodes at a map-sized horizon that ``env.spec.max_episode_steps`` reports;
 ``gymnasium.make(id, max_episode_steps=N)`` changes it to N in either direction (the
 ``TimeLimitSync`` wrapper registered with each navigation id passes N to the env).
+:func:`make_batched` is a vector env that steps its sub-envs in one group per core
+(:mod:`disinfect_env.envs.batched`), faster than ``make_vec``'s async mode on few cores.
 """
 
 from gymnasium.envs.registration import WrapperSpec, register, registry
 
 __version__ = "0.1.0"
 
-from disinfect_env.tasks import TASKS
+from disinfect_env.tasks import ROOM_V1_REWARD, TASKS
 
 _ENVS = {
     "DisinfectNav-v0": {"discrete": False},
@@ -45,8 +50,22 @@ for _id, _kwargs in _ENVS.items():
 
 if "DisinfectRoom-v0" not in registry:  # whole-room mission (disinfect_env.envs.room)
     register(id="DisinfectRoom-v0", entry_point="disinfect_env.envs.room:DisinfectRoomEnv")
+if "DisinfectRoom-v1" not in registry:
+    register(id="DisinfectRoom-v1", entry_point="disinfect_env.envs.room:DisinfectRoomEnv",
+             kwargs={"guidance": True, "reward": dict(ROOM_V1_REWARD)})
 
 #: every id this package registers
-REGISTERED_IDS = (*_ENVS, "DisinfectRoom-v0")
+REGISTERED_IDS = (*_ENVS, "DisinfectRoom-v0", "DisinfectRoom-v1")
 
-__all__ = ["REGISTERED_IDS", "__version__"]
+
+
+def make_batched(env_id: str, num_envs: int, num_workers: int | None = None, **kwargs):
+    """A vector env of ``gymnasium.make(env_id, **kwargs)`` stepped in one group of sub-envs
+    per core (:class:`disinfect_env.envs.batched.BatchedVectorEnv`; imported when called, so
+    importing the package stays light)."""
+    from disinfect_env.envs.batched import BatchedVectorEnv
+
+    return BatchedVectorEnv(env_id, num_envs, num_workers, **kwargs)
+
+
+__all__ = ["REGISTERED_IDS", "__version__", "make_batched"]

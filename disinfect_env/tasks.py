@@ -43,6 +43,10 @@ TEST_SPLIT_OFFSET = 2**31
 SEED_SPLITS = ("train", "test")
 
 #: id -> DisinfectNav-v0 keyword arguments
+#: DisinfectRoom-v1's reward weights (RewardConfig overrides): a full room's sufficiency is
+#: worth 100, completing it 50 more, against 2 per contact and 0.1 per second
+ROOM_V1_REWARD = {"coverage": 100.0, "goal": 50.0}
+
 TASKS: dict[str, dict] = {
     "DisinfectNav-Blocks-v0": {"random_maps": "blocks"},
     "DisinfectNav-Maze-v0": {"random_maps": "maze"},

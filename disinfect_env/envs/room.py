@@ -29,17 +29,49 @@ from collections import OrderedDict
 from typing import Any
 
 import numpy as np
+from gymnasium import spaces
 
 from disinfect_env.checks import check_int, check_positive, check_real
+from disinfect_env.envs.helpers import _intrusion
 from disinfect_env.envs.interface import StepEvent
+from disinfect_env.envs.kernels import geodesic_distance_field
 from disinfect_env.envs.nav import DisinfectNavEnv
 from disinfect_env.maps import GridMap
 from disinfect_env.metrics import dose_sufficiency
+from disinfect_env.tasks import ROOM_V1_REWARD  # noqa: F401  (DisinfectRoom-v1's weights)
 
 __all__ = ["DisinfectRoomEnv", "candidate_stops", "reachable_faces"]
 
 _ROOM_OPTION_KEYS = ("map", "start", "heading")
 _REACH_CACHE: OrderedDict[str, tuple[np.ndarray, np.ndarray]] = OrderedDict()
+
+
+#: the two entries ``guidance=True`` appends to the navigation observation
+GUIDANCE_NAMES = ("room_coverage", "target_deficit")
+_SERVE_CACHE: OrderedDict[str, np.ndarray] = OrderedDict()
+#: a viewpoint serves a face if its irradiance there is at least this share of the best
+#: viewpoint's
+SERVE_SHARE = 0.5
+
+
+def _serving_stops(dose_model, grid: GridMap, stops: np.ndarray,
+                   reach_idx: np.ndarray) -> np.ndarray:
+    """(K, R) bool: viewpoint k serves reachable face j (irradiance >= SERVE_SHARE of the
+    face's best over all viewpoints, and > 0). Cached per map and viewpoints."""
+    key = hashlib.sha256(np.ascontiguousarray(grid.occupancy).tobytes() + stops.tobytes()
+                         + reach_idx.tobytes()).hexdigest() + f":{grid.shape}:{grid.cell_size}"
+    hit = _SERVE_CACHE.get(key)
+    if hit is not None:
+        return hit
+    u = np.zeros((len(stops), len(reach_idx)))
+    for k, p in enumerate(stops):
+        u[k] = dose_model.irradiance(p)[reach_idx]
+    best = u.max(axis=0) if len(stops) else np.zeros(len(reach_idx))
+    serves = (u > 0.0) & (u >= SERVE_SHARE * best[None, :])
+    _SERVE_CACHE[key] = serves
+    while len(_SERVE_CACHE) > 16:
+        _SERVE_CACHE.popitem(last=False)
+    return serves
 
 
 def candidate_stops(grid: GridMap, start: tuple[float, float], radius: float = 0.3) -> np.ndarray:
@@ -87,7 +119,29 @@ class DisinfectRoomEnv(DisinfectNavEnv):
     ## Observation Space
     As ``DisinfectNav-v0``; the goal entries refer to the start pose ("home").
 
+    With ``guidance=True`` (``DisinfectRoom-v1``) the observation says what is left to do:
+    the goal entries and the geodesic entries (``geodesic_observation`` is on) refer to the
+    *target*, the nearest viewpoint (8-connected geodesic distance from the robot) that still
+    serves a reachable face below the target dose, and two entries follow, ``room_coverage``
+    (share of the reachable faces done) and ``target_deficit`` (the mean remaining share of the
+    target dose over the faces the target serves), both in [0, 1]: ``(N + 10,)``. Viewpoints
+    are the candidate stops (module docstring); viewpoint k *serves* face j if its irradiance
+    there is at least ``SERVE_SHARE`` (0.5) of face j's best over all viewpoints, so every
+    reachable face has one. The target moves on once every face it serves is done, and is
+    the start ("home") when nothing is left (``env.target`` is then None). Why this and not a
+    dose raster around the robot: a face below the dose may be rooms away, beyond any local
+    window, and the way there is what the navigation task taught policies to follow; the
+    target is a summary of the deficit map (the faces short of the dose and where they can be
+    dosed from). It is also a hint a scripted follower can use: ``bench/ppo_room.py`` scores
+    one beside PPO.
+
     ## Rewards
+    With ``guidance=True``: ``r = w_p (D(s) - D(s')) + w_c (S(s') - S(s)) + w_g [room done]
+    - w_x [new contact] - w_k dt [touching] - w_q dt clip(...) - w_t dt``, D the geodesic
+    distance in metres to the target (on the field of the target the step started with), w_g
+    paid once, on the step that completes the room; DisinfectRoom-v1 sets ``w_c = 100`` and
+    ``w_g = 50`` (``ROOM_V1_REWARD``), so a full room is worth 150 against 2 per contact and
+    0.1 per second. Without guidance (v0):
     ``r = w_c (S(s') - S(s)) - w_x [new contact] - w_k dt [touching] - w_t dt`` with ``S`` the
     dose sufficiency of the reachable faces (mean of min(H, H_target) / H_target; a full room is
     worth w_c), ``dt`` the control step in seconds and the weights ``coverage``, ``collision``,
@@ -114,22 +168,39 @@ class DisinfectRoomEnv(DisinfectNavEnv):
 
     ## Arguments
     ``coverage_target=1.0`` (share of the reachable faces, in (0, 1]); ``time_limit_s=3600.0``;
-    every other keyword of ``DisinfectNav-v0`` except ``max_episode_steps`` (derived),
-    ``goal_tolerance``, ``random_start_goal`` and ``seed_split``.
+    ``guidance=False``; every other keyword of ``DisinfectNav-v0`` except ``max_episode_steps``
+    (derived), ``goal_tolerance``, ``random_start_goal`` and ``seed_split``. ``random_maps``
+    draws a new map per reset from the seeded generator (the map's start, else a random free
+    cell).
 
     ## Version History
+    * v1: ``guidance=True`` (the target viewpoint, ``room_coverage`` and ``target_deficit``
+      in the observation) and the reward above (sufficiency worth 100, 50 on completion,
+      progress to the target): v0's observation carried no dose state and a full room was
+      worth 10 against 2 per contact, so PPO learned to stand still.
     * v0: initial version.
     """
 
     room_mission = True
 
     def __init__(self, coverage_target: float = 1.0, time_limit_s: float = 3600.0,
-                 **kwargs: Any) -> None:
+                 guidance: bool = False, **kwargs: Any) -> None:
         for k in ("max_episode_steps", "goal_tolerance", "random_start_goal", "seed_split"):
             if k in kwargs:
                 raise TypeError(f"DisinfectRoomEnv does not take {k!r}")
         check_real("coverage_target", coverage_target, 0.0, 1.0, lo_open=True)
         check_positive("time_limit_s", time_limit_s)
+        if not isinstance(guidance, bool):
+            raise ValueError(f"guidance must be a bool, got {guidance!r}")
+        if guidance:
+            if kwargs.get("observation_mode", "flat") != "flat":
+                raise ValueError("guidance=True has a flat observation only (observation_mode"
+                                 "='flat')")
+            if kwargs.get("geodesic_observation") is False:
+                raise ValueError("guidance=True observes the way to the next viewpoint: it "
+                                 "needs geodesic_observation (on by default with guidance)")
+            kwargs["geodesic_observation"] = True
+        self.guidance = guidance
         from disinfect_env.world import WorldConfig, config_from
 
         world = kwargs.get("world")
@@ -145,6 +216,17 @@ class DisinfectRoomEnv(DisinfectNavEnv):
         self.stops = np.zeros((0, 2))
         self._reach_idx = np.zeros(0, dtype=np.int64)
         self._stats: tuple[float, float, np.ndarray] | None = None
+        self._serves = np.zeros((0, 0), dtype=bool)
+        self._served = np.zeros(0, dtype=np.int64)
+        self.target: tuple[float, float] | None = None
+        if guidance:
+            n = len(self.observation_names)
+            self.observation_names = [*self.observation_names, *GUIDANCE_NAMES]
+            low = np.concatenate([self.observation_space.low, np.zeros(len(GUIDANCE_NAMES))])
+            high = np.concatenate([self.observation_space.high, np.ones(len(GUIDANCE_NAMES))])
+            self.observation_space = spaces.Box(low.astype(np.float32),
+                                                high.astype(np.float32), dtype=np.float32)
+            self._n_nav_obs = n
 
     # ----------------------------------------------------------------- reset / step
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -159,6 +241,13 @@ class DisinfectRoomEnv(DisinfectNavEnv):
             from disinfect_env.maps import get_map
 
             grid = get_map(opts["map"])
+        elif self.random_maps is not None:  # a generated room per reset, from the seeded rng
+            from disinfect_env.maps import GENERATORS
+
+            super(DisinfectNavEnv, self).reset(seed=seed)
+            seed = None
+            grid = GENERATORS[self.random_maps](rng=self.np_random)
+            opts["map"] = grid
         else:
             grid = self.grid
         start = opts.get("start")
@@ -187,6 +276,11 @@ class DisinfectRoomEnv(DisinfectNavEnv):
         self._room_suff = 0.0
         self._stats = None
         self._room_success = self._room_coverage() >= self.coverage_target
+        if self.guidance:
+            self._serves = _serving_stops(self.dose_model, self.grid, self.stops,
+                                          self._reach_idx)
+            self._retarget()
+            obs = self._observe()
         if self.minimal_info:
             info["is_success"] = self._room_success
             return obs, info
@@ -197,6 +291,8 @@ class DisinfectRoomEnv(DisinfectNavEnv):
         ``coverage``, the parent's contact and time costs; ``progress``, ``proximity`` and
         ``goal`` are 0 (not terms of the room reward)."""
         cfg = self.reward_config
+        if self.guidance:
+            return self._guided_terms(ev)
         return {
             "progress": 0.0,
             "coverage": cfg.coverage * (self._room_sufficiency() - self._room_suff),
@@ -223,6 +319,75 @@ class DisinfectRoomEnv(DisinfectNavEnv):
         else:
             info = self._room_info(info)
         return obs, reward, terminated, truncated, info
+
+    # ----------------------------------------------------------------- guidance
+    def _guided_terms(self, ev: StepEvent) -> dict[str, float]:
+        """The guided reward (``guidance=True``; class docstring), then the next viewpoint if
+        the current one has nothing left to give (so the progress term of a step is always
+        measured on one distance field)."""
+        cfg = self.reward_config
+        done_now = (not self._room_success) and self._room_coverage() >= self.coverage_target
+        terms = {
+            "progress": cfg.progress * (ev.geodesic_before - ev.geodesic_after),
+            "coverage": cfg.coverage * (self._room_sufficiency() - self._room_suff),
+            "collision": -cfg.collision if ev.new_contact else 0.0,
+            "contact": -cfg.contact * ev.dt if ev.touching else 0.0,
+            "proximity": -cfg.proximity * ev.dt * _intrusion(ev.gap_m, cfg.proximity_margin_m),
+            "time": -cfg.time * ev.dt,
+            "goal": cfg.goal if done_now else 0.0,
+        }
+        ht = self.dose_model.uv.target_dose
+        if self.target is not None and (
+                len(self._served) == 0 or bool(np.all(self.dose_model.dose[self._served] >= ht))):
+            self._retarget()
+        return terms
+
+    def _retarget(self) -> None:
+        """Aim at the nearest viewpoint (geodesic, from the robot) that serves a face still
+        below the target dose; home (the start) when none is left."""
+        ht = self.dose_model.uv.target_dose
+        dose = self.dose_model.dose[self._reach_idx]
+        short = dose < ht
+        useful = self._serves[:, short].any(axis=1) if short.any() else np.zeros(0, bool)
+        k = -1
+        if useful.any():
+            here = geodesic_distance_field(self._nav_grid.occupancy, (self._x, self._y))
+            cand = np.flatnonzero(useful)
+            cols = np.minimum(self.stops[cand, 0].astype(np.int64), here.shape[1] - 1)
+            rows = np.minimum(self.stops[cand, 1].astype(np.int64), here.shape[0] - 1)
+            d = here[rows, cols]
+            if np.isfinite(d).any():
+                k = int(cand[int(np.argmin(d))])  # the first of equals: deterministic
+            else:
+                e = np.hypot(self.stops[cand, 0] - self._x, self.stops[cand, 1] - self._y)
+                k = int(cand[int(np.argmin(e))])
+        if k < 0:
+            self.target = None
+            goal = self.start
+            self._served = np.zeros(0, dtype=np.int64)
+        else:
+            goal = (float(self.stops[k, 0]), float(self.stops[k, 1]))
+            self.target = goal
+            self._served = self._reach_idx[self._serves[k] & short]
+        self.goal = goal
+        self.distance_field = self._field(goal)
+        d = self._geodesic(self._x, self._y)
+        self._last_geo = d
+
+    def _observe(self, speed: float = 0.0) -> np.ndarray:
+        obs = super()._observe(speed)
+        if self.guidance and len(self._reach_idx):
+            cov, _, _ = self._room_stats()
+            obs[self._n_nav_obs] = cov
+            if len(self._served):
+                ht = self.dose_model.uv.target_dose
+                d = np.minimum(self.dose_model.dose[self._served], ht)
+                obs[self._n_nav_obs + 1] = float(np.mean(1.0 - d / ht))
+            else:
+                obs[self._n_nav_obs + 1] = 0.0
+        elif self.guidance:
+            obs[self._n_nav_obs:] = (1.0, 0.0)
+        return obs
 
     # ----------------------------------------------------------------- metrics
     def _room_stats(self) -> tuple[float, float, np.ndarray]:
