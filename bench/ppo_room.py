@@ -24,6 +24,12 @@ maps, reset seeds TEST_SEED_BASE + 500000 + k).
     python bench/ppo_room.py [--timesteps 2000000] [--seed 0] [--out results/ppo_room]
     python bench/ppo_room.py --eval-only --out results/ppo_room
     python bench/ppo_room.py --quick        # 20k steps, 3 maps: a smoke run
+
+The shipped ``load_pretrained("room-generalist")`` is the median of three training seeds:
+
+    python bench/ppo_room.py --seed 0 --out results/ppo_room/s0
+    python bench/ppo_room.py --seed 1 --no-baselines --out results/ppo_room/s1   # and 2
+    python bench/ppo_room.py --ship results/ppo_room/s0 results/ppo_room/s1 results/ppo_room/s2
 """
 
 from __future__ import annotations
@@ -215,6 +221,74 @@ def plot_curve(curve: dict, png: str) -> str:
     return png
 
 
+def _room_score(rep: dict) -> tuple:
+    """The shipped run is the median of the seeds by mean held-out room coverage, then by
+    the median time to full coverage (shorter first), never the best."""
+    sm = rep["summary"]["ppo"]
+    t = sm["median_time_to_full_s"]
+    return (sm["mean_room_coverage"], -(t if math.isfinite(t) else math.inf))
+
+
+def ship(run_dirs: list[str], name: str = "room-generalist") -> None:
+    """Copy the median run of ``run_dirs`` (one per training seed) into the package as
+    ``load_pretrained(name)``, with a card.json of every seed's figures and the command; the
+    ppo / conroy ratios come from the run that scored the baselines (they are the same maps)."""
+    import re
+    import shutil
+
+    import torch
+
+    from agents.learners.policy_io import SETTINGS_FILE, WEIGHTS_FILE
+    from agents.learners.ppo import CARD_FILE, PRETRAINED_DIR
+
+    reps = []
+    for d in run_dirs:
+        with open(os.path.join(d, "report.json")) as f:
+            reps.append((d, json.load(f)))
+    if len(reps) % 2 == 0:
+        raise SystemExit("--ship takes an odd number of runs (the median run is shipped)")
+    conroy = next(([r["conroy"] for r in rep["rows"]] for _, rep in reps
+                   if all(math.isfinite(r["conroy"]["time_to_full_s"]) for r in rep["rows"])),
+                  None)
+    ordered = sorted(reps, key=lambda x: (_room_score(x[1]), x[1]["seed"]))
+    src, rep = ordered[len(ordered) // 2]
+    dst = os.path.join(PRETRAINED_DIR, name)
+    os.makedirs(dst, exist_ok=True)
+    for fn in (SETTINGS_FILE, WEIGHTS_FILE, "curve.json"):
+        shutil.copyfile(os.path.join(src, fn), os.path.join(dst, fn))
+    ratios = None
+    if conroy is not None:
+        ratios = [r["ppo"]["time_to_full_s"] / c["time_to_full_s"]
+                  for r, c in zip(rep["rows"], conroy, strict=True)]
+    card = {
+        "name": name,
+        "env_id": ROOM_ID,
+        "command": re.sub(r"\s--(out|no-baselines)(=|\s+)?\S*", "", rep["command"]).strip(),
+        "seed": rep["seed"],
+        "timesteps": rep["curve"]["timesteps"][-1],
+        "torch": torch.__version__,
+        "torch_threads": 1,
+        "chosen_as": f"the median of {len(reps)} training seeds by mean held-out room "
+                     "coverage, then median time to full coverage (never the best)",
+        "results": rep["summary"],
+        "ppo_over_conroy": ratios,
+        "seeds": {str(r["seed"]): r["summary"]["ppo"] for _, r in reps},
+    }
+    with open(os.path.join(dst, CARD_FILE), "w") as f:
+        json.dump(card, f, indent=1, default=float)
+    for _, r in ordered:
+        sm = r["summary"]["ppo"]
+        _log(f"seed {r['seed']}: mean room coverage {sm['mean_room_coverage']:.3f}, full "
+             f"{sm['full']}/{len(r['rows'])}, median time to full "
+             f"{sm['median_time_to_full_s']:.0f} s, contacts {sm['contacts_per_episode']:.2f}"
+             + ("  <- shipped (median)" if r is rep else ""))
+    if ratios is not None:
+        v = np.asarray(ratios, dtype=float)
+        _log(f"shipped seed vs conroy, time to full coverage: median {np.nanmedian(v):.2f}, "
+             f"max {np.nanmax(v):.2f} over {int(np.isfinite(v).sum())} maps")
+    _log(f"shipped seed {rep['seed']} as {name!r} in {dst}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--timesteps", type=int, default=2_000_000)
@@ -230,7 +304,16 @@ def main() -> None:
     ap.add_argument("--out", default="results/ppo_room")
     ap.add_argument("--eval-only", action="store_true")
     ap.add_argument("--quick", action="store_true", help="20k steps, 3 test rooms")
+    ap.add_argument("--no-baselines", action="store_true",
+                    help="score the policy only (the follower and conroy do not depend on "
+                         "the training seed)")
+    ap.add_argument("--ship", nargs="+", metavar="RUN_DIR",
+                    help="ship the median of these finished runs (one per training seed) as "
+                         "load_pretrained('room-generalist'); trains nothing")
     a = ap.parse_args()
+    if a.ship:
+        ship(a.ship)
+        return
     if a.quick:
         a.timesteps, a.tasks, a.eval_every, a.eval_episodes = 20_000, 3, 10_000, 1
         a.train_limit_s = a.limit_s = 300.0
@@ -256,8 +339,12 @@ def main() -> None:
     for k in range(a.tasks):
         seed = TEST_SEED_BASE + k
         p = run_episode(policy, seed, a.limit_s)
-        f = run_episode(Follower(n_rays), seed, a.limit_s)
-        c = run_conroy(p["grid"], p["start"], a.limit_s, seed)
+        if a.no_baselines:  # the same maps every run: the follower and conroy once suffice
+            nan = {"room_coverage": math.nan, "time_to_full_s": math.nan, "collisions": -1}
+            f, c = dict(nan), dict(nan)
+        else:
+            f = run_episode(Follower(n_rays), seed, a.limit_s)
+            c = run_conroy(p["grid"], p["start"], a.limit_s, seed)
         ratio = p["time_to_full_s"] / c["time_to_full_s"]
         rows.append({"seed": seed, "ppo": {k2: v for k2, v in p.items()
                                            if k2 not in ("grid", "start")},

@@ -12,6 +12,7 @@
     disinfect report DIR [--no-figures]
     disinfect render --map NAME --method NAME --out FILE.png|.gif [--seed N]
                      [--executor raw|spline|adaptive]
+    disinfect render --map NAME --policy nav-generalist|DIR --out FILE.png|.gif
 
 ``disinfect run`` with no arguments runs the packaged default experiment into
 ``results/default``; a re-run with the same ``--out`` resumes. It ends by writing the
@@ -430,17 +431,33 @@ def _cmd_render(args: argparse.Namespace) -> int:
     from experiments.config import LEARNERS
     from experiments.suite import resolve_map
 
+    if not str(args.out).lower().endswith((".png", ".gif")):
+        raise UsageError(f"--out must end in .png or .gif, got {args.out!r}")
+    if args.policy is not None:
+        from agents.learners.ppo import PRETRAINED
+
+        if args.method is not None:
+            raise UsageError("give --method (a planner) or --policy (a saved policy), not both")
+        if args.policy not in PRETRAINED and not Path(args.policy).is_dir():
+            raise UsageError(f"--policy must be a shipped policy ({', '.join(PRETRAINED)}) or "
+                             f"a saved policy's directory, got {args.policy!r}")
+        resolve_map(args.map)
+        from experiments.evaluate import render_policy
+
+        result = _in_child(render_policy, args.map, args.policy, args.out, args.seed)
+        print(f"wrote {result}")
+        return 0
+    if args.method is None:
+        raise UsageError("render needs --method (a planner) or --policy (a saved policy)")
     if args.method in LEARNERS:
         raise UsageError(
-            f"render draws a planner's path driven by an executor; {args.method} is a learner "
-            "(a policy trained per experiment), so it cannot be rendered here: run it with "
-            "`disinfect run` and draw its trajectory with `disinfect plots DIR`"
+            f"render draws a planner's path driven by an executor; {args.method} is a learner: "
+            "draw a saved policy with --policy (nav-generalist, or the directory a training "
+            "run saved)"
         )
     if args.method not in planner_names():
         raise UsageError(f"unknown method {args.method!r}; valid: {', '.join(planner_names())}")
     check_executor(args.executor)
-    if not str(args.out).lower().endswith((".png", ".gif")):
-        raise UsageError(f"--out must end in .png or .gif, got {args.out!r}")
     resolve_map(args.map)  # a bad map fails here, before anything runs
     if importlib.util.find_spec("experiments.evaluate") is None:
         raise UsageError("render needs experiments.evaluate, which is not installed")
@@ -530,7 +547,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     rd = sub.add_parser("render", help="draw a run of one method in the env")
     rd.add_argument("--map", required=True)
-    rd.add_argument("--method", required=True)
+    rd.add_argument("--method", help="a planner (or give --policy)")
+    rd.add_argument("--policy", metavar="NAME|DIR",
+                    help="draw a saved policy instead: a shipped one (nav-generalist) or a "
+                         "policy directory")
     rd.add_argument("--out", required=True, metavar="FILE.png|.gif")
     rd.add_argument("--seed", type=int, default=0)
     rd.add_argument("--executor", default="adaptive",

@@ -59,6 +59,7 @@ __all__ = [
     "grid_optimal_length",
     "make_env",
     "optimal_length",
+    "render_policy",
     "render_run",
     "resolve_map",
     "run_job",
@@ -301,6 +302,53 @@ def _single_thread() -> None:
     torch = sys.modules.get("torch")
     if torch is not None:
         torch.set_num_threads(1)
+
+
+def render_policy(map_name: str, policy_ref: str, out: str, seed: int = 0,
+                  every: int = 6, px_per_cell: int | None = None) -> str:
+    """Drive a saved or shipped policy (``agents.learners.ppo.load_pretrained`` names such as
+    ``"nav-generalist"``, or a policy directory) from the map's own start to its goal and draw
+    the run to ``out`` (.png: the last frame; .gif: every ``every``-th step). The env is built
+    with the policy's ``env_kwargs``, as it was trained. Returns the path written."""
+    import gymnasium as gym
+
+    import disinfect_env  # noqa: F401  (registers the ids)
+    from agents.execution.rollout import rollout
+    from agents.learners.ppo import PRETRAINED, load_ppo, load_pretrained
+    from disinfect_env.render import save_frames
+
+    import torch
+
+    # one thread: a small network needs no more, and a process forked from one whose torch
+    # already ran a parallel region (OpenMP is not fork-safe) would hang in the next one
+    torch.set_num_threads(1)
+    grid = resolve_map(map_name)
+    policy = load_pretrained(policy_ref) if policy_ref in PRETRAINED else load_ppo(policy_ref)
+    kw = dict(policy.env_kwargs)
+    if px_per_cell is not None:
+        kw["render_px_per_cell"] = int(px_per_cell)
+    env = gym.make("DisinfectNav-v0", grid=grid, render_mode="rgb_array", **kw)
+    gif = str(out).lower().endswith(".gif")
+    frames: list[np.ndarray] = []
+
+    class _Recorder:
+        def __init__(self) -> None:
+            self.step = 0
+
+        def reset(self) -> None:
+            policy.reset()
+
+        def predict(self, obs, **k):
+            if gif and self.step % every == 0:
+                frames.append(env.render())
+            self.step += 1
+            return policy.predict(obs, **k)
+
+    rollout(env, _Recorder(), seed=seed)
+    frames.append(env.render())
+    save_frames(frames if gif else frames[-1:], out)
+    env.close()
+    return str(out)
 
 
 def render_run(map_name: str, method: str, out: str, seed: int = 0,

@@ -55,6 +55,12 @@ def one_line_error(capsys, code: int, *parts: str) -> str:
           "warp"], ["unknown executor 'warp'"]),
         (["plan", "--map", "paper20", "--method", "astar", "-p", "clearance=abc"],
          ["--param clearance must be a number, got 'abc'"]),
+        (["render", "--map", "paper20", "--out", "x.png"], ["--method", "--policy"]),
+        (["render", "--map", "paper20", "--method", "astar", "--policy", "nav-generalist",
+          "--out", "x.png"], ["not both"]),
+        (["render", "--map", "paper20", "--policy", "nav-specialist", "--out", "x.png"],
+         ["nav-generalist", "'nav-specialist'"]),
+        (["render", "--map", "paper20", "--method", "ppo", "--out", "x.png"], ["--policy"]),
     ],
 )
 def test_bad_input_exits_2_with_one_line(argv, parts, capsys):
@@ -229,3 +235,14 @@ def test_plan_mission_room_calls_experiments_room_plan_room(monkeypatch, capsys,
     assert main(["plan", "--mission", "room", "--map", "rooms30", "--method", "sweep",
                  "--goal", "1,1"]) == 2
     assert "do not apply to --mission room" in capsys.readouterr().err
+
+
+def test_render_draws_the_shipped_policy(tmp_path, capsys):
+    from PIL import Image
+
+    out = tmp_path / "p.png"
+    assert main(["render", "--map", "paper20", "--policy", "nav-generalist", "--out",
+                 str(out)]) == 0
+    assert "wrote" in capsys.readouterr().out
+    with Image.open(out) as im:
+        assert im.size[0] > 100 and im.size[1] > 100

@@ -121,8 +121,9 @@ class PPOConfig:
             leave time for the final evaluation, which is cut at the deadline if it still
             overruns (:mod:`agents.learners.budget`; the curve's ``episodes`` says how many
             evaluation episodes finished).
-        pretrained: load this saved policy (a policy-format directory) instead of training
-            (``policy_for_job``).
+        pretrained: load this saved policy instead of training (``policy_for_job``): the
+            name of a policy shipped with the package (:data:`PRETRAINED`, e.g.
+            ``"nav-generalist"``, :func:`load_pretrained`) or a policy-format directory.
         trust_pickle: let ``pretrained`` name a foreign stable-baselines3 ``.zip``, whose
             pickles can run code (a warning is printed); off by default, when such a file
             is an error.
@@ -238,6 +239,8 @@ class NormalizedPolicy:
         self.clip_obs = float(clip_obs)
         self.epsilon = float(epsilon)
         self.env_kwargs = dict(env_kwargs or {})
+        self.card: dict | None = None  # a shipped policy's card.json (load_pretrained)
+        self.env_id = "DisinfectNav-v0"  # the registered id it acts in (a shipped card's)
 
     def normalize(self, obs: np.ndarray) -> np.ndarray:
         obs = np.asarray(obs, dtype=np.float64)
@@ -269,6 +272,56 @@ class NormalizedPolicy:
         from agents.learners.policy_io import save_policy
 
         save_policy(self, path)
+
+
+#: policies shipped with the package (agents/learners/pretrained/<name>/), by name
+PRETRAINED = ("nav-generalist",)
+#: names asked for by issue 25 that are not shipped yet, with the reason
+_NOT_SHIPPED = {"room-generalist": "the room task has no learnable observation yet "
+                                   "(no dose-deficit map); no room policy is shipped"}
+PRETRAINED_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "pretrained")
+#: the file beside a shipped policy's weights that says how it was trained and how it scored
+CARD_FILE = "card.json"
+
+
+def load_pretrained(name: str) -> NormalizedPolicy:
+    """A policy shipped with the package, by name (:data:`PRETRAINED`).
+
+    ``"nav-generalist"``: the PPO generalist of ``bench/ppo_generalise.py``, trained on
+    generated blocks and rooms maps only, with the lidar speed shield and stuck recovery
+    inside ``predict``. The loaded object is a Policy with SB3's ``predict`` signature and
+    ``env_kwargs``, the ``gym.make`` keyword arguments it was trained with::
+
+        policy = load_pretrained("nav-generalist")
+        env = gymnasium.make("DisinfectNav-v0", map_name="paper20", **policy.env_kwargs)
+
+    ``policy.card`` is the shipped ``card.json``: the training command and seed, the torch
+    build, and the held-out figures measured with that command. Loading runs no code from
+    the files (:mod:`agents.learners.policy_io`; the weights' sha256 is checked).
+    """
+    if not isinstance(name, str):
+        raise TypeError(f"load_pretrained takes a policy name (one of {', '.join(PRETRAINED)})")
+    if name in _NOT_SHIPPED:
+        raise ValueError(f"no pretrained policy {name!r}: {_NOT_SHIPPED[name]}; shipped: "
+                         f"{', '.join(PRETRAINED)}")
+    if name not in PRETRAINED:
+        raise ValueError(f"unknown pretrained policy {name!r}; shipped: {', '.join(PRETRAINED)}"
+                         " (load_ppo loads a saved policy from a directory)")
+    d = os.path.join(PRETRAINED_DIR, name)
+    policy = load_ppo(d)
+    with open(os.path.join(d, CARD_FILE)) as f:
+        policy.card = json.load(f)
+    policy.env_id = str(policy.card.get("env_id", "DisinfectNav-v0"))
+    return policy
+
+
+def resolve_pretrained(ref: str) -> str:
+    """A shipped policy's directory for its name, else ``ref`` unchanged (a path)."""
+    if ref in PRETRAINED:
+        return os.path.join(PRETRAINED_DIR, ref)
+    if ref in _NOT_SHIPPED:
+        raise ValueError(f"no pretrained policy {ref!r}: {_NOT_SHIPPED[ref]}")
+    return ref
 
 
 def _write_json(path: str, obj: Any) -> None:
@@ -327,9 +380,15 @@ def _env_factory(grid: GridMap | None, env_config: dict, cfg: PPOConfig, rank: i
 def evaluate_tasks(policy, tasks: list[tuple[dict, dict]], env_config: dict | None = None,
                    env_kwargs: dict | None = None,
                    max_episode_steps: int | None = None,
-                   deadline: float | None = None) -> dict[str, float]:
+                   deadline: float | None = None,
+                   reference: bool = False) -> dict[str, float]:
     """Success rate, mean collisions (new contacts per episode), the share of episodes with
     any contact, mean return and mean steps of deterministic episodes.
+
+    ``reference``: also ``length_ratio``, the median over successful episodes of the driven
+    trajectory's length over the exact shortest path (``optimal``, at the robot's clearance,
+    from the episode's start to its goal; the episode ends within ``goal_tolerance`` of the
+    goal, so a ratio a hair below 1 is possible), and ``length_ratio_max``.
 
     ``tasks``: (env options, reset kwargs) pairs; envs are built once per distinct options.
     ``max_episode_steps``: None keeps each env's own (map-sized) horizon.
@@ -346,7 +405,7 @@ def evaluate_tasks(policy, tasks: list[tuple[dict, dict]], env_config: dict | No
     if max_episode_steps is not None:
         base["max_episode_steps"] = max_episode_steps
     envs: dict[str, Any] = {}
-    succ, coll, ret, steps = [], [], [], []
+    succ, coll, ret, steps, ratio = [], [], [], [], []
     if deadline is not None:
         policy = Deadline(policy, deadline)
     for opts, reset in tasks:
@@ -361,6 +420,8 @@ def evaluate_tasks(policy, tasks: list[tuple[dict, dict]], env_config: dict | No
         except OutOfTime:
             break
         succ.append(ep.success)
+        if reference and ep.success:
+            ratio.append(_length_ratio(envs[key].unwrapped, ep.trajectory))
         coll.append(int(ep.info["collisions"]))
         ret.append(ep.total_reward)
         steps.append(ep.steps)
@@ -368,12 +429,32 @@ def evaluate_tasks(policy, tasks: list[tuple[dict, dict]], env_config: dict | No
         e.close()
     if not succ:
         nan = float("nan")
-        return {"success_rate": nan, "collisions": nan, "contact_share": nan,
-                "mean_return": nan, "mean_steps": nan, "n": 0}
-    return {"success_rate": float(np.mean(succ)), "collisions": float(np.mean(coll)),
-            "contact_share": float(np.mean(np.asarray(coll) > 0)),
-            "mean_return": float(np.mean(ret)), "mean_steps": float(np.mean(steps)),
-            "n": len(succ)}
+        out = {"success_rate": nan, "collisions": nan, "contact_share": nan,
+               "mean_return": nan, "mean_steps": nan, "n": 0}
+    else:
+        out = {"success_rate": float(np.mean(succ)), "collisions": float(np.mean(coll)),
+               "contact_share": float(np.mean(np.asarray(coll) > 0)),
+               "mean_return": float(np.mean(ret)), "mean_steps": float(np.mean(steps)),
+               "n": len(succ)}
+    if reference:
+        ok = [r for r in ratio if np.isfinite(r)]
+        out["length_ratio"] = float(np.median(ok)) if ok else float("nan")
+        out["length_ratio_max"] = float(np.max(ok)) if ok else float("nan")
+    return out
+
+
+def _length_ratio(env, trajectory) -> float:
+    """Driven length over the exact shortest path of the env's current task (NaN if none)."""
+    from agents.base import NoPathError, make_planner
+    from disinfect_env.metrics import path_length
+
+    try:
+        res = make_planner("optimal", clearance=env.clearance).plan(
+            env.grid, tuple(env.start), tuple(env.goal))
+    except NoPathError:
+        return float("nan")
+    opt = float(res.info["exact_length"])
+    return path_length(np.asarray(trajectory)) / opt if opt > 0 else float("nan")
 
 
 def heldout_tasks(kind: str, n: int, offset: int = 0) -> list[tuple[dict, dict]]:
@@ -590,10 +671,11 @@ def policy_for_job(*, grid: GridMap, env_config: dict, seed: int, params: dict,
     del grid, seed  # the generalist never sees the job's map; the job seeds its episode
     cfg = ppo_config(**dict(params or {}))
     if cfg.pretrained:
-        pol = load_ppo(cfg.pretrained, trust_pickle=cfg.trust_pickle)
+        ref = resolve_pretrained(cfg.pretrained)
+        pol = load_ppo(ref, trust_pickle=cfg.trust_pickle)
         from agents.learners.policy_io import policy_dir
 
-        curve_path = os.path.join(policy_dir(cfg.pretrained), "curve.json")
+        curve_path = os.path.join(policy_dir(ref), "curve.json")
         curve = None
         if os.path.exists(curve_path):
             with open(curve_path) as f:
