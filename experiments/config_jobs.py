@@ -119,7 +119,9 @@ def method_names(mission: str = "nav") -> list[str]:
                 "mission = \"room\" needs agents.room_planner_names (the room planners), "
                 "which this version does not have"
             )
-        return list(names())
+        from experiments.room import ROOM_LEARNERS
+
+        return [*names(), *ROOM_LEARNERS]
     from agents import planner_names
 
     return [*planner_names(), *LEARNERS]

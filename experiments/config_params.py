@@ -28,6 +28,13 @@ def _validate_params(method: str, label: str, params: dict[str, Any],
     if mission == "room":
         from agents import make_room_planner  # type: ignore[attr-defined]
 
+        if method == "ppo":
+            unknown = [k for k in params if k != "pretrained"]
+            if unknown:
+                raise ConfigError(f"{where}: the room mission's ppo takes only 'pretrained' "
+                                  f"(a shipped room policy or a directory), got "
+                                  f"{', '.join(map(repr, unknown))}")
+            return
         try:
             make_room_planner(method, seed=0, **params)
         except (TypeError, ValueError) as e:

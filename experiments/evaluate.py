@@ -311,13 +311,12 @@ def render_policy(map_name: str, policy_ref: str, out: str, seed: int = 0,
     the run to ``out`` (.png: the last frame; .gif: every ``every``-th step). The env is built
     with the policy's ``env_kwargs``, as it was trained. Returns the path written."""
     import gymnasium as gym
+    import torch
 
     import disinfect_env  # noqa: F401  (registers the ids)
     from agents.execution.rollout import rollout
     from agents.learners.ppo import PRETRAINED, load_ppo, load_pretrained
     from disinfect_env.render import save_frames
-
-    import torch
 
     # one thread: a small network needs no more, and a process forked from one whose torch
     # already ran a parallel region (OpenMP is not fork-safe) would hang in the next one

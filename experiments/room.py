@@ -213,6 +213,88 @@ def _planner_kwargs(env, params: dict | None) -> dict[str, Any]:
     return kw
 
 
+#: the learner of the room mission: a saved room policy driven in DisinfectRoom-v1
+ROOM_LEARNERS = ("ppo",)
+#: its parameter: a shipped policy's name or a saved policy's directory
+ROOM_PPO_DEFAULT = "room-generalist"
+
+
+def _certified_bound(grid: GridMap, env) -> tuple[float, dict]:
+    """(the certified lower bound, its parts) of ``grid`` for ``env``'s robot and lamp (the
+    ``lower-bound`` planner, cached per map with the room planners' cache)."""
+    lb = make_room_planner("lower-bound", **_planner_kwargs(env, None)).plan(grid)
+    return float(lb.lower_bound_s), dict(lb.info.get("bound_parts") or {})
+
+
+def run_room_policy(job) -> dict[str, Any]:
+    """The room mission's ``ppo`` row: the saved policy (``[params.ppo] pretrained``, default
+    the shipped ``room-generalist``) driven in its env id (DisinfectRoom-v1) from the map's
+    start, deterministic, for the env's time limit; scored like an executed plan (no plan:
+    ``plan_time_s`` 0, predictions NaN) with the same certified bound."""
+    import gymnasium as gym
+
+    import disinfect_env  # noqa: F401  (registers the ids)
+    from agents.learners.ppo import PRETRAINED, load_ppo, load_pretrained
+
+    params = dict(job.params or {})
+    ref = params.pop("pretrained", ROOM_PPO_DEFAULT)
+    if params:
+        raise ValueError(f"the room mission's ppo takes only 'pretrained', got "
+                         f"{', '.join(map(repr, params))}")
+    policy = load_pretrained(ref) if ref in PRETRAINED else load_ppo(ref)
+    grid = _resolve_map(job.map_spec)
+    env_cfg = dict(job.env or {})
+    env_cfg.pop("tracker", None)
+    from disinfect_env.envs import env_kwargs_from_config
+
+    room = {k: env_cfg.pop(k) for k in ("coverage_target", "time_limit_s") if k in env_cfg}
+    kwargs = {**env_kwargs_from_config(env_cfg), **policy.env_kwargs, **room}
+    env_id = getattr(policy, "env_id", "DisinfectNav-v0")
+    if not env_id.startswith("DisinfectRoom"):
+        env_id = "DisinfectRoom-v1"  # a policy directory without a card: the learner's id
+    env = gym.make(env_id, grid=grid, **kwargs)
+    want = getattr(policy.model, "observation_space", None)
+    if want is not None and want.shape != env.observation_space.shape:
+        env.close()
+        raise ValueError(f"policy {ref!r} observes {want.shape}, {env_id} gives "
+                         f"{env.observation_space.shape}: it is not a room policy")
+    lb, parts = _certified_bound(grid, env)
+    obs, info = env.reset(seed=job.seed)
+    policy.reset()
+    curve = [(0.0, float(info["room_coverage"]))]
+    t_full = math.nan
+    t0 = time.perf_counter()
+    done, n = False, 0
+    while not done:
+        action, _ = policy.predict(obs, deterministic=True)
+        obs, _, term, trunc, info = env.step(action)
+        n += 1
+        done = term or trunc
+        if math.isnan(t_full) and info["room_coverage"] >= env.unwrapped.coverage_target:
+            t_full = float(info["time_s"])
+        if n % 10 == 0 or done:
+            curve.append((float(info["time_s"]), float(info["room_coverage"])))
+    u = env.unwrapped
+    traj = np.asarray(u.trajectory)
+    row = {
+        "plan_time_s": 0.0, "predicted_coverage": math.nan, "n_dwell": 0,
+        "dwell_time_s": 0.0, "lower_bound_s": lb, "bound_parts": parts,
+        "centre_lp_s": None, "predicted_time_s": math.nan, "tour": [],
+        "success": bool(info["success"]), "time_to_full_coverage_s": t_full,
+        "total_time_s": float(info["time_s"]), "room_coverage": float(info["room_coverage"]),
+        "dose_sufficiency": float(info["dose_sufficiency"]),
+        "path_length": float(info["path_length"]),
+        "turns": int(trajectory_turns(np.asarray(traj))) if len(traj) > 2 else 0,
+        "collisions": int(info["collisions"]), "top_ups": 0, "top_up_time_s": 0.0,
+        "coverage_after_tour": float(info["room_coverage"]), "executed": True,
+        "sim_wall_s": time.perf_counter() - t0, "curve": [list(c) for c in curve],
+        "dose": np.asarray(u.dose_model.dose).tolist(),
+        "trajectory": np.asarray(traj)[::4].tolist(),
+    }
+    env.close()
+    return _with_ratio(row)
+
+
 def run_room_job(job, max_predicted_s: float | None = None) -> dict[str, Any]:
     """Plan ``job.method`` (a room planner) on ``job.map_spec``, execute it, score it.
 
@@ -227,6 +309,8 @@ def run_room_job(job, max_predicted_s: float | None = None) -> dict[str, Any]:
     and have been below the measured times): its row has ``success = False``, NaN times and
     ``skipped = "predicted time above max_predicted_s"``.
     """
+    if job.method in ROOM_LEARNERS:
+        return run_room_policy(job)
     grid = _resolve_map(job.map_spec)
     env_cfg = dict(job.env or {})
     tracker = dict(env_cfg.get("tracker", {}) or {})

@@ -104,3 +104,14 @@ def test_v0_is_unchanged():
     env = gym.make("DisinfectRoom-v0", map_name="paper20")
     assert env.observation_space.shape == (37,)
     assert not env.unwrapped.guidance
+
+
+def test_a_new_map_with_fewer_faces_resets_the_served_faces():
+    # the parent's reset observes before the room's state is set: stale face indices of a
+    # larger map once raised IndexError here
+    env = DisinfectRoomEnv(guidance=True, time_limit_s=10)
+    env.reset(seed=0, options={"map": "rooms30"})
+    big = env.dose_model.n_targets
+    obs, _ = env.reset(seed=0, options={"map": _room()})
+    assert env.dose_model.n_targets < big and env.observation_space.contains(obs)
+    assert all(i < env.dose_model.n_targets for i in env._served)

@@ -269,6 +269,11 @@ class DisinfectRoomEnv(DisinfectNavEnv):
         popts = {"start": xy, "goal": xy, "heading": float(heading)}
         if opts.get("map") is not None:
             popts["map"] = grid
+        # the previous map's faces mean nothing on this one (the parent's reset observes once
+        # before the room's state is set; with guidance that observation is made again below)
+        self._reach_idx = np.zeros(0, dtype=np.int64)
+        self._served = np.zeros(0, dtype=np.int64)
+        self._stats = None
         obs, info = super().reset(seed=seed, options=popts)
         self.reachable, self.stops = reachable_faces(self.dose_model, self.grid, self.start,
                                                      self.radius)
