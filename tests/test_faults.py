@@ -369,7 +369,7 @@ def test_render_of_a_learner_is_refused_up_front(tmp_path, capsys):
     t0 = time.monotonic()
     assert main(["render", "--map", "paper20", "--method", "ppo", "--out", str(png)]) == 2
     assert time.monotonic() - t0 < 5  # no training before the refusal
-    one_line(capsys, "ppo is a learner", "disinfect run")
+    one_line(capsys, "ppo is a learner", "--policy")
     assert not png.exists()
     # and plan no longer sends the user to render
     assert main(["plan", "--map", "paper20", "--method", "ppo"]) == 2
