@@ -45,6 +45,11 @@ class _Group:
     def __init__(self, env_id: str, kwargs: dict, n: int) -> None:
         self.envs = [gym.make(env_id, **kwargs) for _ in range(n)]
         self.autoreset = np.zeros(n, dtype=bool)
+        # a Box observation travels as one stacked array (one pickle, not one per env)
+        self.stack = isinstance(self.envs[0].observation_space, gym.spaces.Box)
+
+    def _pack(self, obs: list):
+        return np.stack(obs) if self.stack else obs
 
     def reset(self, seeds: list, options: dict | None) -> tuple[list, list]:
         obs, infos = [], []
@@ -53,7 +58,7 @@ class _Group:
             obs.append(o)
             infos.append(info)
         self.autoreset[:] = False
-        return obs, infos
+        return self._pack(obs), infos
 
     def step(self, actions) -> tuple:
         n = len(self.envs)
@@ -69,7 +74,7 @@ class _Group:
             obs.append(o)
             infos.append(info)
         self.autoreset = term | trunc
-        return obs, rew, term, trunc, infos
+        return self._pack(obs), rew, term, trunc, infos
 
     def call(self, name: str, args: tuple, kwargs: dict) -> list:
         out = []
@@ -216,6 +221,14 @@ class BatchedVectorEnv(VectorEnv):
             out.append(payload)
         return out
 
+    def _gather(self, groups) -> None:
+        """The groups' observations, in env order, into the batch buffer."""
+        if self._local.stack:
+            np.concatenate(list(groups), axis=0, out=self._obs)
+        else:
+            obs = [o for g in groups for o in g]
+            self._obs = concatenate(self.single_observation_space, obs, self._obs)
+
     def _merge_infos(self, parts: list[list[dict]]) -> dict:
         infos: dict = {}
         i = 0
@@ -238,8 +251,7 @@ class BatchedVectorEnv(VectorEnv):
         parts = self._broadcast(
             "reset", [(seeds[sl], options) for sl in self._slices[1:]],
             lambda: self._local.reset(seeds[self._slices[0]], options))
-        obs = [o for p in parts for o in p[0]]
-        self._obs = concatenate(self.single_observation_space, obs, self._obs)
+        self._gather(p[0] for p in parts)
         return copy.deepcopy(self._obs), self._merge_infos([p[1] for p in parts])
 
     def step(self, actions):
@@ -247,8 +259,7 @@ class BatchedVectorEnv(VectorEnv):
         parts = self._broadcast(
             "step", [actions[sl] for sl in self._slices[1:]],
             lambda: self._local.step(actions[self._slices[0]]))
-        obs = [o for p in parts for o in p[0]]
-        self._obs = concatenate(self.single_observation_space, obs, self._obs)
+        self._gather(p[0] for p in parts)
         rew = np.concatenate([p[1] for p in parts])
         term = np.concatenate([p[2] for p in parts])
         trunc = np.concatenate([p[3] for p in parts])
