@@ -263,7 +263,8 @@ def ship(run_dirs: list[str], name: str = "room-generalist") -> None:
     card = {
         "name": name,
         "env_id": ROOM_ID,
-        "command": re.sub(r"\s--(out|no-baselines)(=|\s+)?\S*", "", rep["command"]).strip(),
+        "command": re.sub(r"\s--out(=|\s+)\S+", "",
+                          re.sub(r"\s--no-baselines\b", "", rep["command"])).strip(),
         "seed": rep["seed"],
         "timesteps": rep["curve"]["timesteps"][-1],
         "torch": torch.__version__,

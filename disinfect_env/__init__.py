@@ -22,7 +22,8 @@ episodes at a map-sized horizon that ``env.spec.max_episode_steps`` reports;
 ``gymnasium.make(id, max_episode_steps=N)`` changes it to N in either direction (the
 ``TimeLimitSync`` wrapper registered with each navigation id passes N to the env).
 :func:`make_batched` is a vector env that steps its sub-envs in one group per core
-(:mod:`disinfect_env.envs.batched`), faster than ``make_vec``'s async mode on few cores.
+(:mod:`disinfect_env.envs.batched`): fewer messages than ``make_vec``'s async mode, though on
+small maps one process is still faster (docs/environments.md).
 """
 
 from gymnasium.envs.registration import WrapperSpec, register, registry

@@ -75,10 +75,8 @@ def test_the_card_records_the_command_and_the_first_figures_reproduce():
 
 
 def test_unknown_and_unshipped_names_are_clear_errors():
-    with pytest.raises(ValueError, match="shipped: nav-generalist"):
+    with pytest.raises(ValueError, match="shipped: nav-generalist, room-generalist"):
         load_pretrained("nav-specialist")
-    with pytest.raises(ValueError, match="no pretrained policy 'room-generalist'"):
-        load_pretrained("room-generalist")
     with pytest.raises(TypeError):
         load_pretrained(3)
 

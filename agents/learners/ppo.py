@@ -274,11 +274,11 @@ class NormalizedPolicy:
         save_policy(self, path)
 
 
-#: policies shipped with the package (agents/learners/pretrained/<name>/), by name
-PRETRAINED = ("nav-generalist",)
-#: names asked for by issue 25 that are not shipped yet, with the reason
-_NOT_SHIPPED = {"room-generalist": "the room task has no learnable observation yet "
-                                   "(no dose-deficit map); no room policy is shipped"}
+#: policies shipped with the package (agents/learners/pretrained/<name>/), by name:
+#: the navigation generalist (DisinfectNav-v0) and the room policy (DisinfectRoom-v1)
+PRETRAINED = ("nav-generalist", "room-generalist")
+#: names once asked for that are not shipped, with the reason
+_NOT_SHIPPED: dict[str, str] = {}
 PRETRAINED_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "pretrained")
 #: the file beside a shipped policy's weights that says how it was trained and how it scored
 CARD_FILE = "card.json"
@@ -289,8 +289,10 @@ def load_pretrained(name: str) -> NormalizedPolicy:
 
     ``"nav-generalist"``: the PPO generalist of ``bench/ppo_generalise.py``, trained on
     generated blocks and rooms maps only, with the lidar speed shield and stuck recovery
-    inside ``predict``. The loaded object is a Policy with SB3's ``predict`` signature and
-    ``env_kwargs``, the ``gym.make`` keyword arguments it was trained with::
+    inside ``predict``. ``"room-generalist"``: the PPO room policy of ``bench/ppo_room.py``
+    for ``DisinfectRoom-v1`` (``policy.env_id``), trained on generated rooms maps. The loaded
+    object is a Policy with SB3's ``predict`` signature and ``env_kwargs``, the ``gym.make``
+    keyword arguments it was trained with::
 
         policy = load_pretrained("nav-generalist")
         env = gymnasium.make("DisinfectNav-v0", map_name="paper20", **policy.env_kwargs)

@@ -7,6 +7,8 @@ messages cost more than a small env's step. Here the ``num_envs`` sub-envs are s
 ``num_workers`` contiguous groups (default: one per core, at most one per env); group 0 is
 stepped in the calling process while the other groups step in worker processes, so a step
 costs one round trip per worker process and the caller's core is not idle while it waits.
+That round trip still costs about 0.4 ms on a 2-core machine, several paper20 steps: on small
+maps one process (``make_vec``'s sync mode) is faster (bench/vector_throughput.py).
 
 The sub-envs are built with ``gymnasium.make(env_id, **kwargs)`` (the registered wrappers
 included), so they are the envs ``make_vec(..., vectorization_mode="sync")`` builds.
