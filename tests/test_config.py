@@ -140,7 +140,7 @@ def test_room_config_loads_by_name_and_by_path():
     assert by_name.env == {"coverage_target": 1.0, "time_limit_s": 7200.0}
     jobs = expand_jobs(by_name)
     assert [j.key for j in jobs] == [j.key for j in expand_jobs(by_path)]
-    assert len(jobs) == len(by_name.maps) * len(by_name.methods) == 20
+    assert len(jobs) == len(by_name.maps) * len(by_name.methods) == 25
     base = {"mission": "room", "maps": ["paper20"], "methods": ["conroy"], "seeds": [0]}
     for env, match in [({"coverage_target": 1.5}, "coverage_target is a fraction"),
                        ({"time_limit_s": 0}, "time_limit_s must be a positive"),
