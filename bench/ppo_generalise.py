@@ -150,10 +150,11 @@ def _score(report: dict) -> float:
     return 0.5 * (r["blocks (held-out)"]["success_rate"] + r["rooms (held-out)"]["success_rate"])
 
 
-def ship(run_dirs: list[str], name: str = "nav-generalist") -> None:
-    """Copy the median run (by :func:`_score`) of ``run_dirs`` (each a finished run of this
-    script, one training seed each) into the package as ``load_pretrained(name)``, with a
-    card.json that records every run's figures (the spread) and the command."""
+def install_policy(src: str, name: str, card: dict) -> str:
+    """Copy a finished run's policy (``src``) into the package as ``load_pretrained(name)``
+    with ``card`` plus the torch build and thread count, the command's output and baseline
+    flags dropped (the runner's choice, not part of what was trained). Returns the folder."""
+    import re
     import shutil
 
     import torch
@@ -161,6 +162,23 @@ def ship(run_dirs: list[str], name: str = "nav-generalist") -> None:
     from agents.learners.policy_io import SETTINGS_FILE, WEIGHTS_FILE
     from agents.learners.ppo import CARD_FILE, PRETRAINED_DIR
 
+    dst = os.path.join(PRETRAINED_DIR, name)
+    os.makedirs(dst, exist_ok=True)
+    for fn in (SETTINGS_FILE, WEIGHTS_FILE, "curve.json"):
+        shutil.copyfile(os.path.join(src, fn), os.path.join(dst, fn))
+    command = re.sub(r"\s--out(=|\s+)\S+", "",
+                     re.sub(r"\s--no-baselines\b", "", card.get("command") or "")).strip()
+    card = {"name": name, **card, "command": command, "torch": torch.__version__,
+            "torch_threads": 1}
+    with open(os.path.join(dst, CARD_FILE), "w") as f:
+        json.dump(card, f, indent=1, default=float)
+    return dst
+
+
+def ship(run_dirs: list[str], name: str = "nav-generalist") -> None:
+    """Copy the median run (by :func:`_score`) of ``run_dirs`` (each a finished run of this
+    script, one training seed each) into the package as ``load_pretrained(name)``, with a
+    card.json that records every run's figures (the spread) and the command."""
     runs = []
     for d in run_dirs:
         with open(os.path.join(d, "report.json")) as f:
@@ -170,21 +188,10 @@ def ship(run_dirs: list[str], name: str = "nav-generalist") -> None:
         raise SystemExit("--ship takes an odd number of runs (the median run is shipped)")
     runs.sort(key=lambda r: (r[0], r[1]))
     score, seed, src, rep = runs[len(runs) // 2]
-    dst = os.path.join(PRETRAINED_DIR, name)
-    os.makedirs(dst, exist_ok=True)
-    for fn in (SETTINGS_FILE, WEIGHTS_FILE, "curve.json"):
-        shutil.copyfile(os.path.join(src, fn), os.path.join(dst, fn))
-    import re
-
-    # the output directory is the runner's choice, not part of what was trained
-    command = re.sub(r"\s--out(=|\s+)\S+", "", rep.get("command") or "")
-    card = {
-        "name": name,
-        "command": command,
+    dst = install_policy(src, name, {
+        "command": rep.get("command"),
         "seed": seed,
         "timesteps": rep["curve"]["timesteps"][-1],
-        "torch": torch.__version__,
-        "torch_threads": 1,
         "chosen_as": f"the median of {len(runs)} training seeds by mean held-out blocks and "
                      "rooms success (never the best)",
         "results": rep["results"],
@@ -192,9 +199,7 @@ def ship(run_dirs: list[str], name: str = "nav-generalist") -> None:
         "seeds": {str(r[1]): {k: {"success_rate": v["success_rate"],
                                    "collisions": v["collisions"]}
                                for k, v in r[3]["results"].items()} for r in runs},
-    }
-    with open(os.path.join(dst, CARD_FILE), "w") as f:
-        json.dump(card, f, indent=1)
+    })
     _log(f"{'seed':>4s} {'blocks':>7s} {'rooms':>7s} {'paper20':>8s} {'rooms30':>8s} "
          f"{'ward200':>8s} {'contacts b/r':>13s}")
     for _sc, sd, _, rp in runs:

@@ -42,17 +42,9 @@ import sys
 import time
 
 import numpy as np
+from ppo_generalise import _load, _log, install_policy
 
 ROOM_ID = "DisinfectRoom-v1"
-
-
-def _log(msg: str) -> None:
-    print(msg, flush=True)
-
-
-def _load() -> str:
-    one, five, fifteen = os.getloadavg()
-    return f"load average {one:.2f}, {five:.2f}, {fifteen:.2f} on {os.cpu_count()} cores"
 
 
 def room_env(time_limit_s: float, **kw):
@@ -233,14 +225,6 @@ def ship(run_dirs: list[str], name: str = "room-generalist") -> None:
     """Copy the median run of ``run_dirs`` (one per training seed) into the package as
     ``load_pretrained(name)``, with a card.json of every seed's figures and the command; the
     ppo / conroy ratios come from the run that scored the baselines (they are the same maps)."""
-    import re
-    import shutil
-
-    import torch
-
-    from agents.learners.policy_io import SETTINGS_FILE, WEIGHTS_FILE
-    from agents.learners.ppo import CARD_FILE, PRETRAINED_DIR
-
     reps = []
     for d in run_dirs:
         with open(os.path.join(d, "report.json")) as f:
@@ -252,31 +236,21 @@ def ship(run_dirs: list[str], name: str = "room-generalist") -> None:
                   None)
     ordered = sorted(reps, key=lambda x: (_room_score(x[1]), x[1]["seed"]))
     src, rep = ordered[len(ordered) // 2]
-    dst = os.path.join(PRETRAINED_DIR, name)
-    os.makedirs(dst, exist_ok=True)
-    for fn in (SETTINGS_FILE, WEIGHTS_FILE, "curve.json"):
-        shutil.copyfile(os.path.join(src, fn), os.path.join(dst, fn))
     ratios = None
     if conroy is not None:
         ratios = [r["ppo"]["time_to_full_s"] / c["time_to_full_s"]
                   for r, c in zip(rep["rows"], conroy, strict=True)]
-    card = {
-        "name": name,
+    dst = install_policy(src, name, {
         "env_id": ROOM_ID,
-        "command": re.sub(r"\s--out(=|\s+)\S+", "",
-                          re.sub(r"\s--no-baselines\b", "", rep["command"])).strip(),
+        "command": rep["command"],
         "seed": rep["seed"],
         "timesteps": rep["curve"]["timesteps"][-1],
-        "torch": torch.__version__,
-        "torch_threads": 1,
         "chosen_as": f"the median of {len(reps)} training seeds by mean held-out room "
                      "coverage, then median time to full coverage (never the best)",
         "results": rep["summary"],
         "ppo_over_conroy": ratios,
         "seeds": {str(r["seed"]): r["summary"]["ppo"] for _, r in reps},
-    }
-    with open(os.path.join(dst, CARD_FILE), "w") as f:
-        json.dump(card, f, indent=1, default=float)
+    })
     for _, r in ordered:
         sm = r["summary"]["ppo"]
         _log(f"seed {r['seed']}: mean room coverage {sm['mean_room_coverage']:.3f}, full "

@@ -315,14 +315,14 @@ def render_policy(map_name: str, policy_ref: str, out: str, seed: int = 0,
 
     import disinfect_env  # noqa: F401  (registers the ids)
     from agents.execution.rollout import rollout
-    from agents.learners.ppo import PRETRAINED, load_ppo, load_pretrained
+    from agents.learners.ppo import load_policy_ref
     from disinfect_env.render import save_frames
 
     # one thread: a small network needs no more, and a process forked from one whose torch
     # already ran a parallel region (OpenMP is not fork-safe) would hang in the next one
     torch.set_num_threads(1)
     grid = resolve_map(map_name)
-    policy = load_pretrained(policy_ref) if policy_ref in PRETRAINED else load_ppo(policy_ref)
+    policy = load_policy_ref(policy_ref)
     kw = dict(policy.env_kwargs)
     if px_per_cell is not None:
         kw["render_px_per_cell"] = int(px_per_cell)

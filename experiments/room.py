@@ -234,14 +234,14 @@ def run_room_policy(job) -> dict[str, Any]:
     import gymnasium as gym
 
     import disinfect_env  # noqa: F401  (registers the ids)
-    from agents.learners.ppo import PRETRAINED, load_ppo, load_pretrained
+    from agents.learners.ppo import load_policy_ref
 
     params = dict(job.params or {})
     ref = params.pop("pretrained", ROOM_PPO_DEFAULT)
     if params:
         raise ValueError(f"the room mission's ppo takes only 'pretrained', got "
                          f"{', '.join(map(repr, params))}")
-    policy = load_pretrained(ref) if ref in PRETRAINED else load_ppo(ref)
+    policy = load_policy_ref(ref)
     grid = _resolve_map(job.map_spec)
     env_cfg = dict(job.env or {})
     env_cfg.pop("tracker", None)

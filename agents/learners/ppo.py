@@ -277,8 +277,6 @@ class NormalizedPolicy:
 #: policies shipped with the package (agents/learners/pretrained/<name>/), by name:
 #: the navigation generalist (DisinfectNav-v0) and the room policy (DisinfectRoom-v1)
 PRETRAINED = ("nav-generalist", "room-generalist")
-#: names once asked for that are not shipped, with the reason
-_NOT_SHIPPED: dict[str, str] = {}
 PRETRAINED_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "pretrained")
 #: the file beside a shipped policy's weights that says how it was trained and how it scored
 CARD_FILE = "card.json"
@@ -303,9 +301,6 @@ def load_pretrained(name: str) -> NormalizedPolicy:
     """
     if not isinstance(name, str):
         raise TypeError(f"load_pretrained takes a policy name (one of {', '.join(PRETRAINED)})")
-    if name in _NOT_SHIPPED:
-        raise ValueError(f"no pretrained policy {name!r}: {_NOT_SHIPPED[name]}; shipped: "
-                         f"{', '.join(PRETRAINED)}")
     if name not in PRETRAINED:
         raise ValueError(f"unknown pretrained policy {name!r}; shipped: {', '.join(PRETRAINED)}"
                          " (load_ppo loads a saved policy from a directory)")
@@ -319,11 +314,13 @@ def load_pretrained(name: str) -> NormalizedPolicy:
 
 def resolve_pretrained(ref: str) -> str:
     """A shipped policy's directory for its name, else ``ref`` unchanged (a path)."""
-    if ref in PRETRAINED:
-        return os.path.join(PRETRAINED_DIR, ref)
-    if ref in _NOT_SHIPPED:
-        raise ValueError(f"no pretrained policy {ref!r}: {_NOT_SHIPPED[ref]}")
-    return ref
+    return os.path.join(PRETRAINED_DIR, ref) if ref in PRETRAINED else ref
+
+
+def load_policy_ref(ref: str, *, trust_pickle: bool = False) -> NormalizedPolicy:
+    """A shipped policy by name (:func:`load_pretrained`, with its card) or a saved one by
+    directory (:func:`load_ppo`)."""
+    return load_pretrained(ref) if ref in PRETRAINED else load_ppo(ref, trust_pickle=trust_pickle)
 
 
 def _write_json(path: str, obj: Any) -> None:
@@ -674,7 +671,7 @@ def policy_for_job(*, grid: GridMap, env_config: dict, seed: int, params: dict,
     cfg = ppo_config(**dict(params or {}))
     if cfg.pretrained:
         ref = resolve_pretrained(cfg.pretrained)
-        pol = load_ppo(ref, trust_pickle=cfg.trust_pickle)
+        pol = load_policy_ref(cfg.pretrained, trust_pickle=cfg.trust_pickle)
         from agents.learners.policy_io import policy_dir
 
         curve_path = os.path.join(policy_dir(ref), "curve.json")

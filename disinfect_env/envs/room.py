@@ -32,13 +32,11 @@ import numpy as np
 from gymnasium import spaces
 
 from disinfect_env.checks import check_int, check_positive, check_real
-from disinfect_env.envs.helpers import _intrusion
 from disinfect_env.envs.interface import StepEvent
 from disinfect_env.envs.kernels import geodesic_distance_field
 from disinfect_env.envs.nav import DisinfectNavEnv
 from disinfect_env.maps import GridMap
 from disinfect_env.metrics import dose_sufficiency
-from disinfect_env.tasks import ROOM_V1_REWARD  # noqa: F401  (DisinfectRoom-v1's weights)
 
 __all__ = ["DisinfectRoomEnv", "candidate_stops", "reachable_faces"]
 
@@ -136,12 +134,13 @@ class DisinfectRoomEnv(DisinfectNavEnv):
     one beside PPO.
 
     ## Rewards
-    With ``guidance=True``: ``r = w_p (D(s) - D(s')) + w_c (S(s') - S(s)) + w_g [room done]
-    - w_x [new contact] - w_k dt [touching] - w_q dt clip(...) - w_t dt``, D the geodesic
-    distance in metres to the target (on the field of the target the step started with), w_g
-    paid once, on the step that completes the room; DisinfectRoom-v1 sets ``w_c = 100`` and
-    ``w_g = 50`` (``ROOM_V1_REWARD``), so a full room is worth 150 against 2 per contact and
-    0.1 per second. Without guidance (v0):
+    With ``guidance=True``: the navigation reward's terms (``DisinfectNav-v0``: progress
+    ``w_p (D(s) - gamma D(s'))`` with D the geodesic distance in metres to the target, on the
+    field of the target the step started with; contacts, proximity, time) with the room's
+    sufficiency gain ``w_c (S(s') - S(s))`` as coverage and ``w_g`` paid once, on the step
+    that completes the room, as goal. DisinfectRoom-v1 sets ``w_c = 100`` and ``w_g = 50``
+    (``disinfect_env.tasks.ROOM_V1_REWARD``), so a full room is worth 150 against 2 per
+    contact and 0.1 per second. Without guidance (v0):
     ``r = w_c (S(s') - S(s)) - w_x [new contact] - w_k dt [touching] - w_t dt`` with ``S`` the
     dose sufficiency of the reachable faces (mean of min(H, H_target) / H_target; a full room is
     worth w_c), ``dt`` the control step in seconds and the weights ``coverage``, ``collision``,
@@ -332,15 +331,11 @@ class DisinfectRoomEnv(DisinfectNavEnv):
         measured on one distance field)."""
         cfg = self.reward_config
         done_now = (not self._room_success) and self._room_coverage() >= self.coverage_target
-        terms = {
-            "progress": cfg.progress * (ev.geodesic_before - ev.geodesic_after),
-            "coverage": cfg.coverage * (self._room_sufficiency() - self._room_suff),
-            "collision": -cfg.collision if ev.new_contact else 0.0,
-            "contact": -cfg.contact * ev.dt if ev.touching else 0.0,
-            "proximity": -cfg.proximity * ev.dt * _intrusion(ev.gap_m, cfg.proximity_margin_m),
-            "time": -cfg.time * ev.dt,
-            "goal": cfg.goal if done_now else 0.0,
-        }
+        # the navigation terms (progress to the target, contacts, proximity, time), with the
+        # room's sufficiency gain as coverage and the completion bonus as goal
+        terms = DisinfectNavEnv.reward_terms(self, ev)
+        terms["coverage"] = cfg.coverage * (self._room_sufficiency() - self._room_suff)
+        terms["goal"] = cfg.goal if done_now else 0.0
         ht = self.dose_model.uv.target_dose
         if self.target is not None and (
                 len(self._served) == 0 or bool(np.all(self.dose_model.dose[self._served] >= ht))):
