@@ -237,6 +237,10 @@ def main() -> None:
                          "on the default test draw; "
                          "the report goes to report_offset<OFFSET>.json")
     ap.add_argument("--quick", action="store_true", help="20k steps, 10 tasks each")
+    ap.add_argument("--progress-steps", type=int, default=None, metavar="K",
+                    help="the stuck recovery's no-progress trigger (PPOConfig."
+                         "shield_progress_steps; 0: off); with --eval-only it is set on the "
+                         "saved policy, which is saved again with it")
     ap.add_argument("--env", default="{}", metavar="JSON",
                     help="env config overrides (robot, lidar, ...) for training and test, "
                          'e.g. \'{"robot": {"v_max": 0.4}}\'')
@@ -256,8 +260,16 @@ def main() -> None:
     os.makedirs(a.out, exist_ok=True)
     _log(f"start: {_load()}")
     zpath = os.path.join(a.out, "ppo.zip")
+    if a.progress_steps is not None and a.progress_steps < 0:
+        ap.error("--progress-steps must be >= 0")
     if a.eval_only:
         policy = load_ppo(zpath)
+        if a.progress_steps is not None and policy.recovery is not None:
+            from agents.learners.shield import StuckRecovery
+
+            policy.recovery = StuckRecovery.from_json(
+                policy.shield, {**policy.recovery.to_json(), "progress_steps": a.progress_steps})
+            policy.save(zpath)
         with open(os.path.join(a.out, "curve.json")) as f:
             curve = json.load(f)
         train_s = float("nan")
@@ -271,6 +283,8 @@ def main() -> None:
         with open(os.path.join(a.out, COMMAND_FILE), "w") as f:
             f.write(command + "\n")
         env_cfg, ppo_kw = json.loads(a.env), json.loads(a.ppo)
+        if a.progress_steps is not None:
+            ppo_kw["shield_progress_steps"] = a.progress_steps
         if env_cfg or ppo_kw:
             _log(f"overrides: env {env_cfg}, PPOConfig {ppo_kw}")
         policy, curve = train_ppo(None, env_config=env_cfg, **ppo_kw, seed=a.seed,
@@ -289,7 +303,8 @@ def main() -> None:
     rec = policy.recovery
     _log("shield: off" if sh is None else
          f"shield: on (stop margin {sh.stop_margin_m:g} m, side margin {sh.side_margin_m:g} m), "
-         f"stuck recovery {'off' if rec is None else 'on'}")
+         f"stuck recovery {'off' if rec is None else 'on'}"
+         + ("" if rec is None else f", no-progress trigger {rec.progress_steps or 'off'}"))
     t1 = time.perf_counter()
     rows = protocol_rows(policy, n_blocks, n_rooms, n_builtin, a.test_offset)
     _log(f"evaluation: {time.perf_counter() - t1:.0f} s")

@@ -13,6 +13,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
@@ -21,9 +23,11 @@ from disinfect_env.geometry import polyline_distance
 PLAN_TURN_TOL = 1e-6
 TRAJ_RDP_TOL = 0.1
 TRAJ_TURN_DEG = 10.0
-TRAJ_RESAMPLE = 0.1  # arc-length step of the turn rule, world units
-TRAJ_KAPPA_MIN = 0.05  # heading change per unit length below which a trajectory runs straight
-TRAJ_TURN_GAP = 0.5  # straight arc length (world units) that ends a stretch of turning
+# the turn rule of executed trajectories, in metres (trajectory_turns converts to world units
+# with the map's cell_size, so a corner counts the same at every resolution)
+TRAJ_RESAMPLE = 0.1  # arc-length step of the turn rule, m
+TRAJ_KAPPA_MIN = 0.05  # heading change per metre (rad/m) below which a trajectory runs straight
+TRAJ_TURN_GAP = 0.5  # straight arc length (m) that ends a stretch of turning
 
 
 def _pts(points: np.ndarray) -> np.ndarray:
@@ -117,6 +121,8 @@ def turn_stretches(
 ) -> list[float]:
     """Total heading change (rad, signed) of each maximal stretch of turning along a path.
 
+    ``step`` and ``gap`` are in the points' unit and ``kappa_min`` in rad per that unit
+    (:func:`trajectory_turns` passes the metre constants converted to world units).
     The path is resampled at arc-length ``step``; a sample turns when its heading changes
     by more than ``kappa_min * step``. A stretch is a maximal run of turning samples that
     turn the same way (left or right) with no more than ``gap`` of straight path between
@@ -161,15 +167,24 @@ def _stretches(dh, turning, seg, gap):  # pragma: no cover - numba
     return out[:n]
 
 
-def trajectory_turns(points: np.ndarray, threshold_deg: float = TRAJ_TURN_DEG) -> int:
+def trajectory_turns(points: np.ndarray, threshold_deg: float = TRAJ_TURN_DEG,
+                     cell_size: float = 1.0) -> int:
     """Turns of an executed trajectory: one per maximal stretch of heading change (see
     :func:`turn_stretches`) whose total exceeds ``threshold_deg``; a smoothed corner is one
-    stretch, so it counts once, as its polyline corner does."""
+    stretch, so it counts once, as its polyline corner does.
+
+    ``points`` in world units of a map of ``cell_size`` metres per cell: the rule's lengths
+    (:data:`TRAJ_RESAMPLE`, :data:`TRAJ_TURN_GAP`, :data:`TRAJ_KAPPA_MIN`) are metres, so
+    the same drive counts the same turns on a 1 m and a 0.05 m map."""
     p = _pts(points)
     if len(p) < 3:
         return 0
+    cs = float(cell_size)
+    if not (math.isfinite(cs) and cs > 0):
+        raise ValueError(f"cell_size must be a positive number, got {cell_size!r}")
     lim = np.deg2rad(threshold_deg)
-    return sum(1 for t in turn_stretches(p) if abs(t) > lim)
+    st = turn_stretches(p, TRAJ_RESAMPLE / cs, TRAJ_KAPPA_MIN * cs, TRAJ_TURN_GAP / cs)
+    return sum(1 for t in st if abs(t) > lim)
 
 
 def path_clearance(points: np.ndarray, boxes: np.ndarray) -> float:

@@ -74,6 +74,7 @@ from __future__ import annotations
 import math
 import os
 import tomllib
+import warnings
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -381,6 +382,21 @@ def _check_map(grid: GridMap, mission: str) -> str | None:
     return None
 
 
+def _warn_if_downsampling_disconnects(grid: GridMap, spec: dict[str, Any], where: str) -> None:
+    """Warn when a downsampled map's start and goal lie in different free regions though the
+    map at its own resolution connects them (the merge rule closed a door on the way)."""
+    f = int(spec.get("downsample", 1))
+    if f <= 1 or grid.is_reachable():
+        return
+    full = _resolve_map_spec({k: v for k, v in spec.items() if k != "downsample"})
+    if full.is_reachable():
+        rule = spec.get("downsample_rule", "any")
+        warnings.warn(f"{where}: downsampling by {f} (rule {rule!r}) disconnects the start "
+                      "and goal, which the map at its own resolution connects: every nav job "
+                      "on it will find no path; try downsample_rule = \"majority\" or a "
+                      "smaller factor", UserWarning, stacklevel=3)
+
+
 def _robot_table(value: Any) -> dict[str, Any]:
     """The top-level ``[robot]`` table as ``[env] robot`` overrides: ``preset`` (a name of
     ``disinfect_env.world.ROBOT_PRESETS``), ``radius_m``, ``clearance_m`` (radius + safety
@@ -436,6 +452,14 @@ def _parse_maps(value: Any, base_dir: Path | None, mission: str = "nav") -> list
             for key in MAP_LOAD_OPTIONS:  # load_map's options (cell size, downsampling)
                 if key in item:
                     spec[key] = item[key]
+            for key in ("start", "goal"):  # a query for a map file without one (a ROS map)
+                if key in item:
+                    spec[key] = list(item[key]) if isinstance(item[key], list) else item[key]
+            if "frame" in item:
+                if "start" not in item and "goal" not in item:
+                    raise ConfigError(f"maps[{i}]: frame applies to start and goal, and this "
+                                      "table has neither")
+                spec["frame"] = item["frame"]
             name = name or path.stem
         elif isinstance(item, str):
             if item in BUILTIN_NAMES or is_task_name(item):
@@ -457,6 +481,8 @@ def _parse_maps(value: Any, base_dir: Path | None, mission: str = "nav") -> list
         why = _check_map(grid, mission)
         if why:
             raise ConfigError(f"maps[{i}] ({name}) {why}")
+        if mission == "nav" and isinstance(spec, dict):
+            _warn_if_downsampling_disconnects(grid, spec, f"maps[{i}] ({name})")
         out.append(MapEntry(name=name, spec=spec, map_hash=grid.content_hash()))
     return out
 

@@ -28,7 +28,9 @@ TOP_LEVEL_KEYS = ("name", "description", "mission", "seeds", "maps", "methods", 
                   "tracker", "env", "params", "timeout_s", "cold_start", "suite", "split",
                   "families", "limit", "robot")
 METHOD_TABLE_KEYS = ("label", "method", "maps", "executors", "seeds")
-MAP_TABLE_KEYS = ("path", "name", *MAP_LOAD_OPTIONS)
+#: a map table's query for a map file without one (a ROS map): start and goal in frame
+MAP_QUERY_KEYS = ("start", "goal", "frame")
+MAP_TABLE_KEYS = ("path", "name", *MAP_LOAD_OPTIONS, *MAP_QUERY_KEYS)
 MISSIONS = ("nav", "room")
 KINDS = ("planner", "learner", "room")
 #: learners (they act in the env themselves) and what their executor column holds
@@ -216,11 +218,12 @@ class Job:
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ValueError(f"seed must be a non-negative int, got {self.seed!r}")
         if isinstance(self.map_spec, Mapping):
-            if "path" not in self.map_spec or set(self.map_spec) - {"path", *MAP_LOAD_OPTIONS}:
+            optional = (*MAP_LOAD_OPTIONS, *MAP_QUERY_KEYS)
+            if "path" not in self.map_spec or set(self.map_spec) - {"path", *optional}:
                 raise ValueError(f"map_spec table must be {{'path': ...}} with optional "
-                                 f"{', '.join(MAP_LOAD_OPTIONS)}, got {self.map_spec!r}")
+                                 f"{', '.join(optional)}, got {self.map_spec!r}")
             spec = {"path": str(self.map_spec["path"])}
-            spec.update({k: self.map_spec[k] for k in MAP_LOAD_OPTIONS if k in self.map_spec})
+            spec.update({k: self.map_spec[k] for k in optional if k in self.map_spec})
             object.__setattr__(self, "map_spec", spec)
         elif not isinstance(self.map_spec, str):
             raise ValueError(

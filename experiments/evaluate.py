@@ -149,7 +149,8 @@ def _score_episode(ep: Episode, env) -> dict[str, Any]:
     return {
         "success": bool(info.get("success", False)),
         "traj_length": path_length(ep.trajectory) if len(ep.trajectory) > 1 else 0.0,
-        "traj_turns": trajectory_turns(ep.trajectory),
+        "traj_turns": trajectory_turns(ep.trajectory,
+                                       cell_size=float(env.unwrapped.grid.cell_size)),
         "travel_time_s": float(info["time_s"]),
         "coverage": float(info["coverage"]),
         "mean_dose": float(info["mean_dose"]),
@@ -270,7 +271,7 @@ def _run_learner(job) -> dict[str, Any]:
         row: dict[str, Any] = {
             "plan_time_s": train_time,
             "path_length": path_length(traj) if len(traj) > 1 else 0.0,
-            "turns": trajectory_turns(traj),
+            "turns": trajectory_turns(traj, cell_size=float(grid.cell_size)),
             "evaluations": None,
             "max_curvature": float("nan"),
             "waypoints": traj.tolist(),

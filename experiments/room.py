@@ -190,7 +190,7 @@ def execute_room(env, plan: RoomPlan, *, seed: int, tracker: dict | None = None,
         "room_dose_sufficiency": float(info["room_dose_sufficiency"]),
         "collisions": int(info["collisions"]),
         "path_length": (path_length(traj) if len(traj) > 1 else 0.0) * cell,  # metres
-        "turns": trajectory_turns(traj) if len(traj) > 2 else 0,
+        "turns": trajectory_turns(traj, cell_size=cell) if len(traj) > 2 else 0,
         "trajectory": traj,
         "curve": curve,
         "dose": u.dose_model.dose.copy(),
@@ -284,7 +284,8 @@ def run_room_policy(job) -> dict[str, Any]:
         "total_time_s": float(info["time_s"]), "room_coverage": float(info["room_coverage"]),
         "dose_sufficiency": float(info["dose_sufficiency"]),
         "path_length": float(info["path_length"]),
-        "turns": int(trajectory_turns(np.asarray(traj))) if len(traj) > 2 else 0,
+        "turns": (int(trajectory_turns(np.asarray(traj), cell_size=float(grid.cell_size)))
+                  if len(traj) > 2 else 0),
         "collisions": int(info["collisions"]), "top_ups": 0, "top_up_time_s": 0.0,
         "coverage_after_tour": float(info["room_coverage"]), "executed": True,
         "sim_wall_s": time.perf_counter() - t0, "curve": [list(c) for c in curve],

@@ -48,6 +48,7 @@ from __future__ import annotations
 
 import functools
 import json
+import math
 import re
 import sys
 import zlib
@@ -237,14 +238,54 @@ def task_map(name: str, *, check: bool = True) -> GridMap:
 MAP_LOAD_OPTIONS = ("cell_size", "downsample", "downsample_rule")
 
 
+#: the frames a map table's ``start`` and ``goal`` may be given in (``disinfect plan
+#: --frame``'s): world units, cell indices (column, row: the cell's centre) or ROS map-frame
+#: metres (the map's origin, y up)
+QUERY_FRAMES = ("world", "cells", "map")
+
+
+def query_point(grid: GridMap, point: Any, frame: str, what: str) -> tuple[float, float]:
+    """A map table's ``start`` or ``goal`` (an [x, y] pair in ``frame``) in world units;
+    a point off the map or a non-integer cell index is a ValueError naming ``what``."""
+    if frame not in QUERY_FRAMES:
+        raise ValueError(f"frame must be one of {', '.join(QUERY_FRAMES)}, got {frame!r}")
+    if (not isinstance(point, list | tuple) or len(point) != 2
+            or not all(isinstance(v, int | float) and not isinstance(v, bool)
+                       and math.isfinite(v) for v in point)):
+        raise ValueError(f"{what} must be a pair of numbers [x, y], got {point!r}")
+    if frame == "cells":
+        if not all(float(v).is_integer() for v in point):
+            raise ValueError(f"{what} in frame \"cells\" takes cell indices [column, row] "
+                             f"(integers), got {point!r}")
+        col, row = int(point[0]), int(point[1])
+        if not (0 <= col < grid.width and 0 <= row < grid.height):
+            raise ValueError(f"{what} cell [{col}, {row}] lies outside the {grid.width} x "
+                             f"{grid.height} map")
+        x, y = grid.cell_center(row, col)
+    elif frame == "map":
+        x, y = (float(v) for v in grid.from_map_frame(point))
+    else:
+        x, y = float(point[0]), float(point[1])
+    if not grid.in_bounds((x, y)):
+        raise ValueError(f"{what} {list(point)} ({frame} frame) lies outside the map "
+                         f"(world point {x:.3f}, {y:.3f}; the map is {grid.width} x "
+                         f"{grid.height} cells)")
+    return x, y
+
+
 def resolve_map(spec: Any) -> GridMap:
     """A GridMap from any map spec of a job or config: a built-in name, a suite task name,
-    a path, a ``{"path": ...}`` table, or a GridMap as it is."""
+    a path, a ``{"path": ...}`` table (with load options, and ``start``/``goal`` in
+    ``frame`` that replace the file's), or a GridMap as it is."""
     if isinstance(spec, GridMap):
         return spec
     if isinstance(spec, Mapping):
         options = {k: spec[k] for k in MAP_LOAD_OPTIONS if k in spec}
-        return load_map(spec["path"], **options)
+        grid = load_map(spec["path"], **options)
+        frame = spec.get("frame", "world")
+        query = {w: query_point(grid, spec[w], frame, w) for w in ("start", "goal")
+                 if w in spec}
+        return grid.replace(**query) if query else grid
     if is_task_name(spec):
         return task_map(spec)
     return get_map(spec)

@@ -89,3 +89,63 @@ def test_bad_sizes_are_clear_errors(n, w):
 def test_a_bad_env_option_fails_at_construction():
     with pytest.raises((RuntimeError, TypeError, ValueError)):
         BatchedVectorEnv("DisinfectNav-v0", 2, 2, map_name="no-such-map")
+
+
+def _run_both(b, s, actions) -> None:
+    o1, i1 = b.reset(seed=3)
+    o2, i2 = s.reset(seed=3)
+    assert _same(o1, o2) and _same(i1, i2)
+    for a in actions:
+        for x, y in zip(b.step(a), s.step(a), strict=True):
+            assert _same(x, y)
+
+
+def test_discrete_and_float64_actions_match_sync():
+    """Discrete actions travel through the shared block; float64 Box actions (which the
+    float32 block cannot hold exactly) through the pipe: both as SyncVectorEnv gives them."""
+    rng = np.random.default_rng(2)
+    for env_id, acts in (
+            ("DisinfectNavDiscrete-v0", rng.integers(0, 8, (60, 3))),
+            ("DisinfectNav-v0", rng.uniform(-1, 1, (60, 3, 2))),  # float64
+    ):
+        b = disinfect_env.make_batched(env_id, 3, 2, **KW)
+        s = gym.make_vec(env_id, 3, vectorization_mode="sync", **KW)
+        try:
+            assert bool(b._shared)
+            _run_both(b, s, acts)
+        finally:
+            b.close()
+            s.close()
+
+
+def test_infos_too_big_for_the_block_travel_through_the_pipe(monkeypatch):
+    import disinfect_env.envs.batched as bm
+
+    monkeypatch.setattr(bm, "INFO_BYTES", 8)  # the forked worker lays out the same block
+    b = BatchedVectorEnv("DisinfectNav-v0", 2, 2, context="fork",
+                         **{**KW, "minimal_info": False})
+    s = gym.make_vec("DisinfectNav-v0", 2, vectorization_mode="sync",
+                     **{**KW, "minimal_info": False})
+    try:
+        _run_both(b, s, np.random.default_rng(4).uniform(-1, 1, (45, 2, 2)).astype(np.float32))
+    finally:
+        b.close()
+        s.close()
+
+
+def test_a_dead_worker_is_an_error_not_a_hang():
+    b = BatchedVectorEnv("DisinfectNav-v0", 2, 2, spin_s=0, **KW)
+    try:
+        b.reset(seed=0)
+        b._procs[0].kill()
+        b._procs[0].join(5)
+        with pytest.raises(RuntimeError, match="died"):
+            b.step(np.zeros((2, 2), np.float32))
+    finally:
+        b.close()
+
+
+@pytest.mark.parametrize("spin", [-1, "0", True, float("nan")])
+def test_bad_spin_is_a_clear_error(spin):
+    with pytest.raises(ValueError, match="spin_s"):
+        BatchedVectorEnv("DisinfectNav-v0", 2, 2, spin_s=spin, **KW)

@@ -591,3 +591,60 @@ def test_map_tables_carry_cell_size_and_downsampling_into_the_jobs(tmp_path):
     with pytest.raises(ValueError, match="map_spec table"):
         Job(method="astar", executor="raw", map_name="f", map_spec={"path": "f.txt", "x": 1},
             seed=0)
+
+
+def test_a_ros_map_without_a_query_takes_one_from_its_map_table(tmp_path):
+    """A ROS map carries no start or goal: the map table gives them in map-frame metres (or
+    cell indices, or world units), the jobs keep them, and a downsampling that closes the way
+    between them is a warning naming both (a door the "any" rule shut)."""
+    import warnings as w
+
+    import numpy as np
+
+    from disinfect_env.maps import GridMap, save_ros_map
+    from experiments.suite import resolve_map
+
+    occ = np.zeros((20, 40), dtype=np.int8)
+    occ[:, 20] = 1  # a wall with a one-pixel door at row 9
+    occ[9, 20] = 0
+    g = GridMap.from_array(occ, cell_size=0.1, origin=(-2.0, -1.0, 0.0))
+    save_ros_map(g, tmp_path / "w.yaml")
+    base = {"name": "t", "seeds": [0], "executors": ["raw"], "methods": ["astar"]}
+    with pytest.raises(ConfigError, match="no start S and no target T"):
+        config_from_dict({**base, "maps": [{"path": "w.yaml"}]}, base_dir=tmp_path)
+    # world (x, y) covers cell [x] of row [y]; map frame: x = -2 + 0.1 u, y = -1 + 0.1 (20 - v)
+    # for a world point (u, v), so the world point (5.5, 9.5), the centre of cell [5, 9]
+    # (column, row), is the map point (-1.45, 0.05)
+    for frame, start in (("map", [-1.45, 0.05]), ("cells", [5, 9]), ("world", [5.5, 9.5])):
+        cfg = config_from_dict({**base, "maps": [
+            {"path": "w.yaml", "start": start, "goal": [35, 9], "frame": "cells"}
+            if frame == "cells" else
+            {"path": "w.yaml", "start": start, "goal": [35.5, 9.5], "frame": frame}
+            if frame == "world" else
+            {"path": "w.yaml", "start": start, "goal": [1.55, 0.05], "frame": frame}]},
+            base_dir=tmp_path)
+        (job,) = expand_jobs(cfg)
+        grid = resolve_map(job.map_spec)
+        assert grid.start == pytest.approx((5.5, 9.5)), frame
+        assert grid.goal == pytest.approx((35.5, 9.5)), frame
+        assert grid.is_reachable()
+    with pytest.raises(ConfigError, match="outside"):
+        config_from_dict({**base, "maps": [{"path": "w.yaml", "start": [50, 1], "goal": [1, 1],
+                                            "frame": "cells"}]}, base_dir=tmp_path)
+    with pytest.raises(ConfigError, match="integers"):
+        config_from_dict({**base, "maps": [{"path": "w.yaml", "start": [5.5, 1], "goal": [1, 1],
+                                            "frame": "cells"}]}, base_dir=tmp_path)
+    with pytest.raises(ConfigError, match="frame must be one of"):
+        config_from_dict({**base, "maps": [{"path": "w.yaml", "start": [1, 1], "goal": [2, 2],
+                                            "frame": "pixels"}]}, base_dir=tmp_path)
+    with pytest.raises(ConfigError, match="neither"):
+        config_from_dict({**base, "maps": [{"path": "w.yaml", "frame": "map"}]},
+                         base_dir=tmp_path)
+    # downsampled by 2 under "any" the one-pixel door closes: a warning, the jobs stay
+    table = {"path": "w.yaml", "start": [5, 9], "goal": [35, 9], "frame": "cells"}
+    with pytest.warns(UserWarning, match="disconnects the start and goal"):
+        config_from_dict({**base, "maps": [{**table, "downsample": 2, "start": [2, 4],
+                                            "goal": [17, 4]}]}, base_dir=tmp_path)
+    with w.catch_warnings():
+        w.simplefilter("error")
+        config_from_dict({**base, "maps": [table]}, base_dir=tmp_path)

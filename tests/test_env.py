@@ -579,7 +579,9 @@ def test_kwargs_accept_dicts_and_name_unknown_keys():
     with pytest.raises(ValueError):
         DisinfectNavEnv(random_maps="caves")
     with pytest.raises(ValueError):
-        DisinfectNavEnv(goal_tolerance=0.0)
+        DisinfectNavEnv(goal_tolerance_m=0.0)
+    with pytest.raises(TypeError, match="goal_tolerance_m"):
+        DisinfectNavEnv(goal_tolerance=0.5)  # the old world-unit option names its successor
     with pytest.raises(ValueError):
         RewardConfig(collision=-1.0)
     with pytest.raises(ValueError):
@@ -826,7 +828,7 @@ def test_complex_and_non_numeric_actions_raise(bad):
         env.step(bad)
 
 
-@pytest.mark.parametrize("name", ["goal_tolerance", "turns_every", "max_episode_steps",
+@pytest.mark.parametrize("name", ["goal_tolerance_m", "turns_every", "max_episode_steps",
                                   "time_limit_s", "horizon_factor", "render_px_per_cell",
                                   "discrete", "minimal_info", "geodesic_observation"])
 @pytest.mark.parametrize("value", ["1", "abc", None, 1j])

@@ -225,7 +225,7 @@ def test_rows_and_info_are_in_metres_on_every_cell_size(monkeypatch):
         occ = np.kron(coarse, np.ones((f, f), dtype=np.int8))
         grid = GridMap.from_array(occ, start=(1.5 * f, 4.0 * f), goal=(12.5 * f, 4.0 * f),
                                   cell_size=cs)
-        env_cfg = {"goal_tolerance": 0.5 / cs}  # world units: 0.5 m on both maps
+        env_cfg = {}  # goal_tolerance_m: 0.5 m on both maps
         # the job's map: this grid (a text or MovingAI file would be read at 1 m cells)
         import experiments.evaluate as ev
 
@@ -249,3 +249,6 @@ def test_rows_and_info_are_in_metres_on_every_cell_size(monkeypatch):
     # polylines whose vertex spacing follows the cells, and the spline sees the vertices
     assert rows[20]["max_curvature"] == pytest.approx(rows[1]["max_curvature"], rel=0.1)
     assert rows[20]["optimality_gap"] == pytest.approx(rows[1]["optimality_gap"], abs=0.03)
+    # the turn rule and the goal tolerance are metres: the same drive, the same counts
+    assert infos[20]["turns"] == infos[1]["turns"]
+    assert rows[20]["traj_turns"] == rows[1]["traj_turns"]

@@ -163,3 +163,22 @@ def test_dose_sufficiency_on_hand_computed_doses():
 def test_dose_per_s_is_mean_dose_over_time():
     assert dose_per_s([10.0, 30.0], 4.0) == pytest.approx(5.0)
     assert np.isnan(dose_per_s([10.0], 0.0)) and np.isnan(dose_per_s([], 3.0))
+
+
+def test_turn_rule_is_in_metres_on_every_map():
+    """The same drive in world units of a 1 m and a 0.05 m map (20x the coordinates): the
+    same stretches and turns; read with the wrong cell size a 0.3 m wiggle would be a turn."""
+    rng = np.random.default_rng(5)
+    t = np.linspace(0, np.pi / 2, 400)
+    arc = np.column_stack([3 * np.sin(t), 3 * (1 - np.cos(t))])
+    s_bend = np.vstack([arc, arc[-1] + (arc[1:] @ np.array([[0.0, -1.0], [1.0, 0.0]]))])
+    noisy = s_bend + rng.normal(0, 0.002, s_bend.shape)
+    for path in (arc, s_bend, noisy, _polyline([30.0, -45.0, 90.0])):
+        assert trajectory_turns(path * 20, cell_size=0.05) == trajectory_turns(path)
+    # two 45-degree kinks 0.3 m apart: within the 0.5 m gap, one stretch of 90 degrees, one turn
+    kinks = np.array([[0, 0], [1, 0], [1 + 0.3 / np.sqrt(2), 0.3 / np.sqrt(2)],
+                      [1 + 0.3 / np.sqrt(2), 1.3]], dtype=float)
+    assert trajectory_turns(kinks) == trajectory_turns(kinks * 20, cell_size=0.05) == 1
+    assert trajectory_turns(kinks * 20) == 2  # read as 20 m apart they are two corners
+    with pytest.raises(ValueError, match="cell_size"):
+        trajectory_turns(arc, cell_size=0.0)

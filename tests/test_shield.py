@@ -238,3 +238,71 @@ def test_bad_values_are_named():
         shield(side_margin_m=float("nan"))
     with pytest.raises(ValueError, match="a_max"):
         shield(a_max=0.0)
+
+
+def _obs(ranges, goal_m, bearing, speed=0.0, geodesic=None):
+    """A flat observation of the 4-ray test shield: lidar, goal distance / 20 m, bearing sin and
+    cos, speeds (and the three geodesic entries)."""
+    tail = [goal_m / 20.0, math.sin(bearing), math.cos(bearing), speed, 0.0]
+    if geodesic is not None:
+        d, a = geodesic
+        tail += [d / 20.0, math.sin(a), math.cos(a)]
+    return np.concatenate([lidar(ranges), np.asarray(tail, dtype=np.float32)])
+
+
+def test_progress_recovery_spins_towards_the_way_then_drives():
+    """A policy that dithers 0.6 m from a goal behind it (no speed taken away, so the stuck
+    test never fires): after progress_steps without 0.1 m of progress the robot turns in place
+    towards the goal, then drives forward through the shield; off by default."""
+    s = shield()
+    dither = [np.array([0.3, 0.2], np.float32), np.array([-0.3, -0.2], np.float32)]
+    behind_left = _obs([5, 5, 5, 5], 0.6, math.radians(135))
+    off = StuckRecovery(s)
+    assert all(np.array_equal(off.act(behind_left, dither[i % 2]),
+                              s.filter(behind_left, dither[i % 2])) for i in range(50))
+    rec = StuckRecovery(s, progress_steps=5, recover_steps=3)
+    outs = [rec.act(behind_left, dither[i % 2]) for i in range(6)]
+    assert all(np.array_equal(o, dither[i % 2]) for i, o in enumerate(outs[:6]))
+    assert rec.spin_left == rec.spin_steps and rec.recoveries == 1
+    spin = rec.act(behind_left, dither[0])
+    assert float(spin[0]) == 0.0 and float(spin[1]) == 1.0  # rest, full left turn (ccw)
+    right = _obs([5, 5, 5, 5], 0.6, math.radians(-25))
+    assert float(rec.act(right, dither[0])[1]) == pytest.approx(-math.radians(25) / 0.5,
+                                                                rel=1e-5)
+    aligned = _obs([5, 5, 5, 5], 0.6, math.radians(10))  # within align_deg: go
+    drives = [rec.act(aligned, dither[1]) for _ in range(3)]
+    assert all(float(d[0]) == 1.0 and float(d[1]) == 0.0 for d in drives)
+    assert np.array_equal(rec.act(aligned, dither[1]), dither[1])  # the policy again
+    # a wall ahead: the drive goes through the shield
+    rec = StuckRecovery(s, progress_steps=1, recover_steps=2)
+    walled = _obs([5, 5, 0.36, 5], 3.0, 0.0)
+    rec.act(walled, dither[0])
+    rec.act(walled, dither[0])  # no progress for one step: spin (already aligned) then drive
+    assert float(rec.act(walled, dither[0])[0]) == 0.0  # 0.36 m ahead: the shield says rest
+
+
+def test_progress_recovery_reads_the_geodesic_way_and_counts_progress():
+    s = shield()
+    rec = StuckRecovery(s, progress_steps=3)
+    a = np.array([0.5, 0.0], np.float32)
+    # the goal ahead across a wall, the way round it to the right: geodesic entries rule
+    for d in (5.0, 4.8, 4.6, 4.4, 4.2):  # 0.2 m closer per step: progress, no trigger
+        rec.act(_obs([5, 5, 5, 5], 2.0, 0.0, geodesic=(d, -math.pi / 2)), a)
+    assert rec.recoveries == 0 and rec.best == pytest.approx(4.2, abs=1e-5)
+    for _ in range(3):  # 2 cm per step: 6 cm in all, less than progress_m
+        d -= 0.02
+        rec.act(_obs([5, 5, 5, 5], 2.0, 0.0, geodesic=(d, -math.pi / 2)), a)
+    assert rec.recoveries == 1
+    turn = rec.act(_obs([5, 5, 5, 5], 2.0, 0.0, geodesic=(d, -math.pi / 2)), a)
+    assert float(turn[1]) == -1.0  # towards the way (right), not the goal's bearing (ahead)
+    with pytest.raises(ValueError, match="not a flat"):
+        rec.act(np.zeros(7, np.float32), a)
+    with pytest.raises(ValueError, match="progress_steps"):
+        StuckRecovery(s, progress_steps=-1)
+    with pytest.raises(ValueError, match="align_deg"):
+        StuckRecovery(s, align_deg=0.0)
+    j = StuckRecovery(s, progress_steps=60).to_json()
+    assert StuckRecovery.from_json(s, j).to_json() == j
+    old = {k: v for k, v in j.items() if k not in ("progress_steps", "progress_m", "align_deg",
+                                                   "spin_steps")}
+    assert StuckRecovery.from_json(s, old).progress_steps == 0  # earlier files: off

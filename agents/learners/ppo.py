@@ -107,6 +107,15 @@ class PPOConfig:
             half the asked speed taken away, drive 15 steps towards the freer side): a way
             out of the deadlock that the penalty makes rarer but does not remove. It acts
             at test time only (single observations), never in training.
+        shield_progress_steps: the recovery's second trigger (``StuckRecovery.progress_steps``,
+            0: off): after this many steps in which the way to the goal did not shrink by
+            0.1 m, turn in place towards it and drive 15 steps forward (through the shield).
+            The default 60 (6 s) was chosen with ``bench/ppo_generalise.py``'s validation
+            tasks (40 blocks and 40 rooms tasks, never the test tasks) over the three
+            training seeds, among 0, 30 and 60: it takes the median seed's validation
+            success from 0.68 / 0.83 to 0.98 / 1.00 (a deterministic policy that dithers
+            half a metre from a goal behind it); alone, behind a policy that never moves, it
+            reaches 15 % / 5 % of those tasks.
         train_maps: generators to train on (``blocks``, ``rooms``, ``maze``), env i uses
             ``train_maps[i % len]``; empty: train on the given map only (``train_ppo(grid)``).
         random_start_goal: random start/goal pairs when training on one given map.
@@ -151,6 +160,7 @@ class PPOConfig:
     shield_side_margin_m: float = 0.05
     shield_penalty: float = 1.0
     shield_recovery: bool = True
+    shield_progress_steps: int = 60
     train_maps: tuple[str, ...] = ("blocks", "rooms")
     random_start_goal: bool = True
     max_episode_steps: int | None = 1500
@@ -169,7 +179,7 @@ class PPOConfig:
         for name in ("total_timesteps", "n_envs", "n_steps", "batch_size", "n_epochs",
                      "eval_episodes"):
             check_int(c + name, getattr(self, name), 1)
-        for name in ("eval_every", "seed"):
+        for name in ("eval_every", "seed", "shield_progress_steps"):
             check_int(c + name, getattr(self, name), 0)
         for name in ("learning_rate", "clip_range"):
             check_positive(c + name, getattr(self, name))
@@ -544,7 +554,8 @@ def train_ppo(
                                      cfg.shield_side_margin_m)
 
     def frozen() -> NormalizedPolicy:
-        rec = StuckRecovery(shield) if shield is not None and cfg.shield_recovery else None
+        rec = (StuckRecovery(shield, progress_steps=cfg.shield_progress_steps)
+               if shield is not None and cfg.shield_recovery else None)
         if cfg.normalize:
             rms = venv.obs_rms
             return NormalizedPolicy(model, rms.mean.copy(), rms.var.copy(), venv.clip_obs,

@@ -176,6 +176,15 @@ class StuckRecovery:
 
     The share is relative to what was asked: a policy that creeps backwards into a wall at a
     fifth of full speed is as stuck as one that reverses at full speed.
+
+    A second trigger, for a policy that dithers without being blocked (it stands half a metre
+    from a goal behind it, turning left and right; it circles): with ``progress_steps`` > 0,
+    after ``progress_steps`` steps in which the way to the goal (the observation's
+    ``geodesic_distance``, else ``goal_distance``) did not shrink by ``progress_m`` metres
+    below its least value so far, the robot turns in place towards the way (``geodesic_dir``,
+    else the goal's bearing; at most ``spin_steps`` steps, until within ``align_deg``), then
+    drives ``recover_steps`` steps forward through the shield: a navigation stack's "spin,
+    then go" recovery. Off (0) in files of earlier versions.
     """
 
     shield: SpeedShield
@@ -184,6 +193,10 @@ class StuckRecovery:
     share: float = 0.5
     min_command: float = 0.05
     still: float = 0.02
+    progress_steps: int = 0
+    progress_m: float = 0.1
+    align_deg: float = 20.0
+    spin_steps: int = 40
 
     def __post_init__(self) -> None:
         check_int("StuckRecovery.stuck_steps", self.stuck_steps, 1)
@@ -191,20 +204,38 @@ class StuckRecovery:
         check_real("StuckRecovery.share", self.share, 0.0, 1.0)
         check_real("StuckRecovery.min_command", self.min_command, 0.0, 1.0)
         check_real("StuckRecovery.still", self.still, 0.0, 1.0)
+        check_int("StuckRecovery.progress_steps", self.progress_steps, 0)
+        check_positive("StuckRecovery.progress_m", self.progress_m)
+        check_real("StuckRecovery.align_deg", self.align_deg, 0.0, 180.0, lo_open=True)
+        check_int("StuckRecovery.spin_steps", self.spin_steps, 1)
         from disinfect_env.envs import observation_names
 
-        self._speed_index = observation_names(len(self.shield.ray_angles)).index("speed_v")
+        n = len(self.shield.ray_angles)
+        self._speed_index = observation_names(n).index("speed_v")
+        self._n_flat = len(observation_names(n))
+        plain, geo = observation_names(n), observation_names(n, geodesic=True)
+        self._way = {  # (distance, direction sin, direction cos) entries, by obs length
+            len(plain): tuple(plain.index(k) for k in
+                              ("goal_distance", "goal_bearing_sin", "goal_bearing_cos")),
+            len(geo): tuple(geo.index(k) for k in
+                            ("geodesic_distance", "geodesic_dir_sin", "geodesic_dir_cos")),
+        }
         self.reset()
 
     def reset(self) -> None:
         self.count = 0  # stuck steps in a row
         self.left = 0  # recovery steps still to drive
         self.direction = 0.0
-        self.recoveries = 0  # recoveries this episode
+        self.recoveries = 0  # recoveries this episode (both triggers)
+        self.spin_left = 0  # steps of turning in place still allowed
+        self.best = math.inf  # least way-to-goal distance so far, m
+        self.since = 0  # steps since it last shrank by progress_m
 
     def to_json(self) -> dict:
         return {"stuck_steps": self.stuck_steps, "recover_steps": self.recover_steps,
-                "share": self.share, "min_command": self.min_command, "still": self.still}
+                "share": self.share, "min_command": self.min_command, "still": self.still,
+                "progress_steps": self.progress_steps, "progress_m": self.progress_m,
+                "align_deg": self.align_deg, "spin_steps": self.spin_steps}
 
     @classmethod
     def from_json(cls, shield: SpeedShield, d: dict) -> StuckRecovery:
@@ -224,9 +255,36 @@ class StuckRecovery:
             raise ValueError(f"recovery.json: unknown keys {unknown}; expected {sorted(names)}")
         return cls(shield, **d)
 
+    def _way_to_goal(self, obs: np.ndarray) -> tuple[float, float]:
+        """(distance in m, direction in rad relative to the heading) of the way to the goal."""
+        from disinfect_env.envs.interface import GOAL_DISTANCE_SCALE_M
+
+        idx = self._way.get(len(obs))
+        if idx is None:
+            raise ValueError(f"StuckRecovery: an observation of {len(obs)} entries is not a "
+                             f"flat DisinfectNav observation ({self._n_flat} or "
+                             f"{self._n_flat + 3})")
+        d, si, co = (float(obs[i]) for i in idx)
+        return d * GOAL_DISTANCE_SCALE_M, math.atan2(si, co)
+
     def act(self, obs: np.ndarray, action: np.ndarray) -> np.ndarray:
         """The shielded action for one observation and the policy's raw action."""
         obs = np.asarray(obs)
+        if self.progress_steps:
+            dist, angle = self._way_to_goal(obs)
+            if dist < self.best - self.progress_m:
+                self.best, self.since = dist, 0
+            else:
+                self.since += 1
+            if self.spin_left > 0:
+                if abs(angle) > math.radians(self.align_deg):
+                    self.spin_left -= 1
+                    turn = np.array(action, dtype=np.float32, copy=True)
+                    turn[0] = 0.0 if self.shield.reverse else -1.0  # rest
+                    turn[1] = min(max(angle / 0.5, -1.0), 1.0)
+                    return self.shield.filter(obs, turn)
+                self.spin_left = 0
+                self.left, self.direction = self.recover_steps, 1.0
         if self.left > 0:
             self.left -= 1
             drive = np.array(action, dtype=np.float32, copy=True)
@@ -245,6 +303,10 @@ class StuckRecovery:
             f, b = self.shield.free_travel(obs)
             self.direction = 1.0 if f >= b or not self.shield.reverse else -1.0
             self.left, self.count = self.recover_steps, 0
+            self.recoveries += 1
+        elif self.progress_steps and self.since >= self.progress_steps:
+            self.spin_left, self.since = self.spin_steps, 0
+            self.best = self._way_to_goal(obs)[0]
             self.recoveries += 1
         return safe
 

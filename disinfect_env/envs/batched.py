@@ -1,5 +1,5 @@
 """``BatchedVectorEnv``: a Gymnasium vector env that steps its sub-envs in groups, one group
-per CPU core, with one message per group and step instead of one per env.
+per CPU core, exchanging a step with each worker through shared memory.
 
 Gymnasium's ``AsyncVectorEnv`` runs one process per sub-env and exchanges a message with
 each on every step; with more envs than cores the processes take turns on the cores and the
@@ -7,8 +7,16 @@ messages cost more than a small env's step. Here the ``num_envs`` sub-envs are s
 ``num_workers`` contiguous groups (default: one per core, at most one per env); group 0 is
 stepped in the calling process while the other groups step in worker processes, so a step
 costs one round trip per worker process and the caller's core is not idle while it waits.
-That round trip still costs about 0.4 ms on a 2-core machine, several paper20 steps: on small
-maps one process (``make_vec``'s sync mode) is faster (bench/vector_throughput.py).
+
+The round trip: with a Box observation and a Box or Discrete action space (the default ids),
+actions, observations, rewards and flags travel in a shared-memory block per worker and the
+infos as one pickle in it; two semaphores per worker say "go" and "done", and each side first
+polls its semaphore (``spin_s``, 5 ms by default: longer than a policy's forward pass, shorter
+than a PPO update) before it blocks, so a step's hand-over costs microseconds instead of a pipe
+wake-up (about 0.4 ms on a 2-core machine, several paper20 steps). A worker that is polling
+keeps its core busy for at most ``spin_s`` after each step. Other spaces (``observation_mode=
+"dict"``), resets and ``call``/``set_attr`` go through a pipe. bench/vector_throughput.py
+measures both against one env and ``make_vec``.
 
 The sub-envs are built with ``gymnasium.make(env_id, **kwargs)`` (the registered wrappers
 included), so they are the envs ``make_vec(..., vectorization_mode="sync")`` builds.
@@ -30,6 +38,8 @@ from __future__ import annotations
 import copy
 import multiprocessing as mp
 import os
+import pickle
+import time
 import traceback
 from typing import Any
 
@@ -94,31 +104,131 @@ class _Group:
             env.close()
 
 
-def _worker(remote, parent, env_id: str, kwargs: dict, n: int) -> None:
+#: control words of a worker's shared block: the command, the step's status, the infos' size
+_CMD, _STATUS, _INFO_LEN = 0, 1, 2
+_STEP, _PIPE = 1, 2  # commands: a step from the shared block; a command waiting in the pipe
+_OK, _ERROR, _INFO_IN_PIPE = 0, 1, 2  # statuses of a step
+#: bytes for the pickled infos of a group's step; bigger infos travel through the pipe
+INFO_BYTES = 1 << 16
+#: seconds a side polls its semaphore before it blocks (module docstring)
+SPIN_S = 0.005
+
+
+def shared_step_spaces(obs_space, act_space) -> bool:
+    """Whether a step can travel through the shared block: a Box observation and a Box or
+    Discrete action."""
+    return (isinstance(obs_space, gym.spaces.Box)
+            and isinstance(act_space, gym.spaces.Box | gym.spaces.Discrete))
+
+
+class _Shared:
+    """One worker's shared block: numpy views of the control words, the group's actions,
+    observations, rewards, flags and pickled infos (one ``RawArray``, laid out here)."""
+
+    def __init__(self, raw, n: int, obs_space, act_space) -> None:
+        act_shape = () if isinstance(act_space, gym.spaces.Discrete) else act_space.shape
+        parts = [("ctrl", (4,), np.int64), ("act", (n, *act_shape), act_space.dtype),
+                 ("obs", (n, *obs_space.shape), obs_space.dtype),
+                 ("rew", (n,), np.float64), ("term", (n,), np.bool_),
+                 ("trunc", (n,), np.bool_), ("info", (INFO_BYTES,), np.uint8)]
+        buf = np.frombuffer(raw, dtype=np.uint8) if raw is not None else None
+        off = 0
+        self.nbytes = 0
+        for name, shape, dtype in parts:
+            dt = np.dtype(dtype)
+            off = -(-off // 8) * 8  # 8-byte aligned
+            size = int(np.prod(shape, dtype=np.int64)) * dt.itemsize
+            if buf is not None:
+                setattr(self, name, buf[off:off + size].view(dt).reshape(shape))
+            off += size
+        self.nbytes = off
+
+    @classmethod
+    def size(cls, n: int, obs_space, act_space) -> int:
+        return cls(None, n, obs_space, act_space).nbytes
+
+
+def _acquire(sem, spin_s: float, alive) -> None:
+    """Take ``sem``: poll it for ``spin_s`` seconds, then block in slices of 0.5 s, calling
+    ``alive()`` between them (it raises when the other side is gone)."""
+    if sem.acquire(False):
+        return
+    end = time.perf_counter() + spin_s
+    while time.perf_counter() < end:
+        if sem.acquire(False):
+            return
+    while not sem.acquire(timeout=0.5):
+        alive()
+
+
+def _worker(remote, parent, env_id: str, kwargs: dict, n: int, raw, go, done,
+            spin_s: float, parent_pid: int) -> None:
     parent.close()
     group = None
+
+    def parent_alive() -> None:
+        if os.getppid() != parent_pid:
+            raise EOFError  # the caller is gone: stop
+
+    def serve(cmd, data) -> None:
+        try:
+            if cmd == "reset":
+                remote.send(("ok", group.reset(*data)))
+            elif cmd == "step":
+                remote.send(("ok", group.step(data)))
+            elif cmd == "call":
+                remote.send(("ok", group.call(*data)))
+            elif cmd == "set_attr":
+                remote.send(("ok", group.set_attr(*data)))
+            else:  # pragma: no cover - the driver sends only the commands above
+                remote.send(("error", f"unknown command {cmd!r}"))
+        except Exception:  # noqa: BLE001 - sent to the caller, which raises it
+            remote.send(("error", traceback.format_exc()))
+
     try:
         group = _Group(env_id, kwargs, n)
+        shared = None  # no shared block: every command through the pipe
+        if raw is not None:
+            e = group.envs[0]
+            shared = _Shared(raw, n, e.observation_space, e.action_space)
         remote.send(("ok", None))
-        while True:
-            cmd, data = remote.recv()
-            try:
-                if cmd == "step":
-                    remote.send(("ok", group.step(data)))
-                elif cmd == "reset":
-                    remote.send(("ok", group.reset(*data)))
-                elif cmd == "call":
-                    remote.send(("ok", group.call(*data)))
-                elif cmd == "set_attr":
-                    remote.send(("ok", group.set_attr(*data)))
-                elif cmd == "close":
+        if shared is None:  # every command through the pipe
+            while True:
+                cmd, data = remote.recv()
+                if cmd == "close":
                     group.close()
                     remote.send(("ok", None))
                     return
-                else:  # pragma: no cover - the driver sends only the commands above
-                    remote.send(("error", f"unknown command {cmd!r}"))
-            except Exception:  # noqa: BLE001 - sent to the caller, which raises it
-                remote.send(("error", traceback.format_exc()))
+                serve(cmd, data)
+        ctrl = shared.ctrl
+        while True:
+            _acquire(go, spin_s, parent_alive)
+            if ctrl[_CMD] == _STEP:
+                try:
+                    obs, rew, term, trunc, infos = group.step(shared.act.copy())
+                    shared.obs[...] = obs
+                    shared.rew[...] = rew
+                    shared.term[...] = term
+                    shared.trunc[...] = trunc
+                    blob = pickle.dumps(infos, protocol=pickle.HIGHEST_PROTOCOL)
+                    if len(blob) <= INFO_BYTES:
+                        shared.info[:len(blob)] = np.frombuffer(blob, np.uint8)
+                        ctrl[_INFO_LEN] = len(blob)
+                        ctrl[_STATUS] = _OK
+                    else:
+                        remote.send(("ok", infos))
+                        ctrl[_STATUS] = _INFO_IN_PIPE
+                except Exception:  # noqa: BLE001 - sent to the caller, which raises it
+                    remote.send(("error", traceback.format_exc()))
+                    ctrl[_STATUS] = _ERROR
+                done.release()
+            else:  # a command in the pipe, answered through the pipe
+                cmd, data = remote.recv()
+                if cmd == "close":
+                    group.close()
+                    remote.send(("ok", None))
+                    return
+                serve(cmd, data)
     except (EOFError, KeyboardInterrupt):
         pass
     except Exception:  # noqa: BLE001 - building the envs failed
@@ -140,13 +250,15 @@ class BatchedVectorEnv(VectorEnv):
         num_workers: groups, i.e. cores used (default ``min(num_envs, os.cpu_count())``);
             1 runs everything in this process (no worker process).
         context: the multiprocessing start method (None: the platform's default).
+        spin_s: seconds each side polls for the other's answer before it blocks (module
+            docstring); 0 blocks at once.
         **kwargs: passed to every ``gymnasium.make`` call.
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP}
 
     def __init__(self, env_id: str, num_envs: int, num_workers: int | None = None,
-                 context: str | None = None, **kwargs: Any) -> None:
+                 context: str | None = None, spin_s: float = SPIN_S, **kwargs: Any) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
         if num_workers is None:
@@ -155,6 +267,9 @@ class BatchedVectorEnv(VectorEnv):
                 or not 1 <= num_workers <= num_envs):
             raise ValueError(f"num_workers must be an integer in [1, num_envs={num_envs}], "
                              f"got {num_workers!r}")
+        if isinstance(spin_s, bool) or not isinstance(spin_s, int | float) or not spin_s >= 0:
+            raise ValueError(f"spin_s must be a number >= 0, got {spin_s!r}")
+        self.spin_s = float(spin_s)
         self.num_envs = num_envs
         self.num_workers = num_workers
         sizes = [num_envs // num_workers + (k < num_envs % num_workers)
@@ -167,12 +282,28 @@ class BatchedVectorEnv(VectorEnv):
         self._closed_workers = False
         self._remotes: list = []
         self._procs: list = []
+        self._shared: list[_Shared] = []
+        self._go: list = []
+        self._done: list = []
         self._local = _Group(env_id, kwargs, sizes[0])
+        first = self._local.envs[0]
+        use_shared = shared_step_spaces(first.observation_space, first.action_space)
         ctx = mp.get_context(context)
         try:
             for s in sizes[1:]:
                 remote, child = ctx.Pipe()
-                p = ctx.Process(target=_worker, args=(child, remote, env_id, kwargs, s),
+                raw = go = done = None
+                if use_shared:
+                    raw = ctx.RawArray("b", _Shared.size(s, first.observation_space,
+                                                         first.action_space))
+                    go, done = ctx.Semaphore(0), ctx.Semaphore(0)
+                    self._shared.append(_Shared(raw, s, first.observation_space,
+                                                first.action_space))
+                    self._go.append(go)
+                    self._done.append(done)
+                p = ctx.Process(target=_worker,
+                                args=(child, remote, env_id, kwargs, s, raw, go, done,
+                                      self.spin_s, os.getpid()),
                                 daemon=True)
                 p.start()
                 child.close()
@@ -185,7 +316,6 @@ class BatchedVectorEnv(VectorEnv):
         except BaseException:
             self.close()
             raise
-        first = self._local.envs[0]
         self.single_observation_space = first.observation_space
         self.single_action_space = first.action_space
         self.observation_space = batch_space(self.single_observation_space, num_envs)
@@ -203,12 +333,25 @@ class BatchedVectorEnv(VectorEnv):
             self.close()
             raise RuntimeError("a BatchedVectorEnv worker process died") from None
 
+    def _send(self, k: int, cmd: str, data: Any) -> None:
+        """A command through worker ``k``'s pipe (woken through its semaphore if it has a
+        shared block)."""
+        self._remotes[k].send((cmd, data))
+        if self._shared:
+            self._shared[k].ctrl[_CMD] = _PIPE
+            self._go[k].release()
+
+    def _alive(self, k: int) -> None:
+        if not self._procs[k].is_alive():
+            self.close()
+            raise RuntimeError("a BatchedVectorEnv worker process died")
+
     def _broadcast(self, cmd: str, per_worker: list, local) -> list:
         """Send each worker its part, run the local part meanwhile, gather in env order.
         Every worker's answer is read before an error is raised, so the pipes stay in step
         and the env stays usable after a failed call."""
-        for r, data in zip(self._remotes, per_worker, strict=True):
-            r.send((cmd, data))
+        for k, data in enumerate(per_worker):
+            self._send(k, cmd, data)
         local_error = None
         try:
             out = [local()]
@@ -232,13 +375,40 @@ class BatchedVectorEnv(VectorEnv):
             self._obs = concatenate(self.single_observation_space, obs, self._obs)
 
     def _merge_infos(self, parts: list[list[dict]]) -> dict:
+        """The sub-envs' infos merged as ``VectorEnv._add_info`` merges them, env by env; when
+        every info has the same keys, in the same order, and only plain numbers (a
+        ``minimal_info`` step), the same arrays and masks are built one key at a time."""
+        flat = [info for infos_k in parts for info in infos_k]
+        fast = self._merge_scalar_infos(flat)
+        if fast is not None:
+            return fast
         infos: dict = {}
-        i = 0
-        for infos_k in parts:
-            for info in infos_k:
-                infos = self._add_info(infos, info, i)
-                i += 1
+        for i, info in enumerate(flat):
+            infos = self._add_info(infos, info, i)
         return infos
+
+    def _merge_scalar_infos(self, flat: list[dict]) -> dict | None:
+        keys = tuple(flat[0])
+        for info in flat:
+            if tuple(info) != keys:
+                return None
+        out: dict = {}
+        for k in keys:
+            if k == "final_obs":
+                return None
+            values = [info[k] for info in flat]
+            t = type(values[0])
+            if not (t in (int, float, bool) or issubclass(t, np.number)):
+                return None
+            for v in values:
+                if not (type(v) in (int, float, bool) or isinstance(v, np.number)):
+                    return None
+            # the array _add_info makes (dtype of the first env's value), filled in env order
+            arr = np.zeros(self.num_envs, dtype=t)
+            arr[:] = values
+            out[k] = arr
+            out[f"_{k}"] = np.ones(self.num_envs, dtype=np.bool_)
+        return out
 
     # ------------------------------------------------------------------ the API
     def reset(self, *, seed: int | list | None = None, options: dict | None = None):
@@ -256,8 +426,51 @@ class BatchedVectorEnv(VectorEnv):
         self._gather(p[0] for p in parts)
         return copy.deepcopy(self._obs), self._merge_infos([p[1] for p in parts])
 
+    def _step_shared(self, actions: np.ndarray):
+        """A step through the shared blocks (module docstring)."""
+        for k, sh in enumerate(self._shared):
+            sh.act[...] = actions[self._slices[k + 1]]
+            sh.ctrl[_CMD] = _STEP
+            self._go[k].release()
+        sl0 = self._slices[0]
+        local_error = None
+        try:
+            obs0, rew0, term0, trunc0, infos0 = self._local.step(actions[sl0])
+        except Exception as e:  # noqa: BLE001 - raised below, after the workers answered
+            local_error = e
+        n = self.num_envs
+        rew = np.zeros(n, dtype=np.float64)
+        term = np.zeros(n, dtype=bool)
+        trunc = np.zeros(n, dtype=bool)
+        parts, failures = [], []
+        for k, sh in enumerate(self._shared):
+            _acquire(self._done[k], self.spin_s, lambda k=k: self._alive(k))
+            status, sl = sh.ctrl[_STATUS], self._slices[k + 1]
+            if status == _ERROR:
+                failures.append(self._receive(self._remotes[k])[1])
+                continue
+            if status == _INFO_IN_PIPE:
+                parts.append(self._receive(self._remotes[k])[1])
+            else:
+                parts.append(pickle.loads(sh.info[:sh.ctrl[_INFO_LEN]].tobytes()))
+            self._obs[sl] = sh.obs
+            rew[sl], term[sl], trunc[sl] = sh.rew, sh.term, sh.trunc
+        if local_error is not None:
+            raise local_error
+        if failures:
+            raise RuntimeError(f"a BatchedVectorEnv worker failed:\n{failures[0]}")
+        self._obs[sl0] = obs0
+        rew[sl0], term[sl0], trunc[sl0] = rew0, term0, trunc0
+        return (self._obs.copy(), rew, term, trunc, self._merge_infos([infos0, *parts]))
+
     def step(self, actions):
         actions = np.asarray(actions) if not isinstance(actions, tuple | dict) else actions
+        # the shared path only for actions the block holds exactly (others: the pipe, so a
+        # sub-env sees what SyncVectorEnv would give it and raises its own errors)
+        if (self._shared and isinstance(actions, np.ndarray)
+                and actions.dtype == self._shared[0].act.dtype
+                and actions.shape == self.action_space.shape):
+            return self._step_shared(actions)
         parts = self._broadcast(
             "step", [actions[sl] for sl in self._slices[1:]],
             lambda: self._local.step(actions[self._slices[0]]))
@@ -292,10 +505,10 @@ class BatchedVectorEnv(VectorEnv):
         if self._closed_workers:
             return
         self._closed_workers = True
-        for r in self._remotes:
+        for k in range(len(self._remotes)):
             try:
-                r.send(("close", None))
-            except (BrokenPipeError, OSError):
+                self._send(k, "close", None)
+            except (BrokenPipeError, OSError, ValueError):
                 pass
         for r in self._remotes:
             try:

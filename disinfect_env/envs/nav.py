@@ -144,7 +144,7 @@ class DisinfectNavEnv(gym.Env):
     unreachable goal) leaves the env exactly as it was, random generator included.
 
     ## Episode End
-    Terminated when the robot centre is within ``goal_tolerance`` (world units) of the goal
+    Terminated when the robot centre is within ``goal_tolerance_m`` metres of the goal
     (``info["success"]``), or on a contact if ``terminate_on_collision``. Truncated (inside the
     env) after ``env.max_episode_steps`` control steps, which ``env.spec.max_episode_steps``
     reports; ``gymnasium.make(id, max_episode_steps=N)`` sets it to N, longer or shorter than
@@ -198,7 +198,11 @@ class DisinfectNavEnv(gym.Env):
       (weight 0 by default; RewardConfig keeps w_x = 2, w_k = 1: the larger weights 5, 2 and
       1 are ``PPOConfig.train_reward``'s, the learner's) and the next-cell-centre
       ``geodesic_dir`` (before: the steepest descent of the interpolated field, which led into
-      corners) in the collision revision; ``dose_sufficiency`` in the step info after.
+      corners) in the collision revision; ``dose_sufficiency`` in the step info after;
+      ``goal_tolerance`` (world units) became ``goal_tolerance_m`` (metres) and the
+      trajectory turn rule's lengths metres in the building-map revision (no change on maps
+      of 1 m cells, the built-in and generated ones; on finer maps the episode ends 0.5 m
+      from the goal, not half a cell).
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 10}
@@ -231,7 +235,8 @@ class DisinfectNavEnv(gym.Env):
         self.spray_config: SprayConfig = opts.spray
         self.reward_config: RewardConfig = opts.reward
         self.discrete = opts.discrete
-        self.goal_tolerance = opts.goal_tolerance
+        # metres (the option); ``goal_tolerance``, the same in world units, follows the map
+        self.goal_tolerance_m = opts.goal_tolerance_m
         self.terminate_on_collision = opts.terminate_on_collision
         self.random_start_goal = opts.random_start_goal
         self.random_maps = opts.random_maps
@@ -338,6 +343,7 @@ class DisinfectNavEnv(gym.Env):
         self.cell_size = float(b.grid.cell_size)
         self.radius = float(self.robot_config.radius_m) / self.cell_size
         self.clearance = self.robot_config.clearance_m / self.cell_size
+        self.goal_tolerance = self.goal_tolerance_m / self.cell_size
         self.lidar, self.dose_model, self._nav_grid = b.lidar, b.dose_model, b.nav_grid
         self._boxes = b.boxes
         self._clear_index, self._clear_margin = b.clear_index, b.clear_margin
@@ -540,7 +546,7 @@ class DisinfectNavEnv(gym.Env):
         if terminated or truncated:
             self._over = "terminated" if terminated else "truncated"
         if terminated or truncated or n % self.turns_every == 0:
-            self._turns = trajectory_turns(self._traj[: n + 1])
+            self._turns = trajectory_turns(self._traj[: n + 1], cell_size=self.cell_size)
         reward = 0.0
         for v in terms.values():
             reward += v

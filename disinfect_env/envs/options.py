@@ -175,8 +175,8 @@ class EnvOptions:
     horizon_factor: float = _opt(
         4.0, "the default horizon in multiples of the time the start-goal geodesic path takes "
         "at v_max (see Episode End)", check_positive, "float")
-    goal_tolerance: float = _opt(0.5, "goal reached when the robot centre is this close, "
-                                 "world units", check_positive, "float")
+    goal_tolerance_m: float = _opt(0.5, "goal reached when the robot centre is this close, "
+                                   "metres (on every map)", check_positive, "float")
     terminate_on_collision: bool = _opt(False, "end the episode on the first contact",
                                         check_bool, "bool")
     random_start_goal: bool = _opt(False, "draw a reachable start/goal pair on every reset",
@@ -221,6 +221,9 @@ class EnvOptions:
         """EnvOptions from keyword arguments; an unknown one is a TypeError naming it."""
         names = cls.names()
         for k in kw:
+            if k == "goal_tolerance":
+                raise TypeError(f"{where}: 'goal_tolerance' (world units) is now "
+                                f"'goal_tolerance_m', in metres on every map (0.5 by default)")
             if k not in names:
                 raise TypeError(f"{where} got an unknown option {k!r} (known: "
                                 f"{', '.join(names)})")

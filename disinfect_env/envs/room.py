@@ -168,7 +168,7 @@ class DisinfectRoomEnv(DisinfectNavEnv):
     ## Arguments
     ``coverage_target=1.0`` (share of the reachable faces, in (0, 1]); ``time_limit_s=3600.0``;
     ``guidance=False``; every other keyword of ``DisinfectNav-v0`` except ``max_episode_steps``
-    (derived), ``goal_tolerance``, ``random_start_goal`` and ``seed_split``. ``random_maps``
+    (derived), ``goal_tolerance_m``, ``random_start_goal`` and ``seed_split``. ``random_maps``
     draws a new map per reset from the seeded generator (the map's start, else a random free
     cell).
 
@@ -184,7 +184,8 @@ class DisinfectRoomEnv(DisinfectNavEnv):
 
     def __init__(self, coverage_target: float = 1.0, time_limit_s: float = 3600.0,
                  guidance: bool = False, **kwargs: Any) -> None:
-        for k in ("max_episode_steps", "goal_tolerance", "random_start_goal", "seed_split"):
+        for k in ("max_episode_steps", "goal_tolerance", "goal_tolerance_m", "random_start_goal",
+                  "seed_split"):
             if k in kwargs:
                 raise TypeError(f"DisinfectRoomEnv does not take {k!r}")
         check_real("coverage_target", coverage_target, 0.0, 1.0, lo_open=True)
@@ -210,7 +211,8 @@ class DisinfectRoomEnv(DisinfectNavEnv):
         super().__init__(max_episode_steps=steps, **kwargs)
         self.coverage_target = float(coverage_target)
         self.time_limit_s = float(time_limit_s)
-        self.goal_tolerance = -math.inf  # the parent's goal is the start: never "reached"
+        # the parent's goal is the start: never "reached" (on every map the room env loads)
+        self.goal_tolerance_m = self.goal_tolerance = -math.inf
         self.reachable = np.zeros(0, dtype=bool)
         self.stops = np.zeros((0, 2))
         self._reach_idx = np.zeros(0, dtype=np.int64)
