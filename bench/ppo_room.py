@@ -45,6 +45,10 @@ import numpy as np
 from ppo_generalise import _load, _log, install_policy
 
 ROOM_ID = "DisinfectRoom-v1"
+#: the stuck recovery's no-progress trigger of the saved room policy (steps without the way
+#: to the target shrinking by 0.1 m or the room's dose work advancing; 0 off), chosen on 8
+#: validation rooms (never the test rooms) over the three training seeds, between 0 and 100
+PROGRESS_STEPS = 100
 
 
 def room_env(time_limit_s: float, **kw):
@@ -155,7 +159,8 @@ def train(a) -> tuple:
         rms = venv.obs_rms
         return NormalizedPolicy(model, rms.mean.copy(), rms.var.copy(), venv.clip_obs,
                                 venv.epsilon, env_kwargs=env_kwargs, shield=shield,
-                                recovery=StuckRecovery(shield))
+                                recovery=StuckRecovery(shield,
+                                                       progress_steps=a.progress_steps))
 
     curve = {"timesteps": [], "room_coverage": [], "full": [], "wall_s": []}
     t0 = time.perf_counter()
@@ -278,6 +283,10 @@ def main() -> None:
     ap.add_argument("--eval-episodes", type=int, default=4)
     ap.add_argument("--out", default="results/ppo_room")
     ap.add_argument("--eval-only", action="store_true")
+    ap.add_argument("--progress-steps", type=int, default=PROGRESS_STEPS, metavar="K",
+                    help="the stuck recovery's no-progress trigger (StuckRecovery."
+                         "progress_steps, 0: off; default %(default)s); with --eval-only it is "
+                         "set on the saved policy, which is saved again with it")
     ap.add_argument("--quick", action="store_true", help="20k steps, 3 test rooms")
     ap.add_argument("--no-baselines", action="store_true",
                     help="score the policy only (the follower and conroy do not depend on "
@@ -296,11 +305,24 @@ def main() -> None:
     from agents.learners.ppo import TEST_SEED_BASE, load_ppo
 
     _log(f"start: {_load()}")
+    if a.progress_steps < 0:
+        ap.error("--progress-steps must be >= 0")
+    command = "python bench/ppo_room.py " + " ".join(sys.argv[1:])
     if a.eval_only:
         policy = load_ppo(a.out)
+        from agents.learners.shield import StuckRecovery
+
+        policy.recovery = StuckRecovery.from_json(
+            policy.shield, {**policy.recovery.to_json(), "progress_steps": a.progress_steps})
+        policy.save(a.out)
         with open(os.path.join(a.out, "curve.json")) as f:
             curve = json.load(f)
         train_s = math.nan
+        old = os.path.join(a.out, "report.json")
+        if os.path.exists(old):  # the training command, which the card names
+            with open(old) as f:
+                prev = json.load(f)
+            command, train_s = prev.get("command", command), prev.get("train_time_s", train_s)
     else:
         t0 = time.perf_counter()
         policy, curve = train(a)
@@ -353,7 +375,7 @@ def main() -> None:
     with open(os.path.join(a.out, "report.json"), "w") as fh:
         json.dump({"train_time_s": train_s, "rows": rows, "summary": summary, "curve": curve,
                    "seed": a.seed,
-                   "command": "python bench/ppo_room.py " + " ".join(sys.argv[1:])}, fh,
+                   "progress_steps": a.progress_steps, "command": command}, fh,
                   indent=1, default=float)
     _log(f"figure: {plot_curve(curve, os.path.join(a.out, 'learning_curve.png'))}")
     _log(f"end: {_load()}")

@@ -306,3 +306,23 @@ def test_progress_recovery_reads_the_geodesic_way_and_counts_progress():
     old = {k: v for k, v in j.items() if k not in ("progress_steps", "progress_m", "align_deg",
                                                    "spin_steps")}
     assert StuckRecovery.from_json(s, old).progress_steps == 0  # earlier files: off
+
+
+def test_progress_recovery_counts_dosing_as_progress_on_the_room_task():
+    """DisinfectRoom-v1's observation (the nav one with the geodesic entries, then
+    room_coverage and target_deficit): standing still while the target's deficit falls is
+    progress (it is dosing), standing still while nothing changes is not."""
+    s = shield()
+    rec = StuckRecovery(s, progress_steps=3)
+    a = np.array([0.0, 0.0], np.float32)
+
+    def room_obs(cov, deficit):
+        return np.concatenate([_obs([5, 5, 5, 5], 3.0, 0.0, geodesic=(1.0, 0.5)),
+                               np.array([cov, deficit], np.float32)])
+
+    for k in range(10):  # dwelling: the deficit falls by 0.02 per step
+        rec.act(room_obs(0.2, 0.8 - 0.02 * k), a)
+    assert rec.recoveries == 0
+    for _ in range(4):  # nothing happens
+        rec.act(room_obs(0.2, 0.62), a)
+    assert rec.recoveries == 1

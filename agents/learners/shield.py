@@ -161,6 +161,10 @@ def _taken(action, safe: np.ndarray) -> float:
     return abs(asked - float(safe[0]))
 
 
+#: the fall of DisinfectRoom-v1's ``target_deficit`` that counts as progress (StuckRecovery)
+WORK_PROGRESS = 0.01
+
+
 @dataclass
 class StuckRecovery:
     """A way out of the shield's deadlock, for a deterministic policy at test time.
@@ -184,7 +188,9 @@ class StuckRecovery:
     below its least value so far, the robot turns in place towards the way (``geodesic_dir``,
     else the goal's bearing; at most ``spin_steps`` steps, until within ``align_deg``), then
     drives ``recover_steps`` steps forward through the shield: a navigation stack's "spin,
-    then go" recovery. Off (0) in files of earlier versions.
+    then go" recovery. Off (0) in files of earlier versions. On ``DisinfectRoom-v1``'s
+    observation the way is the one to the target viewpoint, and dosing is progress too: a
+    rise of ``room_coverage`` or a fall of ``target_deficit`` by ``WORK_PROGRESS``.
     """
 
     shield: SpeedShield
@@ -214,12 +220,19 @@ class StuckRecovery:
         self._speed_index = observation_names(n).index("speed_v")
         self._n_flat = len(observation_names(n))
         plain, geo = observation_names(n), observation_names(n, geodesic=True)
+        from disinfect_env.envs.room import GUIDANCE_NAMES
+
+        geo_way = tuple(geo.index(k) for k in
+                        ("geodesic_distance", "geodesic_dir_sin", "geodesic_dir_cos"))
+        room = len(geo) + len(GUIDANCE_NAMES)  # DisinfectRoom-v1: the way to the target
         self._way = {  # (distance, direction sin, direction cos) entries, by obs length
             len(plain): tuple(plain.index(k) for k in
                               ("goal_distance", "goal_bearing_sin", "goal_bearing_cos")),
-            len(geo): tuple(geo.index(k) for k in
-                            ("geodesic_distance", "geodesic_dir_sin", "geodesic_dir_cos")),
+            len(geo): geo_way,
+            room: geo_way,
         }
+        # the room task's work entries (room_coverage, target_deficit): dosing is progress
+        self._work = {room: (len(geo), len(geo) + 1)}
         self.reset()
 
     def reset(self) -> None:
@@ -228,8 +241,9 @@ class StuckRecovery:
         self.direction = 0.0
         self.recoveries = 0  # recoveries this episode (both triggers)
         self.spin_left = 0  # steps of turning in place still allowed
-        self.best = math.inf  # least way-to-goal distance so far, m
-        self.since = 0  # steps since it last shrank by progress_m
+        self.best = math.inf  # way-to-goal distance at the last progress, m
+        self.best_work = (-math.inf, math.inf)  # (room coverage, target deficit) then
+        self.since = 0  # steps since the last progress
 
     def to_json(self) -> dict:
         return {"stuck_steps": self.stuck_steps, "recover_steps": self.recover_steps,
@@ -272,8 +286,14 @@ class StuckRecovery:
         obs = np.asarray(obs)
         if self.progress_steps:
             dist, angle = self._way_to_goal(obs)
-            if dist < self.best - self.progress_m:
-                self.best, self.since = dist, 0
+            progress = dist < self.best - self.progress_m
+            w = self._work.get(len(obs))
+            work = (-math.inf, math.inf) if w is None else (float(obs[w[0]]), float(obs[w[1]]))
+            if w is not None and (work[0] > self.best_work[0] + 1e-6
+                                  or work[1] < self.best_work[1] - WORK_PROGRESS):
+                progress = True
+            if progress:
+                self.best, self.best_work, self.since = dist, work, 0
             else:
                 self.since += 1
             if self.spin_left > 0:

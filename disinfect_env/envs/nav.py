@@ -465,7 +465,7 @@ class DisinfectNavEnv(gym.Env):
         self._x, self._y, self._h = start[0], start[1], heading
         obs = self._observe()
         if self._dict_obs:
-            obs = to_dict(obs, self.lidar.n_rays, self.geodesic_observation)
+            obs = self._as_dict(obs)
         info = self._minimal_info(0.0) if self.minimal_info else self._info(
             dict.fromkeys(self.reward_term_names, 0.0), 0.0)
         if self.render_mode == "human":
@@ -552,7 +552,7 @@ class DisinfectNavEnv(gym.Env):
             reward += v
         obs = self._observe(speed)
         if self._dict_obs:
-            obs = to_dict(obs, self.lidar.n_rays, self.geodesic_observation)
+            obs = self._as_dict(obs)
         if self.minimal_info and not (terminated or truncated):
             info = self._minimal_info(cost)
         else:
@@ -562,6 +562,11 @@ class DisinfectNavEnv(gym.Env):
         return obs, float(reward), terminated, truncated, info
 
     # ----------------------------------------------------------------- observation / info
+    def _as_dict(self, obs: np.ndarray) -> dict[str, np.ndarray]:
+        """The Dict observation of a flat one (``observation_mode="dict"``; subclasses add
+        entries)."""
+        return to_dict(obs, self.lidar.n_rays, self.geodesic_observation)
+
     def _observe(self, speed: float = 0.0) -> np.ndarray:
         lid = self.lidar
         n = lid.n_rays

@@ -46,6 +46,11 @@ _REACH_CACHE: OrderedDict[str, tuple[np.ndarray, np.ndarray]] = OrderedDict()
 
 #: the two entries ``guidance=True`` appends to the navigation observation
 GUIDANCE_NAMES = ("room_coverage", "target_deficit")
+#: the Dict observation's ``dose_map``: K x K cells of DOSE_MAP_CELL_M metres around the robot,
+#: in its frame (an 8 m square: the lamp's dose falls with the squared distance, so the faces
+#: that matter next are near)
+DOSE_MAP_SIZE = 16
+DOSE_MAP_CELL_M = 0.5
 _SERVE_CACHE: OrderedDict[str, np.ndarray] = OrderedDict()
 #: a viewpoint serves a face if its irradiance there is at least this share of the best
 #: viewpoint's
@@ -132,6 +137,13 @@ class DisinfectRoomEnv(DisinfectNavEnv):
     target is a summary of the deficit map (the faces short of the dose and where they can be
     dosed from). It is also a hint a scripted follower can use: ``bench/ppo_room.py`` scores
     one beside PPO.
+
+    With ``observation_mode="dict"`` (guidance off) the Dict of ``DisinfectNav-v0`` (``lidar``,
+    ``goal``, ``robot``) has a fourth entry, ``dose_map``: ``Box(0, 1, (16, 16))``, an
+    egocentric raster of what is left to do around the robot: 16 x 16 cells of 0.5 m (an 8 m
+    square centred on the robot, row index forward, column index leftward), each holding the
+    largest dose deficit ``1 - min(H, H_target) / H_target`` of a reachable face whose
+    midpoint lies in it (0: no face short of the dose there), for a CNN or MLP policy.
 
     ## Rewards
     With ``guidance=True``: the navigation reward's terms (``DisinfectNav-v0``: progress
@@ -220,6 +232,10 @@ class DisinfectRoomEnv(DisinfectNavEnv):
         self._serves = np.zeros((0, 0), dtype=bool)
         self._served = np.zeros(0, dtype=np.int64)
         self.target: tuple[float, float] | None = None
+        if self._dict_obs:
+            self.observation_space = spaces.Dict({
+                **self.observation_space.spaces,
+                "dose_map": spaces.Box(0.0, 1.0, (DOSE_MAP_SIZE, DOSE_MAP_SIZE), np.float32)})
         if guidance:
             n = len(self.observation_names)
             self.observation_names = [*self.observation_names, *GUIDANCE_NAMES]
@@ -287,6 +303,8 @@ class DisinfectRoomEnv(DisinfectNavEnv):
                                           self._reach_idx)
             self._retarget()
             obs = self._observe()
+        elif self._dict_obs:  # observed before the faces were known: the raster again
+            obs["dose_map"] = self._dose_map()
         if self.minimal_info:
             info["is_success"] = self._room_success
             return obs, info
@@ -390,6 +408,40 @@ class DisinfectRoomEnv(DisinfectNavEnv):
         elif self.guidance:
             obs[self._n_nav_obs:] = (1.0, 0.0)
         return obs
+
+    def _as_dict(self, obs: np.ndarray) -> dict[str, np.ndarray]:
+        d = super()._as_dict(obs)
+        d["dose_map"] = self._dose_map()
+        return d
+
+    def _dose_map(self) -> np.ndarray:
+        """The egocentric raster of what is left to do (``observation_mode="dict"``'s
+        ``dose_map``, module docstring): cell [i, j] covers forward offsets
+        ``(i - K/2) c`` to ``(i - K/2 + 1) c`` and leftward offsets likewise by ``j`` (metres,
+        c = DOSE_MAP_CELL_M, K = DOSE_MAP_SIZE), and holds the largest dose deficit
+        ``1 - min(H, H_target) / H_target`` of a reachable face whose midpoint lies in it
+        (0: none, or all done); offsets in ``[lo, hi)``, leftward is counter-clockwise of the
+        heading, as the goal bearing's sign."""
+        k = DOSE_MAP_SIZE
+        out = np.zeros((k, k), dtype=np.float32)
+        idx = self._reach_idx
+        if not len(idx):
+            return out
+        ht = self.dose_model.uv.target_dose
+        deficit = 1.0 - np.minimum(self.dose_model.dose[idx], ht) / ht
+        left = deficit > 0.0
+        if not left.any():
+            return out
+        p = self.dose_model.targets[idx[left]]
+        cs = self.cell_size
+        dx, dy = (p[:, 0] - self._x) * cs, (p[:, 1] - self._y) * cs
+        c, s = math.cos(self._h), math.sin(self._h)
+        fwd, lat = c * dx + s * dy, -s * dx + c * dy
+        i = np.floor(fwd / DOSE_MAP_CELL_M + k / 2).astype(np.int64)
+        j = np.floor(lat / DOSE_MAP_CELL_M + k / 2).astype(np.int64)
+        inside = (i >= 0) & (i < k) & (j >= 0) & (j < k)
+        np.maximum.at(out, (i[inside], j[inside]), deficit[left][inside].astype(np.float32))
+        return out
 
     # ----------------------------------------------------------------- metrics
     def _room_stats(self) -> tuple[float, float, np.ndarray]:
