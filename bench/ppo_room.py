@@ -323,6 +323,7 @@ def main() -> None:
             with open(old) as f:
                 prev = json.load(f)
             command, train_s = prev.get("command", command), prev.get("train_time_s", train_s)
+            a.seed = prev.get("seed", a.seed)  # the training seed, not --seed's default
     else:
         t0 = time.perf_counter()
         policy, curve = train(a)

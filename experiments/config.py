@@ -388,8 +388,19 @@ def _warn_if_downsampling_disconnects(grid: GridMap, spec: dict[str, Any], where
     f = int(spec.get("downsample", 1))
     if f <= 1 or grid.is_reachable():
         return
-    full = _resolve_map_spec({k: v for k, v in spec.items() if k != "downsample"})
-    if full.is_reachable():
+    # the same points at the file's own resolution: through the map frame (metres), which
+    # does not depend on the cell size
+    start, goal = (tuple(float(v) for v in grid.to_map_frame(p)) for p in (grid.start,
+                                                                              grid.goal))
+    full_spec = {k: v for k, v in spec.items() if k not in ("downsample", "start", "goal",
+                                                            "frame")}
+    try:
+        full = _resolve_map_spec({**full_spec, "start": list(start), "goal": list(goal),
+                                  "frame": "map"})
+        connected = full.is_reachable()
+    except ValueError:  # a point on an obstacle at the finer resolution: no claim
+        return
+    if connected:
         rule = spec.get("downsample_rule", "any")
         warnings.warn(f"{where}: downsampling by {f} (rule {rule!r}) disconnects the start "
                       "and goal, which the map at its own resolution connects: every nav job "

@@ -21,15 +21,13 @@ from typing import Any
 
 from disinfect_env.limits import DURATION_CAP_S
 from disinfect_env.maps import GridMap
-from experiments.suite import MAP_LOAD_OPTIONS, resolve_map
+from experiments.suite import MAP_LOAD_OPTIONS, MAP_QUERY_KEYS, resolve_map
 
 KEY_VERSION = 4  # 4: lengths, clearances and curvature of rows in metres
 TOP_LEVEL_KEYS = ("name", "description", "mission", "seeds", "maps", "methods", "executors",
                   "tracker", "env", "params", "timeout_s", "cold_start", "suite", "split",
                   "families", "limit", "robot")
 METHOD_TABLE_KEYS = ("label", "method", "maps", "executors", "seeds")
-#: a map table's query for a map file without one (a ROS map): start and goal in frame
-MAP_QUERY_KEYS = ("start", "goal", "frame")
 MAP_TABLE_KEYS = ("path", "name", *MAP_LOAD_OPTIONS, *MAP_QUERY_KEYS)
 MISSIONS = ("nav", "room")
 KINDS = ("planner", "learner", "room")

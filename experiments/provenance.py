@@ -19,7 +19,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from experiments.config_jobs import job_key
-from experiments.suite import MAP_LOAD_OPTIONS
+from experiments.suite import MAP_LOAD_OPTIONS, MAP_QUERY_KEYS
 
 __all__ = ["KEY_FIELDS", "MapCheck", "key_problem"]
 
@@ -55,7 +55,7 @@ class MapCheck:
         self._why: dict[str, str] = {}
 
     def _current(self, spec: Any) -> tuple[str | None, str]:
-        from disinfect_env.maps import BUILTIN_NAMES, get_map, load_map
+        from disinfect_env.maps import BUILTIN_NAMES, get_map
 
         if isinstance(spec, str):
             ident = spec
@@ -65,17 +65,19 @@ class MapCheck:
                 else:
                     self._hash[ident] = None  # not a map this version knows: unchecked
         elif isinstance(spec, Mapping) and isinstance(spec.get("path"), str):
-            # the file with its load options (a cell size, a downsampling)
-            options = {k: spec[k] for k in MAP_LOAD_OPTIONS if k in spec}
+            # the file with its load options (a cell size, a downsampling) and its query
+            options = {k: spec[k] for k in (*MAP_LOAD_OPTIONS, *MAP_QUERY_KEYS) if k in spec}
             ident = spec["path"] + "".join(f" {k}={v}" for k, v in sorted(options.items()))
             if ident not in self._hash:
                 import os
+
+                from experiments.suite import resolve_map
 
                 if not os.path.exists(spec["path"]):
                     self._hash[ident] = None
                 else:
                     try:
-                        self._hash[ident] = load_map(spec["path"], **options).content_hash()
+                        self._hash[ident] = resolve_map(dict(spec)).content_hash()
                     except (OSError, ValueError) as e:
                         self._hash[ident] = ""
                         self._why[ident] = f"it no longer loads ({e})"

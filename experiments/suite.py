@@ -236,6 +236,8 @@ def task_map(name: str, *, check: bool = True) -> GridMap:
 #: the load options a ``{"path": ...}`` map spec may carry (load_map's keywords): a text or
 #: MovingAI map's cell size, a ROS map's downsampling
 MAP_LOAD_OPTIONS = ("cell_size", "downsample", "downsample_rule")
+#: a map table's query for a map file without one (a ROS map): start and goal in frame
+MAP_QUERY_KEYS = ("start", "goal", "frame")
 
 
 #: the frames a map table's ``start`` and ``goal`` may be given in (``disinfect plan
@@ -250,8 +252,9 @@ def query_point(grid: GridMap, point: Any, frame: str, what: str) -> tuple[float
     if frame not in QUERY_FRAMES:
         raise ValueError(f"frame must be one of {', '.join(QUERY_FRAMES)}, got {frame!r}")
     if (not isinstance(point, list | tuple) or len(point) != 2
-            or not all(isinstance(v, int | float) and not isinstance(v, bool)
-                       and math.isfinite(v) for v in point)):
+            or not all(isinstance(v, int | float | np.integer | np.floating)
+                       and not isinstance(v, bool | np.bool_) and math.isfinite(v)
+                       for v in point)):
         raise ValueError(f"{what} must be a pair of numbers [x, y], got {point!r}")
     if frame == "cells":
         if not all(float(v).is_integer() for v in point):

@@ -149,3 +149,78 @@ def test_a_dead_worker_is_an_error_not_a_hang():
 def test_bad_spin_is_a_clear_error(spin):
     with pytest.raises(ValueError, match="spin_s"):
         BatchedVectorEnv("DisinfectNav-v0", 2, 2, spin_s=spin, **KW)
+
+
+class _Counter(gym.Env):
+    """Counts its steps; infos of ``info_bytes`` bytes; raises KeyboardInterrupt on demand."""
+
+    observation_space = gym.spaces.Box(-np.inf, np.inf, (3,), np.float32)
+    action_space = gym.spaces.Discrete(2)
+
+    def __init__(self, info_bytes: int = 0):
+        self.info_bytes, self.t, self.interrupt = info_bytes, 0, False
+
+    def reset(self, seed=None, options=None):
+        super().reset(seed=seed)
+        self.t = 0
+        return np.zeros(3, np.float32), {}
+
+    def step(self, action):
+        if self.interrupt:
+            raise KeyboardInterrupt
+        self.t += 1
+        info = {"blob": np.full(self.info_bytes, self.t % 251, np.uint8)} if self.info_bytes else {}
+        return np.full(3, self.t, np.float32), 1.0, False, False, info
+
+
+gym.register("BatchedCounter-v0", entry_point=_Counter, disable_env_checker=True)
+
+
+def test_payloads_larger_than_the_pipe_buffer_do_not_deadlock():
+    """Infos of 300 kB per step (beyond the block and a socket's buffer) come back through the
+    pipe, and a 1 MB set_attr reaches the worker: neither side sends before the other reads."""
+    b = BatchedVectorEnv("BatchedCounter-v0", 2, 2, context="fork", info_bytes=300_000)
+    try:
+        b.reset(seed=0)
+        for t in (1, 2):
+            obs, _, _, _, infos = b.step(np.zeros(2, np.int64))
+            assert obs[:, 0].tolist() == [t, t] and infos["blob"].shape == (2, 300_000)
+            assert int(infos["blob"][1, -1]) == t
+        b.set_attr("payload", [np.zeros(1 << 20, np.uint8)] * 2)
+        assert [len(p) for p in b.get_attr("payload")] == [1 << 20] * 2
+    finally:
+        b.close()
+
+
+def test_an_interrupted_step_leaves_the_workers_in_step():
+    """A KeyboardInterrupt in the caller's own group (a notebook's interrupt) after the worker
+    was sent its step: the next steps read each worker's own answer, not a stale one."""
+    b = BatchedVectorEnv("BatchedCounter-v0", 2, 2, context="fork")
+    try:
+        b.reset(seed=0)
+        b._local.envs[0].unwrapped.interrupt = True
+        with pytest.raises(KeyboardInterrupt):
+            b.step(np.zeros(2, np.int64))
+        b._local.envs[0].unwrapped.interrupt = False
+        for _ in range(3):  # the worker stepped once more than the interrupted caller
+            obs, *_ = b.step(np.zeros(2, np.int64))
+            assert obs[1, 0] == obs[0, 0] + 1
+            assert b.get_attr("t") == (int(obs[0, 0]), int(obs[1, 0]))
+    finally:
+        b.close()
+
+
+@pytest.mark.parametrize("context", ["spawn", "forkserver"])
+def test_workers_outlive_an_idle_caller_under_every_start_method(context):
+    """A worker checks that its caller is alive while it waits; under forkserver its OS parent
+    is the fork server, not the caller (an idle second once ended every worker)."""
+    import time
+
+    b = BatchedVectorEnv("DisinfectNav-v0", 2, 2, context=context, spin_s=0, **KW)
+    try:
+        b.reset(seed=0)
+        time.sleep(1.2)  # longer than a worker's blocking slice
+        obs, *_ = b.step(np.zeros((2, 2), np.float32))
+        assert obs.shape == (2, *b.single_observation_space.shape)
+    finally:
+        b.close()

@@ -648,3 +648,33 @@ def test_a_ros_map_without_a_query_takes_one_from_its_map_table(tmp_path):
     with w.catch_warnings():
         w.simplefilter("error")
         config_from_dict({**base, "maps": [table]}, base_dir=tmp_path)
+    # a wall without a door: disconnected at every resolution, so downsampling is not to blame
+    occ[9, 20] = 1
+    save_ros_map(GridMap.from_array(occ, cell_size=0.1, origin=(-2.0, -1.0, 0.0)),
+                 tmp_path / "solid.yaml")
+    with w.catch_warnings(record=True) as caught:
+        w.simplefilter("always")
+        config_from_dict({**base, "maps": [{**table, "path": "solid.yaml", "downsample": 2,
+                                            "start": [2, 4], "goal": [17, 4]}]},
+                         base_dir=tmp_path)
+    assert not [c for c in caught if "disconnects the start" in str(c.message)]
+
+
+def test_rows_of_a_map_table_with_a_query_are_not_stale(tmp_path):
+    """The provenance check hashes the map as the jobs load it, query included: a row of a
+    ROS map with a start and goal from its table is current, and one whose table's goal
+    moved is not."""
+    import numpy as np
+
+    from disinfect_env.maps import GridMap, save_ros_map
+    from experiments.provenance import MapCheck
+    from experiments.suite import resolve_map
+
+    save_ros_map(GridMap.from_array(np.zeros((10, 10), dtype=np.int8), cell_size=0.1),
+                 tmp_path / "o.yaml")
+    spec = {"path": str(tmp_path / "o.yaml"), "start": [1, 1], "goal": [8, 8],
+            "frame": "cells"}
+    row = {"map_spec": spec, "map_hash": resolve_map(spec).content_hash()}
+    assert MapCheck().stale(row) is None
+    moved = {**spec, "goal": [7, 8]}
+    assert MapCheck().stale({"map_spec": moved, "map_hash": row["map_hash"]}) is not None

@@ -185,12 +185,15 @@ class StuckRecovery:
     from a goal behind it, turning left and right; it circles): with ``progress_steps`` > 0,
     after ``progress_steps`` steps in which the way to the goal (the observation's
     ``geodesic_distance``, else ``goal_distance``) did not shrink by ``progress_m`` metres
-    below its least value so far, the robot turns in place towards the way (``geodesic_dir``,
-    else the goal's bearing; at most ``spin_steps`` steps, until within ``align_deg``), then
-    drives ``recover_steps`` steps forward through the shield: a navigation stack's "spin,
-    then go" recovery. Off (0) in files of earlier versions. On ``DisinfectRoom-v1``'s
-    observation the way is the one to the target viewpoint, and dosing is progress too: a
-    rise of ``room_coverage`` or a fall of ``target_deficit`` by ``WORK_PROGRESS``.
+    since the last progress, the robot turns in place towards the way (``geodesic_dir``,
+    else the goal's bearing) until within ``align_deg``, then drives ``recover_steps`` steps
+    forward through the shield: a navigation stack's "spin, then go" recovery (a turn not
+    aligned after ``spin_steps`` steps hands back to the policy without the drive). Off (0)
+    in files of earlier versions. On ``DisinfectRoom-v1``'s observation the way is the one to
+    the target viewpoint, and dosing is progress too: a rise of ``room_coverage`` or a fall
+    of ``target_deficit`` by ``WORK_PROGRESS``. Not for ``DisinfectRoom-v0``'s observation,
+    whose goal entries are the way home (it has the navigation observation's length, so it
+    cannot be told apart). Distances beyond the observation's cap (100 m) show no progress.
     """
 
     shield: SpeedShield

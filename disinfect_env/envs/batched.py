@@ -36,6 +36,7 @@ usable. A worker process that dies closes the env (``RuntimeError``).
 from __future__ import annotations
 
 import copy
+import math
 import multiprocessing as mp
 import os
 import pickle
@@ -105,7 +106,7 @@ class _Group:
 
 
 #: control words of a worker's shared block: the command, the step's status, the infos' size
-_CMD, _STATUS, _INFO_LEN = 0, 1, 2
+_CMD, _STATUS, _INFO_LEN, _SEQ, _SEQ_DONE = 0, 1, 2, 3, 4
 _STEP, _PIPE = 1, 2  # commands: a step from the shared block; a command waiting in the pipe
 _OK, _ERROR, _INFO_IN_PIPE = 0, 1, 2  # statuses of a step
 #: bytes for the pickled infos of a group's step; bigger infos travel through the pipe
@@ -127,7 +128,7 @@ class _Shared:
 
     def __init__(self, raw, n: int, obs_space, act_space) -> None:
         act_shape = () if isinstance(act_space, gym.spaces.Discrete) else act_space.shape
-        parts = [("ctrl", (4,), np.int64), ("act", (n, *act_shape), act_space.dtype),
+        parts = [("ctrl", (8,), np.int64), ("act", (n, *act_shape), act_space.dtype),
                  ("obs", (n, *obs_space.shape), obs_space.dtype),
                  ("rew", (n,), np.float64), ("term", (n,), np.bool_),
                  ("trunc", (n,), np.bool_), ("info", (INFO_BYTES,), np.uint8)]
@@ -162,12 +163,14 @@ def _acquire(sem, spin_s: float, alive) -> None:
 
 
 def _worker(remote, parent, env_id: str, kwargs: dict, n: int, raw, go, done,
-            spin_s: float, parent_pid: int) -> None:
+            spin_s: float) -> None:
     parent.close()
     group = None
 
+    parent_proc = mp.parent_process()  # the creating process under fork, spawn, forkserver
+
     def parent_alive() -> None:
-        if os.getppid() != parent_pid:
+        if parent_proc is not None and not parent_proc.is_alive():
             raise EOFError  # the caller is gone: stop
 
     def serve(cmd, data) -> None:
@@ -215,13 +218,19 @@ def _worker(remote, parent, env_id: str, kwargs: dict, n: int, raw, go, done,
                         shared.info[:len(blob)] = np.frombuffer(blob, np.uint8)
                         ctrl[_INFO_LEN] = len(blob)
                         ctrl[_STATUS] = _OK
+                        late = None
                     else:
-                        remote.send(("ok", infos))
                         ctrl[_STATUS] = _INFO_IN_PIPE
+                        late = ("ok", blob)
                 except Exception:  # noqa: BLE001 - sent to the caller, which raises it
-                    remote.send(("error", traceback.format_exc()))
                     ctrl[_STATUS] = _ERROR
+                    late = ("error", traceback.format_exc())
+                # "done" first, then the pipe: the caller reads the pipe only after "done",
+                # and a payload larger than the pipe's buffer would block this send
                 done.release()
+                ctrl[_SEQ_DONE] = ctrl[_SEQ]  # after "done": see BatchedVectorEnv._drain
+                if late is not None:
+                    remote.send(late)
             else:  # a command in the pipe, answered through the pipe
                 cmd, data = remote.recv()
                 if cmd == "close":
@@ -230,7 +239,11 @@ def _worker(remote, parent, env_id: str, kwargs: dict, n: int, raw, go, done,
                     return
                 serve(cmd, data)
     except (EOFError, KeyboardInterrupt):
-        pass
+        if group is not None:
+            try:
+                group.close()
+            except Exception:  # noqa: BLE001 - exiting anyway
+                pass
     except Exception:  # noqa: BLE001 - building the envs failed
         try:
             remote.send(("error", traceback.format_exc()))
@@ -267,8 +280,9 @@ class BatchedVectorEnv(VectorEnv):
                 or not 1 <= num_workers <= num_envs):
             raise ValueError(f"num_workers must be an integer in [1, num_envs={num_envs}], "
                              f"got {num_workers!r}")
-        if isinstance(spin_s, bool) or not isinstance(spin_s, int | float) or not spin_s >= 0:
-            raise ValueError(f"spin_s must be a number >= 0, got {spin_s!r}")
+        if (isinstance(spin_s, bool) or not isinstance(spin_s, int | float)
+                or not 0 <= spin_s < math.inf):
+            raise ValueError(f"spin_s must be a finite number >= 0, got {spin_s!r}")
         self.spin_s = float(spin_s)
         self.num_envs = num_envs
         self.num_workers = num_workers
@@ -283,6 +297,7 @@ class BatchedVectorEnv(VectorEnv):
         self._remotes: list = []
         self._procs: list = []
         self._shared: list[_Shared] = []
+        self._seq = 0  # shared steps sent
         self._go: list = []
         self._done: list = []
         self._local = _Group(env_id, kwargs, sizes[0])
@@ -303,7 +318,7 @@ class BatchedVectorEnv(VectorEnv):
                     self._done.append(done)
                 p = ctx.Process(target=_worker,
                                 args=(child, remote, env_id, kwargs, s, raw, go, done,
-                                      self.spin_s, os.getpid()),
+                                      self.spin_s),
                                 daemon=True)
                 p.start()
                 child.close()
@@ -336,10 +351,31 @@ class BatchedVectorEnv(VectorEnv):
     def _send(self, k: int, cmd: str, data: Any) -> None:
         """A command through worker ``k``'s pipe (woken through its semaphore if it has a
         shared block)."""
+        if self._shared:  # wake the worker first: it then blocks in recv, so a payload
+            self._shared[k].ctrl[_CMD] = _PIPE  # larger than the pipe's buffer cannot
+            self._go[k].release()  # block this send while the worker waits for "go"
         self._remotes[k].send((cmd, data))
-        if self._shared:
-            self._shared[k].ctrl[_CMD] = _PIPE
-            self._go[k].release()
+
+    def _drain(self, pending: list[int]) -> None:
+        """After an interrupted shared step: wait for the workers still stepping and read
+        what they sent through the pipe, so that the next step starts in step (a worker that
+        died closes the env)."""
+        for k in pending:
+            try:
+                ctrl = self._shared[k].ctrl
+                # the worker marks the step done after releasing "done"; the token is then
+                # taken here, unless the interrupted step took it already
+                while ctrl[_SEQ_DONE] != self._seq:
+                    if not self._procs[k].is_alive():
+                        self.close()
+                        return
+                    time.sleep(0.001)
+                self._done[k].acquire(False)
+                if ctrl[_STATUS] in (_ERROR, _INFO_IN_PIPE):
+                    self._remotes[k].recv()
+            except BaseException:  # a second interrupt: the env cannot be trusted any more
+                self.close()
+                raise
 
     def _alive(self, k: int) -> None:
         if not self._procs[k].is_alive():
@@ -394,7 +430,7 @@ class BatchedVectorEnv(VectorEnv):
                 return None
         out: dict = {}
         for k in keys:
-            if k == "final_obs":
+            if k == "final_obs" or k.startswith("_"):  # _add_info's masks would collide
                 return None
             values = [info[k] for info in flat]
             t = type(values[0])
@@ -427,34 +463,47 @@ class BatchedVectorEnv(VectorEnv):
         return copy.deepcopy(self._obs), self._merge_infos([p[1] for p in parts])
 
     def _step_shared(self, actions: np.ndarray):
-        """A step through the shared blocks (module docstring)."""
-        for k, sh in enumerate(self._shared):
-            sh.act[...] = actions[self._slices[k + 1]]
-            sh.ctrl[_CMD] = _STEP
-            self._go[k].release()
-        sl0 = self._slices[0]
-        local_error = None
+        """A step through the shared blocks (module docstring). Every worker that was sent
+        the step is answered before this returns or raises (an interrupt included), so the
+        blocks and pipes stay in step."""
+        pending = []
         try:
-            obs0, rew0, term0, trunc0, infos0 = self._local.step(actions[sl0])
-        except Exception as e:  # noqa: BLE001 - raised below, after the workers answered
-            local_error = e
-        n = self.num_envs
-        rew = np.zeros(n, dtype=np.float64)
-        term = np.zeros(n, dtype=bool)
-        trunc = np.zeros(n, dtype=bool)
-        parts, failures = [], []
-        for k, sh in enumerate(self._shared):
-            _acquire(self._done[k], self.spin_s, lambda k=k: self._alive(k))
-            status, sl = sh.ctrl[_STATUS], self._slices[k + 1]
-            if status == _ERROR:
-                failures.append(self._receive(self._remotes[k])[1])
-                continue
-            if status == _INFO_IN_PIPE:
-                parts.append(self._receive(self._remotes[k])[1])
-            else:
-                parts.append(pickle.loads(sh.info[:sh.ctrl[_INFO_LEN]].tobytes()))
-            self._obs[sl] = sh.obs
-            rew[sl], term[sl], trunc[sl] = sh.rew, sh.term, sh.trunc
+            self._seq += 1
+            for k, sh in enumerate(self._shared):
+                sh.act[...] = actions[self._slices[k + 1]]
+                sh.ctrl[_CMD] = _STEP
+                sh.ctrl[_SEQ] = self._seq
+                self._go[k].release()
+                pending.append(k)
+            sl0 = self._slices[0]
+            local_error = None
+            try:
+                obs0, rew0, term0, trunc0, infos0 = self._local.step(actions[sl0])
+            except Exception as e:  # noqa: BLE001 - raised below, after the workers answered
+                local_error = e
+            n = self.num_envs
+            rew = np.zeros(n, dtype=np.float64)
+            term = np.zeros(n, dtype=bool)
+            trunc = np.zeros(n, dtype=bool)
+            parts, failures = [], []
+            while pending:
+                k = pending[0]
+                sh = self._shared[k]
+                _acquire(self._done[k], self.spin_s, lambda k=k: self._alive(k))
+                pending.pop(0)
+                status, sl = sh.ctrl[_STATUS], self._slices[k + 1]
+                if status == _ERROR:
+                    failures.append(self._receive(self._remotes[k])[1])
+                    continue
+                if status == _INFO_IN_PIPE:
+                    parts.append(pickle.loads(self._receive(self._remotes[k])[1]))
+                else:
+                    parts.append(pickle.loads(sh.info[:sh.ctrl[_INFO_LEN]].tobytes()))
+                self._obs[sl] = sh.obs
+                rew[sl], term[sl], trunc[sl] = sh.rew, sh.term, sh.trunc
+        except BaseException:
+            self._drain(pending)
+            raise
         if local_error is not None:
             raise local_error
         if failures:
