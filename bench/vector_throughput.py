@@ -14,7 +14,10 @@ the last step of each episode) and, for comparison, the full per-step info. Rand
 drawn beforehand; resets (autoreset in the vector env) are included. Best of several repeats,
 alternating single and vector passes, since the machine is shared.
 
-    python bench/vector_throughput.py [--steps 2000] [--repeats 5] [--num-envs 4]
+    python bench/vector_throughput.py [--steps 4800] [--repeats 5] [--num-envs 16]
+
+The machine's speed varies from run to run (a shared virtual machine: one env alone ran at
+10.9k-17.4k steps/s here), so compare columns within a run, and runs by their ratios.
 """
 
 from __future__ import annotations
@@ -117,9 +120,9 @@ def rates(kw: dict, actions: np.ndarray, repeats: int, n: int) -> dict[str, floa
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--steps", type=int, default=2000)
+    ap.add_argument("--steps", type=int, default=4800)
     ap.add_argument("--repeats", type=int, default=5)
-    ap.add_argument("--num-envs", type=int, default=4)
+    ap.add_argument("--num-envs", type=int, default=16)
     a = ap.parse_args()
     rng = np.random.default_rng(0)
     actions = rng.uniform(-1, 1, (a.steps, 2)).astype(np.float32)
