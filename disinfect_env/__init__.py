@@ -21,9 +21,10 @@ the dose model in :mod:`disinfect_env.disinfection`. Every id is also reachable 
 episodes at a map-sized horizon that ``env.spec.max_episode_steps`` reports;
 ``gymnasium.make(id, max_episode_steps=N)`` changes it to N in either direction (the
 ``TimeLimitSync`` wrapper registered with each navigation id passes N to the env).
-:func:`make_batched` is a vector env that steps its sub-envs in one group per core
-(:mod:`disinfect_env.envs.batched`): fewer messages than ``make_vec``'s async mode, though on
-small maps one process is still faster (docs/environments.md).
+:func:`make_batched` is a vector env that steps its sub-envs in one group per core, a step
+handed to each worker through shared memory (:mod:`disinfect_env.envs.batched`): with 16
+envs on 2 cores 1.2-1.9x one env's steps/s, 0.86-0.96 of what two independent processes get
+on the same machine (docs/environments.md).
 """
 
 from gymnasium.envs.registration import WrapperSpec, register, registry

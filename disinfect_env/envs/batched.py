@@ -26,7 +26,7 @@ and returns its first observation with reward 0), ``reset(seed=s)`` seeds sub-en
 with ``s + i``, and the infos are merged with the ``_key`` masks. Same seed and actions: the
 same observations, rewards and flags as the sync vector env, bit for bit (tested).
 
-    envs = disinfect_env.make_batched("DisinfectNav-v0", num_envs=8, minimal_info=True)
+    envs = disinfect_env.make_batched("DisinfectNav-v0", num_envs=16, minimal_info=True)
 
 A sub-env's exception is raised in the caller: as itself for group 0, as ``RuntimeError``
 with the worker's traceback for the others; every group answers first, so the env stays
