@@ -202,22 +202,16 @@ def _query(args: argparse.Namespace, grid: Any) -> tuple[Any, Any]:
                              f"{len(scenarios)} scenarios (0..{len(scenarios) - 1})")
         sc = scenarios[args.query]
         return sc.start, sc.goal
+    from experiments.suite import query_point  # the map tables' rule, one for both
+
     points = []
     for what in ("start", "goal"):
-        text = getattr(args, what)
-        p = _point(text, what)
-        if p is not None and args.frame == "cells":
-            if not all(float(v).is_integer() for v in p):
-                raise UsageError(f"--{what} with --frame cells takes cell indices COLUMN,ROW "
-                                 f"(integers), got {text!r}")
-            col, row = int(p[0]), int(p[1])
-            if not (0 <= col < grid.width and 0 <= row < grid.height):
-                raise UsageError(f"--{what} cell {col},{row} lies outside the "
-                                 f"{grid.width} x {grid.height} map")
-            p = grid.cell_center(row, col)
-        elif p is not None and args.frame == "map":
-            x, y = grid.from_map_frame(p)
-            p = (float(x), float(y))
+        p = _point(getattr(args, what), what)
+        if p is not None and args.frame != "world":
+            try:
+                p = query_point(grid, list(p), args.frame, f"--{what}")
+            except ValueError as e:
+                raise UsageError(str(e)) from None
         points.append(p)
     return points[0], points[1]
 

@@ -223,7 +223,10 @@ class StuckRecovery:
         self._speed_index = observation_names(n).index("speed_v")
         self._n_flat = len(observation_names(n))
         plain, geo = observation_names(n), observation_names(n, geodesic=True)
+        from disinfect_env.envs.interface import GOAL_DISTANCE_SCALE_M
         from disinfect_env.envs.room import GUIDANCE_NAMES
+
+        self._scale_m = GOAL_DISTANCE_SCALE_M  # observation distances are m / this
 
         geo_way = tuple(geo.index(k) for k in
                         ("geodesic_distance", "geodesic_dir_sin", "geodesic_dir_cos"))
@@ -274,15 +277,13 @@ class StuckRecovery:
 
     def _way_to_goal(self, obs: np.ndarray) -> tuple[float, float]:
         """(distance in m, direction in rad relative to the heading) of the way to the goal."""
-        from disinfect_env.envs.interface import GOAL_DISTANCE_SCALE_M
-
         idx = self._way.get(len(obs))
         if idx is None:
             raise ValueError(f"StuckRecovery: an observation of {len(obs)} entries is not a "
                              f"flat DisinfectNav observation ({self._n_flat} or "
                              f"{self._n_flat + 3})")
         d, si, co = (float(obs[i]) for i in idx)
-        return d * GOAL_DISTANCE_SCALE_M, math.atan2(si, co)
+        return d * self._scale_m, math.atan2(si, co)
 
     def act(self, obs: np.ndarray, action: np.ndarray) -> np.ndarray:
         """The shielded action for one observation and the policy's raw action."""

@@ -173,7 +173,13 @@ def _worker(remote, parent, env_id: str, kwargs: dict, n: int, raw, go, done,
         if parent_proc is not None and not parent_proc.is_alive():
             raise EOFError  # the caller is gone: stop
 
-    def serve(cmd, data) -> None:
+    def serve() -> bool:
+        """Answer the command waiting in the pipe; True once it was "close"."""
+        cmd, data = remote.recv()
+        if cmd == "close":
+            group.close()
+            remote.send(("ok", None))
+            return True
         try:
             if cmd == "reset":
                 remote.send(("ok", group.reset(*data)))
@@ -187,6 +193,7 @@ def _worker(remote, parent, env_id: str, kwargs: dict, n: int, raw, go, done,
                 remote.send(("error", f"unknown command {cmd!r}"))
         except Exception:  # noqa: BLE001 - sent to the caller, which raises it
             remote.send(("error", traceback.format_exc()))
+        return False
 
     try:
         group = _Group(env_id, kwargs, n)
@@ -196,13 +203,9 @@ def _worker(remote, parent, env_id: str, kwargs: dict, n: int, raw, go, done,
             shared = _Shared(raw, n, e.observation_space, e.action_space)
         remote.send(("ok", None))
         if shared is None:  # every command through the pipe
-            while True:
-                cmd, data = remote.recv()
-                if cmd == "close":
-                    group.close()
-                    remote.send(("ok", None))
-                    return
-                serve(cmd, data)
+            while not serve():
+                pass
+            return
         ctrl = shared.ctrl
         while True:
             _acquire(go, spin_s, parent_alive)
@@ -231,13 +234,8 @@ def _worker(remote, parent, env_id: str, kwargs: dict, n: int, raw, go, done,
                 ctrl[_SEQ_DONE] = ctrl[_SEQ]  # after "done": see BatchedVectorEnv._drain
                 if late is not None:
                     remote.send(late)
-            else:  # a command in the pipe, answered through the pipe
-                cmd, data = remote.recv()
-                if cmd == "close":
-                    group.close()
-                    remote.send(("ok", None))
-                    return
-                serve(cmd, data)
+            elif serve():  # a command in the pipe, answered through the pipe
+                return
     except (EOFError, KeyboardInterrupt):
         if group is not None:
             try:
