@@ -237,12 +237,19 @@ def test_quick_free_never_frees_a_blocked_segment(clearance):
     b = np.clip(a + rng.normal(0, 4, size=a.shape), 0.0, 40.0)
     b[::2] = centres[rng.integers(len(centres), size=len(b[::2]))]
     occ = np.ascontiguousarray(grid.occupancy, dtype=np.int8)
-    quick = np.array([csa_kernels._quick_free(p[0], p[1], q[0], q[1], occ, clearance)
+    safe = csa_kernels.safe_field(grid.occupancy)
+    band = np.array([csa_kernels._quick_free(p[0], p[1], q[0], q[1], occ, clearance)
+                     for p, q in zip(a, b)])
+    field = np.array([csa_kernels._quick_free_safe(p[0], p[1], q[0], q[1], safe, clearance)
                       for p, q in zip(a, b)])
+    both = np.array([csa_kernels._quick_free2(p[0], p[1], q[0], q[1], safe, occ, clearance)
+                     for p, q in zip(a, b)])
     truth = segments_free(a, b, grid.boxes, clearance)
     assert 0.05 < truth.mean() < 0.9
-    assert not np.any(quick & ~truth)
-    assert quick.sum() > 0.5 * truth.sum()
+    for quick in (band, field, both):
+        assert not np.any(quick & ~truth)
+    assert field.sum() > 0.05 * truth.sum()  # decides some (far from walls) on 1 m cells
+    assert band.sum() > 0.5 * truth.sum() and both.sum() >= band.sum()
 
 
 def test_graph_radius_rule():

@@ -319,18 +319,23 @@ class _Annealing:
 
 # =========================================================================== encodings
 class _DLSProblem:
-    """pso-dls: CSA's encoding (D waypoints snapped to free centres of the start's component)
-    and CSA's Dijkstra local-search fitness (agents.planners.csa), inf when no path uses them."""
+    """pso-dls: CSA's encoding (D waypoints snapped to the centres of CSA's waypoint domain,
+    ``waypoint_domain="auto"``: the free centres of the start's component, or the medial-axis
+    ones on a map whose clearance spans a cell; agents.planners.csa.fitness) and CSA's
+    Dijkstra local-search fitness, inf when no path uses them."""
 
     def __init__(self, grid: GridMap, start: Point, goal: Point, clearance: float) -> None:
         from agents.planners.csa import Problem as CSAProblem
 
-        self.inner = CSAProblem(grid, start, goal, clearance)
+        self.inner = CSAProblem(grid, start, goal, clearance, "auto")
         self.W, self.H = grid.width, grid.height
 
-    def evaluate(self, x: np.ndarray, penalty: float) -> tuple[np.ndarray, np.ndarray]:
+    def evaluate(self, x: np.ndarray, penalty: float,
+                 bound: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(fitness, 1 where infinite); ``bound`` as in CSA's Problem.evaluate (a particle not
+        below its bound gets inf)."""
         idx = self.inner.snap(x.reshape(len(x), -1, 2))
-        f = self.inner.evaluate(idx)
+        f = self.inner.evaluate(idx, bound)
         return f, (~np.isfinite(f)).astype(np.int64)
 
 
@@ -391,11 +396,11 @@ class SwarmPlanner(BasePlanner):
     # ---------------------------------------------------------------------------------
     def _initial(self, prob: Any, start: Point, goal: Point, N: int, D: int,
                  rng: np.random.Generator) -> np.ndarray:
-        """(N, 2 D) initial positions (see the module docstring; "dls": random free centres
-        of the start's component, as CSA's random nests)."""
+        """(N, 2 D) initial positions (see the module docstring; "dls": random centres of
+        CSA's waypoint domain, as CSA's random nests)."""
         if self.encoding == "dls":
-            comp = prob.inner.comp_idx
-            return prob.inner.coords(comp[rng.integers(len(comp), size=(N, D))]).reshape(N, 2 * D)
+            pool = prob.inner.sample_idx
+            return prob.inner.coords(pool[rng.integers(len(pool), size=(N, D))]).reshape(N, 2 * D)
         size = np.array([prob.W, prob.H], dtype=float)
         s = np.asarray(start, float)
         axis = np.asarray(goal, float) - s
@@ -437,7 +442,10 @@ class SwarmPlanner(BasePlanner):
             if out.any():
                 np.clip(x, 0.0, span, out=x)
                 v[out] = 0.0
-            f, _ = prob.evaluate(x, penalty)
+            # pbest and gbest change only where f < pf (gf <= every pf), so the dls fitness
+            # may stop early elsewhere: the same decisions
+            f, _ = (prob.evaluate(x, penalty, pf) if self.encoding == "dls"
+                    else prob.evaluate(x, penalty))
             n_evals += N
             acc = f < pf
             pbest[acc] = x[acc]
@@ -461,7 +469,7 @@ class SwarmPlanner(BasePlanner):
             raise NoPathError(f"{self.name}: the goal is not reachable from the start")
         if self.encoding == "dls":
             prob: Any = _DLSProblem(grid, start, goal, self.clearance)
-            D = _dls_waypoints(self.n_waypoints, len(prob.inner.comp_idx))
+            D = _dls_waypoints(self.n_waypoints, prob.inner.component_cells)
         else:
             prob = _Problem(grid, start, goal, self.clearance)
             D = self.n_waypoints
@@ -471,6 +479,9 @@ class SwarmPlanner(BasePlanner):
         n_evals = 0
         run = 0
         for run in range(self.restarts + 1):  # noqa: B007 - `run` is reported in info
+            if self.encoding == "dls":  # CSA's graph rule for D waypoints (radius at scale)
+                prob.inner.set_radius(_dls_config(self.n_waypoints).graph_radius(
+                    prob.inner.component_cells, D))
             left = budget - n_evals
             iters = int(min(self.iterations, (left - N) // N))
             gbest, gf, hits, curve, ne = self._run(prob, start, goal, D, penalty, rng, iters)
@@ -489,6 +500,8 @@ class SwarmPlanner(BasePlanner):
             "collisions": hits,
             "encoding": self.encoding,
         }
+        if self.encoding == "dls":
+            info["waypoint_domain"] = prob.inner.domain
         if hits:
             what = ("no particle's waypoints admit a path" if self.encoding == "dls" else
                     f"best path still has {hits} colliding segment(s)")
@@ -498,7 +511,7 @@ class SwarmPlanner(BasePlanner):
             )
         if self.encoding == "dls":
             idx = prob.inner.snap(gbest.reshape(-1, 2))
-            _, pts = prob.inner.path_points(idx)
+            _, pts = prob.inner.path_points(idx, gf)
             return pts, info
         seq = prob.sequences(gbest[None, :])[0]
         pts = prob.nodes[seq]
@@ -510,11 +523,16 @@ class SwarmPlanner(BasePlanner):
         return pts, info
 
 
-def _dls_waypoints(n_waypoints: int, free_cells: int) -> int:
-    """pso-dls uses CSA's waypoint rule (CSAConfig.waypoints_for, growth 0.5)."""
+def _dls_config(n_waypoints: int) -> Any:
+    """The CSAConfig whose rules pso-dls follows (its defaults but n_waypoints)."""
     from agents.planners.csa import CSAConfig
 
-    return CSAConfig(n_waypoints=n_waypoints).waypoints_for(free_cells)
+    return CSAConfig(n_waypoints=n_waypoints)
+
+
+def _dls_waypoints(n_waypoints: int, free_cells: int) -> int:
+    """pso-dls uses CSA's waypoint rule (CSAConfig.waypoints_for, growth 0.5)."""
+    return _dls_config(n_waypoints).waypoints_for(free_cells)
 
 
 # =========================================================================== registered
@@ -565,10 +583,14 @@ PSODLSPlanner = _variant(
     defaults={"n_particles": 20, "n_waypoints": 48, "iterations": 150, "restarts": 2},
     encoding="dls",
     doc="""Basic PSO over CSA's waypoint encoding with CSA's Dijkstra local-search fitness
-    (the fair control for ``csa``): a particle is D continuous waypoints snapped to free
-    centres of the start's component (D from CSA's rule, agents.planners.csa), its fitness the
-    shortest path through any subset of them (inf if none), so no penalty is needed.
-    Initial particles are random free centres (CSA's random nests); constant inertia 0.729,
+    (the fair control for ``csa``): a particle is D continuous waypoints snapped to the
+    centres of CSA's waypoint domain (``waypoint_domain="auto"``: the free centres of the
+    start's component, the medial-axis ones when the clearance spans a cell; D and, above
+    ``complete_max`` waypoints, the radius graph from CSA's rules, agents.planners.csa), its
+    fitness the shortest path through any subset of them (inf if none), so no penalty is
+    needed. Initial particles are random centres of that domain (CSA's random nests); a
+    particle's search stops once it cannot beat its personal best (the same updates);
+    constant inertia 0.729,
     c1 = c2 = 1.49445. A run whose best has no path restarts with ``growth`` times the
     waypoints (``restarts`` times). Defaults: 20 particles x 150 iterations, about the
     evaluations of ``csa``'s default (3000); n_waypoints = 48 as csa (bench/tune_csa.py).""")

@@ -63,6 +63,24 @@ default ``waypoint_growth = 0.5`` D grows with the map's side, so a map of the s
 a finer resolution (a SLAM map at 0.05 m) keeps about the same waypoints per metre of
 corridor. ``waypoint_growth = 0`` keeps D fixed. ``info["n_waypoints"]`` reports D.
 
+Waypoint domain on building maps
+--------------------------------
+``waypoint_domain`` says which cell centres a waypoint may be (random nests are drawn from
+them, moved nests snap to the nearest of them; ``Problem`` in
+:mod:`~agents.planners.csa.fitness`). ``"free"``: the free centres of the start's component,
+as Sec. 2.1 says. ``"medial"``: those of them whose centre is clear of every obstacle by the
+clearance (the robot can stand there) and that lie on the medial axis of the free space
+(:func:`~agents.planners.csa.fitness.medial_cells`: the middle of corridors, rooms and
+doors), as medial-axis PRM samples. ``"auto"`` (the default) is ``"medial"`` when the
+clearance is at least one cell, ``"free"`` otherwise, so every map of 1 m cells (paper20,
+rooms30, ward200, the generated suite maps: clearance 0.4) keeps the paper's domain, bit for
+bit. Why: on a floor plan at 0.1-0.03 m cells a 0.8-1.0 m door leaves the robot's centre
+0-0.2 m of play, and a segment through it must lie within about 27 degrees of the door's
+axis; two random free centres on either side almost never line up so (``csa`` and
+``random-search`` found no path on the 40 m floor plan at 0.1 and 0.05 m), while two points
+of the door's medial line always do. The fitness, the budget and the operators are
+unchanged; only the set the waypoints live in is.
+
 Anytime stop: ``time_limit_s`` (None: no limit) also ends the search at the first
 iteration boundary after that many seconds of planning, as OMPL's ``solve(time)`` does; the
 best nest so far is returned and ``info["stop"]`` says which condition ended the search
@@ -105,7 +123,8 @@ feasible), ``memetic_evals``, ``memetic_moves``, ``levy_accepted``, ``discovered
 nest's fitness before any search, None without one), ``fitness`` (the returned path's
 length, on the complete graph), ``search_fitness`` (the best nest's fitness on the graph the
 search ranked by), ``graph`` ("complete" or "radius"), ``graph_radius`` (R, None on the
-complete graph), ``stop`` (what ended the search), ``los_tests`` (segment tests run).
+complete graph), ``stop`` (what ended the search), ``los_tests`` (segment tests run),
+``waypoint_domain`` ("free" or "medial": the domain "auto" resolved to).
 """
 
 from __future__ import annotations
@@ -118,7 +137,7 @@ from typing import Any
 import numpy as np
 
 from agents.base import BasePlanner, NoPathError, register
-from agents.planners.csa.fitness import Problem, dijkstra_waypoints
+from agents.planners.csa.fitness import DOMAINS, Problem, dijkstra_waypoints
 from agents.planners.csa.memetic import _memetic
 from agents.planners.refine import refine_path
 from disinfect_env.checks import check_bool, check_int, check_positive, check_real, optional
@@ -198,6 +217,7 @@ class CSAConfig:
     graph_neighbours: float = 24.0
     time_limit_s: float | None = None
     refine: bool = False
+    waypoint_domain: str = "auto"
 
     def __post_init__(self) -> None:
         for name, low in (("n_nests", 2), ("n_waypoints", 1), ("max_iter", 1),
@@ -211,11 +231,15 @@ class CSAConfig:
         check_positive("graph_neighbours", self.graph_neighbours)
         optional(check_positive)("time_limit_s", self.time_limit_s)
         for name, allowed in (("feedback", _FEEDBACK), ("abandon", _ABANDON),
-                              ("memetic_scope", _SCOPES), ("graph", _GRAPHS)):
+                              ("memetic_scope", _SCOPES), ("graph", _GRAPHS),
+                              ("waypoint_domain", DOMAINS)):
             if getattr(self, name) not in allowed:
                 raise ValueError(f"{name} must be one of {allowed}, got {getattr(self, name)!r}")
         for name in ("memetic", "seed_nest", "memetic_insert", "refine"):
             check_bool(name, getattr(self, name))
+        if self.seed_nest and self.waypoint_domain == "medial":
+            raise ValueError("seed_nest=True needs waypoint_domain 'free' or 'auto': the "
+                             "Dijkstra-seeded nest is made of free centres off the medial axis")
         optional(lambda n, v: check_int(n, v, 1))("patience", self.patience)
         optional(lambda n, v: check_int(n, v, self.n_nests))(
             "max_evaluations (at least n_nests)", self.max_evaluations)
@@ -279,10 +303,15 @@ class _CuckooPlanner(BasePlanner):
         if not grid.is_reachable(start, goal):
             raise NoPathError("start and goal lie in different free regions")
         t_start = time.perf_counter()
-        prob = Problem(grid, start, goal, self.clearance)
+        # the Dijkstra-seeded nest crosses doors by itself and lives on free centres: "auto"
+        # keeps the free domain for it (module docstring, "Waypoint domain")
+        domain = cfg.waypoint_domain
+        if domain == "auto" and cfg.seed_nest:
+            domain = "free"
+        prob = Problem(grid, start, goal, self.clearance, domain)
         n = cfg.n_nests
-        d = cfg.waypoints_for(len(prob.comp_idx))
-        comp = prob.comp_idx
+        d = cfg.waypoints_for(prob.component_cells)
+        pool = prob.sample_idx
         budget = math.inf if cfg.max_evaluations is None else cfg.max_evaluations
 
         # ---- population initialisation (Alg. 1): random centres (+ the Dijkstra nest)
@@ -293,8 +322,8 @@ class _CuckooPlanner(BasePlanner):
                 d = max(d, len(init_idx))
             except NoPathError:  # possible with clearance > 0: the grid graph is poorer
                 init_idx = None
-        prob.set_radius(cfg.graph_radius(len(comp), d))
-        idx = comp[rng.integers(len(comp), size=(n, d))]
+        prob.set_radius(cfg.graph_radius(prob.component_cells, d))
+        idx = pool[rng.integers(len(pool), size=(n, d))]
         if init_idx is not None:
             idx[0, :len(init_idx)] = init_idx
         pop = _Population(prob, idx, cfg.feedback)
@@ -324,7 +353,7 @@ class _CuckooPlanner(BasePlanner):
             new = prob.clip(pop.pos + cfg.alpha0 * step * (pop.pos - pop.pos[b]))
             m = int(min(n, left))
             nidx = prob.snap(new[:m])
-            nfit = prob.evaluate(nidx)
+            nfit = prob.evaluate(nidx, pop.fit[:m])  # greedy: only a shorter egg counts
             counts["evaluations"] += m
             rows = np.nonzero(nfit < pop.fit[:m])[0]
             pop.accept(rows, new[rows], nidx[rows], nfit[rows])
@@ -336,7 +365,7 @@ class _CuckooPlanner(BasePlanner):
             if len(sel):
                 new = prob.clip(new[sel])
                 nidx = prob.snap(new)
-                nfit = prob.evaluate(nidx)
+                nfit = prob.evaluate(nidx, None if cfg.abandon == "replace" else pop.fit[sel])
                 counts["evaluations"] += len(sel)
                 ok = np.ones(len(sel), bool) if cfg.abandon == "replace" else nfit < pop.fit[sel]
                 pop.accept(sel[ok], new[ok], nidx[ok], nfit[ok])
@@ -355,7 +384,7 @@ class _CuckooPlanner(BasePlanner):
         if not np.isfinite(pop.fit[b]):
             raise NoPathError(f"{self.name} found no collision-free path in {it} iterations "
                               f"({counts['evaluations']} evaluations)")
-        length, pts = prob.path_points(pop.idx[b].copy())
+        length, pts = prob.path_points(pop.idx[b].copy(), float(pop.fit[b]))
         if cfg.refine:  # the continuous post-step (agents/planners/refine.py)
             pts = refine_path(pts, grid, self.clearance)
         info = {
@@ -376,6 +405,7 @@ class _CuckooPlanner(BasePlanner):
             "fitness": length,
             "refine": cfg.refine,
             "los_tests": prob.los_tests,
+            "waypoint_domain": prob.domain,
         }
         return pts, info
 
@@ -413,7 +443,7 @@ class _CuckooPlanner(BasePlanner):
 _CSA_KW = """n_nests, n_waypoints, max_iter, pa, alpha0, mu, memetic, seed_nest, feedback,
 abandon, memetic_radius, memetic_scope, memetic_insert, memetic_max_moves, patience,
 max_evaluations, waypoint_growth, graph, complete_max, graph_neighbours, time_limit_s,
-refine"""
+refine, waypoint_domain"""
 
 
 def _make_init(defaults: dict[str, Any]):

@@ -23,8 +23,16 @@ The radius-graph search is A* with lazy edge evaluation over square buckets of s
 (O(D k log D) per evaluation for k neighbours, see ``_shortest_radius``). Line of sight of
 centre pairs within R is cached in per-centre window bit planes (``Problem.set_radius``)
 instead of the hash table, and most segments are decided by two O(length) cell walks
-(``_quick_free``, ``_quick_blocked``) before the exact box test; both shortcuts agree with
-the geometry rule by construction (their docstrings; tests check them against it).
+(``_quick_free_safe`` over a distance field, ``_quick_blocked``) before the exact box test;
+both shortcuts agree with the geometry rule by construction (their docstrings; tests check
+them against it).
+
+A greedy caller passes a bound per nest (``Problem.evaluate(idx, bound)``: the old nest's
+fitness for a Levy egg, the best so far in ``random-search``, a particle's personal best in
+``pso-dls``): entries whose key reaches it are not pushed, so the search of a nest that cannot
+be shorter stops early and the nest gets inf. Its decisions are those of the exact fitness
+(a nest replaces another only if strictly shorter), so the search is the same, bit for bit;
+on the 40 m floor plan at 0.03 m it took ``csa`` from 26 s to 18 s.
 
 On every map where D <= complete_max nothing changes: the same nests, fitness and result,
 bit for bit. At the defaults that is every start component of up to about 2800 free cells
@@ -133,7 +141,7 @@ def _bucket_nodes(idx, sc, radius, px, py, hx, head, nxt, cnt):  # pragma: no co
 
 @njit(cache=True)
 def _shortest_radius(idx, sc, radius, dist, prev, done, px, py, hx, head, nxt, hk, hu, hv,
-                     gv):  # pragma: no cover - numba
+                     gv, bound):  # pragma: no cover - numba
     """The local search of :func:`_shortest` on the radius graph: the same nodes, an edge only
     between two nodes at most ``radius`` apart (buckets from :func:`_bucket_nodes`, which the
     caller runs first). A* with lazy edge evaluation: closing node u pushes an entry
@@ -144,7 +152,9 @@ def _shortest_radius(idx, sc, radius, dist, prev, done, px, py, hx, head, nxt, h
     smaller key), so the length is exact on this graph; the segments tested are those of
     the popped entries, not of every relaxation. ``hv`` holds v for an entry whose edge is
     known free, -1 - v for one still to test. ``gv[v]`` is the least g of v's entries known
-    free: an entry of no smaller g is not pushed (v is closed by then, at that g)."""
+    free: an entry of no smaller g is not pushed (v is closed by then, at that g). An entry
+    of key >= ``bound`` is not pushed either: it lies on no path shorter than ``bound``, so
+    the length is exact if below ``bound`` and inf otherwise."""
     n = idx.shape[0] + 2
     t = n - 1
     nby, nbx = head.shape
@@ -157,6 +167,7 @@ def _shortest_radius(idx, sc, radius, dist, prev, done, px, py, hx, head, nxt, h
     comp, known, free = sc.comp, sc.known, sc.free
     row, col, win, wknown, wfree = sc.row, sc.col, sc.win, sc.wknown, sc.wfree
     cx, cy, occ, cl, boxes, tile = sc.cx, sc.cy, sc.occ, sc.clearance, sc.boxes, sc.tile
+    safe = sc.safe
     ntx, nty, tile_ptr, tile_box, stamp, counter = (sc.ntx, sc.nty, sc.tile_ptr, sc.tile_box,
                                                     sc.stamp, sc.counter)
     bits = known.shape[0] == comp.shape[0]
@@ -195,7 +206,7 @@ def _shortest_radius(idx, sc, radius, dist, prev, done, px, py, hx, head, nxt, h
                                 else:
                                     ok = _win_state(a, b, row, col, win, wknown, wfree)
                             g = du + e
-                            if ok != 0 and g < gv[v]:
+                            if ok != 0 and g < gv[v] and g + hx[v] < bound:
                                 if ok == 1:
                                     gv[v] = g
                                 size = _push(hk, hu, hv, size, g + hx[v], u,
@@ -216,8 +227,8 @@ def _shortest_radius(idx, sc, radius, dist, prev, done, px, py, hx, head, nxt, h
                     b = max(idx[pu - 1], idx[v - 1])
                     q = _win_bit(a, b, row, col, win)
                 if q >= 0:  # a window pair: tested here, without the Scene (_win_test)
-                    if not _win_test(a, b, q, cx, cy, occ, cl, boxes, tile, ntx, nty, tile_ptr,
-                                     tile_box, stamp, counter, wknown, wfree):
+                    if not _win_test(a, b, q, cx, cy, safe, occ, cl, boxes, tile, ntx, nty,
+                                     tile_ptr, tile_box, stamp, counter, wknown, wfree):
                         continue
                 elif not _node_los(pu, v, idx, sc):
                     continue

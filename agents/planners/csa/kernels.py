@@ -47,6 +47,7 @@ class Scene(NamedTuple):
     col: np.ndarray  # (K,) int64 cell column
     cell_index: np.ndarray  # (H, W) int64 global index of each free cell, -1 for obstacles
     occ: np.ndarray  # (H, W) int8 occupancy (1 = obstacle)
+    safe: np.ndarray  # (H, W) float64 lower bound on the clearance near each cell (_safe_field)
     comp: np.ndarray  # (K,) int64 4-connected component label
     scomp: int  # the start's component label
     boxes: np.ndarray  # (B, 4) obstacle boxes [x0, y0, x1, y1] (border walls included)
@@ -158,6 +159,58 @@ def _quick_free(ax, ay, bx, by, occ, clearance):  # pragma: no cover - numba
             if occ[j, i] != 0:
                 return False
     return True
+
+
+SAFE_STEP = 0.5  # sample spacing of _quick_free_safe along a segment, cells
+
+
+def safe_field(occ: np.ndarray) -> np.ndarray:
+    """(H, W): for every cell c, a number below the distance from any point within
+    SAFE_STEP / 2 of a point of c to every obstacle square (the border counts as obstacle):
+    EDT(c) - sqrt 2 - SAFE_STEP / 2, EDT(c) the distance from c's centre to the nearest
+    obstacle cell's centre. (A point p of c is within sqrt 2 / 2 of c's centre, an obstacle
+    square within sqrt 2 / 2 of its centre q, so |p - Q| >= |c - q| - sqrt 2.)"""
+    from scipy import ndimage
+
+    d = ndimage.distance_transform_edt(np.pad(occ == 0, 1, constant_values=False))
+    return np.ascontiguousarray(d[1:-1, 1:-1] - math.sqrt(2.0) - 0.5 * SAFE_STEP)
+
+
+@njit(cache=True)
+def _quick_free_safe(ax, ay, bx, by, safe, clearance):  # pragma: no cover - numba
+    """True if the segment is farther than the clearance (+ 2e-6) from every obstacle by the
+    distance field (:func:`safe_field`): samples every SAFE_STEP cells, ends included, each
+    in a cell whose bound beats the clearance, so every point of the segment (within
+    SAFE_STEP / 2 of a sample) does; the exact test would say free too. False means "not
+    decided". O(length) cells."""
+    r = clearance + 2e-6
+    h, w = safe.shape
+    dx = bx - ax
+    dy = by - ay
+    steps = int(math.ceil(math.sqrt(dx * dx + dy * dy) / SAFE_STEP))
+    if steps < 1:
+        steps = 1
+    sx = dx / steps
+    sy = dy / steps
+    for q in range(steps + 1):
+        c = int(math.floor(ax + q * sx))
+        rr = int(math.floor(ay + q * sy))
+        if c < 0 or c >= w or rr < 0 or rr >= h or not safe[rr, c] > r:
+            return False
+    return True
+
+
+BAND_MAX = 2.0  # up to this clearance (cells) _quick_free2 also tries the band scan
+
+
+@njit(cache=True)
+def _quick_free2(ax, ay, bx, by, safe, occ, clearance):  # pragma: no cover - numba
+    """The two "free" shortcuts: the distance field's (O(length), :func:`_quick_free_safe`),
+    then, at a clearance of at most BAND_MAX cells, the band scan (:func:`_quick_free`: it
+    decides segments closer to the walls, at O(length x clearance))."""
+    if _quick_free_safe(ax, ay, bx, by, safe, clearance):
+        return True
+    return clearance <= BAND_MAX and _quick_free(ax, ay, bx, by, occ, clearance)
 
 
 @njit(cache=True)
@@ -340,7 +393,8 @@ def _los_pair(a, b, sc):  # pragma: no cover - numba
                         sc.win, sc.wknown, sc.wfree)
         if v >= 0:
             return v == 1
-    if hashed and _quick_free(sc.cx[a], sc.cy[a], sc.cx[b], sc.cy[b], sc.occ, sc.clearance):
+    if hashed and _quick_free2(sc.cx[a], sc.cy[a], sc.cx[b], sc.cy[b], sc.safe, sc.occ,
+                               sc.clearance):
         sc.counter[2] += 1
         ok = True
     else:
@@ -366,13 +420,13 @@ def _los_pair(a, b, sc):  # pragma: no cover - numba
 
 
 @njit(cache=True)
-def _win_test(a, b, q, cx, cy, occ, cl, boxes, tile, ntx, nty, tile_ptr, tile_box, stamp,
-              counter, wknown, wfree):  # pragma: no cover - numba
+def _win_test(a, b, q, cx, cy, safe, occ, cl, boxes, tile, ntx, nty, tile_ptr, tile_box,
+              stamp, counter, wknown, wfree):  # pragma: no cover - numba
     """Test centres a < b (window bit q, not yet known) as _los_pair does and record the
     answer in the window planes. It takes the arrays, not the Scene: a function that passes
     the Scene on to another call is slow to enter even when it returns early (numba), and
     this one runs once per new segment in the radius-graph search."""
-    if _quick_free(cx[a], cy[a], cx[b], cy[b], occ, cl):
+    if _quick_free2(cx[a], cy[a], cx[b], cy[b], safe, occ, cl):
         counter[2] += 1
         ok = True
     else:

@@ -254,7 +254,7 @@ def _memetic(idx, sc, radius, max_moves, insert, budget, gr):  # pragma: no cove
     parent = np.empty(n, dtype=np.int64)
     w = np.empty((n, n))
     cand = np.empty((2 * radius + 1) ** 2, dtype=np.int64)
-    length, slots = _path_nodes(idx, sc, gr)
+    length, slots = _path_nodes(idx, sc, gr, np.inf)
     evals = 1
     moves = 0
     if not np.isfinite(length) or slots.shape[0] == 0:
@@ -285,7 +285,7 @@ def _memetic(idx, sc, radius, max_moves, insert, budget, gr):  # pragma: no cove
         if slot >= 0 and val < length - 1e-12:
             old = idx[slot]
             _set_slot(slot, c, idx, sc, px, py, w, gr)
-            new_len, new_slots = _path_nodes(idx, sc, gr)
+            new_len, new_slots = _path_nodes(idx, sc, gr, np.inf)
             evals += 1
             if new_len < length:
                 length = new_len

@@ -1,9 +1,10 @@
 """``random-search``: the control for the cuckoo operators of ``csa`` (issue "controls").
 
 Same encoding, fitness and evaluation budget as ``csa``, no Levy flight and no discovery:
-every candidate is D waypoints drawn uniformly (with replacement) from the free cell centres
-of the start's component, exactly as ``csa`` draws its initial nests
-(:class:`~agents.planners.csa.fitness.Problem` ``comp_idx``), scored by the same Sec. 2.3
+every candidate is D waypoints drawn uniformly (with replacement) from ``csa``'s waypoint
+domain (the free cell centres of the start's component; medial-axis centres when the
+clearance spans a cell, ``waypoint_domain``), exactly as ``csa`` draws its initial nests
+(:class:`~agents.planners.csa.fitness.Problem` ``sample_idx``), scored by the same Sec. 2.3
 Dijkstra local search (:meth:`Problem.evaluate`, one *fitness evaluation* per candidate, as
 ``csa`` counts them), and the best candidate is kept (the first one on a tie). D, the graph
 the candidates are ranked on (complete, or the radius graph at scale) and the returned path
@@ -24,8 +25,9 @@ nothing but memory: each candidate is independent).
 ``result.info``: ``evaluations`` (= ``n_evals``), ``budget``, ``n_nests``, ``n_waypoints``,
 ``best_fitness`` (the best fitness after each batch), ``fitness`` (the returned path's
 length, complete graph), ``search_fitness`` (the best candidate's fitness on the graph the
-search ranked by), ``feasible`` (candidates with a finite fitness), ``graph``,
-``graph_radius``, ``los_tests``.
+search ranked by), ``improved`` (candidates shorter than the best of the batches before
+theirs: each batch is scored against that best, the others stop early), ``graph``,
+``graph_radius``, ``los_tests``, ``waypoint_domain``.
 """
 
 from __future__ import annotations
@@ -73,6 +75,7 @@ class RandomSearchPlanner(BasePlanner):
         graph: str = CSAConfig.graph,
         complete_max: int = CSAConfig.complete_max,
         graph_neighbours: float = CSAConfig.graph_neighbours,
+        waypoint_domain: str = CSAConfig.waypoint_domain,
     ) -> None:
         super().__init__(seed=seed, clearance=clearance)
         # csa's own validation and its rules for D and the graph radius
@@ -80,9 +83,11 @@ class RandomSearchPlanner(BasePlanner):
                                  pa=pa, max_evaluations=max_evaluations,
                                  waypoint_growth=waypoint_growth, graph=graph,
                                  complete_max=complete_max,
-                                 graph_neighbours=graph_neighbours)
+                                 graph_neighbours=graph_neighbours,
+                                 waypoint_domain=waypoint_domain)
         for k in ("n_nests", "n_waypoints", "max_iter", "pa", "max_evaluations",
-                  "waypoint_growth", "graph", "complete_max", "graph_neighbours"):
+                  "waypoint_growth", "graph", "complete_max", "graph_neighbours",
+                  "waypoint_domain"):
             setattr(self, k, getattr(self._config, k))
 
     @property
@@ -95,28 +100,28 @@ class RandomSearchPlanner(BasePlanner):
         cfg = self._config
         if not grid.is_reachable(start, goal):
             raise NoPathError("start and goal lie in different free regions")
-        prob = Problem(grid, start, goal, self.clearance)
-        comp = prob.comp_idx
-        d = cfg.waypoints_for(len(comp))
-        prob.set_radius(cfg.graph_radius(len(comp), d))
+        prob = Problem(grid, start, goal, self.clearance, cfg.waypoint_domain)
+        pool = prob.sample_idx
+        d = cfg.waypoints_for(prob.component_cells)
+        prob.set_radius(cfg.graph_radius(prob.component_cells, d))
         budget = self.budget
         best_fit = math.inf
         best_idx: np.ndarray | None = None
         history: list[float] = []
-        done = feasible = 0
+        done = improved = 0
         while done < budget:
             m = min(cfg.n_nests, budget - done)
-            idx = comp[rng.integers(len(comp), size=(m, d))]
-            fit = prob.evaluate(idx)
+            idx = pool[rng.integers(len(pool), size=(m, d))]
+            fit = prob.evaluate(idx, best_fit)  # only a candidate below the best counts
             done += m
-            feasible += int(np.isfinite(fit).sum())
+            improved += int(np.isfinite(fit).sum())
             k = int(np.argmin(fit))
             if fit[k] < best_fit:
                 best_fit, best_idx = float(fit[k]), idx[k].copy()
             history.append(best_fit)
         if best_idx is None:
             raise NoPathError(f"{self.name} found no collision-free path in {done} evaluations")
-        length, pts = prob.path_points(best_idx)
+        length, pts = prob.path_points(best_idx, best_fit)
         info: dict[str, Any] = {
             "evaluations": int(done),
             "n_evals": int(done),
@@ -126,9 +131,10 @@ class RandomSearchPlanner(BasePlanner):
             "best_fitness": history,
             "fitness": length,
             "search_fitness": best_fit,
-            "feasible": feasible,
+            "improved": improved,
             "graph": "complete" if prob.radius == math.inf else "radius",
             "graph_radius": None if prob.radius == math.inf else float(prob.radius),
             "los_tests": prob.los_tests,
+            "waypoint_domain": prob.domain,
         }
         return pts, info
