@@ -41,7 +41,7 @@ def test_medial_domain_centres_are_clear_of_the_walls():
     prob = Problem(grid, grid.start, grid.goal, clearance, "medial")
     assert prob.domain == "medial"
     pts = prob.coords(prob.sample_idx)
-    assert 0 < len(pts) < prob.component_cells // 5
+    assert 0 < len(pts) < prob.component_cells // 3
     assert segments_free(pts, pts, grid.boxes, clearance).all()
     # snapping lands in the domain, from anywhere
     rng = np.random.default_rng(0)
@@ -107,3 +107,17 @@ def test_auto_domain_per_planner_and_the_seeded_nest_stays_on_free_centres(offic
         small).info["waypoint_domain"] == "free"
     with pytest.raises(ValueError, match="seed_nest"):
         make_planner("csa-seeded", waypoint_domain="medial")
+
+
+def test_pso_dls_keeps_one_kind_of_graph_per_plan():
+    import math
+
+    from agents.planners.csa import CSAConfig
+    from agents.planners.pso import _dls_radius
+
+    # a small map: restarts may grow D past complete_max, the graph stays complete
+    assert _dls_radius(48, 1279, 194, 86) == math.inf
+    # a building: csa's radius rule from the first run on, R following D
+    r0 = _dls_radius(48, 144987, 914, 914)
+    assert r0 == pytest.approx(CSAConfig().graph_radius(144987, 914))
+    assert _dls_radius(48, 144987, 1371, 914) < r0

@@ -476,12 +476,13 @@ class SwarmPlanner(BasePlanner):
         penalty = float(grid.width + grid.height) if self.penalty is None else self.penalty
         budget = math.inf if self.max_evaluations is None else self.max_evaluations
         N = self.n_particles
+        D0 = D
         n_evals = 0
         run = 0
         for run in range(self.restarts + 1):  # noqa: B007 - `run` is reported in info
-            if self.encoding == "dls":  # CSA's graph rule for D waypoints (radius at scale)
-                prob.inner.set_radius(_dls_config(self.n_waypoints).graph_radius(
-                    prob.inner.component_cells, D))
+            if self.encoding == "dls":  # CSA's graph rule, chosen by the first run's D
+                prob.inner.set_radius(_dls_radius(self.n_waypoints, prob.inner.component_cells,
+                                                  D, D0))
             left = budget - n_evals
             iters = int(min(self.iterations, (left - N) // N))
             gbest, gf, hits, curve, ne = self._run(prob, start, goal, D, penalty, rng, iters)
@@ -528,6 +529,18 @@ def _dls_config(n_waypoints: int) -> Any:
     from agents.planners.csa import CSAConfig
 
     return CSAConfig(n_waypoints=n_waypoints)
+
+
+def _dls_radius(n_waypoints: int, free_cells: int, d: int, d0: int) -> float:
+    """The graph pso-dls ranks particles of ``d`` waypoints on: CSA's rule
+    (CSAConfig.graph_radius) applied to the first run's ``d0``, so a plan keeps one kind of
+    graph (a restart that grows D past ``complete_max`` on a small map stays on the complete
+    graph); on the radius graph, R follows the current D."""
+    from agents.planners.csa import CSAConfig
+
+    if not math.isfinite(_dls_config(n_waypoints).graph_radius(free_cells, d0)):
+        return math.inf
+    return CSAConfig(n_waypoints=n_waypoints, graph="radius").graph_radius(free_cells, d)
 
 
 def _dls_waypoints(n_waypoints: int, free_cells: int) -> int:
@@ -585,8 +598,8 @@ PSODLSPlanner = _variant(
     doc="""Basic PSO over CSA's waypoint encoding with CSA's Dijkstra local-search fitness
     (the fair control for ``csa``): a particle is D continuous waypoints snapped to the
     centres of CSA's waypoint domain (``waypoint_domain="auto"``: the free centres of the
-    start's component, the medial-axis ones when the clearance spans a cell; D and, above
-    ``complete_max`` waypoints, the radius graph from CSA's rules, agents.planners.csa), its
+    start's component, the medial-axis ones when the clearance spans a cell; D and, when the
+    first run's D exceeds ``complete_max``, the radius graph from CSA's rules), its
     fitness the shortest path through any subset of them (inf if none), so no penalty is
     needed. Initial particles are random centres of that domain (CSA's random nests); a
     particle's search stops once it cannot beat its personal best (the same updates);

@@ -71,7 +71,8 @@ them, moved nests snap to the nearest of them; ``Problem`` in
 as Sec. 2.1 says. ``"medial"``: those of them whose centre is clear of every obstacle by the
 clearance (the robot can stand there) and that lie on the medial axis of the free space
 (:func:`~agents.planners.csa.fitness.medial_cells`: the middle of corridors, rooms and
-doors), as medial-axis PRM samples. ``"auto"`` (the default) is ``"medial"`` when the
+doors, as medial-axis PRM samples) or on its rim (within ``RIM_CELLS`` = 1.5 cells of the
+clearance boundary, where shortest paths bend round corners). ``"auto"`` (the default) is ``"medial"`` when the
 clearance is at least one cell, ``"free"`` otherwise, so every map of 1 m cells (paper20,
 rooms30, ward200, the generated suite maps: clearance 0.4) keeps the paper's domain, bit for
 bit. Why: on a floor plan at 0.1-0.03 m cells a 0.8-1.0 m door leaves the robot's centre
@@ -79,7 +80,14 @@ bit. Why: on a floor plan at 0.1-0.03 m cells a 0.8-1.0 m door leaves the robot'
 axis; two random free centres on either side almost never line up so (``csa`` and
 ``random-search`` found no path on the 40 m floor plan at 0.1 and 0.05 m), while two points
 of the door's medial line always do. The fitness, the budget and the operators are
-unchanged; only the set the waypoints live in is.
+unchanged; only the set the waypoints live in is. The rim was chosen on the suite's *dev*
+wards (v1-ward80/120, 0.1 m cells) and two generated 24 m floor plans (0.1 and 0.05 m, rng
+seeds 11 and 12), csa and random-search, 3 seeds, mean over maps of the median length over
+the exact optimum: free centres 1 failure (csa on the 0.1 m floor), medial axis alone
+1.0210, rim 1.5 cells 1.0151, rim 3 cells 1.0129; 1.5 was kept as 3 cells cost 15-20 % more
+time on the 0.03 m floor. ``csa-seeded`` and ``csa-memetic`` keep the free centres under
+"auto": their Dijkstra-seeded nest crosses the doors, and lives on free centres off this
+domain (``seed_nest`` with ``"medial"`` is a ValueError).
 
 Anytime stop: ``time_limit_s`` (None: no limit) also ends the search at the first
 iteration boundary after that many seconds of planning, as OMPL's ``solve(time)`` does; the

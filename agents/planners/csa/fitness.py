@@ -42,7 +42,8 @@ _TILE = 4.0  # tile side of the box index, in cells
 _CACHE_MAX = 1 << 23  # slots of the line-of-sight hash table (per query)
 _DENSE_MAX = 8192  # up to this many free centres the line-of-sight cache is two K x K bit planes
 _WIN_MAX_BYTES = 1 << 29  # cap of the window planes of the radius graph (Problem.set_radius)
-DOMAINS = ("auto", "free", "medial")  # where nests' waypoints live (Problem, "domain")
+DOMAINS = ("auto", "free", "medial")
+RIM_CELLS = 1.5  # rim width of the medial domain (Problem._medial_domain; algorithm.py tuning)  # where nests' waypoints live (Problem, "domain")
 
 
 @njit(cache=True)
@@ -319,14 +320,18 @@ class Problem:
 
     def _medial_domain(self, grid: GridMap, lab: np.ndarray, in_comp: np.ndarray) -> np.ndarray:
         """The cells of the "medial" waypoint domain: cells of the start's component on the
-        medial axis (:func:`medial_cells`, separation max(2, clearance) cells) whose centre
-        is clear of every obstacle by the clearance (exact); the clear centres of the
-        component if no medial one is clear, the component if none is clear."""
+        medial axis (:func:`medial_cells`, separation max(2, clearance) cells) or on the rim
+        of the robot's free space (centre to nearest obstacle centre at most clearance + 0.5
+        + RIM_CELLS: where shortest paths bend round corners) whose centre is clear of every
+        obstacle by the clearance (exact); the clear centres of the component if none of
+        those is clear, the component if none is clear."""
         free = grid.occupancy == 0
         d = ndimage.distance_transform_edt(np.pad(free, 1, constant_values=False))[1:-1, 1:-1]
         # the centre is within d - 0.5 of the nearest obstacle cell: a cheap exclusion
         near = in_comp & (d - 0.5 > self.clearance)
         med = near & medial_cells(grid, max(2.0, self.clearance))
+        if RIM_CELLS > 0:
+            med |= near & (d - 0.5 <= self.clearance + RIM_CELLS)
         for cand in (med, near):
             if cand.any():
                 self._build(grid, lab, np.argwhere(cand))  # a scene to test them with
