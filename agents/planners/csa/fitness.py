@@ -42,8 +42,8 @@ _TILE = 4.0  # tile side of the box index, in cells
 _CACHE_MAX = 1 << 23  # slots of the line-of-sight hash table (per query)
 _DENSE_MAX = 8192  # up to this many free centres the line-of-sight cache is two K x K bit planes
 _WIN_MAX_BYTES = 1 << 29  # cap of the window planes of the radius graph (Problem.set_radius)
-DOMAINS = ("auto", "free", "medial")
-RIM_CELLS = 1.5  # rim width of the medial domain (Problem._medial_domain; algorithm.py tuning)  # where nests' waypoints live (Problem, "domain")
+DOMAINS = ("auto", "free", "medial")  # where nests' waypoints live (Problem, "domain")
+RIM_CELLS = 1.5  # rim width of the medial domain (Problem._medial_domain; algorithm.py tuning)
 
 
 @njit(cache=True)
