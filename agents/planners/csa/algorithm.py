@@ -77,8 +77,9 @@ clearance boundary, where shortest paths bend round corners). ``"auto"`` (the de
 cells (paper20, rooms30, the suite's blocks, rooms and mazes: clearance 0.4) keeps the
 paper's domain, bit for bit; the 0.1 m wards (ward200, the suite's ward80/120) and the floor
 plans take the medial one. Why: on a floor plan at 0.1-0.03 m cells a 0.8-1.0 m door
-leaves the robot's centre 0-0.2 m of play, and a segment through it must lie within about 27 degrees of the door's
-axis; two random free centres on either side almost never line up so (``csa`` and
+leaves the robot's centre 0-0.2 m of play, and a segment through it must lie within about
+27 degrees of the door's axis; two random free centres on either side almost never line up
+so (``csa`` and
 ``random-search`` found no path on the 40 m floor plan at 0.1 and 0.05 m), while two points
 of the door's medial line always do. The fitness, the budget and the operators are
 unchanged; only the set the waypoints live in is. The rim was chosen on the suite's *dev*
