@@ -121,3 +121,19 @@ def test_pso_dls_keeps_one_kind_of_graph_per_plan():
     r0 = _dls_radius(48, 144987, 914, 914)
     assert r0 == pytest.approx(CSAConfig().graph_radius(144987, 914))
     assert _dls_radius(48, 144987, 1371, 914) < r0
+
+
+def test_radius_graph_path_of_a_long_corridor_is_found():
+    # few nodes along a long corridor: the path is longer than the search's heap sizing
+    # (a regression: that count once stood in for the fitness bound)
+    occ = np.ones((5, 200), dtype=np.int8)
+    occ[1:4, :] = 0
+    grid = GridMap(occ, (0.5, 2.5), (199.5, 2.5))
+    prob = Problem(grid, grid.start, grid.goal, 0.0)
+    prob.set_radius(10.0)
+    idx = prob.cell_index[2, np.arange(7, 196, 7)]
+    fit = prob.evaluate(idx[None])[0]
+    assert fit == pytest.approx(199.0, rel=1e-12)
+    length, slots = prob.path_nodes(idx)
+    assert length == fit and len(slots) >= 19
+    assert prob.path_points(idx, fit)[0] == pytest.approx(199.0, rel=1e-12)

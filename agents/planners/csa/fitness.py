@@ -103,11 +103,11 @@ def _search(idx, sc, radius, dist, prev, done, px, py, hx, bound):  # pragma: no
     if radius == np.inf:
         return _shortest(idx, sc, dist, prev, done, px, py, hx, bound)
     head, cnt, nxt, hk, hu, hv, gv = _radius_work(sc, radius, idx.shape[0] + 2)
-    bound = _bucket_nodes(idx, sc, radius, px, py, hx, head, nxt, cnt)
-    if bound > hk.shape[0]:
-        hk = np.empty(bound)
-        hu = np.empty(bound, dtype=np.int64)
-        hv = np.empty(bound, dtype=np.int64)
+    entries = _bucket_nodes(idx, sc, radius, px, py, hx, head, nxt, cnt)
+    if entries > hk.shape[0]:
+        hk = np.empty(entries)
+        hu = np.empty(entries, dtype=np.int64)
+        hv = np.empty(entries, dtype=np.int64)
     return _shortest_radius(idx, sc, radius, dist, prev, done, px, py, hx, head, nxt, hk, hu,
                             hv, gv, bound)
 
@@ -131,11 +131,11 @@ def _evaluate(nests, sc, radius, bounds):  # pragma: no cover - numba
         return out
     head, cnt, nxt, hk, hu, hv, gv = _radius_work(sc, radius, d + 2)
     for i in range(n_nests):
-        bound = _bucket_nodes(nests[i], sc, radius, px, py, hx, head, nxt, cnt)
-        if bound > hk.shape[0]:
-            hk = np.empty(bound)
-            hu = np.empty(bound, dtype=np.int64)
-            hv = np.empty(bound, dtype=np.int64)
+        entries = _bucket_nodes(nests[i], sc, radius, px, py, hx, head, nxt, cnt)
+        if entries > hk.shape[0]:
+            hk = np.empty(entries)
+            hu = np.empty(entries, dtype=np.int64)
+            hv = np.empty(entries, dtype=np.int64)
         out[i] = _shortest_radius(nests[i], sc, radius, dist, prev, done, px, py, hx, head,
                                   nxt, hk, hu, hv, gv, bounds[i])
     return out
