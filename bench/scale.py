@@ -37,7 +37,9 @@ exact optimum (``optimal``'s ``exact_length``), with a 30 s cap (``--cap``); a p
 timed out is skipped on the finer maps. Then the same office query with a 0.55 m clearance,
 which closes every door: each planner's time to its NoPathError (no budget may be spent).
 Then the env on each floor plan: the first reset and steps/s against paper20's, exact dose
-model and 10 m cut-off, side by side in one run. None of these maps is in the leaderboard.
+model and 10 m cut-off, the median ratio of three rounds of paper20 and the floor measured
+back to back (``--buildings --env-only``: only these rows). None of these maps is in the
+leaderboard.
 """
 
 from __future__ import annotations
@@ -218,17 +220,56 @@ def warm_up() -> None:
         env.step(np.zeros(2, dtype=np.float32))
 
 
-def buildings(cells: list[float], cap: float, env_seconds: float) -> None:
+def building_env(cells: list[float], env_seconds: float, repeats: int = 3) -> None:
+    """The env rows of --buildings: the first reset and steps/s on each floor plan against
+    paper20's, exact dose model and 10 m cut-off. Each ratio is the median over ``repeats``
+    rounds of paper20 then the floor, measured back to back (the machine's speed drifts over
+    minutes: a reference measured once at the end moved the ratios by up to 2x)."""
+    print("\nenv DisinfectNav-v0 on the floor plans: first reset and steps/s (random actions); "
+          f"ratios to paper20 with the same dose model, median of {repeats} back-to-back rounds")
+    print(f"{'map':<14}{'free':>8}{'reset_s':>9}{'steps/s':>9}{'ratio':>7}{'range':>8}"
+          f"{'reset_s(10m)':>13}{'steps/s(10m)':>13}{'ratio':>7}{'range':>13}")
+    for cs in cells:
+        grid = floor_plan(40.0, 40.0, cell_size=cs)
+        free = int((grid.occupancy == 0).sum())
+        cols = []
+        for uv in (None, {"range_m": 10.0}):
+            ratios, resets, steps = [], [], []
+            for _ in range(repeats):
+                ref = run_capped(env_job("paper20", uv, env_seconds), 60.0)
+                out = run_capped(env_job(grid, uv, env_seconds), 120.0)
+                if out.get("status") != "ok" or ref.get("status") != "ok":
+                    continue
+                ratios.append(out["steps_s"] / ref["steps_s"])
+                resets.append(out["time_s"])
+                steps.append(out["steps_s"])
+            if not ratios:
+                cols.append((math.nan, math.nan, math.nan, "failed"))
+                continue
+            rng_txt = f"{min(ratios):.2f}-{max(ratios):.2f}"
+            cols.append((float(np.median(resets)), float(np.median(steps)),
+                         float(np.median(ratios)), rng_txt))
+        (r0, s0, q0, g0), (r1, s1, q1, g1) = cols
+        print(f"{f'floor@{cs:g}m':<14}{free:>8}{r0:>9.3f}{s0:>9.0f}{q0:>7.2f}{g0:>8}"
+              f"{r1:>13.3f}{s1:>13.0f}{q1:>7.2f}{g1:>13}", flush=True)
+
+
+def buildings(cells: list[float], cap: float, env_seconds: float,
+              env_only: bool = False) -> None:
     """The --buildings run (module docstring)."""
     t_all = time.perf_counter()
     warm_up()
+    if env_only:
+        building_env(cells, env_seconds)
+        print(f"\ntotal {time.perf_counter() - t_all:.0f} s")
+        return
     names = planner_names()
     print(f"warmed-up process: {current_rss_mb():.0f} MB resident")
     print(f"planners: {', '.join(names)}; cap {cap:g} s per run; clearance 0.4 m; seed 0\n")
     skip: set[str] = set()
     print(f"{'map':<14}{'free':>8}  {'planner':<14}{'status':<9}{'time_s':>8}{'peak_MB':>9}"
           f"{'length_m':>10}{'vs_opt':>8}")
-    env_rows, closed_rows = [], []
+    closed_rows = []
     fails: dict[str, int] = {}
     for cs in cells:
         grid = floor_plan(40.0, 40.0, cell_size=cs)
@@ -258,8 +299,6 @@ def buildings(cells: list[float], cap: float, env_seconds: float) -> None:
             out = run_capped(plan_job(name, grid, 0.55 / cs), cap)
             closed.append((name, out))
         closed_rows.append((label, closed))
-        env_rows.append((label, free, run_capped(env_job(grid, None, env_seconds), 120.0),
-                         run_capped(env_job(grid, {"range_m": 10.0}, env_seconds), 120.0)))
     print(f"\nfailures (NoPath, timeout or skip) out of {len(cells)} maps (why: "
           "docs/benchmarks.md, \"Buildings\"): "
           + ", ".join(f"{k} {v}" for k, v in sorted(fails.items())))
@@ -269,21 +308,7 @@ def buildings(cells: list[float], cap: float, env_seconds: float) -> None:
         bad = [n for n, o in closed if o["status"] != "NoPath"]
         print(f"{label:<14} all NoPath: {not bad}; slowest {worst:.3f} s"
               + (f"; not NoPath: {', '.join(bad)}" if bad else ""))
-    ref = run_capped(env_job("paper20", None, env_seconds), 60.0)
-    ref_cut = run_capped(env_job("paper20", {"range_m": 10.0}, env_seconds), 60.0)
-    print("\nenv DisinfectNav-v0 on the floor plans: first reset and steps/s (random actions); "
-          "ratios to paper20 with the same dose model, measured in this run")
-    print(f"{'map':<14}{'free':>8}{'reset_s':>9}{'steps/s':>9}{'ratio':>7}"
-          f"{'reset_s(10m)':>13}{'steps/s(10m)':>13}{'ratio':>7}")
-    print(f"{'paper20':<14}{400:>8}{ref['time_s']:>9.3f}{ref['steps_s']:>9.0f}{1.0:>7.2f}"
-          f"{ref_cut['time_s']:>13.3f}{ref_cut['steps_s']:>13.0f}{1.0:>7.2f}")
-    for label, free, exact, cut in env_rows:
-        def col(o, r, w1, w2):
-            if o.get("status") != "ok":
-                return f"{o.get('status'):>{w1}}{'':>{w2}}{'':>7}"
-            return (f"{o['time_s']:>{w1}.3f}{o['steps_s']:>{w2}.0f}"
-                    f"{o['steps_s'] / r['steps_s']:>7.2f}")
-        print(f"{label:<14}{free:>8}{col(exact, ref, 9, 9)}{col(cut, ref_cut, 13, 13)}")
+    building_env(cells, env_seconds)
     print(f"\ntotal {time.perf_counter() - t_all:.0f} s")
 
 
@@ -299,7 +324,7 @@ def main() -> None:
                     help="only the env rows (first reset and steps/s), no planners")
     args = ap.parse_args()
     if args.buildings:
-        buildings(args.cells, args.cap or 30.0, 1.0 if args.quick else 3.0)
+        buildings(args.cells, args.cap or 30.0, 1.0 if args.quick else 3.0, args.env_only)
         return
     sizes = args.sizes or ([64, 128] if args.quick else [64, 128, 256, 512])
     cap = args.cap or (8.0 if args.quick else 15.0)
