@@ -227,8 +227,8 @@ def building_env(cells: list[float], env_seconds: float, repeats: int = 3) -> No
     minutes: a reference measured once at the end moved the ratios by up to 2x)."""
     print("\nenv DisinfectNav-v0 on the floor plans: first reset and steps/s (random actions); "
           f"ratios to paper20 with the same dose model, median of {repeats} back-to-back rounds")
-    print(f"{'map':<14}{'free':>8}{'reset_s':>9}{'steps/s':>9}{'ratio':>7}{'range':>8}"
-          f"{'reset_s(10m)':>13}{'steps/s(10m)':>13}{'ratio':>7}{'range':>13}")
+    print(f"{'map':<14}{'free':>8}{'reset_s':>9}{'steps/s':>9}{'ratio':>7}{'range':>11}"
+          f"{'reset_s(10m)':>13}{'steps/s(10m)':>13}{'ratio':>7}{'range':>11}")
     for cs in cells:
         grid = floor_plan(40.0, 40.0, cell_size=cs)
         free = int((grid.occupancy == 0).sum())
@@ -250,8 +250,8 @@ def building_env(cells: list[float], env_seconds: float, repeats: int = 3) -> No
             cols.append((float(np.median(resets)), float(np.median(steps)),
                          float(np.median(ratios)), rng_txt))
         (r0, s0, q0, g0), (r1, s1, q1, g1) = cols
-        print(f"{f'floor@{cs:g}m':<14}{free:>8}{r0:>9.3f}{s0:>9.0f}{q0:>7.2f}{g0:>8}"
-              f"{r1:>13.3f}{s1:>13.0f}{q1:>7.2f}{g1:>13}", flush=True)
+        print(f"{f'floor@{cs:g}m':<14}{free:>8}{r0:>9.3f}{s0:>9.0f}{q0:>7.2f}{g0:>11}"
+              f"{r1:>13.3f}{s1:>13.0f}{q1:>7.2f}{g1:>11}", flush=True)
 
 
 def buildings(cells: list[float], cap: float, env_seconds: float,
