@@ -77,7 +77,7 @@ def test_default_config_runs_every_planner_under_every_executor():
     cfg = load_config(None)
     assert cfg.name == "default"
     assert list(dict.fromkeys(m.label for m in cfg.methods)) == ALL_METHODS
-    small, wards = ["paper20", "rooms30"], ["ward200", "v1-ward80-m1000-q0"]
+    small = ["paper20", "rooms30"]
     tasks = ["v1-blocks24-m1000-q0", "v1-rooms24-m1000-q0", "v1-ward80-m1000-q0"]
     assert [m.name for m in cfg.maps] == [*small, "ward200", *tasks[:2], tasks[2], "floor20"]
     floor = resolve_map(cfg.maps[-1].spec)  # the shipped floor plan is the generator's
@@ -89,12 +89,11 @@ def test_default_config_runs_every_planner_under_every_executor():
     for m in ALL_METHODS:
         mine = [j for j in jobs if j.method == m]
         seeds = [0] if m in DETERMINISTIC else [0, 1]
-        # the small maps: every seed; ward200 and the suite tasks: seed 0 (pso-dls: not on
-        # the 0.1 m wards)
+        # the small maps: every seed; ward200 and the suite tasks: seed 0
         runs = [(mp, s) for mp in small for s in seeds]
-        runs += [(mp, 0) for mp in ["ward200", *tasks] if not (m == "pso-dls" and mp in wards)]
-        # floor20: every planner but pso-dls, no learner
-        if m not in ("pso-dls", "q-learning", "ppo"):
+        runs += [(mp, 0) for mp in ["ward200", *tasks]]
+        # floor20: every planner, no learner
+        if m not in ("q-learning", "ppo"):
             runs.append(("floor20", 0))
         if m == "ppo":
             assert {j.executor for j in mine} == {"policy"} and mine[0].kind == "learner"
