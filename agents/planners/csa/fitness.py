@@ -31,6 +31,7 @@ from agents.planners.csa.kernels import (
     _gnode_los,
     _node_los,
     _seg_free,
+    obstacle_edt,
     safe_field,
 )
 from agents.planners.grid_search import grid_cell_path
@@ -274,6 +275,8 @@ class Problem:
         if domain == "auto":
             domain = "medial" if self.clearance >= 1.0 else "free"
         self.domain = domain
+        self._edt = obstacle_edt(grid.occupancy)  # once per query: the domain and the Scene
+        self._safe = safe_field(grid.occupancy, self._edt)
         mask = self._medial_domain(grid, lab, in_comp) if domain == "medial" else None
         # the centres the kernels know: every free cell ("free"), the domain ("medial")
         rc = grid.free_cells() if mask is None else np.argwhere(mask)
@@ -303,7 +306,7 @@ class Problem:
             row=np.ascontiguousarray(rc[:, 0], dtype=np.int64),
             col=np.ascontiguousarray(rc[:, 1], dtype=np.int64),
             cell_index=cell_index, occ=np.ascontiguousarray(grid.occupancy, dtype=np.int8),
-            safe=safe_field(grid.occupancy),
+            safe=self._safe,
             comp=comp, scomp=int(lab[grid.cell_of(start)]), boxes=self.boxes,
             clearance=self.clearance, tile=_TILE, ntx=ntx, nty=nty, tile_ptr=ptr,
             tile_box=tb, stamp=np.zeros(len(self.boxes), dtype=np.int64),
@@ -325,8 +328,7 @@ class Problem:
         + RIM_CELLS: where shortest paths bend round corners) whose centre is clear of every
         obstacle by the clearance (exact); the clear centres of the component if none of
         those is clear, the component if none is clear."""
-        free = grid.occupancy == 0
-        d = ndimage.distance_transform_edt(np.pad(free, 1, constant_values=False))[1:-1, 1:-1]
+        d = self._edt
         # the centre is within d - 0.5 of the nearest obstacle cell: a cheap exclusion
         near = in_comp & (d - 0.5 > self.clearance)
         med = near & medial_cells(grid, max(2.0, self.clearance))

@@ -164,16 +164,23 @@ def _quick_free(ax, ay, bx, by, occ, clearance):  # pragma: no cover - numba
 SAFE_STEP = 0.5  # sample spacing of _quick_free_safe along a segment, cells
 
 
-def safe_field(occ: np.ndarray) -> np.ndarray:
+def obstacle_edt(occ: np.ndarray) -> np.ndarray:
+    """(H, W): distance from each cell's centre to the nearest obstacle cell's centre, the
+    cells outside the map counting as obstacles."""
+    from scipy import ndimage
+
+    return ndimage.distance_transform_edt(np.pad(occ == 0, 1, constant_values=False))[1:-1, 1:-1]
+
+
+def safe_field(occ: np.ndarray, edt: np.ndarray | None = None) -> np.ndarray:
     """(H, W): for every cell c, a number below the distance from any point within
     SAFE_STEP / 2 of a point of c to every obstacle square (the border counts as obstacle):
     EDT(c) - sqrt 2 - SAFE_STEP / 2, EDT(c) the distance from c's centre to the nearest
     obstacle cell's centre. (A point p of c is within sqrt 2 / 2 of c's centre, an obstacle
-    square within sqrt 2 / 2 of its centre q, so |p - Q| >= |c - q| - sqrt 2.)"""
-    from scipy import ndimage
-
-    d = ndimage.distance_transform_edt(np.pad(occ == 0, 1, constant_values=False))
-    return np.ascontiguousarray(d[1:-1, 1:-1] - math.sqrt(2.0) - 0.5 * SAFE_STEP)
+    square within sqrt 2 / 2 of its centre q, so |p - Q| >= |c - q| - sqrt 2.) ``edt``: the
+    map's :func:`obstacle_edt`, if the caller has it."""
+    d = obstacle_edt(occ) if edt is None else edt
+    return np.ascontiguousarray(d - math.sqrt(2.0) - 0.5 * SAFE_STEP)
 
 
 @njit(cache=True)
