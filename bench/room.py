@@ -8,8 +8,9 @@ the measured time is the simulated time at which every reachable face reached th
 dose. ``lb`` is the ``lower-bound`` planner, the certified bound (no collision-free
 trajectory is faster): the largest of its parts, printed beside it: ``dwell`` (the
 dwell-only LP, travel ignored; the planner ``dwell-bound``), ``radial`` (the dwell LP with
-the time far from the start capped by the time needed to get there) and ``B0`` (the
-must-visit tour bound); ``lb s`` is the wall time of the bound (plus the shared set-up).
+the time far from the start capped by the time needed to get there), ``B0`` (the
+must-visit tour bound) and ``B1`` (dwell plus the must-visit travel priced by what the dwell
+LP's dual leaves uncovered); ``lb s`` is the wall time of the bound (plus the shared set-up).
 Ratios: csa-room and conroy over the bound, csa-room over conroy, per map and median; the
 summary counts executed runs below the bound (there must be none).
 
@@ -127,9 +128,11 @@ def main() -> int:
     t_all = time.perf_counter()
     print("time to 100% coverage of the reachable faces, simulated s; per method: time "
           "(room coverage reached, +s of closed-loop top-up, collisions); lb = the certified "
-          "lower bound, the largest of its parts dwell / radial / B0 (must-visit tour)")
+          "lower bound, the largest of its parts dwell / radial / B0 (must-visit tour) / B1 "
+          "(dwell plus weighted travel)")
     others = [m for m in methods if m != "lower-bound"]
-    head = (f"{'map':14s} {'lb':>6s} {'dwell':>6s} {'radial':>6s} {'B0':>6s} {'lb s':>5s} "
+    head = (f"{'map':14s} {'lb':>6s} {'dwell':>6s} {'radial':>6s} {'B0':>6s} {'B1':>6s} "
+            f"{'lb s':>5s} "
             + " ".join(f"{m:>22s}" for m in others)
             + f" {'csa/lb':>7s} {'conroy/lb':>9s} {'csa/conroy':>10s}")
     print(head)
@@ -144,7 +147,7 @@ def main() -> int:
             c, cs = res["conroy"]["time"], res["csa-room"]["time"]
             print(f"{name:14s} {lb:6.1f} {pt.get('dwell', math.nan):6.1f} "
                   f"{pt.get('radial', math.nan):6.1f} {pt.get('must_visit', math.nan):6.1f} "
-                  f"{b['bound_s']:5.1f} "
+                  f"{pt.get('weighted_travel', math.nan):6.1f} {b['bound_s']:5.1f} "
                   + " ".join(f"{_cell(res[m], args.sim_cap):>22s}" for m in others)
                   + f" {cs / lb:7.2f} {c / lb:9.2f} {cs / c:10.2f}   [{res['wall_s']:.0f} s wall]",
                   flush=True)
@@ -159,14 +162,15 @@ def _summary(rows: dict, cap: float, others) -> None:
     r_c = col["csa-room"] / col["conroy"]
     r_lb = col["csa-room"] / col["lower-bound"]
     parts = {p: np.array([rows[k]["lower-bound"]["parts"].get(p, math.nan) for k in names])
-             for p in ("dwell", "radial", "must_visit")}
+             for p in ("dwell", "radial", "must_visit", "weighted_travel")}
 
     def med(a):
         a = a[np.isfinite(a)]
         return float(np.median(a)) if len(a) else math.nan
 
     print(f"{'median':14s} {med(col['lower-bound']):6.1f} {med(parts['dwell']):6.1f} "
-          f"{med(parts['radial']):6.1f} {med(parts['must_visit']):6.1f} {'':5s} "
+          f"{med(parts['radial']):6.1f} {med(parts['must_visit']):6.1f} "
+          f"{med(parts['weighted_travel']):6.1f} {'':5s} "
           + " ".join(f"{med(col[m]):>22.1f}" for m in others)
           + f" {med(r_lb):7.2f} {med(col['conroy'] / col['lower-bound']):9.2f} "
             f"{med(r_c):10.2f}")

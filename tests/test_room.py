@@ -135,7 +135,8 @@ def test_room_planners_plan_collision_free_tours(small_plans):
     assert set(plans) == {"conroy", "sweep", "csa-room", "lower-bound", "dwell-bound"}
     lb = plans["lower-bound"].total_time_s
     parts = plans["lower-bound"].info["bound_parts"]
-    assert set(parts) == {"dwell", "radial", "must_visit"} and lb == max(parts.values())
+    assert set(parts) == {"dwell", "radial", "must_visit", "weighted_travel"}
+    assert lb == max(parts.values())
     assert plans["dwell-bound"].total_time_s == parts["dwell"] <= lb
     for name, p in plans.items():
         assert p.lower_bound_s == pytest.approx(lb)
@@ -207,7 +208,7 @@ def test_run_room_job_row_has_the_room_columns():
     assert row["time_over_bound"] == pytest.approx(row["time_to_full_coverage_s"]
                                                    / row["lower_bound_s"])
     assert row["time_over_bound"] > 1.0
-    assert set(row["bound_parts"]) == {"dwell", "radial", "must_visit"}
+    assert set(row["bound_parts"]) == {"dwell", "radial", "must_visit", "weighted_travel"}
     lb = run_room_job(SimpleNamespace(method="lower-bound", map_spec=_small_room(), seed=0,
                                       params={}, env={}))
     assert lb["executed"] is False and lb["total_time_s"] == pytest.approx(row["lower_bound_s"])

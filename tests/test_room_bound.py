@@ -9,7 +9,14 @@ import pytest
 from scipy.sparse import csr_matrix
 
 from agents import make_room_planner
-from agents.room.travel import Geodesic, held_karp_path, must_visit_bound, radial_bound
+from agents.room.travel import (
+    Geodesic,
+    dwell_dual,
+    held_karp_path,
+    must_visit_bound,
+    radial_bound,
+    weighted_travel_bound,
+)
 
 # an open floor: only the four outer walls of a 20 x 20 room
 WALLS = np.array([[-1.0, -1.0, 0.0, 21.0], [20.0, -1.0, 21.0, 21.0],
@@ -84,6 +91,55 @@ def test_must_visit_bound_closed_form_one_face(D_far):
     assert got <= want and got == pytest.approx(want, rel=1e-6)
 
 
+@pytest.mark.parametrize("D_far", [9.5, 59.5])
+def test_weighted_travel_bound_closed_form_one_face(D_far):
+    """B1 on B0's case: a dim cell at the start (u_a) and a bright one D_far away (u_b).
+    The dual weight is mu = 1 / u_b (LB0 = H / u_b), so phi = u_a / u_b = 0.25 at the start
+    cell and 1 at the bright one. While T < H / u_a the bright cell must be visited: with
+    10 bands, the 7 whose level set {phi >= 1 - lam} holds the bright cell alone charge the hop
+    from the start point (D_far - e), the 2 whose set holds both cells the hop between them
+    (D_far - 0.5 - e; the start is in its cell), e = v dt. So B1 = H / u_b + W / v with
+    W = 0.1 (7 (D_far - e) + 2 (D_far - 0.5 - e)): above the dwell and must-visit bounds
+    and below the time of one plan of this model (drive there, then dwell)."""
+    u_a, u_b, H, v, dt = 0.5, 2.0, 100.0, 0.5, 0.025
+    start = (2.5, 2.5)
+    sq = np.array([[2.0, 2.0, 3.0, 3.0], [2.5 + D_far, 2.0, 3.5 + D_far, 3.0]])
+    walls = np.array([[-1.0, -1.0, 0.0, 21.0], [80.0, -1.0, 81.0, 21.0],
+                      [-1.0, -1.0, 81.0, 0.0], [-1.0, 20.0, 81.0, 21.0]])
+    geo = Geodesic(walls, 0.3)
+    U = csr_matrix(np.array([[u_a, u_b]]))
+    mu, phi, lb0 = dwell_dual(U, np.array([H]))
+    assert lb0 == pytest.approx(H / u_b, rel=1e-8) and lb0 <= H / u_b
+    assert phi == pytest.approx([u_a / u_b, 1.0], rel=1e-8) and phi.max() < 1.0
+    e = v * dt
+    W = 0.1 * (7 * (D_far - e) + 2 * (D_far - 0.5 - e))
+    want = H / u_b + W / v
+    assert want < H / u_a  # the bright cell is a must-visit set all the way up
+    for counts in (1, (1, 3)):  # one face: every count picks it
+        got, info = weighted_travel_bound(U, np.array([H]), sq, start, geo, v, dt, lo=10.0,
+                                          n_faces=counts, levels=10, iters=40)
+        assert got <= want and got == pytest.approx(want, rel=1e-6)
+        assert info["lb0"] == lb0 and info["travel_s"] == pytest.approx(W / v, rel=1e-6)
+    b0, _ = must_visit_bound(U, np.array([H]), sq, start, geo, v, lo=10.0, iters=40)
+    assert got > max(H / u_b, b0)
+    assert got <= D_far / v + H / u_b  # drive to the bright cell, then dwell there
+
+
+def test_dwell_dual_is_feasible_and_matches_the_dwell_lp():
+    """The dual weights of a random dwell LP: phi <= 1 everywhere and sum mu H equals the
+    primal optimum (strong duality) to solver accuracy, never above it."""
+    from agents.execution.dose_speed import min_time_lp
+
+    rng = np.random.default_rng(5)
+    U = csr_matrix(rng.uniform(0.0, 1.0, (6, 30)) * (rng.uniform(size=(6, 30)) < 0.5))
+    H = rng.uniform(5.0, 10.0, 6)
+    t, _ = min_time_lp(U, np.zeros(30), H)
+    mu, phi, lb0 = dwell_dual(U, H)
+    assert (mu >= 0).all() and phi.max() < 1.0
+    assert phi == pytest.approx(U.T @ mu)
+    assert lb0 <= t.sum() * (1 + 1e-9) and lb0 == pytest.approx(t.sum(), rel=1e-6)
+
+
 def test_bound_parts_on_a_generated_map():
     """Every part on a generated 24 x 24 rooms map (never a tuning map): the bound is the
     largest part, dwell-bound is the dwell part, and the radial part is at least the dwell
@@ -95,6 +151,7 @@ def test_bound_parts_on_a_generated_map():
     parts = lb.info["bound_parts"]
     assert lb.total_time_s == max(parts.values()) == lb.lower_bound_s
     assert parts["radial"] >= parts["dwell"] * (1 - 1e-6)
+    assert set(parts) == {"dwell", "radial", "must_visit", "weighted_travel"}
     assert make_room_planner("dwell-bound").plan(grid).total_time_s == parts["dwell"]
     assert all(v > 0 for v in parts.values())
 

@@ -5,8 +5,9 @@ bring every reachable face (visible from some candidate stop, the free cell cent
 start's region) to the target UV-C dose, fast. ``make_room_planner(name, seed=..., **kw)``
 builds one; ``.plan(grid, start)`` returns a :class:`RoomPlan`.
 
-* ``lower-bound``: the certified bound, the largest of the dwell bound, the radial LP and
-  the must-visit tour bound (``info["bound_parts"]``, seconds per part; proofs in
+* ``lower-bound``: the certified bound, the largest of the dwell bound, the radial LP, the
+  must-visit tour bound and dwell plus weighted travel (``info["bound_parts"]``, seconds per
+  part; proofs in
   :class:`LowerBound` and :mod:`agents.room.travel`). No collision-free trajectory with this
   lamp and speed limit is faster. Every plan's ``lower_bound_s`` is this bound, and its
   ``plan_time_s`` leaves out the bound's computation (``info["lower_bound_time_s"]``).
@@ -78,7 +79,7 @@ from agents.room.tour import (
     grid_graph,
     open_tsp,
 )
-from agents.room.travel import Geodesic, must_visit_bound, radial_bound
+from agents.room.travel import Geodesic, must_visit_bound, radial_bound, weighted_travel_bound
 from disinfect_env.checks import check_int, check_positive, check_real
 from disinfect_env.disinfection import DoseModel, SprayConfig, UVConfig
 from disinfect_env.geometry import polyline_free
@@ -108,7 +109,8 @@ def _cache_put(key, value) -> None:
 
 def _travel_parts(p: dict[str, Any], dwell: float, robot_radius_m: float,
                   dose_step_s: float) -> dict[str, float]:
-    """Every part of the certified bound (seconds): dwell, radial, must_visit."""
+    """Every part of the certified bound (seconds): dwell, radial, must_visit,
+    weighted_travel."""
     grid = p["grid"]
     sq, _ = p["lb_regions"]
     U = p["lb_U"]
@@ -117,7 +119,9 @@ def _travel_parts(p: dict[str, Any], dwell: float, robot_radius_m: float,
     dist = geo.point_to_squares(p["start"], sq)
     radial = radial_bound(U, req, dist, p["v"], dose_step_s)
     b0, _ = must_visit_bound(U, req, sq, p["start"], geo, p["v"], lo=dwell)
-    return {"dwell": dwell, "radial": radial, "must_visit": b0}
+    b1, _ = weighted_travel_bound(U, req, sq, p["start"], geo, p["v"], dose_step_s,
+                                  lo=max(dwell, radial, b0))
+    return {"dwell": dwell, "radial": radial, "must_visit": b0, "weighted_travel": b1}
 
 
 # ---------------------------------------------------------------------------- planners
@@ -346,6 +350,12 @@ class LowerBound(DwellBound):
       farthest-first, exact Held-Karp over lower bounds of the set-to-set geodesic
       distances) is longer than ``v_max T``; the largest such T found by bisection
       (:func:`agents.room.travel.must_visit_bound`, proof there).
+    * ``weighted_travel`` (B1): the dwell LP's dual weights mu (``phi = U^T mu <= 1``) turn
+      any trajectory's time into ``sum mu H + integral (1 - phi) dt``; the second term is at
+      least the must-visit tour's length, priced by ``1 - phi`` level by level (travel
+      inside ``{phi >= 1 - lam}`` free), over v_max. A T is infeasible when that sum exceeds
+      it; the largest such T over 3, 4, 6 and 8 faces
+      (:func:`agents.room.travel.weighted_travel_bound`, proof there).
 
     The geodesic lower bounds (:class:`agents.room.travel.Geodesic`) go round the obstacle
     boxes dilated by r / sqrt 2 through their corners' visibility graph; a straight piece is

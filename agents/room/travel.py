@@ -1,5 +1,6 @@
-"""Lower bounds that charge for travel: geodesic distance lower bounds, the radial LP and the
-must-visit tour bound (B0). :class:`agents.room.planners.LowerBound` takes the best of them.
+"""Lower bounds that charge for travel: geodesic distance lower bounds, the radial LP, the
+must-visit tour bound (B0) and dwell plus weighted travel (B1).
+:class:`agents.room.planners.LowerBound` takes the best of them.
 
 Time model (the one every part is a bound for). The robot's centre moves at speed <= v_max
 (world units per second) from ``start`` along a collision-free curve: it stays at least the
@@ -39,7 +40,8 @@ from scipy.sparse.csgraph import shortest_path
 
 from agents.room.bound import _seg_meets_box
 
-__all__ = ["Geodesic", "held_karp_path", "must_visit_bound", "radial_bound"]
+__all__ = ["Geodesic", "dwell_dual", "held_karp_path", "must_visit_bound", "radial_bound",
+           "weighted_travel_bound"]
 
 
 # ---------------------------------------------------------------------------- geometry
@@ -148,6 +150,23 @@ def _direct(A, B, boxes, cap):
 
 
 @njit(cache=True, fastmath=False)
+def _direct_many(A, B, owner, cap, boxes):
+    """``_direct(A, B_c, boxes, cap[c])`` for every set c at once, B_c the boxes of B with
+    ``owner == c``: the least box-to-box distance over pairs not excluded, if below the cap
+    (else the cap). A pair is tested for exclusion only when it would lower its set's
+    value, so the order of the pairs does not matter."""
+    out = cap.copy()
+    for i in range(A.shape[0]):
+        for j in range(B.shape[0]):
+            c = owner[j]
+            d = _box_dist(A[i, 0], A[i, 1], A[i, 2], A[i, 3], B[j, 0], B[j, 1], B[j, 2],
+                          B[j, 3])
+            if d < out[c] and (d == 0.0 or not _excluded(A[i], B[j], boxes)):
+                out[c] = d
+    return out
+
+
+@njit(cache=True, fastmath=False)
 def _point_field(sq, sx, sy, gv, verts, boxes):
     """(R,) lower bound of the geodesic from the point (sx, sy) to each square: the least
     ``g(w) + dist(w, square)`` over the start and the corners w not excluded from it."""
@@ -225,13 +244,29 @@ class Geodesic:
         return _entry(np.ascontiguousarray(sets, dtype=float).reshape(-1, 4), self.verts,
                       self.boxes)
 
-    def set_distance(self, A: np.ndarray, B: np.ndarray, gA=None, gB=None) -> float:
-        """Lower bound of the distance between a point of a square of A and one of B."""
+    def reach(self, g: np.ndarray) -> np.ndarray:
+        """(V,) ``min_u g(u) + sp(u, v)``: from a set with entries g to each corner."""
+        return np.min(g[:, None] + self.sp, axis=0) if len(g) else g
+
+    def set_distances(self, A: np.ndarray, gA: np.ndarray, hA: np.ndarray,
+                      sets: _Sets) -> np.ndarray:
+        """:meth:`set_distance` from A to each of ``sets`` at once."""
+        A = np.ascontiguousarray(A, dtype=float).reshape(-1, 4)
+        if sets.m == 0:
+            return np.zeros(0)
+        via = np.min(hA[None, :] + sets.g, axis=1) if len(gA) else np.full(sets.m, math.inf)
+        return _direct_many(A, sets.boxes, sets.owner, np.ascontiguousarray(via), self.boxes)
+
+    def set_distance(self, A: np.ndarray, B: np.ndarray, gA=None, gB=None,
+                     hA=None) -> float:
+        """Lower bound of the distance between a point of a square of A and one of B
+        (``gA``, ``gB``: their :meth:`entry`; ``hA``: A's :meth:`reach`, if known)."""
         A = np.ascontiguousarray(A, dtype=float).reshape(-1, 4)
         B = np.ascontiguousarray(B, dtype=float).reshape(-1, 4)
         gA = self.entry(A) if gA is None else gA
         gB = self.entry(B) if gB is None else gB
-        via = float(np.min(gA[:, None] + self.sp + gB[None, :])) if len(gA) else math.inf
+        hA = self.reach(gA) if hA is None else hA
+        via = float(np.min(hA + gB)) if len(gA) else math.inf
         return float(_direct(A, B, self.boxes, via))
 
 
@@ -280,30 +315,140 @@ def radial_bound(U, required: np.ndarray, dist: np.ndarray, v_max: float, dose_s
 
 
 # ---------------------------------------------------------------------------- must-visit
-def held_karp_path(D: np.ndarray) -> float:
-    """Length of the shortest path that starts at node 0 and visits every other node once
-    (exact dynamic programme over subsets; D need not be symmetric or metric)."""
-    D = np.asarray(D, dtype=float)
-    n = len(D) - 1
-    if n <= 0:
-        return 0.0
+@njit(cache=True, fastmath=False)
+def _held_karp(D):
+    n = D.shape[0] - 1
     full = 1 << n
     dp = np.full((full, n), np.inf)
     for j in range(n):
         dp[1 << j, j] = D[0, j + 1]
-    Dn = D[1:, 1:]
     for mask in range(1, full):
-        row = dp[mask]
-        if not np.isfinite(row).any():
-            continue
-        for j in range(n):
-            if mask & (1 << j):
+        for i in range(n):
+            di = dp[mask, i]
+            if not (mask & (1 << i)) or di == np.inf:
                 continue
-            val = np.min(row + Dn[:, j])
-            nm = mask | (1 << j)
-            if val < dp[nm, j]:
-                dp[nm, j] = val
-    return float(dp[full - 1].min())
+            for j in range(n):
+                if mask & (1 << j):
+                    continue
+                val = di + D[i + 1, j + 1]
+                nm = mask | (1 << j)
+                if val < dp[nm, j]:
+                    dp[nm, j] = val
+    best = np.inf
+    for j in range(n):
+        best = min(best, dp[full - 1, j])
+    return best
+
+
+@njit(cache=True, fastmath=False)
+def _closure(D):
+    """Floyd-Warshall shortest-path closure of a dense matrix (zeros are zero-length
+    edges, unlike scipy's dense convention)."""
+    n = D.shape[0]
+    out = D.copy()
+    for k in range(n):
+        for i in range(n):
+            dik = out[i, k]
+            for j in range(n):
+                if dik + out[k, j] < out[i, j]:
+                    out[i, j] = dik + out[k, j]
+    return out
+
+
+def held_karp_path(D: np.ndarray) -> float:
+    """Length of the shortest path that starts at node 0 and visits every other node once
+    (exact dynamic programme over subsets; D need not be symmetric or metric)."""
+    D = np.ascontiguousarray(D, dtype=float)
+    if len(D) <= 1:
+        return 0.0
+    if len(D) > 21:
+        raise ValueError(f"Held-Karp over {len(D) - 1} nodes would need 2^{len(D) - 1} states")
+    return float(_held_karp(D))
+
+
+class _MustVisit:
+    """The must-visit sets of B0 and B1 at a time T: the start, then ``n_faces`` faces' sets
+    ``S_j(T) = {squares q : U[j, q] >= H_j / T}`` picked farthest-first (the distance of a
+    set's centroid to the start and the sets picked before, less twice the set's RMS radius:
+    a heuristic, any pick is valid), each as the whole
+    cells that hold its squares (a larger set: smaller distances, still lower bounds), their
+    corner entries and the lower bounds of their pairwise distances."""
+
+    def __init__(self, U, required: np.ndarray, squares: np.ndarray, start, geo: Geodesic,
+                 n_faces: int) -> None:
+        U = csr_matrix(U)
+        self.req = np.asarray(required, dtype=float)
+        self.faces = np.flatnonzero(self.req > 0)
+        self.sq = np.asarray(squares, dtype=float)
+        self.cells = np.floor(self.sq[:, :2] + 1e-9).astype(np.int64)
+        self.Uf = U[self.faces].tocsr()
+        self.rmax = np.asarray(self.Uf.max(axis=1).toarray()).ravel()
+        self.s = np.array([float(start[0]), float(start[1])])
+        self.geo = geo
+        self.n_faces = int(n_faces)
+
+    def at(self, T: float):
+        """(boxes, entries, reaches, D, picked faces) at T, or None when some face cannot
+        get its dose in T at all (then no trajectory of duration <= T covers)."""
+        req = self.req[self.faces]
+        if np.any(self.rmax < req / T):
+            return None
+        Uf, sq, s = self.Uf, self.sq, self.s
+        S = []
+        for i in range(len(self.faces)):
+            a, b = Uf.indptr[i], Uf.indptr[i + 1]
+            S.append(Uf.indices[a:b][Uf.data[a:b] >= req[i] / T])
+        mid = [0.5 * (sq[c, :2] + sq[c, 2:]) for c in S]
+        cent = np.array([m.mean(axis=0) for m in mid])
+        # a spread-out set is near everything: farthest-first, less twice its RMS radius
+        rad = np.array([math.sqrt(float(((m - c) ** 2).sum(axis=1).mean()))
+                        for m, c in zip(mid, cent, strict=True)])
+        pick: list[int] = []
+        dmin = np.hypot(*(cent - s).T)
+        for _ in range(min(self.n_faces, len(S))):
+            k = int(np.argmax(dmin - 2.0 * rad))
+            if dmin[k] <= 0 and pick:
+                break
+            pick.append(k)
+            dmin = np.minimum(dmin, np.hypot(*(cent - cent[k]).T))
+        boxes = [np.array([[s[0], s[1], s[0], s[1]]])]
+        for k in pick:
+            cc = np.unique(self.cells[S[k]], axis=0)
+            boxes.append(np.column_stack([cc, cc + 1]).astype(float))
+        ents = [self.geo.entry(bx) for bx in boxes]
+        reach = [self.geo.reach(g) for g in ents]
+        n = len(boxes)
+        D = np.zeros((n, n))
+        for i, j in itertools.combinations(range(n), 2):
+            D[i, j] = D[j, i] = self.geo.set_distance(boxes[i], boxes[j], ents[i], ents[j],
+                                                      reach[i])
+        return boxes, ents, reach, D, [int(self.faces[k]) for k in pick]
+
+
+def _largest_certified(certified, lo: float, iters: int) -> tuple[float, float]:
+    """The largest T found certified (0 if none) by doubling up from ``lo`` and then
+    bisection, and the least T found not certified. Every certified T is a bound on its
+    own, so the scan is only a heuristic for tightness."""
+    best = 0.0
+    T = max(float(lo), 1e-6)
+    if certified(T):
+        best = T
+        hi = T * 2.0
+        while certified(hi):
+            best = hi
+            hi *= 2.0
+        lo_t = best
+    else:
+        hi, lo_t = T, 0.0
+    for _ in range(int(iters)):
+        mid = 0.5 * (lo_t + hi)
+        if mid <= 0:
+            break
+        if certified(mid):
+            lo_t = best = max(best, mid)
+        else:
+            hi = mid
+    return best, hi
 
 
 def must_visit_bound(U, required: np.ndarray, squares: np.ndarray, start, geo: Geodesic,
@@ -321,77 +466,192 @@ def must_visit_bound(U, required: np.ndarray, squares: np.ndarray, start, geo: G
     such sum over all orders, L(T). The length is at most v_max tau* <= v_max T, so
     ``L(T) > v_max T`` certifies that no trajectory of duration <= T covers the faces (an
     empty S_j too). Any subset of faces gives a valid L(T); ``n_faces`` are picked
-    farthest-first (by the distance of their sets' centroids, a heuristic that only affects
-    tightness). T is scanned by bisection from ``lo`` (also a heuristic: every certified T is
-    a bound on its own, monotone or not). Returns (best certified T or 0, info).
+    farthest-first (:class:`_MustVisit`: by the distance of their sets' centroids less their
+    spread, a heuristic that only affects tightness). T is scanned by bisection from ``lo``
+    (also a heuristic: every certified T is a bound on its own, monotone or not). Returns
+    (best certified T or 0, info).
     """
+    mv = _MustVisit(U, required, squares, start, geo, n_faces)
+    seen: dict[float, list] = {}
+
+    def certified(T):
+        got = mv.at(T)
+        if got is None:
+            seen[T] = []
+            return True
+        seen[T] = got[4]
+        return held_karp_path(got[3]) > v_max * T
+
+    best, hi = _largest_certified(certified, lo, iters)
+    return best, {"faces": seen.get(best, []), "T_not_certified": hi}
+
+
+def dwell_dual(U, required: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """A feasible point of the dual of the dwell LP ``min sum tau s.t. U tau >= H``:
+    weights mu >= 0 on the faces with ``phi = U^T mu <= 1`` on every square. By weak duality
+    ``sum_j mu_j H_j`` is a lower bound of the dwell time of any trajectory, whatever the LP
+    solver's accuracy: mu is HiGHS's dual optimum scaled so that max phi = 1 - 1e-9 (computed
+    in floats; the margin covers their rounding). Returns (mu over all faces, phi over the
+    squares, sum mu H less 1e-9 of it)."""
     U = csr_matrix(U)
     req = np.asarray(required, dtype=float)
-    faces = np.flatnonzero(req > 0)
+    need = np.flatnonzero(req > 0)
+    mu = np.zeros(U.shape[0])
+    if len(need) == 0:
+        return mu, np.zeros(U.shape[1]), 0.0
+    # variables nu_j = mu_j H_j: max sum nu s.t. sum_j nu_j U[j, q] / H_j <= 1 for every q
+    Ut = (diags(1.0 / req[need]) @ U[need]).T.tocsr()
+    bounds = [(0, None)] * len(need)
+    res = linprog(-np.ones(len(need)), A_ub=Ut, b_ub=np.ones(Ut.shape[0]), bounds=bounds,
+                  method="highs")
+    if res.status != 0:
+        raise RuntimeError(f"dwell dual LP failed: {res.message}")
+    nu = res.x
+    mu[need] = np.maximum(nu, 0.0) / req[need]
+    phi = np.asarray(U.T @ mu).ravel()
+    top = float(phi.max())
+    if top <= 0:
+        return np.zeros(U.shape[0]), np.zeros(U.shape[1]), 0.0
+    scale = (1.0 - 1e-9) / top
+    mu *= scale
+    phi *= scale
+    # (the sum in floats: 1e-9 below it covers its rounding)
+    return mu, phi, float(mu[need] @ req[need]) * (1.0 - 1e-9)
+
+
+def _free_sets(sq: np.ndarray, inside: np.ndarray, max_sets: int) -> list[np.ndarray]:
+    """The free sets of one level: the squares of ``inside`` in 8-connected components of
+    their lattice (side h, the squares' own), the smallest merged into the nearest of the
+    ``max_sets`` largest (merging frees more travel, so distances only shrink). Returns a
+    list of (m, 4) boxes."""
+    from scipy import ndimage
+
+    A = sq[inside]
+    if len(A) == 0:
+        return []
+    h = float(sq[0, 2] - sq[0, 0])
+    pts = np.floor(A[:, :2] / h + 0.5).astype(np.int64)
+    o = pts.min(axis=0)
+    shape = pts.max(axis=0) - o + 1
+    mask = np.zeros((int(shape[1]), int(shape[0])), dtype=bool)
+    mask[pts[:, 1] - o[1], pts[:, 0] - o[0]] = True
+    lab, n = ndimage.label(mask, structure=np.ones((3, 3), dtype=bool))
+    rows, cols = np.nonzero(lab)
+    ids = lab[rows, cols] - 1
+    size = np.bincount(ids, minlength=n)
+    cent = np.column_stack([np.bincount(ids, cols, n), np.bincount(ids, rows, n)]) / size[:, None]
+    keep = np.argsort(-size, kind="stable")[:max_sets]
+    owner = np.empty(n, dtype=np.int64)
+    for k in range(n):
+        owner[k] = keep[np.argmin(np.hypot(*(cent[keep] - cent[k]).T))]
+    owner[keep] = keep
+    out = []
+    for k in keep:
+        sel = owner[ids] == k
+        x, y = (cols[sel] + o[0]) * h, (rows[sel] + o[1]) * h
+        out.append(np.column_stack([x, y, x + h, y + h]))
+    return out
+
+
+class _Sets:
+    """Sets of boxes (each an (m_c, 4) array) stacked for :meth:`Geodesic.set_distances`,
+    with their corner entries ``g`` (m, V)."""
+
+    def __init__(self, sets: list[np.ndarray], geo: Geodesic) -> None:
+        self.m = len(sets)
+        nv = len(geo.verts)
+        self.boxes = (np.ascontiguousarray(np.vstack(sets)) if sets else np.zeros((0, 4)))
+        self.owner = np.repeat(np.arange(self.m), [len(x) for x in sets]).astype(np.int64)
+        self.g = (np.vstack([geo.entry(x) for x in sets]) if sets else np.zeros((0, nv)))
+
+
+def weighted_travel_bound(U, required: np.ndarray, squares: np.ndarray, start,
+                          geo: Geodesic, v_max: float, dose_step_s: float, lo: float,
+                          n_faces: tuple[int, ...] = (3, 4, 6, 8), levels: int = 20,
+                          max_sets: int = 512, iters: int = 12) -> tuple[float, dict]:
+    """B1, dwell plus weighted travel: the largest scanned T certified infeasible.
+
+    Proof. Take mu, phi and LB0 = sum_j mu_j H_j from :func:`dwell_dual` (phi_q = sum_j mu_j
+    U[j, q] <= 1 on every square). Let a trajectory cover every face in tau* <= T with dose
+    steps p_0 .. p_(n-1) (n dt <= tau*, module docstring). Summing ``H_j <= sum_k U[j,
+    q(p_k)] dt`` with weights mu_j gives LB0 <= sum_k phi(p_k) dt, so
+
+        tau* >= sum_k dt = sum_k phi(p_k) dt + sum_k (1 - phi(p_k)) dt
+             >= LB0 + dt * integral_0^1 N(lam) dlam,
+
+    with N(lam) the number of steps outside ``A_lam = {squares with phi >= 1 - lam}`` (layer
+    cake: ``1 - phi = integral_0^1 [1 - phi > lam] dlam``). Call a step an event when it lies
+    in A_lam or is the trajectory's visit to a chosen set S_j(T) (B0's sets and argument,
+    :func:`must_visit_bound`; the start counts as an event at time 0). Between two
+    consecutive events in sets X and Y lie m steps, all outside A_lam, and the robot covers
+    at most ``e = v_max dt`` per step, so ``(m + 1) e >= dist(X, Y)``: m >= w(X, Y) / e with
+    ``w = max(dist - e, 0)``. The events pass from the start through every S_j in some order,
+    hopping between the S_j and the components of A_lam (:func:`_free_sets`; components
+    merged into one only lower the w's), so ``e N(lam) >= L_lam``: Held-Karp over the S_j on
+    the shortest-path closure of the lower bounds w among the start, the S_j and the
+    components. L_lam never grows with lam (A_lam grows), so over bands [lam_(i-1), lam_i)
+    the integral is at least ``sum_i (lam_i - lam_(i-1)) L_(lam_i) / e``, and ``tau* >= LB0 +
+    W(T) / v_max`` with W(T) = sum_i (lam_i - lam_(i-1)) L_(lam_i). So ``T < LB0 + W(T) /
+    v_max`` certifies that no trajectory of duration <= T covers the faces. Each face count of
+    ``n_faces`` (faces picked farthest-first, as B0) gives a valid bound; the largest is
+    returned (fewer sets often certify more: the set-to-set lower bounds may enter and leave
+    a set at different points, so extra sets can shorten the tour bound). T is scanned as in
+    B0. Returns (best certified T or 0, info: ``lb0`` the dual bound, ``travel_s`` W / v_max,
+    the faces and their count).
+    """
     sq = np.asarray(squares, dtype=float)
-    cells = np.floor(sq[:, :2] + 1e-9).astype(np.int64)
-    Uf = U[faces].tocsr()
-    rmax = np.asarray(Uf.max(axis=1).toarray()).ravel()
-    s = np.array([float(start[0]), float(start[1])])
+    _, phi, lb0 = dwell_dual(U, required)
+    e = float(v_max) * float(dose_step_s)
+    lams = np.linspace(0.0, 1.0, int(levels) + 1)[1:-1]  # the last band (A = all) adds 0
+    band = 1.0 / int(levels)
+    tiers = []
+    for lam in lams:
+        sets = _Sets(_free_sets(sq, phi >= 1.0 - lam, max_sets), geo)
+        CC = np.zeros((sets.m, sets.m))
+        for i in range(sets.m):
+            a, b = np.searchsorted(sets.owner, [i, i + 1])
+            CC[i] = geo.set_distances(sets.boxes[a:b], sets.g[i], geo.reach(sets.g[i]), sets)
+        CC = np.minimum(CC, CC.T)  # each is a lower bound of the same distance
+        np.fill_diagonal(CC, 0.0)
+        tiers.append((sets, np.maximum(CC - e, 0.0)))
+    seen: dict[float, tuple] = {}
 
-    def sets_at(T):
-        thr = req[faces] / T
-        out = []
-        for i in range(len(faces)):
-            a, b = Uf.indptr[i], Uf.indptr[i + 1]
-            cols = Uf.indices[a:b][Uf.data[a:b] >= thr[i]]
-            out.append(cols)
-        return out
-
-    def length(T):
-        if np.any(rmax < req[faces] / T):
-            return math.inf, []  # some face cannot get its dose in T at all
-        S = sets_at(T)
-        cent = np.array([0.5 * (sq[c, :2] + sq[c, 2:]).mean(axis=0) for c in S])
-        # farthest-first from the start
-        pick: list[int] = []
-        dmin = np.hypot(*(cent - s).T)
-        for _ in range(min(n_faces, len(S))):
-            k = int(np.argmax(dmin))
-            if dmin[k] <= 0 and pick:
-                break
-            pick.append(k)
-            dmin = np.minimum(dmin, np.hypot(*(cent - cent[k]).T))
-        boxes = [np.array([[s[0], s[1], s[0], s[1]]])]
-        for k in pick:
-            cc = np.unique(cells[S[k]], axis=0)
-            boxes.append(np.column_stack([cc, cc + 1]).astype(float))
-        ents = [geo.entry(bx) for bx in boxes]
+    def travel(mv: _MustVisit, T: float) -> tuple[float, list]:
+        got = mv.at(T)
+        if got is None:
+            return math.inf, []
+        boxes, ents, reach, D, faces = got
         n = len(boxes)
-        D = np.zeros((n, n))
-        for i, j in itertools.combinations(range(n), 2):
-            D[i, j] = D[j, i] = geo.set_distance(boxes[i], boxes[j], ents[i], ents[j])
-        return held_karp_path(D), [int(faces[k]) for k in pick]
+        Dw = np.maximum(D - e, 0.0)
+        np.fill_diagonal(Dw, 0.0)
+        W = 0.0
+        for sets, CC in tiers:
+            m = sets.m
+            full = np.zeros((n + m, n + m))
+            full[:n, :n] = Dw
+            full[n:, n:] = CC
+            for i in range(n):
+                full[i, n:] = full[n:, i] = np.maximum(
+                    geo.set_distances(boxes[i], ents[i], reach[i], sets) - e, 0.0)
+            W += band * held_karp_path(_closure(full)[:n, :n])
+        return W, faces
 
-    best, best_faces = 0.0, []
-    T = max(float(lo), 1e-6)
-    L, f = length(T)
-    if L > v_max * T:
-        best, best_faces = T, f
-        hi = T * 2.0
-        while True:
-            L, f = length(hi)
-            if not L > v_max * hi:
-                break
-            best, best_faces = hi, f
-            hi *= 2.0
-        lo_t = best
-    else:
-        hi, lo_t = T, 0.0
-    for _ in range(int(iters)):
-        mid = 0.5 * (lo_t + hi)
-        if mid <= 0:
-            break
-        L, f = length(mid)
-        if L > v_max * mid:
-            lo_t = mid
-            if mid > best:
-                best, best_faces = mid, f
-        else:
-            hi = mid
-    return best, {"faces": best_faces, "T_not_certified": hi}
+    counts = (n_faces,) if isinstance(n_faces, int | np.integer) else tuple(n_faces)
+    best, hi, info = 0.0, math.inf, {"travel_s": 0.0, "faces": [], "n_faces": 0}
+    for k in counts:
+        mv = _MustVisit(U, required, sq, start, geo, int(k))
+
+        def certified(T, mv=mv, k=k):
+            W, faces = travel(mv, T)
+            seen[(k, T)] = (W, faces)
+            return lb0 + W / v_max > T
+
+        # a count that cannot certify the best T so far cannot raise the bound
+        if best > 0 and not certified(best):
+            continue
+        got, got_hi = _largest_certified(certified, max(lo, best), iters)
+        if got > best:
+            W, faces = seen[(k, got)]
+            best, hi = got, got_hi
+            info = {"travel_s": W / v_max, "faces": faces, "n_faces": int(k)}
+    return best, {"lb0": lb0, **info, "T_not_certified": hi}
