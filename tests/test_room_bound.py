@@ -140,6 +140,55 @@ def test_dwell_dual_is_feasible_and_matches_the_dwell_lp():
     assert lb0 <= t.sum() * (1 + 1e-9) and lb0 == pytest.approx(t.sum(), rel=1e-6)
 
 
+def test_weighted_travel_helpers_against_their_plain_forms():
+    """The batched pieces of B1 against the plain ones: ``set_distances`` is
+    ``set_distance`` set by set, ``_through_sets`` the shortest-path closure of the whole
+    graph restricted to its nodes, and ``_free_sets`` puts every input square (side 1/3, a
+    split whose corners are not exact in floats) in exactly one set."""
+    from agents.room.travel import _closure, _free_sets, _Sets, _through_sets
+
+    rng = np.random.default_rng(9)
+    walls = np.vstack([WALLS, [[9.0, 0.0, 10.0, 15.0], [4.0, 8.0, 7.0, 9.0]]])
+    geo = Geodesic(walls, 0.3)
+    h = 1.0 / 3.0
+    lat = np.array([(i, j) for i in range(60) for j in range(60)], dtype=float) * h
+    sq = np.column_stack([lat, lat + h])
+    inside = rng.uniform(size=len(sq)) < 0.15
+    sets = _free_sets(sq, inside, 10)
+    got = np.vstack(sets)
+    assert len(got) == int(inside.sum())
+    assert {tuple(r) for r in got} == {tuple(r) for r in sq[inside]}
+    packed = _Sets(sets, geo)
+    A = np.array([[1.0, 1.0, 2.0, 2.0], [12.0, 3.0, 13.0, 4.0]])
+    gA = geo.entry(A)
+    many = geo.set_distances(A, gA, geo.reach(gA), packed)
+    one = [geo.set_distance(A, c) for c in sets]
+    assert many == pytest.approx(one, abs=1e-12)
+    n, m = 4, 7
+    full = rng.uniform(0.0, 5.0, (n + m, n + m))
+    full[rng.uniform(size=full.shape) < 0.3] = np.inf
+    full = np.minimum(full, full.T)  # symmetric, as B1's distances are
+    full[0, n] = full[n, 0] = 0.0  # a zero-length edge is an edge
+    np.fill_diagonal(full, 0.0)
+    C = _closure(np.ascontiguousarray(full[n:, n:]))
+    got = _through_sets(np.ascontiguousarray(full[:n, :n]),
+                        np.ascontiguousarray(full[:n, n:]), C)
+    assert got == pytest.approx(_closure(full)[:n, :n])
+
+
+def test_bound_parts_without_faces_and_a_bad_step():
+    U = csr_matrix(np.array([[0.5, 2.0]]))
+    sq = np.array([[2.0, 2.0, 3.0, 3.0], [12.0, 2.0, 13.0, 3.0]])
+    geo = Geodesic(WALLS, 0.3)
+    assert must_visit_bound(U, np.zeros(1), sq, (2.5, 2.5), geo, 0.5, lo=1.0)[0] == 0.0
+    assert weighted_travel_bound(U, np.zeros(1), sq, (2.5, 2.5), geo, 0.5, 0.025,
+                                 lo=1.0)[0] == 0.0
+    with pytest.raises(ValueError, match="dose_step_s"):
+        weighted_travel_bound(U, np.ones(1), sq, (2.5, 2.5), geo, 0.5, 0.0, lo=1.0)
+    with pytest.raises(ValueError, match="dose_step_s"):
+        make_room_planner("lower-bound", dose_step_s=0.0)
+
+
 def test_bound_parts_on_a_generated_map():
     """Every part on a generated 24 x 24 rooms map (never a tuning map): the bound is the
     largest part, dwell-bound is the dwell part, and the radial part is at least the dwell

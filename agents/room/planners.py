@@ -163,6 +163,9 @@ class RoomPlanner:
         for k in ("v_max", "a_max"):
             check_positive(k, self.params[k])
         check_int("bound_split", self.params["bound_split"], 1, 8)
+        # the env's physics step: the travel parts of the bound are valid for any value at
+        # least that step (a larger one only loosens them), so it must be > 0
+        check_positive("dose_step_s", self.params["dose_step_s"])
         check_real("dose_step_s", self.params["dose_step_s"], 0.0, 10.0)
         check_real("margin", self.params["margin"], 0.0, 1.0, hi_open=True)
 

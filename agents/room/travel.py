@@ -355,6 +355,33 @@ def _closure(D):
     return out
 
 
+@njit(cache=True, fastmath=False)
+def _through_sets(Dw, B, C):
+    """The shortest-path closure among n nodes joined directly (``Dw``, (n, n)) and through
+    m sets (``B[i, c]`` node to set, ``C`` the sets' own closed (m, m) distances): a path
+    between two nodes that runs through sets only costs at least ``B[i, c] + C[c, c'] +
+    B[j, c']``; the closure over the nodes then allows any alternation."""
+    n, m = B.shape
+    X = np.full((n, m), np.inf)
+    for i in range(n):
+        for c in range(m):
+            b = B[i, c]
+            if b == np.inf:
+                continue
+            for c2 in range(m):
+                v = b + C[c, c2]
+                if v < X[i, c2]:
+                    X[i, c2] = v
+    D = Dw.copy()
+    for i in range(n):
+        for j in range(n):
+            for c2 in range(m):
+                v = X[i, c2] + B[j, c2]
+                if v < D[i, j]:
+                    D[i, j] = v
+    return _closure(D)
+
+
 def held_karp_path(D: np.ndarray) -> float:
     """Length of the shortest path that starts at node 0 and visits every other node once
     (exact dynamic programme over subsets; D need not be symmetric or metric)."""
@@ -437,6 +464,8 @@ def _largest_certified(certified, lo: float, iters: int) -> tuple[float, float]:
         while certified(hi):
             best = hi
             hi *= 2.0
+            if hi > 1e12:  # certified at every T: no trajectory covers at all
+                return math.inf, math.inf
         lo_t = best
     else:
         hi, lo_t = T, 0.0
@@ -471,6 +500,8 @@ def must_visit_bound(U, required: np.ndarray, squares: np.ndarray, start, geo: G
     (also a heuristic: every certified T is a bound on its own, monotone or not). Returns
     (best certified T or 0, info).
     """
+    if not np.any(np.asarray(required, dtype=float) > 0):
+        return 0.0, {"faces": [], "T_not_certified": 0.0}
     mv = _MustVisit(U, required, squares, start, geo, n_faces)
     seen: dict[float, list] = {}
 
@@ -523,7 +554,7 @@ def _free_sets(sq: np.ndarray, inside: np.ndarray, max_sets: int) -> list[np.nda
     """The free sets of one level: the squares of ``inside`` in 8-connected components of
     their lattice (side h, the squares' own), the smallest merged into the nearest of the
     ``max_sets`` largest (merging frees more travel, so distances only shrink). Returns a
-    list of (m, 4) boxes."""
+    list of (m, 4) arrays of the input squares, every square in exactly one."""
     from scipy import ndimage
 
     A = sq[inside]
@@ -536,21 +567,16 @@ def _free_sets(sq: np.ndarray, inside: np.ndarray, max_sets: int) -> list[np.nda
     mask = np.zeros((int(shape[1]), int(shape[0])), dtype=bool)
     mask[pts[:, 1] - o[1], pts[:, 0] - o[0]] = True
     lab, n = ndimage.label(mask, structure=np.ones((3, 3), dtype=bool))
-    rows, cols = np.nonzero(lab)
-    ids = lab[rows, cols] - 1
+    ids = lab[pts[:, 1] - o[1], pts[:, 0] - o[0]] - 1  # each input square's component
     size = np.bincount(ids, minlength=n)
-    cent = np.column_stack([np.bincount(ids, cols, n), np.bincount(ids, rows, n)]) / size[:, None]
+    cent = np.column_stack([np.bincount(ids, pts[:, 0], n),
+                            np.bincount(ids, pts[:, 1], n)]) / size[:, None]
     keep = np.argsort(-size, kind="stable")[:max_sets]
     owner = np.empty(n, dtype=np.int64)
     for k in range(n):
         owner[k] = keep[np.argmin(np.hypot(*(cent[keep] - cent[k]).T))]
     owner[keep] = keep
-    out = []
-    for k in keep:
-        sel = owner[ids] == k
-        x, y = (cols[sel] + o[0]) * h, (rows[sel] + o[1]) * h
-        out.append(np.column_stack([x, y, x + h, y + h]))
-    return out
+    return [np.ascontiguousarray(A[owner[ids] == k]) for k in keep]
 
 
 class _Sets:
@@ -589,16 +615,24 @@ def weighted_travel_bound(U, required: np.ndarray, squares: np.ndarray, start,
     hopping between the S_j and the components of A_lam (:func:`_free_sets`; components
     merged into one only lower the w's), so ``e N(lam) >= L_lam``: Held-Karp over the S_j on
     the shortest-path closure of the lower bounds w among the start, the S_j and the
-    components. L_lam never grows with lam (A_lam grows), so over bands [lam_(i-1), lam_i)
-    the integral is at least ``sum_i (lam_i - lam_(i-1)) L_(lam_i) / e``, and ``tau* >= LB0 +
-    W(T) / v_max`` with W(T) = sum_i (lam_i - lam_(i-1)) L_(lam_i). So ``T < LB0 + W(T) /
-    v_max`` certifies that no trajectory of duration <= T covers the faces. Each face count of
-    ``n_faces`` (faces picked farthest-first, as B0) gives a valid bound; the largest is
-    returned (fewer sets often certify more: the set-to-set lower bounds may enter and leave
-    a set at different points, so extra sets can shorten the tour bound). T is scanned as in
-    B0. Returns (best certified T or 0, info: ``lb0`` the dual bound, ``travel_s`` W / v_max,
-    the faces and their count).
+    components. N(lam) never grows with lam (A_lam grows), so over bands [lam_(i-1), lam_i)
+    the integral is at least ``sum_i (lam_i - lam_(i-1)) N(lam_i) >= sum_i (lam_i -
+    lam_(i-1)) L_(lam_i) / e``, and ``tau* >= LB0 + W(T) / v_max`` with W(T) = sum_i (lam_i -
+    lam_(i-1)) L_(lam_i) (taken 1e-9 below, and the level sets a hair larger, for floats).
+    ``dose_step_s`` must be at least the env's physics step: a larger e only lowers the w's.
+    So ``T < LB0 + W(T) / v_max`` certifies that no trajectory of duration <= T covers the
+    faces. Each face count of ``n_faces`` (faces picked farthest-first, as B0) gives a valid
+    bound; the largest is returned (fewer sets often certify more: the set-to-set lower
+    bounds may enter and leave a set at different points, so extra sets can shorten the tour
+    bound). T is scanned as in B0 (certified at every T up to 1e12 s: inf). Returns (best
+    certified T or 0, info: ``lb0`` the dual bound, ``travel_s`` W / v_max, the faces and
+    their count).
     """
+    if not dose_step_s > 0:
+        raise ValueError(f"dose_step_s must be > 0 (the env's physics step), got {dose_step_s}")
+    if not np.any(np.asarray(required, dtype=float) > 0):
+        return 0.0, {"lb0": 0.0, "travel_s": 0.0, "faces": [], "n_faces": 0,
+                     "T_not_certified": 0.0}
     sq = np.asarray(squares, dtype=float)
     _, phi, lb0 = dwell_dual(U, required)
     e = float(v_max) * float(dose_step_s)
@@ -606,14 +640,15 @@ def weighted_travel_bound(U, required: np.ndarray, squares: np.ndarray, start,
     band = 1.0 / int(levels)
     tiers = []
     for lam in lams:
-        sets = _Sets(_free_sets(sq, phi >= 1.0 - lam, max_sets), geo)
+        sets = _Sets(_free_sets(sq, phi >= 1.0 - lam - 1e-12, max_sets), geo)
         CC = np.zeros((sets.m, sets.m))
         for i in range(sets.m):
             a, b = np.searchsorted(sets.owner, [i, i + 1])
             CC[i] = geo.set_distances(sets.boxes[a:b], sets.g[i], geo.reach(sets.g[i]), sets)
         CC = np.minimum(CC, CC.T)  # each is a lower bound of the same distance
+        CC = np.maximum(CC - e, 0.0)
         np.fill_diagonal(CC, 0.0)
-        tiers.append((sets, np.maximum(CC - e, 0.0)))
+        tiers.append((sets, _closure(CC)))
     seen: dict[float, tuple] = {}
 
     def travel(mv: _MustVisit, T: float) -> tuple[float, list]:
@@ -626,15 +661,11 @@ def weighted_travel_bound(U, required: np.ndarray, squares: np.ndarray, start,
         np.fill_diagonal(Dw, 0.0)
         W = 0.0
         for sets, CC in tiers:
-            m = sets.m
-            full = np.zeros((n + m, n + m))
-            full[:n, :n] = Dw
-            full[n:, n:] = CC
+            B = np.zeros((n, sets.m))
             for i in range(n):
-                full[i, n:] = full[n:, i] = np.maximum(
-                    geo.set_distances(boxes[i], ents[i], reach[i], sets) - e, 0.0)
-            W += band * held_karp_path(_closure(full)[:n, :n])
-        return W, faces
+                B[i] = np.maximum(geo.set_distances(boxes[i], ents[i], reach[i], sets) - e, 0.0)
+            W += band * held_karp_path(_through_sets(Dw, B, CC))
+        return W * (1.0 - 1e-9), faces
 
     counts = (n_faces,) if isinstance(n_faces, int | np.integer) else tuple(n_faces)
     best, hi, info = 0.0, math.inf, {"travel_s": 0.0, "faces": [], "n_faces": 0}
