@@ -189,6 +189,21 @@ def test_bound_parts_without_faces_and_a_bad_step():
         make_room_planner("lower-bound", dose_step_s=0.0)
 
 
+def test_weighted_travel_bound_when_the_bright_cell_is_walled_off():
+    """B0's case with a wall between the start and the bright cell: while T < H / u_a the
+    bright cell is the face's only must-visit set and no curve reaches it, so every such T
+    is certified; from H / u_a on the dim start cell serves. B1 = H / u_a (to bisection)."""
+    u_a, u_b, H, v = 0.5, 2.0, 100.0, 0.5
+    walls = np.vstack([WALLS, [[9.0, -1.0, 10.0, 21.0]]])
+    geo = Geodesic(walls, 0.3)
+    U = csr_matrix(np.array([[u_a, u_b]]))
+    sq = np.array([[2.0, 2.0, 3.0, 3.0], [12.0, 2.0, 13.0, 3.0]])
+    got, info = weighted_travel_bound(U, np.array([H]), sq, (2.5, 2.5), geo, v, 0.025,
+                                      lo=10.0, iters=40)
+    assert got <= H / u_a and got == pytest.approx(H / u_a, rel=1e-6)
+    assert info["travel_s"] == math.inf
+
+
 def test_bound_parts_on_a_generated_map():
     """Every part on a generated 24 x 24 rooms map (never a tuning map): the bound is the
     largest part, dwell-bound is the dwell part, and the radial part is at least the dwell

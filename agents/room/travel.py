@@ -397,9 +397,9 @@ class _MustVisit:
     """The must-visit sets of B0 and B1 at a time T: the start, then ``n_faces`` faces' sets
     ``S_j(T) = {squares q : U[j, q] >= H_j / T}`` picked farthest-first (the distance of a
     set's centroid to the start and the sets picked before, less twice the set's RMS radius:
-    a heuristic, any pick is valid), each as the whole
-    cells that hold its squares (a larger set: smaller distances, still lower bounds), their
-    corner entries and the lower bounds of their pairwise distances."""
+    a heuristic, any pick is valid), each as the whole cells that hold its squares (a larger
+    set: smaller distances, still lower bounds), their corner entries and the lower bounds of
+    their pairwise distances."""
 
     def __init__(self, U, required: np.ndarray, squares: np.ndarray, start, geo: Geodesic,
                  n_faces: int) -> None:
@@ -649,7 +649,7 @@ def weighted_travel_bound(U, required: np.ndarray, squares: np.ndarray, start,
         CC = np.maximum(CC - e, 0.0)
         np.fill_diagonal(CC, 0.0)
         tiers.append((sets, _closure(CC)))
-    seen: dict[float, tuple] = {}
+    seen: dict[tuple, tuple] = {}
 
     def travel(mv: _MustVisit, T: float) -> tuple[float, list]:
         got = mv.at(T)
@@ -682,7 +682,7 @@ def weighted_travel_bound(U, required: np.ndarray, squares: np.ndarray, start,
             continue
         got, got_hi = _largest_certified(certified, max(lo, best), iters)
         if got > best:
-            W, faces = seen[(k, got)]
+            W, faces = seen.get((k, got), (math.inf, []))  # (inf: certified at every T)
             best, hi = got, got_hi
             info = {"travel_s": W / v_max, "faces": faces, "n_faces": int(k)}
     return best, {"lb0": lb0, **info, "T_not_certified": hi}
