@@ -149,6 +149,18 @@ def test_room_planners_plan_collision_free_tours(small_plans):
         assert len(p.segment_times_s) == len(p.tour) - 1
         assert p.total_time_s == pytest.approx(np.sum(p.segment_times_s) + p.dwell.total_s)
         assert p.total_time_s > lb
+    # every executable plan's stops lie on its tour at their arc length (the tracker stops
+    # by arc length along the tour polyline)
+    for name, p in plans.items():
+        if len(p.tour) < 2 or not len(p.dwell):
+            continue
+        seg = np.hypot(*np.diff(p.tour, axis=0).T)
+        tour_s = np.concatenate([[0.0], np.cumsum(seg)])
+        for pt, s in zip(p.dwell.points, p.dwell.s):
+            k = min(int(np.searchsorted(tour_s, s, side="right")) - 1, len(seg) - 1)
+            f = (s - tour_s[k]) / max(seg[k], 1e-12)
+            on = p.tour[k] + f * (p.tour[k + 1] - p.tour[k])
+            assert np.hypot(*(on - pt)) < 1e-6, (name, pt, on)
     # conroy dwells exactly the LP time (with its margin) at its stops
     c = plans["conroy"]
     assert c.dwell.total_s == pytest.approx(1.02 * c.info["centre_lp_s"], rel=1e-6)

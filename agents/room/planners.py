@@ -593,11 +593,13 @@ class CsaRoom(RoomPlanner):
             segment_length=float(self.params["segment_length"]),
             margin=float(self.params["margin"]), dwell_ratio=float(self.params["dwell_ratio"]),
         )
-        mid = 0.5 * (sp.s[:-1] + sp.s[1:])
         k = np.flatnonzero(sp.dwell_s > 0)
-        dwell = Dwell(np.column_stack([np.interp(mid[k], sp.s, sp.points[:, 0]),
-                                       np.interp(mid[k], sp.s, sp.points[:, 1])]),
-                      sp.dwell_s[k], mid[k])
+        # a stop at its segment's midpoint, its arc length on the tour polyline (the tour is
+        # sp.points; the tracker drives that polyline, whose chords are shorter than sp.s's
+        # spline arcs: by sp.s the stops drifted up to 1 m along a 400 m tour)
+        s_poly = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(sp.points, axis=0).T))])
+        dwell = Dwell(0.5 * (sp.points[k] + sp.points[k + 1]), sp.dwell_s[k],
+                      0.5 * (s_poly[k] + s_poly[k + 1]))
         seg = sp.lengths / sp.move_speed
         reach = p["reachable"]
         cov = float(np.mean(sp.dose[reach] >= p["target"] * (1 - 1e-9)))
