@@ -161,6 +161,14 @@ def test_room_planners_plan_collision_free_tours(small_plans):
             f = (s - tour_s[k]) / max(seg[k], 1e-12)
             on = p.tour[k] + f * (p.tour[k + 1] - p.tour[k])
             assert np.hypot(*(on - pt)) < 1e-6, (name, pt, on)
+        # and the tracker that drives the plan stops there
+        from experiments.room import make_room_env, room_tracker
+
+        env = make_room_env(grid, {})
+        pol = room_tracker(env, p)
+        env.close()
+        for (s_stop, _), pt in zip(pol.stops, p.dwell.points[np.argsort(p.dwell.s)]):
+            assert np.hypot(*(pol.path.point_at(s_stop) - pt)) < 1e-6, (name, s_stop, pt)
     # conroy dwells exactly the LP time (with its margin) at its stops
     c = plans["conroy"]
     assert c.dwell.total_s == pytest.approx(1.02 * c.info["centre_lp_s"], rel=1e-6)

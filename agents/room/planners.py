@@ -594,9 +594,10 @@ class CsaRoom(RoomPlanner):
             margin=float(self.params["margin"]), dwell_ratio=float(self.params["dwell_ratio"]),
         )
         k = np.flatnonzero(sp.dwell_s > 0)
-        # a stop at its segment's midpoint, its arc length on the tour polyline (the tour is
-        # sp.points; the tracker drives that polyline, whose chords are shorter than sp.s's
-        # spline arcs: by sp.s the stops drifted up to 1 m along a 400 m tour)
+        # a stop at its segment's chord midpoint (where the speed plan's dose columns sample
+        # the segment), with its arc length on the tour polyline: the tour is sp.points and
+        # the tracker stops by that polyline's arc, whose chords are shorter than sp.s's
+        # spline arcs (by sp.s the stops drifted up to 1 m along a 400 m tour)
         s_poly = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(sp.points, axis=0).T))])
         dwell = Dwell(0.5 * (sp.points[k] + sp.points[k + 1]), sp.dwell_s[k],
                       0.5 * (s_poly[k] + s_poly[k + 1]))
