@@ -56,6 +56,20 @@ def test_held_karp_is_the_brute_force_shortest_open_path():
         assert held_karp_path(D) == pytest.approx(best)
 
 
+# the one-face case of B0 and B1: a dim cell at the start (irradiance bound U_A) and a
+# bright one (U_B) whose cell lies D_far from the start point, on a long open floor
+U_A, U_B, H1, V1, START1 = 0.5, 2.0, 100.0, 0.5, (2.5, 2.5)
+LONG_WALLS = np.array([[-1.0, -1.0, 0.0, 21.0], [80.0, -1.0, 81.0, 21.0],
+                       [-1.0, -1.0, 81.0, 0.0], [-1.0, 20.0, 81.0, 21.0]])
+
+
+def _one_face(D_far: float, walls: np.ndarray = LONG_WALLS):
+    """(U, squares, geo) of the one-face case (whole cells: the bounds take each set as the
+    cells holding it)."""
+    sq = np.array([[2.0, 2.0, 3.0, 3.0], [2.5 + D_far, 2.0, 3.5 + D_far, 3.0]])
+    return csr_matrix(np.array([[U_A, U_B]])), sq, Geodesic(walls, 0.3)
+
+
 def test_radial_bound_closed_form_one_face_two_squares():
     """One face, a square A at the start (irradiance bound u_a) and a brighter square B
     rho away (u_b). Dwell alone: H / u_b. Radial: B cannot be reached before
@@ -77,15 +91,8 @@ def test_must_visit_bound_closed_form_one_face(D_far):
     away (u_b). Before H / u_b no trajectory can cover; up to H / u_a only the bright cell
     serves, D_far away: T is infeasible while v T < D_far. So B0 = max(H / u_b,
     min(H / u_a, D_far / v))."""
-    u_a, u_b, H, v = 0.5, 2.0, 100.0, 0.5
-    start = (2.5, 2.5)
-    # whole cells (the bound takes each set as the cells holding it); the bright one at box
-    # distance D_far from the start
-    sq = np.array([[2.0, 2.0, 3.0, 3.0], [2.5 + D_far, 2.0, 3.5 + D_far, 3.0]])
-    walls = np.array([[-1.0, -1.0, 0.0, 21.0], [80.0, -1.0, 81.0, 21.0],
-                      [-1.0, -1.0, 81.0, 0.0], [-1.0, 20.0, 81.0, 21.0]])
-    geo = Geodesic(walls, 0.3)
-    U = csr_matrix(np.array([[u_a, u_b]]))
+    u_a, u_b, H, v, start = U_A, U_B, H1, V1, START1
+    U, sq, geo = _one_face(D_far)
     want = max(H / u_b, min(H / u_a, D_far / v))
     got, info = must_visit_bound(U, np.array([H]), sq, start, geo, v, lo=10.0, iters=40)
     assert got <= want and got == pytest.approx(want, rel=1e-6)
@@ -101,13 +108,8 @@ def test_weighted_travel_bound_closed_form_one_face(D_far):
     (D_far - 0.5 - e; the start is in its cell), e = v dt. So B1 = H / u_b + W / v with
     W = 0.1 (7 (D_far - e) + 2 (D_far - 0.5 - e)): above the dwell and must-visit bounds
     and below the time of one plan of this model (drive there, then dwell)."""
-    u_a, u_b, H, v, dt = 0.5, 2.0, 100.0, 0.5, 0.025
-    start = (2.5, 2.5)
-    sq = np.array([[2.0, 2.0, 3.0, 3.0], [2.5 + D_far, 2.0, 3.5 + D_far, 3.0]])
-    walls = np.array([[-1.0, -1.0, 0.0, 21.0], [80.0, -1.0, 81.0, 21.0],
-                      [-1.0, -1.0, 81.0, 0.0], [-1.0, 20.0, 81.0, 21.0]])
-    geo = Geodesic(walls, 0.3)
-    U = csr_matrix(np.array([[u_a, u_b]]))
+    u_a, u_b, H, v, start, dt = U_A, U_B, H1, V1, START1, 0.025
+    U, sq, geo = _one_face(D_far)
     mu, phi, lb0 = dwell_dual(U, np.array([H]))
     assert lb0 == pytest.approx(H / u_b, rel=1e-8) and lb0 <= H / u_b
     assert phi == pytest.approx([u_a / u_b, 1.0], rel=1e-8) and phi.max() < 1.0
@@ -177,14 +179,12 @@ def test_weighted_travel_helpers_against_their_plain_forms():
 
 
 def test_bound_parts_without_faces_and_a_bad_step():
-    U = csr_matrix(np.array([[0.5, 2.0]]))
-    sq = np.array([[2.0, 2.0, 3.0, 3.0], [12.0, 2.0, 13.0, 3.0]])
-    geo = Geodesic(WALLS, 0.3)
-    assert must_visit_bound(U, np.zeros(1), sq, (2.5, 2.5), geo, 0.5, lo=1.0)[0] == 0.0
-    assert weighted_travel_bound(U, np.zeros(1), sq, (2.5, 2.5), geo, 0.5, 0.025,
+    U, sq, geo = _one_face(9.5, WALLS)
+    assert must_visit_bound(U, np.zeros(1), sq, START1, geo, V1, lo=1.0)[0] == 0.0
+    assert weighted_travel_bound(U, np.zeros(1), sq, START1, geo, V1, 0.025,
                                  lo=1.0)[0] == 0.0
     with pytest.raises(ValueError, match="dose_step_s"):
-        weighted_travel_bound(U, np.ones(1), sq, (2.5, 2.5), geo, 0.5, 0.0, lo=1.0)
+        weighted_travel_bound(U, np.ones(1), sq, START1, geo, V1, 0.0, lo=1.0)
     with pytest.raises(ValueError, match="dose_step_s"):
         make_room_planner("lower-bound", dose_step_s=0.0)
 
@@ -193,14 +193,10 @@ def test_weighted_travel_bound_when_the_bright_cell_is_walled_off():
     """B0's case with a wall between the start and the bright cell: while T < H / u_a the
     bright cell is the face's only must-visit set and no curve reaches it, so every such T
     is certified; from H / u_a on the dim start cell serves. B1 = H / u_a (to bisection)."""
-    u_a, u_b, H, v = 0.5, 2.0, 100.0, 0.5
-    walls = np.vstack([WALLS, [[9.0, -1.0, 10.0, 21.0]]])
-    geo = Geodesic(walls, 0.3)
-    U = csr_matrix(np.array([[u_a, u_b]]))
-    sq = np.array([[2.0, 2.0, 3.0, 3.0], [12.0, 2.0, 13.0, 3.0]])
-    got, info = weighted_travel_bound(U, np.array([H]), sq, (2.5, 2.5), geo, v, 0.025,
+    U, sq, geo = _one_face(9.5, np.vstack([WALLS, [[9.0, -1.0, 10.0, 21.0]]]))
+    got, info = weighted_travel_bound(U, np.array([H1]), sq, START1, geo, V1, 0.025,
                                       lo=10.0, iters=40)
-    assert got <= H / u_a and got == pytest.approx(H / u_a, rel=1e-6)
+    assert got <= H1 / U_A and got == pytest.approx(H1 / U_A, rel=1e-6)
     assert info["travel_s"] == math.inf
 
 

@@ -7,10 +7,10 @@ builds one; ``.plan(grid, start)`` returns a :class:`RoomPlan`.
 
 * ``lower-bound``: the certified bound, the largest of the dwell bound, the radial LP, the
   must-visit tour bound and dwell plus weighted travel (``info["bound_parts"]``, seconds per
-  part; proofs in
-  :class:`LowerBound` and :mod:`agents.room.travel`). No collision-free trajectory with this
-  lamp and speed limit is faster. Every plan's ``lower_bound_s`` is this bound, and its
-  ``plan_time_s`` leaves out the bound's computation (``info["lower_bound_time_s"]``).
+  part; proofs in :class:`LowerBound` and :mod:`agents.room.travel`). No collision-free
+  trajectory with this lamp and speed limit is faster. Every plan's ``lower_bound_s`` is
+  this bound, and its ``plan_time_s`` leaves out the bound's computation
+  (``info["lower_bound_time_s"]``).
 * ``dwell-bound``: the dwell bound alone, a dwell-only LP with travel ignored, ``min sum
   t_q`` subject to ``sum_q U_j(q) t_q >= H_target`` for every reachable face j, over squares
   q of the free space (``bound_split`` x ``bound_split`` per free cell) with ``U_j(q)`` an
@@ -165,8 +165,7 @@ class RoomPlanner:
         check_int("bound_split", self.params["bound_split"], 1, 8)
         # the env's physics step: the travel parts of the bound are valid for any value at
         # least that step (a larger one only loosens them), so it must be > 0
-        check_positive("dose_step_s", self.params["dose_step_s"])
-        check_real("dose_step_s", self.params["dose_step_s"], 0.0, 10.0)
+        check_real("dose_step_s", self.params["dose_step_s"], 0.0, 10.0, lo_open=True)
         check_real("margin", self.params["margin"], 0.0, 1.0, hi_open=True)
 
     # -------------------------------------------------------------- shared problem

@@ -131,30 +131,11 @@ def _entry(sets, verts, boxes):
 
 
 @njit(cache=True, fastmath=False)
-def _direct(A, B, boxes, cap):
-    """Least box-to-box distance over pairs (a in A, b in B) not excluded, if below ``cap``
-    (else ``cap``)."""
-    na, nb = A.shape[0], B.shape[0]
-    d = np.empty(na * nb)
-    for i in range(na):
-        for j in range(nb):
-            d[i * nb + j] = _box_dist(A[i, 0], A[i, 1], A[i, 2], A[i, 3],
-                                      B[j, 0], B[j, 1], B[j, 2], B[j, 3])
-    order = np.argsort(d)
-    for k in order:
-        if d[k] >= cap:
-            return cap
-        if d[k] == 0.0 or not _excluded(A[k // nb], B[k % nb], boxes):
-            return d[k]
-    return cap
-
-
-@njit(cache=True, fastmath=False)
 def _direct_many(A, B, owner, cap, boxes):
-    """``_direct(A, B_c, boxes, cap[c])`` for every set c at once, B_c the boxes of B with
-    ``owner == c``: the least box-to-box distance over pairs not excluded, if below the cap
-    (else the cap). A pair is tested for exclusion only when it would lower its set's
-    value, so the order of the pairs does not matter."""
+    """For every set c (B_c: the boxes of B with ``owner == c``), the least box-to-box
+    distance between a box of A and one of B_c over the pairs not excluded, if below
+    ``cap[c]`` (else the cap). A pair is tested for exclusion only when it would lower its
+    set's value, so the order of the pairs does not matter."""
     out = cap.copy()
     for i in range(A.shape[0]):
         for j in range(B.shape[0]):
@@ -267,7 +248,8 @@ class Geodesic:
         gB = self.entry(B) if gB is None else gB
         hA = self.reach(gA) if hA is None else hA
         via = float(np.min(hA + gB)) if len(gA) else math.inf
-        return float(_direct(A, B, self.boxes, via))
+        return float(_direct_many(A, B, np.zeros(len(B), dtype=np.int64), np.array([via]),
+                                  self.boxes)[0])
 
 
 # ---------------------------------------------------------------------------- radial LP
