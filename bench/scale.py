@@ -33,7 +33,8 @@ Buildings: ``python bench/scale.py --buildings`` (about 15 min) runs the generat
 goal two far-apart offices; disinfect_env.maps.floor_plan) at 0.1, 0.05 and 0.03 m
 (``--cells 0.1 0.05``), with the paper robot's clearance (0.4 m, in cells), instead of the
 maps above. Per map and planner: time, peak memory, length in metres and the ratio to the
-exact optimum (``optimal``'s ``exact_length``), with a 30 s cap (``--cap``); a planner that
+exact optimum (``optimal``'s ``exact_length``), with a 30 s cap (``--cap``; 60 s, or the cap if
+larger, for ``grid-optimal``, issue 24's targets); a planner that
 timed out is skipped on the finer maps. Then the same office query with a 0.55 m clearance,
 which closes every door: each planner's time to its NoPathError (no budget may be spent).
 Then the env on each floor plan: the first reset and steps/s against paper20's, exact dose
@@ -265,7 +266,10 @@ def buildings(cells: list[float], cap: float, env_seconds: float,
         return
     names = planner_names()
     print(f"warmed-up process: {current_rss_mb():.0f} MB resident")
-    print(f"planners: {', '.join(names)}; cap {cap:g} s per run; clearance 0.4 m; seed 0\n")
+    # issue 24's targets: 30 s for every planner, 60 s for the centre-constrained optimum
+    caps = {"grid-optimal": max(cap, 60.0)}
+    print(f"planners: {', '.join(names)}; cap {cap:g} s per run ({caps['grid-optimal']:g} s "
+          "for grid-optimal); clearance 0.4 m; seed 0\n")
     skip: set[str] = set()
     print(f"{'map':<14}{'free':>8}  {'planner':<14}{'status':<9}{'time_s':>8}{'peak_MB':>9}"
           f"{'length_m':>10}{'vs_opt':>8}")
@@ -282,7 +286,7 @@ def buildings(cells: list[float], cap: float, env_seconds: float,
                 print(f"{label:<14}{free:>8}  {name:<14}{'skip':<9}")
                 fails[name] = fails.get(name, 0) + 1
                 continue
-            out = run_capped(plan_job(name, grid, clr), cap)
+            out = run_capped(plan_job(name, grid, clr), caps.get(name, cap))
             outs[name] = out
             if out["status"] == "timeout":
                 skip.add(name)

@@ -192,3 +192,79 @@ def test_grid_optimal_at_a_clearance_of_cells_equals_the_all_pairs_reference(cle
         assert optimal_path(g, g.start, g.goal, clearance)[1] == pytest.approx(ref, rel=1e-12)
         done += 1
     assert done >= 2
+
+
+def _exact_distances_to(g, point, clearance):
+    """Every free centre's exact shortest distance to ``point`` over the all-pairs visibility
+    graph of the centres (inf where none): the ground truth for the A*'s lower bounds."""
+    from scipy.sparse.csgraph import dijkstra as dense_graph_dijkstra
+
+    from agents.planners.visibility import get_visibility
+
+    vis = get_visibility(g, clearance)
+    k = vis.n
+    los_t = vis.point_los(point, to_point=True)
+    c = vis.centers
+    d = np.hypot(c[:, None, 0] - c[None, :, 0], c[:, None, 1] - c[None, :, 1])
+    w = np.zeros((k + 1, k + 1))
+    w[:k, :k] = np.where(vis.los, d, 0.0)
+    np.fill_diagonal(w, 0.0)
+    dt = np.hypot(c[:, 0] - point[0], c[:, 1] - point[1])
+    w[:k, k] = np.where(los_t, dt, 0.0)
+    w[k, :k] = w[:k, k]
+    return dense_graph_dijkstra(w, directed=False, indices=k)[:k]
+
+
+def test_grid_optimal_lower_bounds_never_exceed_the_exact_distance():
+    """endpoint_bound (the 16-neighbour bound, R16 = 1.0275) against every centre's exact
+    distance to the goal and to the start, on floor plans (clearance 1.5 cells) and blocks
+    maps (0 and 0.4): never above it, and tighter than the 8-neighbour bound it replaced
+    (d8 / 1.0824 is at most 0.924 of a straight corridor's length)."""
+    from agents.base import crossable_cells
+    from agents.planners.grid_optimal import R16, _grid_distances, endpoint_bound
+    from agents.planners.grid_search import OCTILE_RATIO
+    from agents.planners.visibility import box_index
+    from disinfect_env.maps import floor_plan
+
+    assert R16 == pytest.approx(1.0 / math.cos(math.atan2(1, 2) / 2))
+    cases = [(floor_plan(12.0, 12.0, cell_size=0.25, rng=np.random.default_rng(300 + k),
+                         clearance_m=0.2), 1.5) for k in range(3)]
+    cases += [(random_blocks(24, 24, density=0.25, rng=np.random.default_rng(k)), c)
+              for k in range(3) for c in (0.0, 0.4)]
+    ratios, ratios8 = [], []
+    for g, clr in cases:
+        free = crossable_cells(g, clr)
+        index = box_index(g, clr)
+        rc = g.free_cells()
+        cen = g.free_centers()
+        for p in (g.start, g.goal):
+            exact = _exact_distances_to(g, p, clr)
+            lb = endpoint_bound(g, free, p, index, clr)[rc[:, 0], rc[:, 1]]
+            ok = np.isfinite(exact)
+            assert np.all(lb[ok] <= exact[ok] * (1 + 1e-12) + 1e-12)
+            # the 8-neighbour bound it replaced, both with the Euclidean floor
+            pr, pc = g.cell_of(p)
+            d8 = _grid_distances(free, pr, pc)[rc[:, 0], rc[:, 1]]
+            lb8 = d8 / OCTILE_RATIO - math.hypot(p[0] - pc - 0.5, p[1] - pr - 0.5) - math.sqrt(2)
+            euclid = np.hypot(cen[:, 0] - p[0], cen[:, 1] - p[1])
+            far = ok & (exact > 5.0)
+            ratios.extend((np.maximum(lb, euclid)[far] / exact[far]).tolist())
+            ratios8.extend((np.maximum(lb8, euclid)[far] / exact[far]).tolist())
+    assert np.median(ratios) > np.median(ratios8) + 0.02  # 0.947 against 0.907 here
+
+
+def test_grid_optimal_buckets_relax_the_same_edges_as_the_plain_search():
+    """The bucket skips of the A* (cap, bound, wall shadow) change no label: on two 20 m
+    floor plans at 0.1 m with the paper robot's 0.4 m clearance the pruned and the plain
+    search return the same path and length, bit for bit, the pruned one looking at far
+    fewer nodes."""
+    from disinfect_env.maps import floor_plan
+
+    for k in range(2):
+        g = floor_plan(20.0, 20.0, cell_size=0.1, rng=np.random.default_rng(40 + k))
+        pts, length = optimal_path(g, g.start, g.goal, 4.0)
+        scanned = optimal_path.last_info["scanned"]
+        ref_pts, ref = optimal_path(g, g.start, g.goal, 4.0, prune=False)
+        assert length == ref
+        np.testing.assert_array_equal(pts, ref_pts)
+        assert scanned < optimal_path.last_info["scanned"] / 3

@@ -18,7 +18,8 @@ References
     are free and 4-connected. Hence a collision-free segment never joins two components; a
     larger clearance only removes free space. The search itself (:func:`optimal_path`) is an
     A* over that graph restricted to a band of nodes that can lie on an optimal path, with
-    edges tested lazily (no K x K matrix; the exactness argument is in its docstring). The
+    edges tested lazily and whole buckets of nodes skipped when a wall hides them (no K x K
+    matrix; the exactness argument is in its docstring). The
     first version's dense Dijkstra over the all-pairs matrix is kept as
     :func:`optimal_path_all_pairs`, the reference the tests compare with on small maps.
 """
@@ -51,8 +52,63 @@ from agents.planners.visibility import (
 from disinfect_env.geometry import BoxIndex
 from disinfect_env.geometry import seg_blocker_idx_nb as _seg_blocker_idx
 from disinfect_env.geometry import seg_box_distance_nb as _seg_box_distance
+from disinfect_env.geometry import segments_free_idx_nb as _segments_free_idx
 from disinfect_env.maps import GridMap, Point
 from disinfect_env.metrics import path_length
+
+#: the 16-neighbour metric's largest length / Euclidean length: its moves (1, 0), (2, 1),
+#: (1, 1), ... are at most atan(1/2) = 26.57 degrees apart, so 1 / cos(atan(1/2) / 2)
+R16 = 1.0 / math.cos(math.atan(0.5) / 2.0)
+_KNIGHT = math.sqrt(5.0)
+
+
+@njit(cache=True)
+def _grid_distances16(free, init):  # pragma: no cover - numba
+    """(H, W) multi-source Dijkstra over the cells where ``free``: sources are the finite
+    entries of ``init`` (their initial distances), moves the 8 king moves (1, sqrt 2) and
+    the 8 knight moves (sqrt 5) between free cells, nothing in between checked (a
+    relaxation, for lower bounds only)."""
+    h, w = free.shape
+    dist = init.copy()
+    hf = np.empty(1 << 16)
+    hg = np.empty(1 << 16)
+    hu = np.empty(1 << 16, dtype=np.int64)
+    size = 0
+    for r in range(h):
+        for c in range(w):
+            if np.isfinite(dist[r, c]) and free[r, c]:
+                if size == hf.shape[0]:
+                    hf = np.concatenate((hf, np.empty(size)))
+                    hg = np.concatenate((hg, np.empty(size)))
+                    hu = np.concatenate((hu, np.empty(size, dtype=np.int64)))
+                size = _push(hf, hg, hu, size, dist[r, c], dist[r, c], r * w + c)
+            elif not free[r, c]:
+                dist[r, c] = np.inf
+    drs = np.array([-1, -1, -1, 0, 0, 1, 1, 1, -2, -2, -1, -1, 1, 1, 2, 2])
+    dcs = np.array([-1, 0, 1, -1, 1, -1, 0, 1, -1, 1, -2, 2, -2, 2, -1, 1])
+    while size > 0:
+        du = hf[0]
+        u = hu[0]
+        size = _pop(hf, hg, hu, size)
+        r = u // w
+        c = u - r * w
+        if du > dist[r, c]:
+            continue
+        for k in range(16):
+            r2 = r + drs[k]
+            c2 = c + dcs[k]
+            if r2 < 0 or r2 >= h or c2 < 0 or c2 >= w or not free[r2, c2]:
+                continue
+            step = 1.0 if k in (1, 3, 4, 6) else (SQRT2 if k < 8 else _KNIGHT)
+            nv = du + step
+            if nv < dist[r2, c2]:
+                dist[r2, c2] = nv
+                if size == hf.shape[0]:
+                    hf = np.concatenate((hf, np.empty(size)))
+                    hg = np.concatenate((hg, np.empty(size)))
+                    hu = np.concatenate((hu, np.empty(size, dtype=np.int64)))
+                size = _push(hf, hg, hu, size, nv, nv, r2 * w + c2)
+    return dist
 
 
 @njit(cache=True)
@@ -90,20 +146,92 @@ def _grid_distances(free, sr, sc):  # pragma: no cover - numba
     return dist
 
 
+#: the A*'s buckets: BUCKET_CELLS x BUCKET_CELLS cells, BUCKET_GROUP x BUCKET_GROUP buckets to
+#: a super-bucket (chosen on the 40 m generated floor plan at 0.1 and 0.05 m: 3/6 was faster
+#: than 2/4, 2/8, 4/4 and 4/8; any choice gives the same labels, see :func:`_vis_astar`)
+BUCKET_CELLS = 3
+BUCKET_GROUP = 6
+
+
 @njit(cache=True)
-def _vis_astar(px, py, h, ub, s, t, bound, boxes, ptr, items, params, clearance):
-    # pragma: no cover - numba
+def _shadowed(ux, uy, bx, b, boxes, lim):  # pragma: no cover - numba
+    """Whether the segment from (ux, uy) to each corner of the rectangle bx (x0, y0, x1, y1)
+    passes within ``lim`` of box b (then every segment from u into the rectangle does: see
+    :func:`_vis_astar`)."""
+    x0 = bx[0]
+    y0 = bx[1]
+    x1 = bx[2]
+    y1 = bx[3]
+    b0 = boxes[b, 0]
+    b1 = boxes[b, 1]
+    b2 = boxes[b, 2]
+    b3 = boxes[b, 3]
+    return (_seg_box_distance(ux, uy, x0, y0, b0, b1, b2, b3) <= lim
+            and _seg_box_distance(ux, uy, x1, y1, b0, b1, b2, b3) <= lim
+            and _seg_box_distance(ux, uy, x1, y0, b0, b1, b2, b3) <= lim
+            and _seg_box_distance(ux, uy, x0, y1, b0, b1, b2, b3) <= lim)
+
+
+@njit(cache=True)
+def _rect_distance(ux, uy, bx):  # pragma: no cover - numba
+    dx = max(bx[0] - ux, 0.0, ux - bx[2])
+    dy = max(bx[1] - uy, 0.0, uy - bx[3])
+    return math.sqrt(dx * dx + dy * dy)
+
+
+@njit(cache=True)
+def _vis_astar(px, py, h, ub, s, t, bound, sptr, bptr, sbox, bbox, boxes, ptr, items, params,
+               clearance, prune):  # pragma: no cover - numba
     """A* over the visibility graph of the points (px, py) (node s = start, t = goal), edges
-    tested lazily: the segment u -> v is tested only when it would lower v's label, is not
-    longer than ub[v] (the length of some valid path to v) and g(u) + |uv| + h(v) <= bound.
-    A blocked test remembers its blocking box per target node; the next test towards that
-    node first tries that one box (the same box kernel, so the same verdict). Returns
-    (g_t, parent, expanded, los_tests)."""
+    tested lazily; returns (g_t, parent, expanded, los_tests, scanned).
+
+    The nodes come in buckets (node range bptr[b]:bptr[b + 1], bounding box bbox[b]) grouped
+    into super-buckets (bucket range sptr[q]:sptr[q + 1], box sbox[q]). Expanding u relaxes
+    v by the segment u -> v only if nv = g(u) + |uv| < min(g(v), ub(v)) (ub(v): the length of
+    some valid path to v, >= the optimal distance d(s, v)), nv + h(v) <= bound, and the
+    segment is free; everything else leaves the labels as they are. With ``prune`` whole
+    (super-)buckets are skipped when one of three facts shows that no v in them passes:
+
+    * cap: every v in the box has nv >= g(u) + dist(u, box) > cap >= min(g(v), ub(v)) for the
+      box's ``cap``, an upper bound on that minimum over its open nodes (recomputed exactly
+      whenever the box is scanned; between scans its nodes' labels only fall, since a label
+      changes only while its bucket is scanned);
+    * bound: g(u) + dist(u, box) + min h over the box > bound;
+    * shadow: the segments from u to the box's four corners all pass within
+      lim = clearance - 1e-9 of one obstacle box B. The points p for which segment u -> p
+      meets the convex set K = B grown by lim are {u + s (k - u) : k in K, s >= 1}, a convex
+      set (a convex combination of two such points is again one, with k a convex
+      combination of the two k's); it holds the four corners, hence the whole box, so every
+      segment from u into the box passes within lim < clearance of B (the segment kernel's
+      rounding is ~1e-12 of the coordinates) and is blocked.
+    Which B: the box that last blocked a test into this (super-)bucket, and the box that last
+    blocked a test during this expansion. The same two boxes are tried per node before the
+    full segment test (the same box kernel, so the same verdict). Pruning therefore changes
+    no label: the search relaxes exactly the edges the unpruned one does, and returns the
+    same g_t. ``prune=False`` is that unpruned search, kept for the tests.
+    """
     n = px.shape[0]
+    nb = bptr.shape[0] - 1
+    ns = sptr.shape[0] - 1
+    lim = clearance - 1e-9
     blocker = np.full(n, -1, dtype=np.int64)
     g = np.full(n, np.inf)
     parent = np.full(n, -1, dtype=np.int64)
     closed = np.zeros(n, dtype=np.bool_)
+    bcap = np.full(nb, -np.inf)
+    bminh = np.full(nb, np.inf)
+    for b in range(nb):
+        for k in range(bptr[b], bptr[b + 1]):
+            bcap[b] = max(bcap[b], ub[k])
+            bminh[b] = min(bminh[b], h[k])
+    scap = np.full(ns, -np.inf)
+    sminh = np.full(ns, np.inf)
+    for q in range(ns):
+        for b in range(sptr[q], sptr[q + 1]):
+            scap[q] = max(scap[q], bcap[b])
+            sminh[q] = min(sminh[q], bminh[b])
+    bblock = np.full(nb, -1, dtype=np.int64)
+    sblock = np.full(ns, -1, dtype=np.int64)
     cap = 1 << 16
     hf = np.empty(cap)
     hg = np.empty(cap)
@@ -112,6 +240,7 @@ def _vis_astar(px, py, h, ub, s, t, bound, boxes, ptr, items, params, clearance)
     size = _push(hf, hg, hu, 0, h[s], 0.0, s)
     expanded = 0
     tests = 0
+    scanned = 0
     while size > 0:
         gu = hg[0]
         u = hu[0]
@@ -119,38 +248,151 @@ def _vis_astar(px, py, h, ub, s, t, bound, boxes, ptr, items, params, clearance)
         if closed[u] or gu > g[u]:
             continue
         if u == t:
-            return gu, parent, expanded, tests
+            return gu, parent, expanded, tests, scanned
         closed[u] = True
         expanded += 1
         ux = px[u]
         uy = py[u]
-        for v in range(n):
-            if closed[v]:
-                continue
-            nv = gu + math.hypot(px[v] - ux, py[v] - uy)
-            if not nv < g[v] or nv > ub[v] or nv + h[v] > bound:
-                continue
-            b = blocker[v]
-            if b >= 0 and _seg_box_distance(ux, uy, px[v], py[v], boxes[b, 0], boxes[b, 1],
-                                            boxes[b, 2], boxes[b, 3]) <= clearance:
-                continue
-            tests += 1
-            b = _seg_blocker_idx(ux, uy, px[v], py[v], boxes, ptr, items, params, clearance)
-            blocker[v] = b
-            if b < 0:
-                g[v] = nv
-                parent[v] = u
-                if size == hf.shape[0]:
-                    hf = np.concatenate((hf, np.empty(size)))
-                    hg = np.concatenate((hg, np.empty(size)))
-                    hu = np.concatenate((hu, np.empty(size, dtype=np.int64)))
-                size = _push(hf, hg, hu, size, nv + h[v], nv, v)
-    return np.inf, parent, expanded, tests
+        last = -1
+        for q in range(ns):
+            if prune:
+                dq = gu + _rect_distance(ux, uy, sbox[q])
+                if dq > scap[q] or dq + sminh[q] > bound:
+                    continue
+                c = sblock[q]
+                if c >= 0 and _shadowed(ux, uy, sbox[q], c, boxes, lim):
+                    continue
+                if last >= 0 and last != c and _shadowed(ux, uy, sbox[q], last, boxes, lim):
+                    sblock[q] = last
+                    continue
+            scm = -np.inf
+            for b in range(sptr[q], sptr[q + 1]):
+                if prune:
+                    db = gu + _rect_distance(ux, uy, bbox[b])
+                    skip = db > bcap[b] or db + bminh[b] > bound
+                    if not skip:
+                        c = bblock[b]
+                        if c >= 0 and _shadowed(ux, uy, bbox[b], c, boxes, lim):
+                            skip = True
+                        elif last >= 0 and last != c and _shadowed(ux, uy, bbox[b], last,
+                                                                   boxes, lim):
+                            bblock[b] = last
+                            skip = True
+                    if skip:
+                        scm = max(scm, bcap[b])
+                        continue
+                cm = -np.inf
+                for v in range(bptr[b], bptr[b + 1]):
+                    if closed[v]:
+                        continue
+                    scanned += 1
+                    cv = min(g[v], ub[v])
+                    room = cv - gu
+                    vx = px[v]
+                    vy = py[v]
+                    dx = vx - ux
+                    dy = vy - uy
+                    d2 = dx * dx + dy * dy
+                    # cheap reject, no square root: |uv| >= cv - g(u) beyond any rounding
+                    # (room <= 0: nv >= g(u) >= cv exactly; else a slack of 1e-9 (1 + cv))
+                    r2 = room + 1e-9 * (1.0 + abs(cv))
+                    if room <= 0.0 or d2 > r2 * r2:
+                        cm = max(cm, cv)
+                        continue
+                    nv = gu + math.sqrt(d2)
+                    if nv < cv and nv + h[v] <= bound:
+                        c = blocker[v]
+                        free = True
+                        if c >= 0 and _seg_box_distance(ux, uy, vx, vy, boxes[c, 0], boxes[c, 1],
+                                                        boxes[c, 2], boxes[c, 3]) <= clearance:
+                            free = False
+                        elif last >= 0 and last != c and _seg_box_distance(
+                                ux, uy, vx, vy, boxes[last, 0], boxes[last, 1], boxes[last, 2],
+                                boxes[last, 3]) <= clearance:
+                            blocker[v] = last
+                            free = False
+                        if free:
+                            tests += 1
+                            c = _seg_blocker_idx(ux, uy, vx, vy, boxes, ptr, items, params,
+                                                 clearance)
+                            blocker[v] = c
+                            if c >= 0:
+                                bblock[b] = c
+                                last = c
+                            else:
+                                g[v] = nv
+                                parent[v] = u
+                                cv = nv
+                                if size == hf.shape[0]:
+                                    hf = np.concatenate((hf, np.empty(size)))
+                                    hg = np.concatenate((hg, np.empty(size)))
+                                    hu = np.concatenate((hu, np.empty(size, dtype=np.int64)))
+                                size = _push(hf, hg, hu, size, nv + h[v], nv, v)
+                    cm = max(cm, cv)
+                bcap[b] = cm
+                scm = max(scm, cm)
+            scap[q] = scm
+            if last >= 0:
+                sblock[q] = last
+    return np.inf, parent, expanded, tests, scanned
 
+
+def _buckets(rows: np.ndarray, cols: np.ndarray, px: np.ndarray, py: np.ndarray,
+             size: int, group: int):
+    """Order nodes by bucket (size x size cells) within super-bucket (size * group cells):
+    returns (order, sptr, bptr, sbox, bbox) with the boxes spanning the nodes' points."""
+    n = len(rows)
+    span = int(cols.max()) + 1 if n else 1
+    sk = (rows // (size * group)) * span + cols // (size * group)
+    bk = (rows // size) * span + cols // size
+    order = np.lexsort((np.arange(n), bk, sk))
+    bks = bk[order]
+    first = np.ones(n, dtype=bool)
+    first[1:] = bks[1:] != bks[:-1]
+    bstart = np.flatnonzero(first)
+    bptr = np.append(bstart, n).astype(np.int64)
+    bsk = sk[order][bstart]
+    sfirst = np.ones(len(bstart), dtype=bool)
+    sfirst[1:] = bsk[1:] != bsk[:-1]
+    sptr = np.append(np.flatnonzero(sfirst), len(bstart)).astype(np.int64)
+    x, y = px[order], py[order]
+    bbox = np.column_stack([np.minimum.reduceat(x, bstart), np.minimum.reduceat(y, bstart),
+                            np.maximum.reduceat(x, bstart), np.maximum.reduceat(y, bstart)])
+    ss = sptr[:-1]
+    sbox = np.column_stack([np.minimum.reduceat(bbox[:, 0], ss),
+                            np.minimum.reduceat(bbox[:, 1], ss),
+                            np.maximum.reduceat(bbox[:, 2], ss),
+                            np.maximum.reduceat(bbox[:, 3], ss)])
+    return order, sptr, bptr, np.ascontiguousarray(sbox), np.ascontiguousarray(bbox)
+
+
+def endpoint_bound(grid: GridMap, free: np.ndarray, point: Point, index: BoxIndex,
+                   clearance: float) -> np.ndarray:
+    """(H, W) lower bounds on the length of a valid path from each cell's centre to ``point``
+    (through any valid points; inf where none can exist): ``lb`` of :func:`optimal_path`, step
+    2, without the Euclidean term. ``free``: the crossable cells."""
+    pr, pc = grid.cell_of(point)
+    px, py = float(point[0]), float(point[1])
+    d8 = _grid_distances(free, pr, pc)
+    rc = np.argwhere(np.isfinite(d8) & free)
+    cx = rc[:, 1] + 0.5
+    cy = rc[:, 0] + 0.5
+    euclid = np.hypot(cx - px, cy - py)
+    # necessary for a free segment from the centre to the point (step 2's chain argument)
+    near = d8[rc[:, 0], rc[:, 1]] <= (OCTILE_RATIO * (euclid + SQRT2 / 2.0) + SQRT2) * (
+        1.0 + 1e-9) + 1e-9
+    rc, cx, cy, euclid = rc[near], cx[near], cy[near], euclid[near]
+    n = len(rc)
+    sees = _segments_free_idx(np.column_stack([cx, cy]),
+                              np.tile(np.array([[px, py]]), (n, 1)), *index.arrays,
+                              float(clearance)) if n else np.zeros(0, dtype=bool)
+    init = np.full(grid.shape, np.inf)
+    init[rc[sees, 0], rc[sees, 1]] = R16 * euclid[sees]
+    return _grid_distances16(free, init) / R16
 
 
 def optimal_path(
-    grid: GridMap, start: Point, goal: Point, clearance: float = 0.0
+    grid: GridMap, start: Point, goal: Point, clearance: float = 0.0, prune: bool = True
 ) -> tuple[np.ndarray, float]:
     """Exact shortest valid path through free cell centres + start + goal, and its length.
 
@@ -159,18 +401,34 @@ def optimal_path(
 
     1. Upper bound U: the 8-connected Dijkstra path shortcut greedily by line of sight (a
        valid path through centres, so U >= L*, the optimum).
-    2. Lower bounds: d_t(v) = 8-connected distance from the goal's cell to v's cell over the
-       crossable cells (:func:`agents.base.crossable_cells`: the free cells whose centre is
-       farther than the clearance from every obstacle cell's centre) with *every* diagonal
-       allowed (a relaxation). A collision-free segment touches only crossable closed
-       squares, and the cells it crosses form a monotone chain of them that diagonal moves
-       shorten to the segment's octile length, at most
-       OCTILE_RATIO times its Euclidean length; the last segment ends at the goal, at most
-       |goal - centre of its cell| + sqrt 2 (one move, if the goal lies on a cell boundary)
-       from that chain's end. Hence every valid path from v to the goal has length
-       >= lb_t(v) = max(|v goal|, d_t(v) / OCTILE_RATIO - |goal - c_goal| - sqrt 2), and
-       lb_t is consistent (d_t changes by at most the octile length of an edge). lb_s
-       likewise from the start.
+    2. Lower bounds (:func:`endpoint_bound`), over the crossable cells
+       (:func:`agents.base.crossable_cells`: the free cells whose centre is farther than the
+       clearance from every obstacle cell's centre; no valid point lies in the closed square
+       of any other cell). Take a free segment between two centres, cell offset (a, b),
+       say a >= b >= 0. Bresenham's cells of that offset (per column the cell whose centre
+       is nearest the line) hold a point of the segment each (the line at that column's
+       centre lies in the cell's closed square), so they are crossable; their steps are
+       (1, 0) and (1, 1). With b <= a / 2 the (1, 1) steps are isolated and no more than
+       the (1, 0) steps, so each can be paired with an adjacent (1, 0) step (Hall's condition
+       holds block by block: a run of d diagonal steps with single straight steps between
+       has d + 1 straight neighbours, or d at one end of the line, and a run spanning the
+       whole line would have more diagonals than straights); with b >= a / 2 the roles swap.
+       Each pair is a knight move (2, 1) between two crossable cells, so the 16-neighbour
+       graph (king moves 1 and sqrt 2, knight moves sqrt 5, between crossable cells, nothing
+       between them checked: a relaxation) joins the two cells with length
+       (a - 2b) + b sqrt 5 (resp. (2b - a) sqrt 2 + (a - b) sqrt 5), the 16-direction norm
+       of (a, b), at most R16 = 1 / cos(atan(1/2) / 2) = 1.0275 times the segment's length.
+       The last segment of a path to the goal ends at the goal, not at a centre: take as
+       sources the crossable centres w that see the goal (tested with the segment kernel;
+       only those whose 8-connected distance from the goal's cell is within step 2's chain
+       bound OCTILE_RATIO (|w goal| + sqrt 2 / 2) + sqrt 2 can) with initial distance
+       R16 |w goal|. Then for every valid path v -> ... -> w -> goal through centres
+       lb_t(v) = max(|v goal|, d16(v) / R16) <= its length, d16 the multi-source
+       16-neighbour distance; lb_t is consistent on every edge of the graph below (on an
+       edge u -> v, d16(u) <= R16 |uv| + d16(v); on an edge w -> goal, w is a source). lb_s
+       likewise from the start. (The 8-neighbour bound of the first version, d8 / 1.0824,
+       is up to 8 % short along a corridor; this one at most 2.7 %: on the 40 m floor plan
+       at 0.05 m it keeps 37k candidate nodes instead of 86k.)
     3. A node v can lie on an optimal path only if lb_s(v) + lb_t(v) <= L* <= U: the others
        are dropped, and so are nodes of other 4-connected components (module docstring).
     4. A* with the consistent heuristic lb_t from the start: an edge u -> v is tested (line of
@@ -180,6 +438,10 @@ def optimal_path(
        a valid path through centres, so >= the optimal distance d(s, v)). Every prefix of an
        optimal path is optimal, so its relaxations (g = d(s, v) <= ub(v)) are never skipped;
        with a consistent heuristic the goal's label is final when it is popped: that is L*.
+       The candidates are kept in buckets of cells that an expansion skips whole when no
+       node in them could pass those tests or every segment into them is blocked by one
+       wall (:func:`_vis_astar`: the same relaxations as without the buckets, ``prune=False``;
+       on the 40 m floor plan at 0.05 m a tenth of the nodes are looked at per expansion).
 
     The bounds are loosened by a relative 1e-9 against rounding. Raises NoPathError if no
     path exists.
@@ -205,37 +467,43 @@ def optimal_path(
     lab = grid.components()
     sr, sc = grid.cell_of(start)
     tr, tc = grid.cell_of(goal)
-    d_s = _grid_distances(free, sr, sc)
-    d_t = _grid_distances(free, tr, tc)
     cells = graph.cells
     cen = graph.centers
-    slack_s = math.hypot(start[0] - sc - 0.5, start[1] - sr - 0.5) + SQRT2
-    slack_t = math.hypot(goal[0] - tc - 0.5, goal[1] - tr - 0.5) + SQRT2
+    f_s = endpoint_bound(grid, free, start, index, clearance)
+    f_t = endpoint_bound(grid, free, goal, index, clearance)
     lb_s = np.maximum(np.hypot(cen[:, 0] - start[0], cen[:, 1] - start[1]),
-                      d_s[cells[:, 0], cells[:, 1]] / OCTILE_RATIO - slack_s)
+                      f_s[cells[:, 0], cells[:, 1]])
     lb_t = np.maximum(np.hypot(cen[:, 0] - goal[0], cen[:, 1] - goal[1]),
-                      d_t[cells[:, 0], cells[:, 1]] / OCTILE_RATIO - slack_t)
+                      f_t[cells[:, 0], cells[:, 1]])
     bound = upper * (1.0 + 1e-9) + 1e-9
-    keep = (lab[cells[:, 0], cells[:, 1]] == lab[sr, sc]) & (lb_s + lb_t <= bound)
+    keep = ((lab[cells[:, 0], cells[:, 1]] == lab[sr, sc]) & (lb_s + lb_t <= bound)
+            & np.isfinite(lb_s) & np.isfinite(lb_t))
     band = np.flatnonzero(keep)
     px = np.concatenate([[start[0]], cen[band, 0], [goal[0]]])
     py = np.concatenate([[start[1]], cen[band, 1], [goal[1]]])
     h = np.maximum(np.concatenate([[0.0], lb_t[band], [0.0]]) * (1.0 - 1e-12), 0.0)
     ub = np.concatenate([[0.0], dist8[band], [upper]]) * (1.0 + 1e-9) + 1e-9
     n = len(px)
-    length, parent, expanded, tests = _vis_astar(
-        np.ascontiguousarray(px), np.ascontiguousarray(py), h, ub, 0, n - 1, bound,
-        *index.arrays, float(clearance))
+    rows = np.concatenate([[sr], cells[band, 0], [tr]]).astype(np.int64)
+    cols = np.concatenate([[sc], cells[band, 1], [tc]]).astype(np.int64)
+    order, sptr, bptr, sbox, bbox = _buckets(rows, cols, px, py, BUCKET_CELLS, BUCKET_GROUP)
+    pos = np.empty(n, dtype=np.int64)
+    pos[order] = np.arange(n)
+    px, py, h, ub = (np.ascontiguousarray(a[order]) for a in (px, py, h, ub))
+    length, parent, expanded, tests, scanned = _vis_astar(
+        px, py, h, ub, int(pos[0]), int(pos[n - 1]), bound, sptr, bptr, sbox, bbox,
+        *index.arrays, float(clearance), bool(prune))
     if not np.isfinite(length):
         raise NoPathError(f"no collision-free path at clearance {clearance:g}")
-    seq = [n - 1]
-    while seq[-1] != 0:
+    seq = [int(pos[n - 1])]
+    while seq[-1] != pos[0]:
         seq.append(int(parent[seq[-1]]))
     seq.reverse()
     pts = np.column_stack([px[seq], py[seq]])
     pts[0] = start
     pts[-1] = goal
     info = {"band": int(len(band)), "expanded": int(expanded), "los_tests": int(tests),
+            "scanned": int(scanned),
             "upper_bound": float(upper), "grid_length": float(g8)}
     optimal_path.last_info = info
     return drop_collinear(dedupe(pts), index.boxes, clearance), float(length)
