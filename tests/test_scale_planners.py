@@ -194,16 +194,18 @@ def test_grid_optimal_at_a_clearance_of_cells_equals_the_all_pairs_reference(cle
     assert done >= 2
 
 
-def _exact_distances_to(g, point, clearance):
-    """Every free centre's exact shortest distance to ``point`` over the all-pairs visibility
-    graph of the centres (inf where none): the ground truth for the A*'s lower bounds."""
+def _exact_distances_to(g, point, clearance, to_point=True):
+    """Every free centre's exact shortest distance to ``point`` (from it, ``to_point=False``:
+    the last, resp. first, segment tested in that direction, as the search does) over the
+    all-pairs visibility graph of the centres (inf where none): the ground truth for the
+    A*'s lower bounds."""
     from scipy.sparse.csgraph import dijkstra as dense_graph_dijkstra
 
     from agents.planners.visibility import get_visibility
 
     vis = get_visibility(g, clearance)
     k = vis.n
-    los_t = vis.point_los(point, to_point=True)
+    los_t = vis.point_los(point, to_point=to_point)
     c = vis.centers
     d = np.hypot(c[:, None, 0] - c[None, :, 0], c[:, None, 1] - c[None, :, 1])
     w = np.zeros((k + 1, k + 1))
@@ -237,9 +239,9 @@ def test_grid_optimal_lower_bounds_never_exceed_the_exact_distance():
         index = box_index(g, clr)
         rc = g.free_cells()
         cen = g.free_centers()
-        for p in (g.start, g.goal):
-            exact = _exact_distances_to(g, p, clr)
-            lb = endpoint_bound(g, free, p, index, clr)[rc[:, 0], rc[:, 1]]
+        for p, to_p in ((g.start, False), (g.goal, True)):
+            exact = _exact_distances_to(g, p, clr, to_p)
+            lb = endpoint_bound(g, free, p, index, clr, to_p)[rc[:, 0], rc[:, 1]]
             ok = np.isfinite(exact)
             assert np.all(lb[ok] <= exact[ok] * (1 + 1e-12) + 1e-12)
             # the 8-neighbour bound it replaced, both with the Euclidean floor
@@ -268,3 +270,25 @@ def test_grid_optimal_buckets_relax_the_same_edges_as_the_plain_search():
         assert length == ref
         np.testing.assert_array_equal(pts, ref_pts)
         assert scanned < optimal_path.last_info["scanned"] / 3
+
+
+def test_grid_optimal_bounds_test_the_start_edges_in_the_search_direction():
+    """Found in review: the segment kernel's distance may differ in the last bit between
+    a -> b and b -> a; with the start's bound built from centre -> start tests, a clearance
+    between the two dropped the optimum's first edge (NoPathError, or a longer path). Two
+    10 x 10 maps at such knife-edge clearances, against the all-pairs reference."""
+    from disinfect_env.maps import GridMap
+
+    occ1 = ["0111000000", "0111100011", "0111100011", "0111100011", "0111100011",
+            "0000000000", "0000000000", "0000000110", "0001100110", "0001100110"]
+    occ3 = ["0000000100", "0000000000", "0000000000", "0000000000", "0011111111",
+            "0001111111", "0001111000", "0001111000", "0000111100", "0000011100"]
+    cases = [(occ1, 0.2420573065075299, (4.686343536251547, 6.246350213284082),
+              (5.651885345163499, 3.7376137431881746)),
+             (occ3, 0.08076286046616252, (8.359917414472367, 0.7766053413521117),
+              (3.489404309763535, 2.7962701628626654))]
+    for rows, clr, s, t in cases:
+        g = GridMap.from_array(np.array([[int(ch) for ch in r] for r in rows]))
+        ref = optimal_path_all_pairs(g, s, t, clr)[1]
+        for prune in (True, False):
+            assert optimal_path(g, s, t, clr, prune)[1] == pytest.approx(ref, rel=1e-12)

@@ -117,10 +117,9 @@ def _grid_distances(free, sr, sc):  # pragma: no cover - numba
     diagonal allowed (corner cutting: a relaxation, used for lower bounds only)."""
     h, w = free.shape
     dist = np.full((h, w), np.inf)
-    cap = 8 * h * w + 1
-    hf = np.empty(cap)
-    hg = np.empty(cap)
-    hu = np.empty(cap, dtype=np.int64)
+    hf = np.empty(1 << 16)
+    hg = np.empty(1 << 16)
+    hu = np.empty(1 << 16, dtype=np.int64)
     dist[sr, sc] = 0.0
     size = _push(hf, hg, hu, 0, 0.0, 0.0, sr * w + sc)
     while size > 0:
@@ -142,6 +141,10 @@ def _grid_distances(free, sr, sc):  # pragma: no cover - numba
                 nv = du + (SQRT2 if dr != 0 and dc != 0 else 1.0)
                 if nv < dist[r2, c2]:
                     dist[r2, c2] = nv
+                    if size == hf.shape[0]:
+                        hf = np.concatenate((hf, np.empty(size)))
+                        hg = np.concatenate((hg, np.empty(size)))
+                        hu = np.concatenate((hu, np.empty(size, dtype=np.int64)))
                     size = _push(hf, hg, hu, size, nv, nv, r2 * w + c2)
     return dist
 
@@ -202,8 +205,10 @@ def _vis_astar(px, py, h, ub, s, t, bound, sptr, bptr, sbox, bbox, boxes, ptr, i
       meets the convex set K = B grown by lim are {u + s (k - u) : k in K, s >= 1}, a convex
       set (a convex combination of two such points is again one, with k a convex
       combination of the two k's); it holds the four corners, hence the whole box, so every
-      segment from u into the box passes within lim < clearance of B (the segment kernel's
-      rounding is ~1e-12 of the coordinates) and is blocked.
+      segment from u into the box passes within lim < clearance of B and is blocked: the
+      segment kernel's distances are exact to ~1e-16 of the coordinates, far inside the 1e-9
+      margin, and the box index lists B for every segment within clearance + 1e-6 of it.
+      (At a clearance of 1e-9 or less lim <= 0 and only the first two skips act.)
     Which B: the box that last blocked a test into this (super-)bucket, and the box that last
     blocked a test during this expansion. The same two boxes are tried per node before the
     full segment test (the same box kernel, so the same verdict). Pruning therefore changes
@@ -367,10 +372,14 @@ def _buckets(rows: np.ndarray, cols: np.ndarray, px: np.ndarray, py: np.ndarray,
 
 
 def endpoint_bound(grid: GridMap, free: np.ndarray, point: Point, index: BoxIndex,
-                   clearance: float) -> np.ndarray:
-    """(H, W) lower bounds on the length of a valid path from each cell's centre to ``point``
-    (through any valid points; inf where none can exist): ``lb`` of :func:`optimal_path`, step
-    2, without the Euclidean term. ``free``: the crossable cells."""
+                   clearance: float, to_point: bool = True) -> np.ndarray:
+    """(H, W) lower bounds on the length of a valid path through centres between each cell's
+    centre and ``point`` (inf where none can exist): ``lb`` of :func:`optimal_path`, step 2,
+    without the Euclidean term. ``free``: the crossable cells. ``to_point``: the path ends
+    at the point (the goal: its last segment is tested centre -> point), else it starts there
+    (the start: point -> centre). The direction matters: the segment kernel's distance can
+    differ in the last bit between a -> b and b -> a, and the sources must be exactly the
+    centres whose edge the search finds free."""
     pr, pc = grid.cell_of(point)
     px, py = float(point[0]), float(point[1])
     d8 = _grid_distances(free, pr, pc)
@@ -383,9 +392,11 @@ def endpoint_bound(grid: GridMap, free: np.ndarray, point: Point, index: BoxInde
         1.0 + 1e-9) + 1e-9
     rc, cx, cy, euclid = rc[near], cx[near], cy[near], euclid[near]
     n = len(rc)
-    sees = _segments_free_idx(np.column_stack([cx, cy]),
-                              np.tile(np.array([[px, py]]), (n, 1)), *index.arrays,
-                              float(clearance)) if n else np.zeros(0, dtype=bool)
+    centres = np.column_stack([cx, cy])
+    ends = np.tile(np.array([[px, py]]), (n, 1))
+    a, b = (centres, ends) if to_point else (ends, centres)
+    sees = (_segments_free_idx(a, b, *index.arrays, float(clearance)) if n
+            else np.zeros(0, dtype=bool))
     init = np.full(grid.shape, np.inf)
     init[rc[sees, 0], rc[sees, 1]] = R16 * euclid[sees]
     return _grid_distances16(free, init) / R16
@@ -406,29 +417,38 @@ def optimal_path(
        clearance from every obstacle cell's centre; no valid point lies in the closed square
        of any other cell). Take a free segment between two centres, cell offset (a, b),
        say a >= b >= 0. Bresenham's cells of that offset (per column the cell whose centre
-       is nearest the line) hold a point of the segment each (the line at that column's
+       is nearest the line, the lower one on a tie: a rounding r(y) with
+       r(y + 1) = r(y) + 1) hold a point of the segment each (the line at that column's
        centre lies in the cell's closed square), so they are crossable; their steps are
-       (1, 0) and (1, 1). With b <= a / 2 the (1, 1) steps are isolated and no more than
-       the (1, 0) steps, so each can be paired with an adjacent (1, 0) step (Hall's condition
-       holds block by block: a run of d diagonal steps with single straight steps between
-       has d + 1 straight neighbours, or d at one end of the line, and a run spanning the
-       whole line would have more diagonals than straights); with b >= a / 2 the roles swap.
-       Each pair is a knight move (2, 1) between two crossable cells, so the 16-neighbour
-       graph (king moves 1 and sqrt 2, knight moves sqrt 5, between crossable cells, nothing
-       between them checked: a relaxation) joins the two cells with length
-       (a - 2b) + b sqrt 5 (resp. (2b - a) sqrt 2 + (a - b) sqrt 5), the 16-direction norm
-       of (a, b), at most R16 = 1 / cos(atan(1/2) / 2) = 1.0275 times the segment's length.
+       (1, 0) and (1, 1). With b <= a / 2 the (1, 1) steps are isolated (two in a row would
+       need r(y + 2b / a) = r(y) + 2 with 2b / a <= 1) and no more than the (1, 0) steps, so
+       each can be paired with an adjacent (1, 0) step (Hall's condition holds block by
+       block: a run of d diagonal steps with single straight steps between has d + 1
+       straight neighbours, or d at one end of the line, and a run spanning the whole line
+       would have more diagonals than straights); with b >= a / 2 the roles swap. Each pair
+       is a knight move (2, 1) between two crossable cells, so the 16-neighbour graph (king
+       moves 1 and sqrt 2, knight moves sqrt 5, between crossable cells, nothing between
+       them checked: a relaxation) joins the two cells with length (a - 2b) + b sqrt 5
+       (resp. (2b - a) sqrt 2 + (a - b) sqrt 5), the 16-direction norm of (a, b), at most
+       R16 = 1 / cos(atan(1/2) / 2) = 1.0275 times the segment's length.
        The last segment of a path to the goal ends at the goal, not at a centre: take as
-       sources the crossable centres w that see the goal (tested with the segment kernel;
-       only those whose 8-connected distance from the goal's cell is within step 2's chain
-       bound OCTILE_RATIO (|w goal| + sqrt 2 / 2) + sqrt 2 can) with initial distance
-       R16 |w goal|. Then for every valid path v -> ... -> w -> goal through centres
+       sources the crossable centres w whose segment w -> goal the segment kernel finds free
+       (the search's own edge test, in the search's direction: start -> w on the start's
+       side) with initial distance R16 |w goal|. Only centres passing a cheap necessary
+       test are tried: the segment from w to the goal meets each column centre between them
+       (say |dx| >= |dy|) in a crossable cell, one row at most apart from the last, so the
+       8-connected distance over crossable cells from w's cell to the last such cell is at
+       most its octile length, <= OCTILE_RATIO (|w goal| + sqrt 2 / 2), and one king step
+       (<= sqrt 2) reaches the goal's own cell (crossable, as the goal is valid). Then for
+       every valid path v -> ... -> w -> goal through centres
        lb_t(v) = max(|v goal|, d16(v) / R16) <= its length, d16 the multi-source
        16-neighbour distance; lb_t is consistent on every edge of the graph below (on an
        edge u -> v, d16(u) <= R16 |uv| + d16(v); on an edge w -> goal, w is a source). lb_s
-       likewise from the start. (The 8-neighbour bound of the first version, d8 / 1.0824,
-       is up to 8 % short along a corridor; this one at most 2.7 %: on the 40 m floor plan
-       at 0.05 m it keeps 37k candidate nodes instead of 86k.)
+       likewise from the start. Rounding: d16 sums k moves with a relative error of about
+       k * 1e-16, far below the 1e-12 that h is lowered by (below) on maps of up to ~1e4
+       cells a side. (The 8-neighbour bound of the first version, d8 / 1.0824, is up to
+       8 % short along a corridor; this one at most 2.7 %: on the 40 m floor plan at 0.05 m
+       it keeps 37k candidate nodes instead of 86k.)
     3. A node v can lie on an optimal path only if lb_s(v) + lb_t(v) <= L* <= U: the others
        are dropped, and so are nodes of other 4-connected components (module docstring).
     4. A* with the consistent heuristic lb_t from the start: an edge u -> v is tested (line of
@@ -469,8 +489,8 @@ def optimal_path(
     tr, tc = grid.cell_of(goal)
     cells = graph.cells
     cen = graph.centers
-    f_s = endpoint_bound(grid, free, start, index, clearance)
-    f_t = endpoint_bound(grid, free, goal, index, clearance)
+    f_s = endpoint_bound(grid, free, start, index, clearance, to_point=False)
+    f_t = endpoint_bound(grid, free, goal, index, clearance, to_point=True)
     lb_s = np.maximum(np.hypot(cen[:, 0] - start[0], cen[:, 1] - start[1]),
                       f_s[cells[:, 0], cells[:, 1]])
     lb_t = np.maximum(np.hypot(cen[:, 0] - goal[0], cen[:, 1] - goal[1]),
