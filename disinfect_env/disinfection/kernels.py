@@ -361,17 +361,6 @@ def _build_cell(x0, y0, x1, y1, geo, reach, bidx, out_ptr, out_idx, out_act, sta
 
 
 @njit(cache=True, fastmath=False)
-def _visible(lx, ly, t, ux, uy, a, s, geo, lists):
-    """Visibility of target t (active entry a of slot s) from the lamp (lx, ly)."""
-    tgt = geo.tgt
-    if s == _SWEEP:
-        return not _blocked_sweep(lx, ly, tgt[t, 0], tgt[t, 1], ux, uy, geo.own[t, 1],
-                                  geo.own[t, 2], geo.occ, geo.boxes)
-    return not _blocked_lists(lx, ly, tgt[t, 0], tgt[t, 1], ux, uy, lists.aptr[a],
-                              lists.aptr[a + 1], lists.pool, geo.boxes)
-
-
-@njit(cache=True, fastmath=False)
 def _irradiance_kernel(lx, ly, geo, lists, prm, out, vis):
     """out[t] = E at target t from a lamp at (lx, ly), vis[t] = visibility (within the
     cut-off); False if the lamp's cell has not been visited yet (nothing written)."""
@@ -379,6 +368,11 @@ def _irradiance_kernel(lx, ly, geo, lists, prm, out, vis):
     if s < 0:
         return False
     tgt = geo.tgt
+    own = geo.own
+    occ = geo.occ
+    boxes = geo.boxes
+    aptr = lists.aptr
+    pool = lists.pool
     out[:] = 0.0
     vis[:] = False
     for a in range(lists.act_rng[s, 0], lists.act_rng[s, 1]):
@@ -391,7 +385,13 @@ def _irradiance_kernel(lx, ly, geo, lists, prm, out, vis):
         dist = math.sqrt(ux * ux + uy * uy)
         if dist * prm.cell_size > prm.range_m:
             continue
-        if _visible(lx, ly, t, ux, uy, a, s, geo, lists):
+        if s == _SWEEP:
+            hidden = _blocked_sweep(lx, ly, tgt[t, 0], tgt[t, 1], ux, uy, own[t, 1], own[t, 2],
+                                    occ, boxes)
+        else:
+            hidden = aptr[a] != aptr[a + 1] and _blocked_lists(
+                lx, ly, tgt[t, 0], tgt[t, 1], ux, uy, aptr[a], aptr[a + 1], pool, boxes)
+        if not hidden:
             vis[t] = True
             d_m = max(dist * prm.cell_size, prm.dmin_m)
             out[t] = prm.coef * (proj / dist) / (d_m * d_m)
@@ -435,6 +435,11 @@ def _accumulate_kernel(pos, k0, dt, geo, lists, prm, acc, stats):
     suff = stats[3]
     w_map = geo.occ.shape[1]
     h_map = geo.occ.shape[0]
+    own = geo.own
+    occ = geo.occ
+    boxes = geo.boxes
+    aptr = lists.aptr
+    pool = lists.pool
     k = k0
     while k < k_n:
         s = _cell_slot(pos[k, 0], pos[k, 1], lists, w_map, h_map)
@@ -456,9 +461,11 @@ def _accumulate_kernel(pos, k0, dt, geo, lists, prm, acc, stats):
             my = tgt[t, 1]
             nx = tgt[t, 2]
             ny = tgt[t, 3]
-            # an entry without candidate boxes is visible (most are): no call, which would
-            # pass the array tuples and cost more than the rest of the loop body
-            check = s == _SWEEP or lists.aptr[a] != lists.aptr[a + 1]
+            # an entry without candidate boxes is visible (most are): no call. The visibility
+            # tests get the arrays themselves, not the geometry tuples: passing those to a
+            # call cost more than the rest of a target's work (on a 0.05 m floor plan the
+            # kernel took 1.7x as long per step)
+            check = s == _SWEEP or aptr[a] != aptr[a + 1]
             for q in range(k, k2):
                 lx = pos[q, 0]
                 ly = pos[q, 1]
@@ -471,8 +478,14 @@ def _accumulate_kernel(pos, k0, dt, geo, lists, prm, acc, stats):
                             and dist * cell_size <= prm.spray_r_m)
                 if not (want_uv or in_spray):
                     continue
-                if check and not _visible(lx, ly, t, ux, uy, a, s, geo, lists):
-                    continue
+                if check:
+                    if s == _SWEEP:
+                        if _blocked_sweep(lx, ly, mx, my, ux, uy, own[t, 1], own[t, 2], occ,
+                                          boxes):
+                            continue
+                    elif _blocked_lists(lx, ly, mx, my, ux, uy, aptr[a], aptr[a + 1], pool,
+                                        boxes):
+                        continue
                 if want_uv:
                     d_m = max(dist * cell_size, prm.dmin_m)
                     before = acc[0, t]
