@@ -33,14 +33,14 @@ Buildings: ``python bench/scale.py --buildings`` (about 15 min) runs the generat
 goal two far-apart offices; disinfect_env.maps.floor_plan) at 0.1, 0.05 and 0.03 m
 (``--cells 0.1 0.05``), with the paper robot's clearance (0.4 m, in cells), instead of the
 maps above. Per map and planner: time, peak memory, length in metres and the ratio to the
-exact optimum (``optimal``'s ``exact_length``), with a 30 s cap (``--cap``; 60 s, or the cap if
-larger, for ``grid-optimal``, issue 24's targets); a planner that
-timed out is skipped on the finer maps. Then the same office query with a 0.55 m clearance,
-which closes every door: each planner's time to its NoPathError (no budget may be spent).
-Then the env on each floor plan: the first reset and steps/s against paper20's, exact dose
-model and 10 m cut-off, the median ratio of three rounds of paper20 and the floor measured
-back to back (``--buildings --env-only``: only these rows). None of these maps is in the
-leaderboard.
+exact optimum (``optimal``'s ``exact_length``), with a 30 s cap (``--cap``; 60 s, or the cap
+if larger, for ``grid-optimal``: issue 24's targets); a planner that timed out is skipped on
+the finer maps. Then the same office query with a 0.55 m clearance, which closes every door:
+each planner's time to its NoPathError (no budget may be spent). Then the env on each floor
+plan: the first reset and steps/s against paper20's, exact dose model and 10 m cut-off, the
+median ratio of three rounds, each stepping paper20 and the floor in one process in ten
+alternating bursts (``--buildings --env-only``: only these rows). None of these maps is in
+the leaderboard.
 """
 
 from __future__ import annotations
@@ -205,6 +205,44 @@ def env_job(grid: GridMap | str, uv: dict | None, seconds: float):
     return fn
 
 
+def env_pair_job(grid: GridMap, uv: dict | None, seconds: float, bursts: int = 10):
+    """paper20 and ``grid`` in one process, stepped in alternating bursts (``bursts`` of
+    each, ``seconds`` per env in all), so both see the same machine speed: a drift within a
+    round moves both rates, not their ratio. Returns the floor's first reset time and both
+    rates."""
+    def fn():
+        kw = {} if uv is None else {"uv": uv}
+        ref = gym.make("DisinfectNav-v0", **kw).unwrapped
+        ref.reset(seed=0)
+        env = gym.make("DisinfectNav-v0", **kw).unwrapped
+        env.reset(seed=0)  # paper20 (already warm in the parent)
+        t0 = time.perf_counter()
+        env.reset(seed=0, options={"map": grid})
+        t_reset = time.perf_counter() - t0
+        acts = np.random.default_rng(0).uniform(-1.0, 1.0, (4096, 2)).astype(np.float32)
+        state = {}
+        for e in (ref, env):
+            state[id(e)] = [0, 0.0]
+            for a in acts[:200]:  # warm-up: first visits of cells build dose lists
+                _, _, te, tr, _ = e.step(a)
+                if te or tr:
+                    e.reset()
+        for _ in range(bursts):
+            for e in (ref, env):
+                n, t_used = state[id(e)]
+                t0 = time.perf_counter()
+                while time.perf_counter() - t0 < seconds / bursts:
+                    _, _, te, tr, _ = e.step(acts[n % len(acts)])
+                    n += 1
+                    if te or tr:
+                        e.reset()
+                state[id(e)] = [n, t_used + time.perf_counter() - t0]
+        (n0, t_0), (n1, t_1) = state[id(ref)], state[id(env)]
+        return {"status": "ok", "time_s": t_reset, "steps_s": n1 / t_1, "ref_steps_s": n0 / t_0}
+
+    return fn
+
+
 def warm_up() -> None:
     g = make_map("blocks", 64)  # more than 64 boxes: the culled lidar path compiles too
     for name in planner_names():
@@ -224,10 +262,12 @@ def warm_up() -> None:
 def building_env(cells: list[float], env_seconds: float, repeats: int = 3) -> None:
     """The env rows of --buildings: the first reset and steps/s on each floor plan against
     paper20's, exact dose model and 10 m cut-off. Each ratio is the median over ``repeats``
-    rounds of paper20 then the floor, measured back to back (the machine's speed drifts over
-    minutes: a reference measured once at the end moved the ratios by up to 2x)."""
+    rounds, each stepping paper20 and the floor in one process in alternating bursts
+    (:func:`env_pair_job`; the machine's speed drifts by up to 2x over minutes: a reference
+    measured once at the end, or in the round before, moved the ratios that much)."""
     print("\nenv DisinfectNav-v0 on the floor plans: first reset and steps/s (random actions); "
-          f"ratios to paper20 with the same dose model, median of {repeats} back-to-back rounds")
+          f"ratios to paper20 with the same dose model, median of {repeats} rounds of "
+          "interleaved bursts")
     print(f"{'map':<14}{'free':>8}{'reset_s':>9}{'steps/s':>9}{'ratio':>7}{'range':>11}"
           f"{'reset_s(10m)':>13}{'steps/s(10m)':>13}{'ratio':>7}{'range':>11}")
     for cs in cells:
@@ -237,11 +277,10 @@ def building_env(cells: list[float], env_seconds: float, repeats: int = 3) -> No
         for uv in (None, {"range_m": 10.0}):
             ratios, resets, steps = [], [], []
             for _ in range(repeats):
-                ref = run_capped(env_job("paper20", uv, env_seconds), 60.0)
-                out = run_capped(env_job(grid, uv, env_seconds), 120.0)
-                if out.get("status") != "ok" or ref.get("status") != "ok":
+                out = run_capped(env_pair_job(grid, uv, env_seconds), 180.0)
+                if out.get("status") != "ok":
                     continue
-                ratios.append(out["steps_s"] / ref["steps_s"])
+                ratios.append(out["steps_s"] / out["ref_steps_s"])
                 resets.append(out["time_s"])
                 steps.append(out["steps_s"])
             if not ratios:
