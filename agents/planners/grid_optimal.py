@@ -237,11 +237,18 @@ def _vis_astar(px, py, h, ub, s, t, bound, sptr, bptr, sbox, bbox, boxes, ptr, i
             sminh[q] = min(sminh[q], bminh[b])
     bblock = np.full(nb, -1, dtype=np.int64)
     sblock = np.full(ns, -1, dtype=np.int64)
+    # min(g(v), ub(v)) per node, -inf once closed; the candidates of one bucket
+    cap_v = ub.copy()
+    widest = 1
+    for b in range(nb):
+        widest = max(widest, bptr[b + 1] - bptr[b])
+    cand = np.empty(widest, dtype=np.int64)
     cap = 1 << 16
     hf = np.empty(cap)
     hg = np.empty(cap)
     hu = np.empty(cap, dtype=np.int64)
     g[s] = 0.0
+    cap_v[s] = 0.0
     size = _push(hf, hg, hu, 0, h[s], 0.0, s)
     expanded = 0
     tests = 0
@@ -255,6 +262,7 @@ def _vis_astar(px, py, h, ub, s, t, bound, sptr, bptr, sbox, bbox, boxes, ptr, i
         if u == t:
             return gu, parent, expanded, tests, scanned
         closed[u] = True
+        cap_v[u] = -np.inf
         expanded += 1
         ux = px[u]
         uy = py[u]
@@ -274,37 +282,46 @@ def _vis_astar(px, py, h, ub, s, t, bound, sptr, bptr, sbox, bbox, boxes, ptr, i
             for b in range(sptr[q], sptr[q + 1]):
                 if prune:
                     db = gu + _rect_distance(ux, uy, bbox[b])
-                    skip = db > bcap[b] or db + bminh[b] > bound
-                    if not skip:
-                        c = bblock[b]
-                        if c >= 0 and _shadowed(ux, uy, bbox[b], c, boxes, lim):
-                            skip = True
-                        elif last >= 0 and last != c and _shadowed(ux, uy, bbox[b], last,
-                                                                   boxes, lim):
-                            bblock[b] = last
-                            skip = True
-                    if skip:
+                    if db > bcap[b] or db + bminh[b] > bound:
                         scm = max(scm, bcap[b])
                         continue
+                # first pass, without branches: the bucket's cap and the nodes that pass the
+                # cheap reject (|uv| >= cap(v) - g(u) beyond any rounding: cap <= g(u) gives
+                # nv >= g(u) >= cap exactly, else a slack of 1e-9 (1 + cap); a closed node's
+                # cap is -inf, so it never passes)
                 cm = -np.inf
+                cnt = 0
                 for v in range(bptr[b], bptr[b + 1]):
-                    if closed[v]:
-                        continue
-                    scanned += 1
-                    cv = min(g[v], ub[v])
+                    cv = cap_v[v]
+                    cm = max(cm, cv)
+                    dx = px[v] - ux
+                    dy = py[v] - uy
+                    d2 = dx * dx + dy * dy
                     room = cv - gu
+                    r2 = room + 1e-9 * (1.0 + abs(cv))
+                    cand[cnt] = v
+                    cnt += (room > 0.0) & (d2 <= r2 * r2)
+                scanned += bptr[b + 1] - bptr[b]
+                bcap[b] = cm
+                scm = max(scm, cm)
+                if cnt == 0:
+                    continue
+                if prune:  # a wall that hides the whole bucket (cheaper than its tests)
+                    c = bblock[b]
+                    if c >= 0 and _shadowed(ux, uy, bbox[b], c, boxes, lim):
+                        continue
+                    if last >= 0 and last != c and _shadowed(ux, uy, bbox[b], last, boxes,
+                                                             lim):
+                        bblock[b] = last
+                        continue
+                for j in range(cnt):
+                    v = cand[j]
+                    cv = cap_v[v]
                     vx = px[v]
                     vy = py[v]
                     dx = vx - ux
                     dy = vy - uy
-                    d2 = dx * dx + dy * dy
-                    # cheap reject, no square root: |uv| >= cv - g(u) beyond any rounding
-                    # (room <= 0: nv >= g(u) >= cv exactly; else a slack of 1e-9 (1 + cv))
-                    r2 = room + 1e-9 * (1.0 + abs(cv))
-                    if room <= 0.0 or d2 > r2 * r2:
-                        cm = max(cm, cv)
-                        continue
-                    nv = gu + math.sqrt(d2)
+                    nv = gu + math.sqrt(dx * dx + dy * dy)
                     if nv < cv and nv + h[v] <= bound:
                         c = blocker[v]
                         free = True
@@ -326,16 +343,13 @@ def _vis_astar(px, py, h, ub, s, t, bound, sptr, bptr, sbox, bbox, boxes, ptr, i
                                 last = c
                             else:
                                 g[v] = nv
+                                cap_v[v] = nv
                                 parent[v] = u
-                                cv = nv
                                 if size == hf.shape[0]:
                                     hf = np.concatenate((hf, np.empty(size)))
                                     hg = np.concatenate((hg, np.empty(size)))
                                     hu = np.concatenate((hu, np.empty(size, dtype=np.int64)))
                                 size = _push(hf, hg, hu, size, nv + h[v], nv, v)
-                    cm = max(cm, cv)
-                bcap[b] = cm
-                scm = max(scm, cm)
             scap[q] = scm
             if last >= 0:
                 sblock[q] = last
