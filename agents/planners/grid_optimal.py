@@ -210,8 +210,11 @@ def _vis_astar(px, py, h, ub, s, t, bound, sptr, bptr, sbox, bbox, boxes, ptr, i
       margin, and the box index lists B for every segment within clearance + 1e-6 of it.
       (At a clearance of 1e-9 or less lim <= 0 and only the first two skips act.)
     Which B: the box that last blocked a test into this (super-)bucket, and the box that last
-    blocked a test during this expansion. The same two boxes are tried per node before the
-    full segment test (the same box kernel, so the same verdict). Pruning therefore changes
+    blocked a test during this expansion. A bucket's shadow test comes after a branch-free
+    first pass over its nodes (its exact cap, and the nodes that pass a cheap reject) and
+    only if some node passed: for a few nodes the pass costs less than the test. The same
+    two boxes are tried per node before the full segment test (the same box kernel, so the
+    same verdict). Pruning therefore changes
     no label: the search relaxes exactly the edges the unpruned one does, and returns the
     same g_t. ``prune=False`` is that unpruned search, kept for the tests.
     """
@@ -475,7 +478,7 @@ def optimal_path(
        The candidates are kept in buckets of cells that an expansion skips whole when no
        node in them could pass those tests or every segment into them is blocked by one
        wall (:func:`_vis_astar`: the same relaxations as without the buckets, ``prune=False``;
-       on the 40 m floor plan at 0.05 m a tenth of the nodes are looked at per expansion).
+       on the 40 m floor plan at 0.1 m the search looks at a quarter of the nodes).
 
     The bounds are loosened by a relative 1e-9 against rounding. Raises NoPathError if no
     path exists.
