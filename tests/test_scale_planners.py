@@ -223,7 +223,7 @@ def test_grid_optimal_lower_bounds_never_exceed_the_exact_distance():
     maps (0 and 0.4): never above it, and tighter than the 8-neighbour bound it replaced
     (d8 / 1.0824 is at most 0.924 of a straight corridor's length)."""
     from agents.base import crossable_cells
-    from agents.planners.grid_optimal import R16, _grid_distances, endpoint_bound
+    from agents.planners.grid_optimal import R16, _grid_distances, _single_source, endpoint_bound
     from agents.planners.grid_search import OCTILE_RATIO
     from agents.planners.visibility import box_index
     from disinfect_env.maps import floor_plan
@@ -246,7 +246,8 @@ def test_grid_optimal_lower_bounds_never_exceed_the_exact_distance():
             assert np.all(lb[ok] <= exact[ok] * (1 + 1e-12) + 1e-12)
             # the 8-neighbour bound it replaced, both with the Euclidean floor
             pr, pc = g.cell_of(p)
-            d8 = _grid_distances(free, pr, pc)[rc[:, 0], rc[:, 1]]
+            d8 = _grid_distances(free, _single_source(free.shape, pr, pc), False)[
+                rc[:, 0], rc[:, 1]]
             lb8 = d8 / OCTILE_RATIO - math.hypot(p[0] - pc - 0.5, p[1] - pr - 0.5) - math.sqrt(2)
             euclid = np.hypot(cen[:, 0] - p[0], cen[:, 1] - p[1])
             far = ok & (exact > 5.0)

@@ -63,29 +63,28 @@ _KNIGHT = math.sqrt(5.0)
 
 
 @njit(cache=True)
-def _grid_distances16(free, init):  # pragma: no cover - numba
+def _grid_distances(free, init, knight):  # pragma: no cover - numba
     """(H, W) multi-source Dijkstra over the cells where ``free``: sources are the finite
-    entries of ``init`` (their initial distances), moves the 8 king moves (1, sqrt 2) and
-    the 8 knight moves (sqrt 5) between free cells, nothing in between checked (a
-    relaxation, for lower bounds only)."""
+    entries of ``init`` on free cells (their initial distances), moves the 8 king moves (1,
+    sqrt 2) and, with ``knight``, the 8 knight moves (sqrt 5), between free cells, nothing in
+    between checked (corner cutting: a relaxation, for lower bounds only)."""
     h, w = free.shape
-    dist = init.copy()
+    dist = np.where(free, init, np.inf)
     hf = np.empty(1 << 16)
     hg = np.empty(1 << 16)
     hu = np.empty(1 << 16, dtype=np.int64)
     size = 0
     for r in range(h):
         for c in range(w):
-            if np.isfinite(dist[r, c]) and free[r, c]:
+            if np.isfinite(dist[r, c]):
                 if size == hf.shape[0]:
                     hf = np.concatenate((hf, np.empty(size)))
                     hg = np.concatenate((hg, np.empty(size)))
                     hu = np.concatenate((hu, np.empty(size, dtype=np.int64)))
                 size = _push(hf, hg, hu, size, dist[r, c], dist[r, c], r * w + c)
-            elif not free[r, c]:
-                dist[r, c] = np.inf
     drs = np.array([-1, -1, -1, 0, 0, 1, 1, 1, -2, -2, -1, -1, 1, 1, 2, 2])
     dcs = np.array([-1, 0, 1, -1, 1, -1, 0, 1, -1, 1, -2, 2, -2, 2, -1, 1])
+    moves = 16 if knight else 8
     while size > 0:
         du = hf[0]
         u = hu[0]
@@ -94,7 +93,7 @@ def _grid_distances16(free, init):  # pragma: no cover - numba
         c = u - r * w
         if du > dist[r, c]:
             continue
-        for k in range(16):
+        for k in range(moves):
             r2 = r + drs[k]
             c2 = c + dcs[k]
             if r2 < 0 or r2 >= h or c2 < 0 or c2 >= w or not free[r2, c2]:
@@ -108,44 +107,6 @@ def _grid_distances16(free, init):  # pragma: no cover - numba
                     hg = np.concatenate((hg, np.empty(size)))
                     hu = np.concatenate((hu, np.empty(size, dtype=np.int64)))
                 size = _push(hf, hg, hu, size, nv, nv, r2 * w + c2)
-    return dist
-
-
-@njit(cache=True)
-def _grid_distances(free, sr, sc):  # pragma: no cover - numba
-    """(H, W) 8-connected distances (1, sqrt 2) from cell (sr, sc) over free cells, every
-    diagonal allowed (corner cutting: a relaxation, used for lower bounds only)."""
-    h, w = free.shape
-    dist = np.full((h, w), np.inf)
-    hf = np.empty(1 << 16)
-    hg = np.empty(1 << 16)
-    hu = np.empty(1 << 16, dtype=np.int64)
-    dist[sr, sc] = 0.0
-    size = _push(hf, hg, hu, 0, 0.0, 0.0, sr * w + sc)
-    while size > 0:
-        du = hf[0]
-        u = hu[0]
-        size = _pop(hf, hg, hu, size)
-        r = u // w
-        c = u - r * w
-        if du > dist[r, c]:
-            continue
-        for dr in range(-1, 2):
-            for dc in range(-1, 2):
-                if dr == 0 and dc == 0:
-                    continue
-                r2 = r + dr
-                c2 = c + dc
-                if r2 < 0 or r2 >= h or c2 < 0 or c2 >= w or not free[r2, c2]:
-                    continue
-                nv = du + (SQRT2 if dr != 0 and dc != 0 else 1.0)
-                if nv < dist[r2, c2]:
-                    dist[r2, c2] = nv
-                    if size == hf.shape[0]:
-                        hf = np.concatenate((hf, np.empty(size)))
-                        hg = np.concatenate((hg, np.empty(size)))
-                        hu = np.concatenate((hu, np.empty(size, dtype=np.int64)))
-                    size = _push(hf, hg, hu, size, nv, nv, r2 * w + c2)
     return dist
 
 
@@ -388,6 +349,12 @@ def _buckets(rows: np.ndarray, cols: np.ndarray, px: np.ndarray, py: np.ndarray,
     return order, sptr, bptr, np.ascontiguousarray(sbox), np.ascontiguousarray(bbox)
 
 
+def _single_source(shape: tuple[int, int], r: int, c: int) -> np.ndarray:
+    init = np.full(shape, np.inf)
+    init[r, c] = 0.0
+    return init
+
+
 def endpoint_bound(grid: GridMap, free: np.ndarray, point: Point, index: BoxIndex,
                    clearance: float, to_point: bool = True) -> np.ndarray:
     """(H, W) lower bounds on the length of a valid path through centres between each cell's
@@ -399,7 +366,7 @@ def endpoint_bound(grid: GridMap, free: np.ndarray, point: Point, index: BoxInde
     centres whose edge the search finds free."""
     pr, pc = grid.cell_of(point)
     px, py = float(point[0]), float(point[1])
-    d8 = _grid_distances(free, pr, pc)
+    d8 = _grid_distances(free, _single_source(free.shape, pr, pc), False)
     rc = np.argwhere(np.isfinite(d8) & free)
     cx = rc[:, 1] + 0.5
     cy = rc[:, 0] + 0.5
@@ -416,7 +383,7 @@ def endpoint_bound(grid: GridMap, free: np.ndarray, point: Point, index: BoxInde
             else np.zeros(0, dtype=bool))
     init = np.full(grid.shape, np.inf)
     init[rc[sees, 0], rc[sees, 1]] = R16 * euclid[sees]
-    return _grid_distances16(free, init) / R16
+    return _grid_distances(free, init, True) / R16
 
 
 def optimal_path(
