@@ -176,30 +176,38 @@ def best_of(fn, repeats: int = 3) -> tuple[float, object]:
     return best, out
 
 
+_ACTS = np.random.default_rng(0).uniform(-1.0, 1.0, (4096, 2)).astype(np.float32)
+
+
+def _env_on(grid: GridMap | str, uv: dict | None):
+    """An env on ``grid`` (or paper20) and the time of its first reset there."""
+    env = gym.make("DisinfectNav-v0", **({} if uv is None else {"uv": uv})).unwrapped
+    env.reset(seed=0)  # paper20 (already warm in the parent)
+    t0 = time.perf_counter()
+    env.reset(seed=0, options={"map": grid} if isinstance(grid, GridMap) else None)
+    t_reset = time.perf_counter() - t0
+    _steps(env, 0, 0.0, count=200)  # warm-up: first visits of cells build dose lists
+    return env, t_reset
+
+
+def _steps(env, n: int, seconds: float, count: int | None = None) -> int:
+    """Step random actions from action n on for ``seconds`` (or ``count`` steps), resetting
+    at episode ends; returns the next action index."""
+    t0 = time.perf_counter()
+    stop = n + count if count is not None else None
+    while (n < stop) if stop is not None else (time.perf_counter() - t0 < seconds):
+        _, _, te, tr, _ = env.step(_ACTS[n % len(_ACTS)])
+        n += 1
+        if te or tr:
+            env.reset()
+    return n
+
+
 def env_job(grid: GridMap | str, uv: dict | None, seconds: float):
     def fn():
-        kw = {} if uv is None else {"uv": uv}
-        env = gym.make("DisinfectNav-v0", **kw).unwrapped
-        env.reset(seed=0)  # paper20 (already warm in the parent)
+        env, t_reset = _env_on(grid, uv)
         t0 = time.perf_counter()
-        if isinstance(grid, GridMap):
-            env.reset(seed=0, options={"map": grid})
-        else:
-            env.reset(seed=0)
-        t_reset = time.perf_counter() - t0
-        rng = np.random.default_rng(0)
-        acts = rng.uniform(-1.0, 1.0, (4096, 2)).astype(np.float32)
-        for a in acts[:200]:  # warm-up: first visits of cells build dose lists
-            _, _, te, tr, _ = env.step(a)
-            if te or tr:
-                env.reset()
-        n = 0
-        t0 = time.perf_counter()
-        while time.perf_counter() - t0 < seconds:
-            _, _, te, tr, _ = env.step(acts[n % len(acts)])
-            n += 1
-            if te or tr:
-                env.reset()
+        n = _steps(env, 0, seconds)
         return {"status": "ok", "time_s": t_reset, "steps_s": n / (time.perf_counter() - t0)}
 
     return fn
@@ -211,33 +219,16 @@ def env_pair_job(grid: GridMap, uv: dict | None, seconds: float, bursts: int = 1
     round moves both rates, not their ratio. Returns the floor's first reset time and both
     rates."""
     def fn():
-        kw = {} if uv is None else {"uv": uv}
-        ref = gym.make("DisinfectNav-v0", **kw).unwrapped
-        ref.reset(seed=0)
-        env = gym.make("DisinfectNav-v0", **kw).unwrapped
-        env.reset(seed=0)  # paper20 (already warm in the parent)
-        t0 = time.perf_counter()
-        env.reset(seed=0, options={"map": grid})
-        t_reset = time.perf_counter() - t0
-        acts = np.random.default_rng(0).uniform(-1.0, 1.0, (4096, 2)).astype(np.float32)
-        state = {}
-        for e in (ref, env):
-            state[id(e)] = [0, 0.0]
-            for a in acts[:200]:  # warm-up: first visits of cells build dose lists
-                _, _, te, tr, _ = e.step(a)
-                if te or tr:
-                    e.reset()
+        ref, _ = _env_on("paper20", uv)
+        env, t_reset = _env_on(grid, uv)
+        done = {"ref": [0, 0.0], "floor": [0, 0.0]}
         for _ in range(bursts):
-            for e in (ref, env):
-                n, t_used = state[id(e)]
+            for key, e in (("ref", ref), ("floor", env)):
+                n, used = done[key]
                 t0 = time.perf_counter()
-                while time.perf_counter() - t0 < seconds / bursts:
-                    _, _, te, tr, _ = e.step(acts[n % len(acts)])
-                    n += 1
-                    if te or tr:
-                        e.reset()
-                state[id(e)] = [n, t_used + time.perf_counter() - t0]
-        (n0, t_0), (n1, t_1) = state[id(ref)], state[id(env)]
+                n2 = _steps(e, n, seconds / bursts)
+                done[key] = [n2, used + time.perf_counter() - t0]
+        (n0, t_0), (n1, t_1) = done["ref"], done["floor"]
         return {"status": "ok", "time_s": t_reset, "steps_s": n1 / t_1, "ref_steps_s": n0 / t_0}
 
     return fn
