@@ -595,6 +595,25 @@ def test_one_call_with_k_positions_gives_the_doses_of_k_calls(block):
     assert whole.mean_dose == pytest.approx(float(np.mean(whole.dose)), rel=1e-12)
 
 
+def test_long_runs_in_one_block_are_taken_in_chunks_with_the_same_doses():
+    """More consecutive positions in one block than the kernel holds at once (RUN_CHUNK):
+    the doses are those of one position per call, bit for bit, with and without spray."""
+    grid = random_blocks(30, 30, 0.25, rng=np.random.default_rng(8), max_block=3)
+    centres = grid.free_centers()[np.random.default_rng(11).integers(0, 400, 12)]
+    n_run = 4 * kernels.RUN_CHUNK + 3
+    pos = np.repeat(centres, n_run, axis=0) + np.random.default_rng(12).uniform(
+        -0.05, 0.05, (12 * n_run, 2))
+    for spray in (SprayConfig(), SprayConfig(enabled=True, radius_m=2.0, line_of_sight=True)):
+        whole, parts = DoseModel(grid, spray=spray), DoseModel(grid, spray=spray)
+        whole.accumulate(pos, 0.05)
+        for p in pos:
+            parts.accumulate(p[None, :], 0.05)
+        np.testing.assert_array_equal(whole.dose, parts.dose)
+        np.testing.assert_array_equal(whole.deposit, parts.deposit)
+        assert whole.coverage == parts.coverage and whole.dose.any()
+        assert whole.mean_dose == pytest.approx(parts.mean_dose, rel=1e-12)
+
+
 def test_dose_sufficiency_stays_in_0_1_and_old_pickles_load():
     """The running sufficiency sum of a fully covered map may round above 1: the property
     is clamped; a model pickled with three statistics (before the sum was kept) gets it."""

@@ -398,8 +398,41 @@ def _irradiance_kernel(lx, ly, geo, lists, prm, out, vis):
     return True
 
 
+#: lamp positions of one block run whose UV increments are held at once (rows of the
+#: ``scratch`` array beyond its four gathered target columns)
+RUN_CHUNK = 4
+
+
+def scratch_for(n_targets: int) -> np.ndarray:
+    """The ``scratch`` array :func:`_accumulate_kernel` needs for a map of ``n_targets``."""
+    return np.empty((4 + RUN_CHUNK, max(1, int(n_targets))))
+
+
+@njit(cache=True, fastmath=False, error_model="numpy")
+def _uv_increments(lx, ly, gx, gy, gnx, gny, n, cell_size, range_m, dmin_m, coef, dt, out):
+    """out[i] = E dt at target i (gx[i], gy[i], normal gnx[i], gny[i]) from a lamp at (lx, ly),
+    before occlusion; 0 behind the target or beyond the cut-off. Branch-free over contiguous
+    columns, so the compiler runs it in SIMD lanes; IEEE arithmetic in the same order as one
+    target at a time (the lanes round exactly as the scalar code does), and the masked lanes
+    (a lamp on the target's line, where 0 / 0 appears) are discarded, not trapped."""
+    xs = gx[:n]
+    ys = gy[:n]
+    nxs = gnx[:n]
+    nys = gny[:n]
+    o = out[:n]
+    for i in range(n):
+        ux = lx - xs[i]
+        uy = ly - ys[i]
+        proj = ux * nxs[i] + uy * nys[i]
+        dist = math.sqrt(ux * ux + uy * uy)
+        dd = dist * cell_size
+        d_m = dd if dd > dmin_m else dmin_m
+        v = coef * (proj / dist) / (d_m * d_m) * dt
+        o[i] = v if (proj > 0.0) & (dd <= range_m) else 0.0
+
+
 @njit(cache=True, fastmath=False)
-def _accumulate_kernel(pos, k0, dt, geo, lists, prm, acc, stats):
+def _accumulate_kernel(pos, k0, dt, geo, lists, prm, acc, stats, scratch):
     """Add E(L_k) dt to acc[0] (and the spray deposit to acc[1]) for L_k = pos[k], k >= k0.
 
     Returns KernelStatus.DONE, KernelStatus.NOT_FINITE (checked when k0 == 0, before any
@@ -412,8 +445,13 @@ def _accumulate_kernel(pos, k0, dt, geo, lists, prm, acc, stats):
     only grow, so a target crosses a threshold once): the work per step scales with the
     targets the lamp reaches, not with the map. The sums are running sums (sequential in
     target and position order: deterministic, within a few ulps per step of a fresh sum).
-    Consecutive positions in the same block are taken target by target, each target's
-    positions in order, so a target's dose is the same sum in the same order.
+
+    Consecutive positions in the same block are taken together, RUN_CHUNK at a time: the
+    block's active targets are gathered into the first four rows of ``scratch``
+    (:func:`scratch_for`), their UV increments computed into the next rows
+    (:func:`_uv_increments`, in SIMD lanes), the ones an occluder hides zeroed, and then
+    added target by target, each target's positions in order: a target's dose is the same
+    sum in the same order as one position at a time (bit for bit).
     """
     k_n = pos.shape[0]
     if k0 == 0:
@@ -440,6 +478,11 @@ def _accumulate_kernel(pos, k0, dt, geo, lists, prm, acc, stats):
     boxes = geo.boxes
     aptr = lists.aptr
     pool = lists.pool
+    act = lists.act
+    gx = scratch[0]
+    gy = scratch[1]
+    gnx = scratch[2]
+    gny = scratch[3]
     k = k0
     while k < k_n:
         s = _cell_slot(pos[k, 0], pos[k, 1], lists, w_map, h_map)
@@ -449,55 +492,84 @@ def _accumulate_kernel(pos, k0, dt, geo, lists, prm, acc, stats):
             stats[2] = total
             stats[3] = suff
             return k
-        # the run of positions in the same block: target by target, its positions in order
-        # (each target's dose gets the same additions in the same order as one position at
-        # a time; the loads of a target are shared)
         k2 = k + 1
         while k2 < k_n and _cell_slot(pos[k2, 0], pos[k2, 1], lists, w_map, h_map) == s:
             k2 += 1
-        for a in range(lists.act_rng[s, 0], lists.act_rng[s, 1]):
-            t = lists.act[a]
-            mx = tgt[t, 0]
-            my = tgt[t, 1]
-            nx = tgt[t, 2]
-            ny = tgt[t, 3]
-            # an entry without candidate boxes is visible (most are): no call. The visibility
-            # tests get the arrays themselves, not the geometry tuples: passing those to a
-            # call cost more than the rest of a target's work (on a 0.05 m floor plan the
-            # kernel took 1.7x as long per step)
-            check = s == _SWEEP or aptr[a] != aptr[a + 1]
-            for q in range(k, k2):
-                lx = pos[q, 0]
-                ly = pos[q, 1]
-                ux = lx - mx
-                uy = ly - my
-                proj = ux * nx + uy * ny
-                dist = math.sqrt(ux * ux + uy * uy)
-                want_uv = uv_on and proj > 0.0 and dist * cell_size <= prm.range_m
-                in_spray = (spray_on and spray_los and proj > 0.0
-                            and dist * cell_size <= prm.spray_r_m)
-                if not (want_uv or in_spray):
-                    continue
-                if check:
-                    if s == _SWEEP:
-                        if _blocked_sweep(lx, ly, mx, my, ux, uy, own[t, 1], own[t, 2], occ,
-                                          boxes):
-                            continue
-                    elif _blocked_lists(lx, ly, mx, my, ux, uy, aptr[a], aptr[a + 1], pool,
-                                        boxes):
+        a0 = lists.act_rng[s, 0]
+        na = lists.act_rng[s, 1] - a0
+        if uv_on:
+            for i in range(na):
+                t = act[a0 + i]
+                gx[i] = tgt[t, 0]
+                gy[i] = tgt[t, 1]
+                gnx[i] = tgt[t, 2]
+                gny[i] = tgt[t, 3]
+            c = k
+            while c < k2:
+                nq = min(RUN_CHUNK, k2 - c)
+                for q in range(nq):
+                    _uv_increments(pos[c + q, 0], pos[c + q, 1], gx, gy, gnx, gny, na,
+                                   cell_size, prm.range_m, prm.dmin_m, prm.coef, dt,
+                                   scratch[4 + q])
+                # an entry without candidate boxes is visible (most are): no test. The tests
+                # get the arrays themselves, not the geometry tuples: passing those to a
+                # call cost more than the rest of a target's work
+                for i in range(na):
+                    a = a0 + i
+                    if s == _SWEEP or aptr[a] != aptr[a + 1]:
+                        t = act[a]
+                        mx = gx[i]
+                        my = gy[i]
+                        for q in range(nq):
+                            if scratch[4 + q, i] != 0.0:
+                                lx = pos[c + q, 0]
+                                ly = pos[c + q, 1]
+                                if s == _SWEEP:
+                                    hidden = _blocked_sweep(lx, ly, mx, my, lx - mx, ly - my,
+                                                            own[t, 1], own[t, 2], occ, boxes)
+                                else:
+                                    hidden = _blocked_lists(lx, ly, mx, my, lx - mx, ly - my,
+                                                            aptr[a], aptr[a + 1], pool, boxes)
+                                if hidden:
+                                    scratch[4 + q, i] = 0.0
+                for i in range(na):
+                    t = act[a0 + i]
+                    cur = acc[0, t]
+                    for q in range(nq):
+                        inc = scratch[4 + q, i]
+                        if inc != 0.0:
+                            before = cur
+                            cur = before + inc
+                            total += inc
+                            if before < uv_t:
+                                suff += (min(cur, uv_t) - before) / uv_t
+                                if cur >= uv_t:
+                                    n_uv += 1
+                    acc[0, t] = cur
+                c += nq
+        if spray_on and spray_los:
+            for a in range(a0, a0 + na):
+                t = act[a]
+                mx = tgt[t, 0]
+                my = tgt[t, 1]
+                check = s == _SWEEP or aptr[a] != aptr[a + 1]
+                for q in range(k, k2):
+                    lx = pos[q, 0]
+                    ly = pos[q, 1]
+                    ux = lx - mx
+                    uy = ly - my
+                    proj = ux * tgt[t, 2] + uy * tgt[t, 3]
+                    if not (proj > 0.0 and math.sqrt(ux * ux + uy * uy) * cell_size
+                            <= prm.spray_r_m):
                         continue
-                if want_uv:
-                    d_m = max(dist * cell_size, prm.dmin_m)
-                    before = acc[0, t]
-                    inc = prm.coef * (proj / dist) / (d_m * d_m) * dt
-                    after = before + inc
-                    acc[0, t] = after
-                    total += inc
-                    if before < uv_t:
-                        suff += (min(after, uv_t) - before) / uv_t
-                        if after >= uv_t:
-                            n_uv += 1
-                if in_spray:
+                    if check:
+                        if s == _SWEEP:
+                            if _blocked_sweep(lx, ly, mx, my, ux, uy, own[t, 1], own[t, 2],
+                                              occ, boxes):
+                                continue
+                        elif _blocked_lists(lx, ly, mx, my, ux, uy, aptr[a], aptr[a + 1],
+                                            pool, boxes):
+                            continue
                     before = acc[1, t]
                     acc[1, t] = before + spray_amount
                     if before < sp_t <= acc[1, t]:

@@ -15,6 +15,7 @@ from disinfect_env.disinfection.kernels import (
     KernelStatus,
     _accumulate_kernel,
     _irradiance_kernel,
+    scratch_for,
 )
 from disinfect_env.disinfection.occlusion import _geometry
 from disinfect_env.geometry import segment_distances
@@ -93,6 +94,7 @@ class DoseModel:
         self.dose = _readonly_view(self._acc[0])
         self.deposit = _readonly_view(self._acc[1])
         self._stats = np.zeros(4)
+        self._scratch = scratch_for(n)  # the kernel's work rows (not state: not pickled)
 
         # the numpy reference occludes with unit squares: every obstacle cell + the border
         occ_cells = np.argwhere(grid.occupancy == 1)
@@ -108,12 +110,14 @@ class DoseModel:
     def __getstate__(self) -> dict:
         state = dict(self.__dict__)
         del state["dose"], state["deposit"]  # views of _acc: rebuilt on unpickling
+        del state["_scratch"]
         return state
 
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
         self.dose = _readonly_view(self._acc[0])
         self.deposit = _readonly_view(self._acc[1])
+        self._scratch = scratch_for(self._acc.shape[1])
         if len(self._stats) < 4:  # pickled before the sufficiency sum was kept
             h_t = self.uv.target_dose
             self._stats = np.append(self._stats[:3],
@@ -226,7 +230,7 @@ class DoseModel:
         k = 0
         while True:
             k = _accumulate_kernel(pos, k, float(dt), geo.geo, geo.state, self._params,
-                                   self._acc, self._stats)
+                                   self._acc, self._stats, self._scratch)
             if k == KernelStatus.DONE:
                 return
             if k == KernelStatus.NOT_FINITE:
