@@ -423,6 +423,50 @@ def segments_free_idx_nb(p0, p1, boxes, ptr, items, params, clearance):
 
 
 @njit(cache=True)
+def seg_boxes_nearest_idx_nb(ax, ay, bx, by, boxes, ptr, items, params, r0):
+    # pragma: no cover - jitted
+    """Distance from segment a->b to the nearest box, exact at any distance (the value of
+    :func:`seg_boxes_distance_nb` over every box, bit for bit), from a BoxIndex with margin
+    0 (``arrays``), looking near the segment first.
+
+    For r = r0, 2 r0, 4 r0, ...: the boxes listed in the buckets that meet the segment's
+    bounding box grown by r. A box within r of the segment has a point there, and is listed
+    in that point's bucket, so once the nearest box found is within r, no box left out is
+    nearer; when the buckets cover the whole index every box has been tested. The same
+    per-box arithmetic as the full scan, and a minimum does not depend on the order. A
+    guess r0 >= the true distance answers in one round (the caller's: the last step's
+    distance plus the distance moved since)."""
+    ox = params[0]
+    oy = params[1]
+    s = params[2]
+    nx = int(params[3])
+    ny = int(params[4])
+    xlo = min(ax, bx)
+    xhi = max(ax, bx)
+    ylo = min(ay, by)
+    yhi = max(ay, by)
+    r = max(r0, 1e-3 * s)
+    while True:
+        i0 = min(max(int(math.floor((xlo - r - _INDEX_SLACK - ox) / s)), 0), nx - 1)
+        i1 = min(max(int(math.floor((xhi + r + _INDEX_SLACK - ox) / s)), 0), nx - 1)
+        j0 = min(max(int(math.floor((ylo - r - _INDEX_SLACK - oy) / s)), 0), ny - 1)
+        j1 = min(max(int(math.floor((yhi + r + _INDEX_SLACK - oy) / s)), 0), ny - 1)
+        d = np.inf
+        for j in range(j0, j1 + 1):
+            for i in range(i0, i1 + 1):
+                q = j * nx + i
+                for p in range(ptr[q], ptr[q + 1]):
+                    b = items[p]
+                    v = seg_box_distance_nb(ax, ay, bx, by, boxes[b, 0], boxes[b, 1],
+                                            boxes[b, 2], boxes[b, 3])
+                    if v < d:
+                        d = v
+        if d <= r or (i0 == 0 and j0 == 0 and i1 == nx - 1 and j1 == ny - 1):
+            return d
+        r *= 2.0
+
+
+@njit(cache=True)
 def seg_boxes_distance_idx_nb(ax, ay, bx, by, boxes, ptr, items, params, cap):
     # pragma: no cover - jitted
     """min(cap, distance from segment a->b to the nearest box); exact whenever the true

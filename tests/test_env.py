@@ -960,9 +960,9 @@ def test_robot_presets_build_the_pymunk_body_of_their_size(preset):
 
 
 def test_min_clearance_through_the_box_index_equals_every_box_tested():
-    """On a map with many boxes the clearance update tests the boxes near the step once the
-    minimum is within the index margin: info["min_clearance"] is still the minimum over the
-    whole trajectory against every box, bit for bit."""
+    """On a map with many boxes each step's clearance tests the boxes near the step:
+    info["min_clearance"] is still the minimum over the whole trajectory against every box,
+    bit for bit."""
     from disinfect_env.geometry import seg_boxes_distance_nb
     from disinfect_env.maps import random_blocks
 
@@ -970,7 +970,6 @@ def test_min_clearance_through_the_box_index_equals_every_box_tested():
     assert len(grid.boxes) > 64
     env = gym.make("DisinfectNav-v0").unwrapped
     rng = np.random.default_rng(1)
-    used = 0
     for episode in range(3):
         env.reset(seed=episode, options={"map": grid})
         assert env._clear_index is not None
@@ -984,6 +983,46 @@ def test_min_clearance_through_the_box_index_equals_every_box_tested():
                     for a, b in zip(traj[:-1], traj[1:], strict=True))
         brute = min(brute, seg_boxes_distance_nb(*traj[0], *traj[0], boxes))
         assert info["min_clearance"] == brute * grid.cell_size
-        used += brute < env._clear_margin  # the indexed update ran in this episode
-    assert used >= 2
     env.close()
+
+
+def test_cost_and_proximity_follow_the_step_not_the_minimum_on_large_maps():
+    """Regression: on a map with many boxes, once the robot had come within the clearance,
+    every later step cost 1 and paid the proximity penalty (the step's distance was capped
+    at the minimum so far). Each step's cost and proximity term are those of the step's own
+    distance, against every box, on a large map as on a small one."""
+    from disinfect_env.envs.helpers import _intrusion
+    from disinfect_env.geometry import seg_boxes_distance_nb
+    from disinfect_env.maps import random_blocks
+
+    for grid in (random_blocks(60, 60, 0.2, rng=np.random.default_rng(3), max_block=3),
+                 builtin_maps()["paper20"]):
+        env = gym.make("DisinfectNav-v0").unwrapped
+        boxes = np.ascontiguousarray(grid.boxes, dtype=np.float64)
+        indexed = len(boxes) > 64
+        cfg = env.reward_config
+        near = far = 0
+        for episode in range(4):
+            env.reset(seed=episode, options={"map": grid})
+            assert (env._clear_index is not None) == indexed
+            rng = np.random.default_rng(episode)
+            for k in range(400):
+                px, py = env._x, env._y
+                # drive ahead, then back off and turn: near a wall, then away from it
+                a = [1.0, 0.0] if k % 80 < 50 else [-1.0, float(rng.uniform(-1, 1))]
+                _, _, term, trunc, info = env.step(np.array(a, dtype=np.float32))
+                seg = seg_boxes_distance_nb(px, py, env._x, env._y, boxes)
+                touching = env.world.contacts.touching > 0
+                expected = 1.0 if (touching or seg <= env.clearance) else 0.0
+                assert info["cost"] == expected
+                gap_m = (seg - env.radius) * env.cell_size
+                prox = -cfg.proximity * env.world.control_dt * _intrusion(
+                    gap_m, cfg.proximity_margin_m)
+                assert info["reward_proximity"] == prox
+                if term or trunc:
+                    break
+                near += expected == 1.0
+                far += expected == 0.0 and info["min_clearance"] <= env.clearance * env.cell_size
+        # steps clear of the walls after the robot had been within the clearance occur
+        assert near >= 5 and far >= 5, (near, far)
+        env.close()

@@ -17,7 +17,13 @@ from agents.planners.grid_optimal import optimal_path, optimal_path_all_pairs
 from agents.planners.grid_search import GridGraph, grid_search
 from agents.planners.sampling import default_iterations, provably_unreachable
 from agents.planners.visibility import dense_dijkstra
-from disinfect_env.geometry import BoxIndex, segments_free_idx_nb, segments_free_nb
+from disinfect_env.geometry import (
+    BoxIndex,
+    seg_boxes_distance_nb,
+    seg_boxes_nearest_idx_nb,
+    segments_free_idx_nb,
+    segments_free_nb,
+)
 from disinfect_env.maps import GridMap, builtin_maps, random_blocks
 
 
@@ -119,6 +125,30 @@ def test_box_index_equals_full_scan(clearance):
     full = segments_free_nb(a, b, boxes, clearance)
     assert np.array_equal(segments_free_idx_nb(a, b, *idx.arrays, clearance), full)
     assert full.sum() >= 20 and (~full).sum() >= 20  # both verdicts occur
+
+
+@pytest.mark.parametrize("size", [1.0, 4.0, 16.0])
+def test_nearest_box_through_the_index_equals_full_scan(size):
+    """seg_boxes_nearest_idx_nb is the full scan's distance bit for bit, near the walls and
+    far from every wall (an open map: several rounds), whatever the starting radius."""
+    open_occ = np.zeros((64, 64), dtype=int)
+    open_occ[40:43, 10:12] = 1
+    dists = []
+    for g in (random_blocks(64, 64, density=0.3, rng=np.random.default_rng(3)),
+              GridMap.from_array(open_occ)):
+        boxes = np.ascontiguousarray(g.boxes)
+        arrays = BoxIndex(boxes, margin=0.0, size=size).arrays
+        rng = np.random.default_rng(4)
+        a = np.vstack([rng.random((800, 2)) * 64, np.floor(rng.random((200, 2)) * 65),
+                       rng.uniform(-5, 70, (100, 2))])
+        b = a + rng.normal(0, 2, a.shape)
+        b[800:1000] = np.floor(b[800:1000])  # corners and edges of cells: exact ties
+        for (ax, ay), (bx, by) in zip(a, b, strict=True):
+            full = seg_boxes_distance_nb(ax, ay, bx, by, boxes)
+            for r0 in (0.0, 0.5 * full, full, 4.0 * full + 1.0, 1e9):
+                assert seg_boxes_nearest_idx_nb(ax, ay, bx, by, *arrays, r0) == full
+            dists.append(full)
+    assert max(dists) > 8.0 and min(dists) == 0.0  # far and touching both occur
 
 
 # ------------------------------------------------------------------ sampling budgets

@@ -63,7 +63,6 @@ class _Bundle(NamedTuple):
     dose_model: DoseModel
     nav_grid: GridMap
     boxes: np.ndarray
-    #: BoxIndex.arrays with margin ``clear_margin`` for the clearance update on maps with many
-    #: boxes (None: every box is tested)
+    #: BoxIndex.arrays (margin 0) for each step's clearance on maps with many boxes (None:
+    #: every box is tested)
     clear_index: tuple | None = None
-    clear_margin: float = 0.0

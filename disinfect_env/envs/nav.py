@@ -40,7 +40,7 @@ from disinfect_env.envs.options import (
     _as_xy,
     _options_signature,
 )
-from disinfect_env.geometry import BoxIndex, seg_boxes_distance_idx_nb, seg_boxes_distance_nb
+from disinfect_env.geometry import BoxIndex, seg_boxes_distance_nb, seg_boxes_nearest_idx_nb
 from disinfect_env.lidar import Lidar, LidarConfig
 from disinfect_env.maps import GENERATORS, GridMap, get_map, random_query
 from disinfect_env.metrics import trajectory_turns
@@ -329,11 +329,10 @@ class DisinfectNavEnv(gym.Env):
             boxes = np.ascontiguousarray(grid.boxes, dtype=np.float64)
             if len(boxes) <= _CLEAR_INDEX_MIN_BOXES:
                 return _Bundle(grid, lid, dose, nav, boxes)
-            # the clearance update tests the boxes near the step only, once the minimum so far
-            # is within the index margin (1 m): the same minimum, bit for bit
-            margin = max(2.0, 1.0 / float(grid.cell_size))
-            index = BoxIndex(boxes, margin=margin, size=max(4.0, margin))
-            return _Bundle(grid, lid, dose, nav, boxes, index.arrays, margin)
+            # each step's clearance tests the boxes near the step only (buckets of 0.5 m, at
+            # least 4 cells): the same distance as every box tested, bit for bit
+            index = BoxIndex(boxes, margin=0.0, size=max(4.0, 0.5 / float(grid.cell_size)))
+            return _Bundle(grid, lid, dose, nav, boxes, index.arrays)
 
         b = self._map_cache.get_or(grid.content_hash(), make)
         return b if b.grid is grid else b._replace(grid=grid)
@@ -346,7 +345,7 @@ class DisinfectNavEnv(gym.Env):
         self.goal_tolerance = self.goal_tolerance_m / self.cell_size
         self.lidar, self.dose_model, self._nav_grid = b.lidar, b.dose_model, b.nav_grid
         self._boxes = b.boxes
-        self._clear_index, self._clear_margin = b.clear_index, b.clear_margin
+        self._clear_index = b.clear_index
 
     def _field(self, goal: tuple[float, float], nav: GridMap | None = None) -> np.ndarray:
         nav = self._nav_grid if nav is None else nav
@@ -459,6 +458,7 @@ class DisinfectNavEnv(gym.Env):
         self._min_clearance = float(
             seg_boxes_distance_nb(start[0], start[1], start[0], start[1], self._boxes)
         )
+        self._seg_guess = self._min_clearance
         self._turns = 0
         self._coverage = self.dose_model.coverage
         self._success = False
@@ -517,13 +517,16 @@ class DisinfectNavEnv(gym.Env):
         self._traj[n, 1] = y
         speed = world.speed
         self._speeds[n] = speed
-        self._path_length += math.hypot(x - px, y - py)
-        if self._clear_index is not None and self._min_clearance <= self._clear_margin:
-            # min(minimum so far, distance): exact below the margin (BoxIndex)
-            seg = seg_boxes_distance_idx_nb(px, py, x, y, *self._clear_index,
-                                            self._min_clearance)
+        moved = math.hypot(x - px, y - py)
+        self._path_length += moved
+        # the step's distance to the nearest box, exact (gap_m, cost, min_clearance)
+        if self._clear_index is not None:
+            # the buckets near the step first; the last step's distance plus its length
+            # bounds this one (it starts where that one ended), so one round answers
+            seg = seg_boxes_nearest_idx_nb(px, py, x, y, *self._clear_index, self._seg_guess)
         else:
             seg = seg_boxes_distance_nb(px, py, x, y, self._boxes)
+        self._seg_guess = seg + moved
         if seg < self._min_clearance:
             self._min_clearance = seg
 
