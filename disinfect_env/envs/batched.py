@@ -113,6 +113,8 @@ _OK, _ERROR, _INFO_IN_PIPE = 0, 1, 2  # statuses of a step
 INFO_BYTES = 1 << 16
 #: seconds a side polls its semaphore before it blocks (module docstring)
 SPIN_S = 0.005
+#: the info value types ``VectorEnv._add_info`` stores in a plain array (numpy scalars too)
+_PLAIN = frozenset((int, float, bool))
 
 
 def shared_step_spaces(obs_space, act_space) -> bool:
@@ -431,16 +433,12 @@ class BatchedVectorEnv(VectorEnv):
             if k == "final_obs" or k.startswith("_"):  # _add_info's masks would collide
                 return None
             values = [info[k] for info in flat]
-            t = type(values[0])
-            if not (t in (int, float, bool) or issubclass(t, np.number)):
+            types = set(map(type, values))
+            if not types <= _PLAIN and not all(t in _PLAIN or issubclass(t, np.number)
+                                               for t in types):
                 return None
-            for v in values:
-                if not (type(v) in (int, float, bool) or isinstance(v, np.number)):
-                    return None
             # the array _add_info makes (dtype of the first env's value), filled in env order
-            arr = np.zeros(self.num_envs, dtype=t)
-            arr[:] = values
-            out[k] = arr
+            out[k] = np.array(values, dtype=type(values[0]))
             out[f"_{k}"] = np.ones(self.num_envs, dtype=np.bool_)
         return out
 
