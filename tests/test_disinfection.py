@@ -614,6 +614,34 @@ def test_long_runs_in_one_block_are_taken_in_chunks_with_the_same_doses():
         assert whole.mean_dose == pytest.approx(parts.mean_dose, rel=1e-12)
 
 
+def test_the_box_index_bucket_size_does_not_change_the_lists():
+    """The buckets _build_cell walks only choose which boxes it tests: with 4-cell buckets
+    and with the default (metres-based) ones every block gets the same active targets, each
+    with the same candidate boxes."""
+    from disinfect_env.geometry import BoxIndex
+    from disinfect_env.maps.generators import floor_plan
+
+    grid = floor_plan(12.0, 12.0, cell_size=0.05, rng=np.random.default_rng(5))
+    assert occlusion._Geometry.index_cells(grid.cell_size) == 16.0
+    pts = grid.free_centers()[np.random.default_rng(6).integers(0, len(grid.free_centers()), 12)]
+    lists = []
+    for size in (4.0, None):
+        g = occlusion._Geometry(grid, 4.0 / grid.cell_size)
+        if size is not None:
+            g.index = BoxIndex(g.boxes, margin=0.0, size=size).arrays
+        out = []
+        for x, y in pts:
+            g.prepare(x, y)
+            s = g.slot[(min(int(y), g.height - 1) // g.block) * g.bw
+                       + min(int(x), g.width - 1) // g.block]
+            a0, a1 = g.act_rng[s]
+            out.append([(int(g.act[a]), sorted(g.pool[g.aptr[a]:g.aptr[a + 1]].tolist()))
+                        for a in range(a0, a1)])
+        lists.append(out)
+    assert lists[0] == lists[1]
+    assert sum(len(x) for x in lists[0]) > 100 and any(c for x in lists[0] for _, c in x)
+
+
 def test_dose_sufficiency_stays_in_0_1_and_old_pickles_load():
     """The running sufficiency sum of a fully covered map may round above 1: the property
     is clamped; a model pickled with three statistics (before the sum was kept) gets it."""

@@ -54,6 +54,17 @@ class _Geometry:
     #: side of a lamp block in metres (``block`` = this over the cell size, rounded, >= 1)
     BLOCK_M = 0.25
 
+    #: side of the box index's buckets that :func:`_build_cell` walks, in metres (at least 4
+    #: cells): on a 0.05 m floor plan 16-cell buckets build a block's lists in half the time
+    #: of 4-cell ones (fewer buckets along each hull; the same lists, since the buckets only
+    #: choose which boxes are tested)
+    INDEX_M = 0.8
+
+    @classmethod
+    def index_cells(cls, cell_size: float) -> float:
+        """The bucket side of the box index, in cells: ``INDEX_M`` over the cell size, >= 4."""
+        return max(4.0, cls.INDEX_M / float(cell_size))
+
     @classmethod
     def block_for(cls, cell_size: float) -> int:
         """The default block side in cells: ``BLOCK_M`` over the cell size, rounded, >= 1."""
@@ -76,7 +87,7 @@ class _Geometry:
         own_box = cell_box[self.cells[:, 0], self.cells[:, 1]]
         self.own = np.ascontiguousarray(np.column_stack([own_box, self.cells]), dtype=np.int64)
         self.geo = DoseGeometry(self.tgt, self.own, self.boxes, self.occ)
-        self.index = BoxIndex(self.boxes, margin=0.0, size=4.0).arrays
+        self.index = BoxIndex(self.boxes, margin=0.0, size=self.index_cells(grid.cell_size)).arrays
         self.block = self.block_for(grid.cell_size) if block is None else int(block)
         self.bw = -(-self.width // self.block)  # blocks per row
         self.slot = np.full(self.bw * -(-self.height // self.block), -1, dtype=np.int32)
