@@ -451,7 +451,9 @@ def _accumulate_kernel(pos, k0, dt, geo, lists, prm, acc, stats, scratch):
     (:func:`scratch_for`), their UV increments computed into the next rows
     (:func:`_uv_increments`, in SIMD lanes), the ones an occluder hides zeroed, and then
     added target by target, each target's positions in order: a target's dose is the same
-    sum in the same order as one position at a time (bit for bit).
+    sum in the same order as one position at a time (bit for bit). The running sums add the
+    same terms target by target within a chunk, so a run longer than RUN_CHUNK positions
+    (never an env step's four substeps) orders them chunk by chunk: the same to rounding.
     """
     k_n = pos.shape[0]
     if k0 == 0:
