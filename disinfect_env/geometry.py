@@ -445,7 +445,8 @@ def seg_boxes_nearest_idx_nb(ax, ay, bx, by, boxes, ptr, items, params, r0):
     xhi = max(ax, bx)
     ylo = min(ay, by)
     yhi = max(ay, by)
-    r = max(r0, 1e-3 * s)
+    # (r beyond the index's extent covers it all: capped so the bucket numbers stay ints)
+    r = min(max(r0, 1e-3 * s), (nx + ny + 2) * s + abs(xlo - ox) + abs(ylo - oy))
     while True:
         i0 = min(max(int(math.floor((xlo - r - _INDEX_SLACK - ox) / s)), 0), nx - 1)
         i1 = min(max(int(math.floor((xhi + r + _INDEX_SLACK - ox) / s)), 0), nx - 1)

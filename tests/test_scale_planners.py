@@ -145,7 +145,7 @@ def test_nearest_box_through_the_index_equals_full_scan(size):
         b[800:1000] = np.floor(b[800:1000])  # corners and edges of cells: exact ties
         for (ax, ay), (bx, by) in zip(a, b, strict=True):
             full = seg_boxes_distance_nb(ax, ay, bx, by, boxes)
-            for r0 in (0.0, 0.5 * full, full, 4.0 * full + 1.0, 1e9):
+            for r0 in (0.0, 0.5 * full, full, 4.0 * full + 1.0, 1e9, 1e300, math.inf):
                 assert seg_boxes_nearest_idx_nb(ax, ay, bx, by, *arrays, r0) == full
             dists.append(full)
     assert max(dists) > 8.0 and min(dists) == 0.0  # far and touching both occur
