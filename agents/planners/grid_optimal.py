@@ -144,6 +144,20 @@ def _rect_distance(ux, uy, bx):  # pragma: no cover - numba
 
 
 @njit(cache=True)
+def _group_max_min(ptr, hi, lo):  # pragma: no cover - numba
+    """Per group g (members ptr[g]:ptr[g + 1]): the max of ``hi`` and the min of ``lo``
+    over its members (-inf and inf for an empty group)."""
+    n = ptr.shape[0] - 1
+    top = np.full(n, -np.inf)
+    bot = np.full(n, np.inf)
+    for g in range(n):
+        for k in range(ptr[g], ptr[g + 1]):
+            top[g] = max(top[g], hi[k])
+            bot[g] = min(bot[g], lo[k])
+    return top, bot
+
+
+@njit(cache=True)
 def _vis_astar(px, py, h, ub, s, t, bound, sptr, bptr, sbox, bbox, boxes, ptr, items, params,
                clearance, prune):  # pragma: no cover - numba
     """A* over the visibility graph of the points (px, py) (node s = start, t = goal), edges
@@ -187,18 +201,8 @@ def _vis_astar(px, py, h, ub, s, t, bound, sptr, bptr, sbox, bbox, boxes, ptr, i
     g = np.full(n, np.inf)
     parent = np.full(n, -1, dtype=np.int64)
     closed = np.zeros(n, dtype=np.bool_)
-    bcap = np.full(nb, -np.inf)
-    bminh = np.full(nb, np.inf)
-    for b in range(nb):
-        for k in range(bptr[b], bptr[b + 1]):
-            bcap[b] = max(bcap[b], ub[k])
-            bminh[b] = min(bminh[b], h[k])
-    scap = np.full(ns, -np.inf)
-    sminh = np.full(ns, np.inf)
-    for q in range(ns):
-        for b in range(sptr[q], sptr[q + 1]):
-            scap[q] = max(scap[q], bcap[b])
-            sminh[q] = min(sminh[q], bminh[b])
+    bcap, bminh = _group_max_min(bptr, ub, h)  # a bucket's over its nodes
+    scap, sminh = _group_max_min(sptr, bcap, bminh)  # a super-bucket's over its buckets
     bblock = np.full(nb, -1, dtype=np.int64)
     sblock = np.full(ns, -1, dtype=np.int64)
     # min(g(v), ub(v)) per node, -inf once closed; the candidates of one bucket
