@@ -152,10 +152,17 @@ def _in_child(fn, *a: Any, **kw: Any) -> Any:
     command within a second even while a compiled kernel holds the interpreter (a thread
     would not do: a numba kernel keeps the GIL, and the main thread never runs its signal
     handler). On Ctrl-C the child is killed and KeyboardInterrupt raised here; the child's
-    result or exception comes back through a pipe."""
+    result or exception comes back through a pipe.
+
+    In a process with a running Ray (its gRPC threads do not survive a fork: the child can
+    crash in their fork handlers) ``fn`` runs here instead, without the early Ctrl-C."""
     import multiprocessing as mp
     import pickle
+    import sys
 
+    ray = sys.modules.get("ray")
+    if ray is not None and getattr(ray, "is_initialized", lambda: False)():
+        return fn(*a, **kw)
     ctx = mp.get_context("fork")
     parent, child = ctx.Pipe(duplex=False)
     # not a daemon, so that a planner's time_limit_s (agents.budget) may fork its own child

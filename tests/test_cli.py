@@ -246,3 +246,20 @@ def test_render_draws_the_shipped_policy(tmp_path, capsys):
     assert "wrote" in capsys.readouterr().out
     with Image.open(out) as im:
         assert im.size[0] > 100 and im.size[1] > 100
+
+
+def test_commands_run_in_process_when_ray_is_running(monkeypatch):
+    """A forked child of a process with a running Ray can crash in Ray's gRPC fork handlers
+    (seen under pytest, exit -11): the command then runs in this process; otherwise in a
+    child."""
+    import os
+    import types
+
+    from experiments.cli import _in_child
+
+    monkeypatch.delitem(sys.modules, "ray", raising=False)
+    assert _in_child(os.getpid) != os.getpid()
+    monkeypatch.setitem(sys.modules, "ray", types.SimpleNamespace(is_initialized=lambda: True))
+    assert _in_child(os.getpid) == os.getpid()
+    monkeypatch.setitem(sys.modules, "ray", types.SimpleNamespace(is_initialized=lambda: False))
+    assert _in_child(os.getpid) != os.getpid()
