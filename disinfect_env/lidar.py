@@ -45,6 +45,9 @@ __all__ = ["LidarConfig", "Lidar", "cast_rays", "pymunk_ranges", "ray_offsets", 
 
 #: maps with more boxes than this get the bucket index (below it a plain scan is as fast)
 INDEX_MIN_BOXES = 64
+#: on indexed maps, a bucket whose boxes within range number at most this many scans them
+#: as a plain list (3x faster than walking the index on a floor plan); more use the index
+NEAR_MAX_BOXES = 64
 
 
 @dataclass(frozen=True)
@@ -280,9 +283,19 @@ class Lidar:
         self._noise = np.zeros(self.n_rays)
         # spatial culling on large maps: buckets about half the range wide (at least 2 cells)
         self.index = None
+        self._near: list | None = None
         if len(self.boxes) > INDEX_MIN_BOXES:
             size = min(max(2.0, 0.5 * self.max_range), 16.0)
             self.index = BoxIndex(self.boxes, margin=0.0, size=size)
+            ox, oy, s, nx, ny = (float(v) for v in self.index.params[:5])
+            self._grid = (ox, oy, s, int(nx), int(ny))
+            self._near = [None] * (int(nx) * int(ny))
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        if state["_near"] is not None:  # the per-bucket lists are a cache: rebuilt on use
+            state["_near"] = [None] * len(state["_near"])
+        return state
 
     @property
     def scan_boxes(self):
@@ -290,9 +303,60 @@ class Lidar:
         than INDEX_MIN_BOXES boxes the bucket index's arrays (same readings, fewer tests)."""
         return self.boxes if self.index is None else self.index.arrays
 
+    def boxes_near(self, x: float, y: float):
+        """What the kernels take for a scan from (x, y): on small maps the box array; on
+        indexed maps the boxes within ``max_range`` of the index bucket holding (x, y), as a
+        plain array (at most :data:`NEAR_MAX_BOXES`; else, or off the index, the index's
+        arrays).
+
+        The same readings as every box: a box met by a ray before ``max_range`` has a point
+        closer than ``max_range`` to (x, y), hence to the bucket, so it is in the list, and a
+        box left out can only return a hit at or beyond ``max_range``, which never lowers a
+        reading (the kernels keep the least hit below ``max_range``, box by box, with the
+        same arithmetic). The lists are built on a bucket's first scan and kept."""
+        near = self._near
+        if near is None:
+            return self.boxes
+        ox, oy, s, nx, ny = self._grid
+        fi = (x - ox) / s
+        fj = (y - oy) / s
+        if not (0.0 <= fi < nx and 0.0 <= fj < ny):  # off the index (or not finite)
+            return self.index.arrays
+        i, j = int(fi), int(fj)
+        q = j * nx + i
+        got = near[q]
+        if got is None:
+            got = near[q] = self._near_list(i, j)
+        return got
+
+    def _near_list(self, i: int, j: int):
+        """The boxes within max_range (plus a 1e-6 relative slack) of bucket (i, j)."""
+        ox, oy, s, nx, ny = self._grid
+        x0, y0 = ox + i * s, oy + j * s
+        x1, y1 = x0 + s, y0 + s
+        r = self.max_range * (1.0 + 1e-6) + 1e-6
+        i0 = max(math.floor((x0 - r - ox) / s), 0)
+        i1 = min(math.floor((x1 + r - ox) / s), nx - 1)
+        j0 = max(math.floor((y0 - r - oy) / s), 0)
+        j1 = min(math.floor((y1 + r - oy) / s), ny - 1)
+        q = (np.arange(j0, j1 + 1)[:, None] * nx + np.arange(i0, i1 + 1)[None, :]).ravel()
+        ptr = self.index.ptr
+        counts = ptr[q + 1] - ptr[q]
+        first = np.repeat(ptr[q] - (np.cumsum(counts) - counts), counts)
+        cand = np.unique(self.index.items[first + np.arange(int(counts.sum()))])
+        b = self.boxes[cand]
+        gx = np.maximum(np.maximum(b[:, 0] - x1, x0 - b[:, 2]), 0.0)
+        gy = np.maximum(np.maximum(b[:, 1] - y1, y0 - b[:, 3]), 0.0)
+        keep = cand[gx * gx + gy * gy <= r * r]
+        if len(keep) > NEAR_MAX_BOXES:
+            return self.index.arrays
+        return np.ascontiguousarray(self.boxes[keep])
+
     def ranges(self, position: tuple[float, float], heading: float) -> np.ndarray:
         """Noise-free ranges, float64 world units (capped at max_range)."""
-        return cast_rays(position, heading, self.offsets, self.scan_boxes, self.max_range)
+        return cast_rays(position, heading, self.offsets,
+                         self.boxes_near(float(position[0]), float(position[1])),
+                         self.max_range)
 
     def scan(
         self,
@@ -309,7 +373,8 @@ class Lidar:
         if out is None:
             out = np.empty(self.n_rays, dtype=np.float32)
         noise = self.draw_noise(rng)
-        scan_kernel(position[0], position[1], heading, self.offsets, self.scan_boxes,
+        px, py = float(position[0]), float(position[1])
+        scan_kernel(px, py, heading, self.offsets, self.boxes_near(px, py),
                     self.max_range, noise, self.noise_std, out)
         return out
 

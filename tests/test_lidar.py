@@ -1,6 +1,7 @@
 """The batched lidar against pymunk's own segment queries and against hand-computed walls."""
 
 import math
+import pickle
 
 import numpy as np
 import pytest
@@ -190,3 +191,40 @@ def test_culled_lidar_matches_pymunk_on_a_large_map():
 def test_small_maps_keep_the_plain_scan():
     lid = Lidar(LidarConfig(), builtin_maps()["paper20"].boxes)
     assert lid.index is None and lid.scan_boxes is lid.boxes
+
+
+def test_near_lists_hold_every_box_within_range_of_the_scan():
+    """Lidar.boxes_near: on indexed maps a scan tests the boxes within range of its bucket
+    (a plain list of at most NEAR_MAX_BOXES), or the index where that list would be longer
+    or the point is off the index; the readings are the full scan's (test above)."""
+    from disinfect_env.lidar import NEAR_MAX_BOXES
+
+    grid = _big_map()[1]
+    lid = Lidar(LidarConfig(max_range_m=6.0), grid.boxes)
+    rng = np.random.default_rng(7)
+    centres = grid.free_centers()
+    plain = 0
+    for _ in range(200):
+        p = centres[rng.integers(len(centres))] + rng.uniform(-0.5, 0.5, 2)
+        near = lid.boxes_near(float(p[0]), float(p[1]))
+        if isinstance(near, tuple):
+            continue
+        plain += 1
+        assert len(near) <= NEAR_MAX_BOXES
+        b = lid.boxes
+        gap = np.hypot(np.maximum(np.maximum(b[:, 0] - p[0], p[0] - b[:, 2]), 0.0),
+                       np.maximum(np.maximum(b[:, 1] - p[1], p[1] - b[:, 3]), 0.0))
+        within = {tuple(r) for r in b[gap < lid.max_range]}
+        listed = {tuple(r) for r in near}
+        assert within <= listed <= {tuple(r) for r in b}
+    assert plain > 150
+    for off in ((-1e6, 3.0), (math.nan, 3.0), (3.0, math.inf)):
+        assert isinstance(lid.boxes_near(*off), tuple)
+    # a long range holds too many boxes near every bucket: the index is walked instead
+    far = Lidar(LidarConfig(max_range_m=500.0), grid.boxes)
+    assert isinstance(far.boxes_near(*centres[0]), tuple)
+    # the lists are a cache: not pickled
+    lid2 = pickle.loads(pickle.dumps(lid))
+    assert all(x is None for x in lid2._near)
+    p = centres[3]
+    assert np.array_equal(lid2.ranges(p, 0.3), lid.ranges(p, 0.3))

@@ -578,8 +578,9 @@ class DisinfectNavEnv(gym.Env):
         omega = self.world.omega if self._n else 0.0
         scale = self.cell_size / GOAL_DISTANCE_SCALE_M
         _fill_obs(self._x, self._y, self._h, self.goal[0], self.goal[1], scale,
-                  speed / rc.v_max, omega / rc.omega_max, lid.offsets, lid.scan_boxes,
-                  lid.max_range, lid.draw_noise(self.np_random), lid.noise_std, obs[: n + 5])
+                  speed / rc.v_max, omega / rc.omega_max, lid.offsets,
+                  lid.boxes_near(self._x, self._y), lid.max_range,
+                  lid.draw_noise(self.np_random), lid.noise_std, obs[: n + 5])
         if self.geodesic_observation:
             obs[n + 5] = min(self._last_geo * scale, GOAL_DISTANCE_CAP)
             ux, uy = _next_centre_direction(self.distance_field, self._x, self._y,
