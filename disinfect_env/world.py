@@ -338,6 +338,15 @@ class World:
             poly.filter = obstacle_filter
             shapes.append(poly)
         space.add(*shapes)
+        self.space = space
+        self.obstacle_shapes = shapes
+        # the query filter that sees obstacles only (for lidar ground truth)
+        self.obstacle_query_filter = pymunk.ShapeFilter(mask=OBSTACLE_CATEGORY)
+        self._add_robot(x, y, heading)
+
+    def _add_robot(self, x: float, y: float, heading: float) -> None:
+        """A new robot body and disc at (x, y), at rest, with a new contact log."""
+        space = self.space
         mass = float(self.robot.mass_kg)
         body = pymunk.Body(mass, math.inf)
         body.position = (x, y)
@@ -354,13 +363,32 @@ class World:
         space.on_collision(
             ROBOT_TYPE, OBSTACLE_TYPE, begin=_on_begin, separate=_on_separate, data=log
         )
-        self.space = space
         self.body = body
         self.shape = circle
-        self.obstacle_shapes = shapes
         self.contacts = log
-        # the query filter that sees obstacles only (for lidar ground truth)
-        self.obstacle_query_filter = pymunk.ShapeFilter(mask=OBSTACLE_CATEGORY)
+
+    def restart(self, start: tuple[float, float], heading: float = 0.0) -> None:
+        """Begin a new drive on the same map: as ``World(grid, start, heading, ...)`` with
+        this world's configs, without rebuilding the obstacles (on a floor plan's hundreds of
+        boxes that is most of a reset: 1-4 ms against 0.1 ms).
+
+        The old robot body and disc leave the space (Chipmunk drops their contacts with
+        them) and new ones enter it. What a space keeps between steps besides its obstacles
+        (a step counter, the last time step, memory pools) enters the solver only through
+        contacts cached from earlier steps, and a new disc has none, so the drive is the
+        one a new World gives, bit for bit (the tests compare whole drives with contacts,
+        ones that end in contact included)."""
+        sx, sy, h = float(start[0]), float(start[1]), float(heading)
+        if not (math.isfinite(sx) and math.isfinite(sy) and math.isfinite(h)):
+            raise ValueError(f"start and heading must be finite, got {start!r}, {heading!r}")
+        self.space.remove(self.body, self.shape)
+        self._add_robot(sx, sy, h)
+        self.start = (sx, sy)
+        self.start_heading = h
+        self.v_cmd = 0.0
+        self.omega_cmd = 0.0
+        self.steps = 0
+        self.physics_steps = 0
 
     # ----------------------------------------------------------------- state
     @property

@@ -1026,3 +1026,43 @@ def test_cost_and_proximity_follow_the_step_not_the_minimum_on_large_maps():
         # steps clear of the walls after the robot had been within the clearance occur
         assert near >= 5 and far >= 5, (near, far)
         env.close()
+
+
+def test_a_reset_on_the_same_map_restarts_its_world_with_the_same_bits():
+    """A reset on the map already loaded restarts the pymunk world (World.restart) instead
+    of rebuilding its obstacles: each episode equals a new env's on that map and seed, bit
+    for bit, also right after an episode that ended in contact."""
+    from disinfect_env.maps import random_blocks
+
+    grid = random_blocks(40, 40, 0.3, rng=np.random.default_rng(2))
+    env = gym.make("DisinfectNav-v0", random_start_goal=True,
+                   terminate_on_collision=False).unwrapped
+    env.reset(seed=0, options={"map": grid})
+    world = env.world
+    rng = np.random.default_rng(5)
+    ended_touching = 0
+    for episode in range(6):
+        for _ in range(150):  # full speed ahead, gently turning: into a wall, and kept there
+            a = np.array([1.0, rng.uniform(-0.2, 0.2)], dtype=np.float32)
+            _, _, term, trunc, _ = env.step(a)
+            if term or trunc:
+                break
+        ended_touching += env.world.touching
+        seed = 100 + episode
+        o1, i1 = env.reset(seed=seed)
+        assert env.world is world  # restarted, not rebuilt
+        new = gym.make("DisinfectNav-v0", random_start_goal=True,
+                       terminate_on_collision=False).unwrapped
+        o2, i2 = new.reset(seed=seed, options={"map": grid})
+        assert o1.tobytes() == o2.tobytes() and _info_bytes(i1) == _info_bytes(i2)
+        for a in rng.uniform(-1, 1, (80, 2)).astype(np.float32):
+            s1, s2 = env.step(a), new.step(a)
+            assert s1[0].tobytes() == s2[0].tobytes() and s1[1:4] == s2[1:4]
+            assert _info_bytes(s1[4]) == _info_bytes(s2[4])
+            if s1[2] or s1[3]:
+                break
+        new.close()
+    assert ended_touching >= 1
+    env.reset(seed=1, options={"map": "paper20"})
+    assert env.world is not world  # another map: a new world
+    env.close()

@@ -196,6 +196,45 @@ def test_rebuild_gives_identical_runs():
     assert runs[0] == runs[1]
 
 
+def test_restart_drives_exactly_as_a_new_world():
+    """World.restart (what a reset on the same map does) against a new World: whole drives
+    with contacts, several of them starting right after one that ended in contact."""
+    from disinfect_env.maps import random_blocks
+
+    grid = random_blocks(40, 40, density=0.3, rng=np.random.default_rng(2))
+    centres = grid.free_centers()
+    rng = np.random.default_rng(0)
+    reused = None
+    ended_touching = collisions = 0
+    pa, pb = np.empty((4, 2)), np.empty((4, 2))
+    for _ in range(30):
+        s = tuple(centres[rng.integers(len(centres))])
+        h = float(rng.uniform(-3.0, 3.0))
+        fresh = World(grid, s, h)
+        if reused is None:
+            reused = World(grid, s, h)
+        else:
+            ended_touching += reused.touching
+            reused.restart(s, h)
+        assert reused.steps == 0 and reused.collisions == 0 and not reused.touching
+        assert reused.position == fresh.position and reused.heading == fresh.heading
+        for v, om in rng.uniform([-1.0, -2.0], [1.0, 2.0], size=(120, 2)):
+            fresh.step(v, om, pa)
+            reused.step(v, om, pb)
+            assert np.array_equal(pa, pb)
+            assert reused.heading == fresh.heading
+            assert tuple(reused.body.velocity) == tuple(fresh.body.velocity)
+            assert reused.touching == fresh.touching
+        assert reused.collisions == fresh.collisions
+        collisions += fresh.collisions
+    assert collisions > 20 and ended_touching >= 3
+    # a restarted world pickles as the drive since its restart
+    w2 = pickle.loads(pickle.dumps(reused))
+    assert w2.position == reused.position and w2.start == reused.start
+    with pytest.raises(ValueError, match="finite"):
+        reused.restart((math.nan, 1.0))
+
+
 def test_rejects_non_finite_commands():
     w = World(open_grid(), (5.0, 5.0))
     with pytest.raises(ValueError):

@@ -422,7 +422,11 @@ class DisinfectNavEnv(gym.Env):
                 f"goal ({goal[0]:g}, {goal[1]:g}) is not reachable from start "
                 f"({start[0]:g}, {start[1]:g}) for a robot of radius {radius:g}"
             )
-        world = World(grid, start, float(heading), self.world_config, self.robot_config)
+        w = self.world
+        if w is not None and w.grid is grid:
+            world = None  # the same map: reset restarts the world (World.restart, same bits)
+        else:
+            world = World(grid, start, float(heading), self.world_config, self.robot_config)
         return dict(bundle=bundle, start=start, goal=goal, heading=float(heading), field=field,
                     d0=float(d0), world=world)
 
@@ -447,7 +451,10 @@ class DisinfectNavEnv(gym.Env):
         start, goal, heading = plan["start"], plan["goal"], plan["heading"]
         self.start, self.goal = start, goal
         self.distance_field = plan["field"]
-        self.world = plan["world"]
+        if plan["world"] is None:
+            self.world.restart(start, heading)
+        else:
+            self.world = plan["world"]
         self.dose_model.reset()
         self._over = None
         self._n = 0
