@@ -554,6 +554,38 @@ def test_cutoff_dose_within_its_stated_bound(range_m):
         assert np.array_equal(cut.dose[near_only], full.dose[near_only])
 
 
+@pytest.mark.parametrize("range_m", [1.5, 4.0, 9.0])
+def test_cutoff_lists_visit_the_rows_in_reach_and_equal_a_visit_of_every_target(range_m):
+    """With a cut-off a block's lists visit only the cell rows and columns within reach:
+    the same lists, entry for entry, as a visit of every target (an empty row_ptr)."""
+    from disinfect_env.disinfection.kernels import _build_cell
+    from disinfect_env.maps import floor_plan, random_blocks
+
+    for grid in (floor_plan(16.0, 12.0, cell_size=0.1, rng=np.random.default_rng(3)),
+                 random_blocks(48, 48, rng=np.random.default_rng(5)), builtin_maps()["rooms30"]):
+        g = DoseModel(grid, UVConfig(range_m=range_m))._geo
+        rng = np.random.default_rng(1)
+        k = g.block
+        skipped = 0
+        for cx, cy in grid.free_centers()[rng.choice(len(grid.free_centers()), 40)]:
+            c, r = int(cx) // k, int(cy) // k
+            box = (float(c * k), float(r * k), float(min((c + 1) * k, g.width)),
+                   float(min((r + 1) * k, g.height)))
+            outs = []
+            for rows in (g.row_ptr, np.zeros(0, dtype=np.int64)):
+                ptr, act = np.empty_like(g._ptr), np.empty_like(g._act)
+                idx = np.empty(1 << 18, dtype=np.int32)
+                n, na = _build_cell(*box, g.geo, g.reach, g.index, ptr, idx, act,
+                                    np.zeros_like(g._stamp), True, rows, g.tcol)
+                outs.append((n, na, ptr[:na + 1].copy(), idx[:n].copy(), act[:na].copy()))
+            (n1, a1, *l1), (n2, a2, *l2) = outs
+            assert (n1, a1) == (n2, a2) and all(np.array_equal(x, y) for x, y in zip(l1, l2))
+            gap = np.hypot(np.maximum(np.maximum(box[0] - g.tgt[:, 0], g.tgt[:, 0] - box[2]), 0),
+                           np.maximum(np.maximum(box[1] - g.tgt[:, 1], g.tgt[:, 1] - box[3]), 0))
+            skipped += int((gap > g.reach + 2.0).sum())
+        assert skipped > 0  # the reach leaves rows and columns out on every map
+
+
 def test_cutoff_kernel_equals_numpy_reference():
     grid = builtin_maps()["rooms30"]
     pos = _trajectory(grid, 40, 2)

@@ -182,7 +182,8 @@ _N_RECENT = 4
 
 
 @njit(cache=True, fastmath=False)
-def _build_cell(x0, y0, x1, y1, geo, reach, bidx, out_ptr, out_idx, out_act, stamp, cull):
+def _build_cell(x0, y0, x1, y1, geo, reach, bidx, out_ptr, out_idx, out_act, stamp, cull,
+                row_ptr, tcol):
     """Occluder candidates of every target for lamps in the closed block of cells F = [x0, x1]
     x [y0, y1] (integer corners).
 
@@ -202,6 +203,14 @@ def _build_cell(x0, y0, x1, y1, geo, reach, bidx, out_ptr, out_idx, out_act, sta
     box tests use small dyadic numbers only, so they are exact (the column bounds are
     rounded, but padded, and only choose buckets). Returns the numbers of candidates and of active
     targets written.
+
+    With a finite ``reach`` only the targets of cell rows and columns that can lie within
+    reach are visited, still in target order: targets are row-major by cell (``row_ptr[r]``
+    is the first target of cell row r, ``tcol`` each target's cell column), a target's
+    midpoint lies in its closed cell, and the rows and columns skipped (one cell of padding
+    on every side) are farther than ``reach`` from F, so the reach test would skip them:
+    the same lists, at a cost that follows the targets in reach, not the map's (an empty
+    ``row_ptr`` visits every target: the tests compare the two).
     """
     tgt = geo.tgt
     own = geo.own
@@ -221,142 +230,170 @@ def _build_cell(x0, y0, x1, y1, geo, reach, bidx, out_ptr, out_idx, out_act, sta
     reach2 = reach * reach
     recent = np.full(_N_RECENT, -1, dtype=np.int64)
     n_recent = 0
-    for t in range(tgt.shape[0]):
-        mx = tgt[t, 0]
-        my = tgt[t, 1]
-        nx = tgt[t, 2]
-        ny = tgt[t, 3]
-        gx = max(max(x0 - mx, mx - x1), 0.0)
-        gy = max(max(y0 - my, my - y1), 0.0)
-        if gx * gx + gy * gy > reach2:
-            continue
-        front = False
-        for i in range(4):
-            if (fx[i] - mx) * nx + (fy[i] - my) * ny > 0.0:
-                front = True
-        if not front:
-            continue
-        # the boxes that shadowed the last few shadowed targets (targets come row by row, so
-        # one of them often shadows this one too): a few tests instead of a walk. A box that
-        # shadows the target meets the hull and passes every filter below, so the walk would
-        # find a shadow too: the verdict is the walk's
-        hit = False
-        if cull:
-            for q in range(_N_RECENT):
-                b = recent[q]
-                if b >= 0 and b != own[t, 0] and _shadows_cell(
-                        mx, my, fx, fy, boxes[b, 0], boxes[b, 1], boxes[b, 2], boxes[b, 3]):
-                    hit = True
-                    break
-        if hit:
-            continue
-        out_act[n_act] = t
-        n_start = n
-        shadowed = False
-        level = mx * nx + my * ny
-        hx0 = min(x0, mx)
-        hx1 = max(x1, mx)
-        hy0 = min(y0, my)
-        hy1 = max(y1, my)
-        i0 = min(max(int(math.floor((hx0 - ox) / bs)), 0), nbx - 1)
-        i1 = min(max(int(math.floor((hx1 - ox) / bs)), 0), nbx - 1)
-        j0 = min(max(int(math.floor((hy0 - oy) / bs)), 0), nby - 1)
-        j1 = min(max(int(math.floor((hy1 - oy) / bs)), 0), nby - 1)
-        mark = t + 1  # stamps of this target (reset by the caller per cell)
-        # from F's end towards M: a box that shadows the target is usually near the lamp
-        fi = min(max(int(math.floor((x0 + 0.5 - ox) / bs)), 0), nbx - 1)
-        fj = min(max(int(math.floor((y0 + 0.5 - oy) / bs)), 0), nby - 1)
-        step_i = 1 if fi <= i0 else -1
-        step_j = 1 if fj <= j0 else -1
-        for ki in range(i1 - i0 + 1):
-            bi = i0 + ki if step_i > 0 else i1 - ki
-            # the buckets of this column that the hull can meet: over the column's strip the
-            # hull lies between its boundary pieces there (F's edges and the segments from
-            # F's corners to M), so their y-range over the strip, padded, bounds it
-            sx0 = max(ox + bi * bs, hx0)
-            sx1 = min(ox + (bi + 1) * bs, hx1)
-            ylo = math.inf
-            yhi = -math.inf
-            if sx0 <= x1 and sx1 >= x0:
-                ylo = y0
-                yhi = y1
-            for i in range(4):
-                ax = max(sx0, min(fx[i], mx))
-                bx_ = min(sx1, max(fx[i], mx))
-                if ax > bx_:
-                    continue
-                if fx[i] == mx:
-                    ylo = min(ylo, min(fy[i], my))
-                    yhi = max(yhi, max(fy[i], my))
-                    continue
-                slope = (my - fy[i]) / (mx - fx[i])
-                ya = fy[i] + slope * (ax - fx[i])
-                yb = fy[i] + slope * (bx_ - fx[i])
-                ylo = min(ylo, min(ya, yb))
-                yhi = max(yhi, max(ya, yb))
-            if ylo > yhi:
+    n_rows = row_ptr.shape[0] - 1
+    by_rows = math.isfinite(reach) and n_rows >= 0
+    if by_rows:
+        r_lo = max(int(math.floor(y0 - reach)) - 2, 0)
+        r_hi = min(int(math.ceil(y1 + reach)) + 1, n_rows - 1)
+    else:
+        r_lo = 0
+        r_hi = 0
+    for row in range(r_lo, r_hi + 1):
+        if by_rows:
+            # cell row `row` spans [row, row + 1]: its targets are at least gy from F
+            gy_lb = max(max(y0 - (row + 1.0), row - y1), 0.0) - 1.0
+            if gy_lb > reach:
                 continue
-            cj0 = max(j0, min(max(int(math.floor((ylo - 1e-7 - oy) / bs)), 0), nby - 1))
-            cj1 = min(j1, min(max(int(math.floor((yhi + 1e-7 - oy) / bs)), 0), nby - 1))
-            for kj in range(cj1 - cj0 + 1):
-                bj = cj0 + kj if step_j > 0 else cj1 - kj
-                q = bj * nbx + bi
-                for e in range(bptr[q], bptr[q + 1]):
-                    b = bitems[e]
-                    if stamp[b] == mark or b == own[t, 0]:
+            gy_lb = max(gy_lb, 0.0)
+            dx = math.sqrt(max(reach2 - gy_lb * gy_lb, 0.0)) + 1.0
+            ta = row_ptr[row]
+            tb = row_ptr[row + 1]
+            if ta == tb:
+                continue
+            c_lo = int(math.floor(x0 - dx)) - 1
+            c_hi = int(math.ceil(x1 + dx)) + 1
+            row_t = tcol[ta:tb]
+            tb = ta + np.searchsorted(row_t, c_hi, side="right")
+            ta = ta + np.searchsorted(row_t, c_lo)
+        else:
+            ta = 0
+            tb = tgt.shape[0]
+        for t in range(ta, tb):
+            mx = tgt[t, 0]
+            my = tgt[t, 1]
+            nx = tgt[t, 2]
+            ny = tgt[t, 3]
+            gx = max(max(x0 - mx, mx - x1), 0.0)
+            gy = max(max(y0 - my, my - y1), 0.0)
+            if gx * gx + gy * gy > reach2:
+                continue
+            front = False
+            for i in range(4):
+                if (fx[i] - mx) * nx + (fy[i] - my) * ny > 0.0:
+                    front = True
+            if not front:
+                continue
+            # the boxes that shadowed the last few shadowed targets (targets come row by row, so
+            # one of them often shadows this one too): a few tests instead of a walk. A box that
+            # shadows the target meets the hull and passes every filter below, so the walk would
+            # find a shadow too: the verdict is the walk's
+            hit = False
+            if cull:
+                for q in range(_N_RECENT):
+                    b = recent[q]
+                    if b >= 0 and b != own[t, 0] and _shadows_cell(
+                            mx, my, fx, fy, boxes[b, 0], boxes[b, 1], boxes[b, 2], boxes[b, 3]):
+                        hit = True
+                        break
+            if hit:
+                continue
+            out_act[n_act] = t
+            n_start = n
+            shadowed = False
+            level = mx * nx + my * ny
+            hx0 = min(x0, mx)
+            hx1 = max(x1, mx)
+            hy0 = min(y0, my)
+            hy1 = max(y1, my)
+            i0 = min(max(int(math.floor((hx0 - ox) / bs)), 0), nbx - 1)
+            i1 = min(max(int(math.floor((hx1 - ox) / bs)), 0), nbx - 1)
+            j0 = min(max(int(math.floor((hy0 - oy) / bs)), 0), nby - 1)
+            j1 = min(max(int(math.floor((hy1 - oy) / bs)), 0), nby - 1)
+            mark = t + 1  # stamps of this target (reset by the caller per cell)
+            # from F's end towards M: a box that shadows the target is usually near the lamp
+            fi = min(max(int(math.floor((x0 + 0.5 - ox) / bs)), 0), nbx - 1)
+            fj = min(max(int(math.floor((y0 + 0.5 - oy) / bs)), 0), nby - 1)
+            step_i = 1 if fi <= i0 else -1
+            step_j = 1 if fj <= j0 else -1
+            for ki in range(i1 - i0 + 1):
+                bi = i0 + ki if step_i > 0 else i1 - ki
+                # the buckets of this column that the hull can meet: over the column's strip the
+                # hull lies between its boundary pieces there (F's edges and the segments from
+                # F's corners to M), so their y-range over the strip, padded, bounds it
+                sx0 = max(ox + bi * bs, hx0)
+                sx1 = min(ox + (bi + 1) * bs, hx1)
+                ylo = math.inf
+                yhi = -math.inf
+                if sx0 <= x1 and sx1 >= x0:
+                    ylo = y0
+                    yhi = y1
+                for i in range(4):
+                    ax = max(sx0, min(fx[i], mx))
+                    bx_ = min(sx1, max(fx[i], mx))
+                    if ax > bx_:
                         continue
-                    stamp[b] = mark
-                    bx0 = boxes[b, 0]
-                    by0 = boxes[b, 1]
-                    bx1 = boxes[b, 2]
-                    by1 = boxes[b, 3]
-                    # max over the box of x . n for an axis-aligned n
-                    reach_n = (bx1 if nx > 0 else -bx0 if nx < 0 else 0.0) * abs(nx) + (
-                        by1 if ny > 0 else -by0 if ny < 0 else 0.0
-                    ) * abs(ny)
-                    if not reach_n > level:
+                    if fx[i] == mx:
+                        ylo = min(ylo, min(fy[i], my))
+                        yhi = max(yhi, max(fy[i], my))
                         continue
-                    if bx0 > hx1 or bx1 < hx0 or by0 > hy1 or by1 < hy0:
-                        continue
-                    bx = (bx0, bx1, bx0, bx1)
-                    by = (by0, by0, by1, by1)
-                    separated = False
-                    for i in range(4):
-                        dx = fx[i] - mx
-                        dy = fy[i] - my
-                        f_min = math.inf
-                        f_max = -math.inf
-                        b_min = math.inf
-                        b_max = -math.inf
-                        for k in range(4):
-                            sf = dx * (fy[k] - my) - dy * (fx[k] - mx)
-                            sb = dx * (by[k] - my) - dy * (bx[k] - mx)
-                            f_min = min(f_min, sf)
-                            f_max = max(f_max, sf)
-                            b_min = min(b_min, sb)
-                            b_max = max(b_max, sb)
-                        if (f_min >= 0.0 and b_max < 0.0) or (f_max <= 0.0 and b_min > 0.0):
-                            separated = True
-                            break
-                    if not separated:
-                        if cull and _shadows_cell(mx, my, fx, fy, bx0, by0, bx1, by1):
-                            shadowed = True
-                            recent[n_recent % _N_RECENT] = b
-                            n_recent += 1
-                            break
-                        if n >= out_idx.shape[0]:
-                            return -1, n_act  # buffer full: the caller grows it and retries
-                        out_idx[n] = b
-                        n += 1
+                    slope = (my - fy[i]) / (mx - fx[i])
+                    ya = fy[i] + slope * (ax - fx[i])
+                    yb = fy[i] + slope * (bx_ - fx[i])
+                    ylo = min(ylo, min(ya, yb))
+                    yhi = max(yhi, max(ya, yb))
+                if ylo > yhi:
+                    continue
+                cj0 = max(j0, min(max(int(math.floor((ylo - 1e-7 - oy) / bs)), 0), nby - 1))
+                cj1 = min(j1, min(max(int(math.floor((yhi + 1e-7 - oy) / bs)), 0), nby - 1))
+                for kj in range(cj1 - cj0 + 1):
+                    bj = cj0 + kj if step_j > 0 else cj1 - kj
+                    q = bj * nbx + bi
+                    for e in range(bptr[q], bptr[q + 1]):
+                        b = bitems[e]
+                        if stamp[b] == mark or b == own[t, 0]:
+                            continue
+                        stamp[b] = mark
+                        bx0 = boxes[b, 0]
+                        by0 = boxes[b, 1]
+                        bx1 = boxes[b, 2]
+                        by1 = boxes[b, 3]
+                        # max over the box of x . n for an axis-aligned n
+                        reach_n = (bx1 if nx > 0 else -bx0 if nx < 0 else 0.0) * abs(nx) + (
+                            by1 if ny > 0 else -by0 if ny < 0 else 0.0
+                        ) * abs(ny)
+                        if not reach_n > level:
+                            continue
+                        if bx0 > hx1 or bx1 < hx0 or by0 > hy1 or by1 < hy0:
+                            continue
+                        bx = (bx0, bx1, bx0, bx1)
+                        by = (by0, by0, by1, by1)
+                        separated = False
+                        for i in range(4):
+                            dx = fx[i] - mx
+                            dy = fy[i] - my
+                            f_min = math.inf
+                            f_max = -math.inf
+                            b_min = math.inf
+                            b_max = -math.inf
+                            for k in range(4):
+                                sf = dx * (fy[k] - my) - dy * (fx[k] - mx)
+                                sb = dx * (by[k] - my) - dy * (bx[k] - mx)
+                                f_min = min(f_min, sf)
+                                f_max = max(f_max, sf)
+                                b_min = min(b_min, sb)
+                                b_max = max(b_max, sb)
+                            if (f_min >= 0.0 and b_max < 0.0) or (f_max <= 0.0 and b_min > 0.0):
+                                separated = True
+                                break
+                        if not separated:
+                            if cull and _shadows_cell(mx, my, fx, fy, bx0, by0, bx1, by1):
+                                shadowed = True
+                                recent[n_recent % _N_RECENT] = b
+                                n_recent += 1
+                                break
+                            if n >= out_idx.shape[0]:
+                                return -1, n_act  # buffer full: the caller grows it and retries
+                            out_idx[n] = b
+                            n += 1
+                    if shadowed:
+                        break
                 if shadowed:
                     break
             if shadowed:
-                break
-        if shadowed:
-            n = n_start  # never lit from F: not active, its candidates dropped
-            continue
-        n_act += 1
-        out_ptr[n_act] = n
+                n = n_start  # never lit from F: not active, its candidates dropped
+                continue
+            n_act += 1
+            out_ptr[n_act] = n
     return n, n_act
 
 

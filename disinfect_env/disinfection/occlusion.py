@@ -87,6 +87,13 @@ class _Geometry:
         own_box = cell_box[self.cells[:, 0], self.cells[:, 1]]
         self.own = np.ascontiguousarray(np.column_stack([own_box, self.cells]), dtype=np.int64)
         self.geo = DoseGeometry(self.tgt, self.own, self.boxes, self.occ)
+        # targets are row-major by cell (edge_targets): the first target of each cell row,
+        # and each target's cell column, let _build_cell visit only the rows within reach
+        rows = np.ascontiguousarray(self.cells[:, 0], dtype=np.int64)
+        self.tcol = np.ascontiguousarray(self.cells[:, 1], dtype=np.int64)
+        if n_t and np.any(np.diff(rows * (self.width + 1) + self.tcol) < 0):
+            raise RuntimeError("edge_targets are not row-major by cell")
+        self.row_ptr = np.searchsorted(rows, np.arange(self.height + 1)).astype(np.int64)
         self.index = BoxIndex(self.boxes, margin=0.0, size=self.index_cells(grid.cell_size)).arrays
         self.block = self.block_for(grid.cell_size) if block is None else int(block)
         self.bw = -(-self.width // self.block)  # blocks per row
@@ -140,7 +147,7 @@ class _Geometry:
                 n, n_act = _build_cell(float(c * k), float(r * k), float(min((c + 1) * k, w)),
                                        float(min((r + 1) * k, h)), self.geo, self.reach,
                                        self.index, self._ptr, self._idx, self._act, self._stamp,
-                                       self.shadow_cull)
+                                       self.shadow_cull, self.row_ptr, self.tcol)
                 if n >= 0:
                     break
                 self._idx = np.empty(2 * len(self._idx), dtype=np.int32)  # full: retry bigger
