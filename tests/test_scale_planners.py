@@ -303,6 +303,27 @@ def test_grid_optimal_buckets_relax_the_same_edges_as_the_plain_search():
         assert scanned < optimal_path.last_info["scanned"] / 3
 
 
+def test_grid_optimal_wall_shadow_acts_at_clearance_zero():
+    """At clearance 0 a wall hides a bucket when the segments to its corners cross the
+    wall's interior (SHADOW_DEPTH deep): the same path and length as the plain search, bit
+    for bit, and fewer nodes looked at than with the shadow skip off (a regression: at
+    clearance 0 it never acted, and a 40 m floor plan at 0.1 m took 450 s)."""
+    from agents.planners import grid_optimal
+    from disinfect_env.maps import floor_plan
+
+    for k in range(2):
+        g = floor_plan(16.0, 16.0, cell_size=0.2, rng=np.random.default_rng(50 + k))
+        pts, length = optimal_path(g, g.start, g.goal, 0.0)
+        scanned = optimal_path.last_info["scanned"]
+        ref_pts, ref = optimal_path(g, g.start, g.goal, 0.0, prune=False)
+        assert length == ref
+        np.testing.assert_array_equal(pts, ref_pts)
+        assert grid_optimal.SHADOW_DEPTH == 1e-6
+        _, no_shadow = optimal_path(g, g.start, g.goal, 0.0, shadow_depth=math.inf)
+        assert no_shadow == ref
+        assert scanned < 0.9 * optimal_path.last_info["scanned"]  # 0.67 and 0.80 here
+
+
 def test_grid_optimal_bounds_test_the_start_edges_in_the_search_direction():
     """Found in review: the segment kernel's distance may differ in the last bit between
     a -> b and b -> a; with the start's bound built from centre -> start tests, a clearance

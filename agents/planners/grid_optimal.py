@@ -117,19 +117,32 @@ BUCKET_CELLS = 3
 BUCKET_GROUP = 6
 
 
+#: at clearance 0 a wall hides a bucket when the segments to its corners pass this deep
+#: inside the wall (world units): far beyond rounding, so every segment into the bucket
+#: crosses the wall's interior and the segment kernel's slab test reports it
+SHADOW_DEPTH = 1e-6
+
+
 @njit(cache=True)
-def _shadowed(ux, uy, bx, b, boxes, lim):  # pragma: no cover - numba
+def _shadowed(ux, uy, bx, b, boxes, lim, depth):  # pragma: no cover - numba
     """Whether the segment from (ux, uy) to each corner of the rectangle bx (x0, y0, x1, y1)
-    passes within ``lim`` of box b (then every segment from u into the rectangle does: see
-    :func:`_vis_astar`)."""
+    passes within ``lim`` of box b, or for ``lim <= 0`` meets box b shrunk by ``depth`` on
+    every side (then every segment from u into the rectangle does: see :func:`_vis_astar`;
+    a box that shrinks to nothing hides nothing)."""
     x0 = bx[0]
     y0 = bx[1]
     x1 = bx[2]
     y1 = bx[3]
-    b0 = boxes[b, 0]
-    b1 = boxes[b, 1]
-    b2 = boxes[b, 2]
-    b3 = boxes[b, 3]
+    e = 0.0
+    if lim <= 0.0:
+        e = depth
+        lim = 0.0
+    b0 = boxes[b, 0] + e
+    b1 = boxes[b, 1] + e
+    b2 = boxes[b, 2] - e
+    b3 = boxes[b, 3] - e
+    if not (b0 <= b2 and b1 <= b3):
+        return False
     return (_seg_box_distance(ux, uy, x0, y0, b0, b1, b2, b3) <= lim
             and _seg_box_distance(ux, uy, x1, y1, b0, b1, b2, b3) <= lim
             and _seg_box_distance(ux, uy, x1, y0, b0, b1, b2, b3) <= lim
@@ -159,7 +172,7 @@ def _group_max_min(ptr, hi, lo):  # pragma: no cover - numba
 
 @njit(cache=True)
 def _vis_astar(px, py, h, ub, s, t, bound, sptr, bptr, sbox, bbox, boxes, ptr, items, params,
-               clearance, prune):  # pragma: no cover - numba
+               clearance, prune, depth):  # pragma: no cover - numba
     """A* over the visibility graph of the points (px, py) (node s = start, t = goal), edges
     tested lazily; returns (g_t, parent, expanded, los_tests, scanned).
 
@@ -183,7 +196,11 @@ def _vis_astar(px, py, h, ub, s, t, bound, sptr, bptr, sbox, bbox, boxes, ptr, i
       segment from u into the box passes within lim < clearance of B and is blocked: the
       segment kernel's distances are exact to ~1e-16 of the coordinates, far inside the 1e-9
       margin, and the box index lists B for every segment within clearance + 1e-6 of it.
-      (At a clearance of 1e-9 or less lim <= 0 and only the first two skips act.)
+      At a clearance of 1e-9 or less (lim <= 0) the same argument runs with K = B shrunk
+      by ``depth`` (SHADOW_DEPTH = 1e-6) on every side: the corner segments meet K (the slab test's
+      verdict, wrong at most within ~1e-12 of K), so every segment into the box crosses B
+      at a depth of about 1e-6, where the slab test of the edge check finds it (distance 0,
+      blocked at any clearance >= 0).
     Which B: the box that last blocked a test into this (super-)bucket, and the box that last
     blocked a test during this expansion. A bucket's shadow test comes after a branch-free
     first pass over its nodes (its exact cap, and the nodes that pass a cheap reject) and
@@ -241,9 +258,9 @@ def _vis_astar(px, py, h, ub, s, t, bound, sptr, bptr, sbox, bbox, boxes, ptr, i
                 if dq > scap[q] or dq + sminh[q] > bound:
                     continue
                 c = sblock[q]
-                if c >= 0 and _shadowed(ux, uy, sbox[q], c, boxes, lim):
+                if c >= 0 and _shadowed(ux, uy, sbox[q], c, boxes, lim, depth):
                     continue
-                if last >= 0 and last != c and _shadowed(ux, uy, sbox[q], last, boxes, lim):
+                if last >= 0 and last != c and _shadowed(ux, uy, sbox[q], last, boxes, lim, depth):
                     sblock[q] = last
                     continue
             scm = -np.inf
@@ -276,10 +293,10 @@ def _vis_astar(px, py, h, ub, s, t, bound, sptr, bptr, sbox, bbox, boxes, ptr, i
                     continue
                 if prune:  # a wall that hides the whole bucket (cheaper than its tests)
                     c = bblock[b]
-                    if c >= 0 and _shadowed(ux, uy, bbox[b], c, boxes, lim):
+                    if c >= 0 and _shadowed(ux, uy, bbox[b], c, boxes, lim, depth):
                         continue
                     if last >= 0 and last != c and _shadowed(ux, uy, bbox[b], last, boxes,
-                                                             lim):
+                                                             lim, depth):
                         bblock[b] = last
                         continue
                 for j in range(cnt):
@@ -391,7 +408,8 @@ def endpoint_bound(grid: GridMap, free: np.ndarray, point: Point, index: BoxInde
 
 
 def optimal_path(
-    grid: GridMap, start: Point, goal: Point, clearance: float = 0.0, prune: bool = True
+    grid: GridMap, start: Point, goal: Point, clearance: float = 0.0, prune: bool = True,
+    shadow_depth: float = SHADOW_DEPTH,
 ) -> tuple[np.ndarray, float]:
     """Exact shortest valid path through free cell centres + start + goal, and its length.
 
@@ -451,8 +469,10 @@ def optimal_path(
        wall (:func:`_vis_astar`: the same relaxations as without the buckets, ``prune=False``;
        on the 40 m floor plan at 0.1 m the search looks at a quarter of the nodes).
 
-    The bounds are loosened by a relative 1e-9 against rounding. Raises NoPathError if no
-    path exists.
+    The bounds are loosened by a relative 1e-9 against rounding. ``shadow_depth``: how deep
+    inside a wall the corner segments must pass for the shadow skip at clearance 0
+    (:data:`SHADOW_DEPTH`; ``math.inf`` turns that skip off, for the tests). Raises
+    NoPathError if no path exists.
     """
     if _not_reachable(grid, start, goal):
         raise NoPathError("start and goal lie in different free regions")
@@ -500,7 +520,7 @@ def optimal_path(
     px, py, h, ub = (np.ascontiguousarray(a[order]) for a in (px, py, h, ub))
     length, parent, expanded, tests, scanned = _vis_astar(
         px, py, h, ub, int(pos[0]), int(pos[n - 1]), bound, sptr, bptr, sbox, bbox,
-        *index.arrays, float(clearance), bool(prune))
+        *index.arrays, float(clearance), bool(prune), float(shadow_depth))
     if not np.isfinite(length):
         raise NoPathError(f"no collision-free path at clearance {clearance:g}")
     seq = [int(pos[n - 1])]
