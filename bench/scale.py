@@ -236,11 +236,16 @@ def env_pair_job(grid: GridMap, uv: dict | None, seconds: float, bursts: int = 1
 
 def warm_up() -> None:
     g = make_map("blocks", 64)  # more than 64 boxes: the culled lidar path compiles too
+    # and a small floor plan at a clearance, as the --buildings runs plan (there the first
+    # map otherwise paid the compilation of kernels the blocks map does not reach: 4.4 s
+    # instead of 1.2 s for grid-optimal at 0.1 m)
+    floor = floor_plan(12.0, 12.0, cell_size=0.2)
     for name in planner_names():
-        try:
-            make_planner(name, seed=0).plan(g)
-        except Exception:  # noqa: BLE001 - warm-up only
-            pass
+        for grid, clr in ((g, 0.0), (floor, 0.4 / 0.2)):
+            try:
+                make_planner(name, seed=0, clearance=clr).plan(grid)
+            except Exception:  # noqa: BLE001 - warm-up only
+                pass
     env = gym.make("DisinfectNav-v0").unwrapped
     env.reset(seed=0)
     for _ in range(50):
