@@ -15,8 +15,10 @@ Williams et al. 2005, "An efficient and robust ray-box intersection algorithm"):
     hit iff t_in <= t_out and t_out >= 0, at distance max(t_in, 0)
 
 (closed boxes: a ray grazing a corner or running along a face hits it). On maps with many
-boxes a bucket grid (:class:`~disinfect_env.geometry.BoxIndex`) limits the tests to the
-boxes along each ray, with the same per-box arithmetic, hence the same readings. The boxes are
+boxes a scan tests only the boxes within range of the bucket of a grid
+(:class:`~disinfect_env.geometry.BoxIndex`) that holds the robot, kept as a plain list per
+bucket (:meth:`Lidar.boxes_near`), or walks the grid's buckets along each ray where that
+list would be long; the same per-box arithmetic either way, hence the same readings. The boxes are
 ``GridMap.boxes``: merged obstacle rectangles plus the border walls, the same shapes the pymunk
 world holds, so pymunk's ``Space.segment_query_first`` is the ground truth
 (:func:`pymunk_ranges`, used by the tests and the benchmark).
@@ -283,19 +285,29 @@ class Lidar:
         self._noise = np.zeros(self.n_rays)
         # spatial culling on large maps: buckets about half the range wide (at least 2 cells)
         self.index = None
-        self._near: list | None = None
         if len(self.boxes) > INDEX_MIN_BOXES:
             size = min(max(2.0, 0.5 * self.max_range), 16.0)
             self.index = BoxIndex(self.boxes, margin=0.0, size=size)
+        self._init_near()
+
+    def _init_near(self) -> None:
+        """An empty cache of near lists, one slot per index bucket (none without an index)."""
+        self._near: list | None = None
+        if self.index is not None:
             ox, oy, s, nx, ny = (float(v) for v in self.index.params[:5])
             self._grid = (ox, oy, s, int(nx), int(ny))
             self._near = [None] * (int(nx) * int(ny))
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
-        if state["_near"] is not None:  # the per-bucket lists are a cache: rebuilt on use
+        if state.get("_near") is not None:  # the per-bucket lists are a cache: rebuilt on use
             state["_near"] = [None] * len(state["_near"])
         return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        if "_near" not in state:  # pickled before the near lists
+            self._init_near()
 
     @property
     def scan_boxes(self):

@@ -28,7 +28,9 @@ forward-Euler unicycle kinematics exactly (a straight drive at v for t seconds c
 Collisions are pymunk's: a collision handler between the robot and obstacle collision types
 counts ``begin`` and ``separate`` events. ``collisions`` counts contact episodes (the robot
 going from touching nothing to touching an obstacle); ``touching`` says whether it is in
-contact now. The world is rebuilt from scratch (a new ``pymunk.Space``) whenever the env resets.
+contact now. A reset on another map builds a new World (a new ``pymunk.Space``); on the map
+already loaded it restarts this one (:meth:`World.restart`: a new robot body and disc, the
+obstacles kept), which drives exactly as a new World would.
 Pickling and deep copies: pymunk can pickle a Space, but it does not restore the contact
 solver's cached state bit for bit (a restored copy drifts slightly while in contact), so a World
 pickles as its inputs (map, start, heading, configs) plus the log of requested commands, and

@@ -566,7 +566,7 @@ def test_cutoff_lists_visit_the_rows_in_reach_and_equal_a_visit_of_every_target(
         g = DoseModel(grid, UVConfig(range_m=range_m))._geo
         rng = np.random.default_rng(1)
         k = g.block
-        skipped = 0
+        skipped = active = 0
         for cx, cy in grid.free_centers()[rng.choice(len(grid.free_centers()), 40)]:
             c, r = int(cx) // k, int(cy) // k
             box = (float(c * k), float(r * k), float(min((c + 1) * k, g.width)),
@@ -580,10 +580,46 @@ def test_cutoff_lists_visit_the_rows_in_reach_and_equal_a_visit_of_every_target(
                 outs.append((n, na, ptr[:na + 1].copy(), idx[:n].copy(), act[:na].copy()))
             (n1, a1, *l1), (n2, a2, *l2) = outs
             assert (n1, a1) == (n2, a2) and all(np.array_equal(x, y) for x, y in zip(l1, l2))
+            active += a1
             gap = np.hypot(np.maximum(np.maximum(box[0] - g.tgt[:, 0], g.tgt[:, 0] - box[2]), 0),
                            np.maximum(np.maximum(box[1] - g.tgt[:, 1], g.tgt[:, 1] - box[3]), 0))
             skipped += int((gap > g.reach + 2.0).sum())
-        assert skipped > 0  # the reach leaves rows and columns out on every map
+        assert skipped > 0 and active > 0  # rows and columns left out, lists not empty
+
+
+def test_a_reach_beyond_any_map_takes_every_target():
+    """Review finding: a cut-off of 1e19 m or more overflowed the row window's integers and
+    left every list empty (zero dose). Such a reach visits every target: the exact doses."""
+    grid = builtin_maps()["paper20"]
+    pos = _trajectory(grid, 30, 4)
+    exact = DoseModel(grid, UVConfig())
+    exact.accumulate(pos, 0.1)
+    assert exact.dose.sum() > 0.0
+    for range_m in (1e6, 1e19, 1e30):
+        far = DoseModel(grid, UVConfig(range_m=range_m))
+        far.accumulate(pos, 0.1)
+        assert np.array_equal(far.dose, exact.dose)
+
+
+def test_a_geometry_pickled_before_the_row_windows_still_builds_its_lists():
+    import pickle
+
+    from disinfect_env.disinfection.occlusion import _Geometry
+
+    grid = builtin_maps()["rooms30"]
+    pos = _trajectory(grid, 30, 5)
+    new = DoseModel(grid, UVConfig(range_m=4.0))
+    geo = new._geo
+    state = {k: v for k, v in geo.__dict__.items() if k not in ("row_ptr", "tcol")}
+    old = object.__new__(type(geo))
+    old.__setstate__(pickle.loads(pickle.dumps(state)))
+    assert np.array_equal(old.row_ptr, geo.row_ptr) and np.array_equal(old.tcol, geo.tcol)
+    ref = DoseModel(grid, UVConfig(range_m=4.0))
+    ref._geo = _Geometry(grid, ref._geo.reach)  # a geometry of its own, lists built afresh
+    new._geo = old
+    new.accumulate(pos, 0.1)
+    ref.accumulate(pos, 0.1)
+    assert new.dose.sum() > 0.0 and np.array_equal(new.dose, ref.dose)
 
 
 def test_cutoff_kernel_equals_numpy_reference():

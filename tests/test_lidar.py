@@ -228,3 +228,9 @@ def test_near_lists_hold_every_box_within_range_of_the_scan():
     assert all(x is None for x in lid2._near)
     p = centres[3]
     assert np.array_equal(lid2.ranges(p, 0.3), lid.ranges(p, 0.3))
+    # a Lidar pickled before the near lists existed loads and scans the same
+    state = {k: v for k, v in lid.__dict__.items() if k not in ("_near", "_grid")}
+    old = object.__new__(Lidar)
+    old.__setstate__(pickle.loads(pickle.dumps(state)))
+    assert np.array_equal(old.ranges(p, 0.3), lid.ranges(p, 0.3))
+    assert pickle.loads(pickle.dumps(old))._near is not None

@@ -322,6 +322,9 @@ def test_grid_optimal_wall_shadow_acts_at_clearance_zero():
         _, no_shadow = optimal_path(g, g.start, g.goal, 0.0, shadow_depth=math.inf)
         assert no_shadow == ref
         assert scanned < 0.9 * optimal_path.last_info["scanned"]  # 0.67 and 0.80 here
+    for bad in (0.0, 1e-12, -1.0, math.nan):  # a shallower depth would not be sound
+        with pytest.raises(ValueError, match="shadow_depth"):
+            optimal_path(g, g.start, g.goal, 0.0, shadow_depth=bad)
 
 
 def test_grid_optimal_bounds_test_the_start_edges_in_the_search_direction():

@@ -474,6 +474,9 @@ def optimal_path(
     (:data:`SHADOW_DEPTH`; ``math.inf`` turns that skip off, for the tests). Raises
     NoPathError if no path exists.
     """
+    if not (shadow_depth >= SHADOW_DEPTH):  # a shallower depth would not be sound
+        raise ValueError(f"shadow_depth must be >= {SHADOW_DEPTH:g} (or inf), "
+                         f"got {shadow_depth!r}")
     if _not_reachable(grid, start, goal):
         raise NoPathError("start and goal lie in different free regions")
     start = (float(start[0]), float(start[1]))

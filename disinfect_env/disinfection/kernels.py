@@ -231,7 +231,9 @@ def _build_cell(x0, y0, x1, y1, geo, reach, bidx, out_ptr, out_idx, out_act, sta
     recent = np.full(_N_RECENT, -1, dtype=np.int64)
     n_recent = 0
     n_rows = row_ptr.shape[0] - 1
-    by_rows = math.isfinite(reach) and n_rows >= 0
+    # (a reach beyond any map, 1e30 say, takes every target: the windows' integers would
+    # overflow, and the reach test keeps them all anyway)
+    by_rows = reach < 1e12 and n_rows >= 0
     if by_rows:
         r_lo = max(int(math.floor(y0 - reach)) - 2, 0)
         r_hi = min(int(math.ceil(y1 + reach)) + 1, n_rows - 1)

@@ -87,13 +87,7 @@ class _Geometry:
         own_box = cell_box[self.cells[:, 0], self.cells[:, 1]]
         self.own = np.ascontiguousarray(np.column_stack([own_box, self.cells]), dtype=np.int64)
         self.geo = DoseGeometry(self.tgt, self.own, self.boxes, self.occ)
-        # targets are row-major by cell (edge_targets): the first target of each cell row,
-        # and each target's cell column, let _build_cell visit only the rows within reach
-        rows = np.ascontiguousarray(self.cells[:, 0], dtype=np.int64)
-        self.tcol = np.ascontiguousarray(self.cells[:, 1], dtype=np.int64)
-        if n_t and np.any(np.diff(rows * (self.width + 1) + self.tcol) < 0):
-            raise RuntimeError("edge_targets are not row-major by cell")
-        self.row_ptr = np.searchsorted(rows, np.arange(self.height + 1)).astype(np.int64)
+        self._row_windows()
         self.index = BoxIndex(self.boxes, margin=0.0, size=self.index_cells(grid.cell_size)).arrays
         self.block = self.block_for(grid.cell_size) if block is None else int(block)
         self.bw = -(-self.width // self.block)  # blocks per row
@@ -110,6 +104,21 @@ class _Geometry:
         self._stamp = np.zeros(len(self.boxes), dtype=np.int64)
         self._add(np.zeros(n_t + 1, np.int32), self._idx[:0], np.arange(n_t))  # slot 0: sweep
         self._publish()
+
+    def _row_windows(self) -> None:
+        """Targets are row-major by cell (edge_targets): the first target of each cell row
+        (``row_ptr``) and each target's cell column (``tcol``) let _build_cell visit only the
+        rows and columns within reach."""
+        rows = np.ascontiguousarray(self.cells[:, 0], dtype=np.int64)
+        self.tcol = np.ascontiguousarray(self.cells[:, 1], dtype=np.int64)
+        if len(rows) and np.any(np.diff(rows * (self.width + 1) + self.tcol) < 0):
+            raise RuntimeError("edge_targets are not row-major by cell")
+        self.row_ptr = np.searchsorted(rows, np.arange(self.height + 1)).astype(np.int64)
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        if "row_ptr" not in state:  # pickled before the row windows
+            self._row_windows()
 
     def _publish(self) -> None:
         self.state = CellLists(self.slot, self.aptr, self.pool, self.act_rng, self.act,

@@ -423,7 +423,8 @@ class DisinfectNavEnv(gym.Env):
                 f"({start[0]:g}, {start[1]:g}) for a robot of radius {radius:g}"
             )
         w = self.world
-        if w is not None and w.grid is grid:
+        if (w is not None and w.grid is grid and w.config is self.world_config
+                and w.robot is self.robot_config):
             world = None  # the same map: reset restarts the world (World.restart, same bits)
         else:
             world = World(grid, start, float(heading), self.world_config, self.robot_config)
