@@ -465,24 +465,3 @@ def seg_boxes_nearest_idx_nb(ax, ay, bx, by, boxes, ptr, items, params, r0):
         if d <= r or (i0 == 0 and j0 == 0 and i1 == nx - 1 and j1 == ny - 1):
             return d
         r *= 2.0
-
-
-@njit(cache=True)
-def seg_boxes_distance_idx_nb(ax, ay, bx, by, boxes, ptr, items, params, cap):
-    # pragma: no cover - jitted
-    """min(cap, distance from segment a->b to the nearest box); exact whenever the true
-    distance is below ``cap`` <= the index margin (boxes farther than the margin are skipped)."""
-    nx = int(params[3])
-    d = cap
-    i0, i1 = _bucket_columns(ax, bx, params)
-    for i in range(i0, i1 + 1):
-        j0, j1 = _bucket_rows(ax, ay, bx, by, i, params)
-        for j in range(j0, j1 + 1):
-            q = j * nx + i
-            for p in range(ptr[q], ptr[q + 1]):
-                b = items[p]
-                v = seg_box_distance_nb(ax, ay, bx, by, boxes[b, 0], boxes[b, 1], boxes[b, 2],
-                                        boxes[b, 3])
-                if v < d:
-                    d = v
-    return d

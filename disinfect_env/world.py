@@ -253,6 +253,14 @@ def _on_separate(arbiter: pymunk.Arbiter, space: pymunk.Space, log: _ContactLog)
         log.touching -= 1
 
 
+def _start_pose(start, heading) -> tuple[float, float, float]:
+    """(x, y, heading) as floats; ValueError unless all are finite."""
+    sx, sy, h = float(start[0]), float(start[1]), float(heading)
+    if not (math.isfinite(sx) and math.isfinite(sy) and math.isfinite(h)):
+        raise ValueError(f"start and heading must be finite, got {start!r}, {heading!r}")
+    return sx, sy, h
+
+
 def _unicycle_velocity(body: pymunk.Body, gravity, damping: float, dt: float) -> None:
     """pymunk velocity_func: v (cos theta, sin theta); omega is left as set (infinite moment)."""
     a = body.angle
@@ -292,18 +300,10 @@ class World:
         self.physics_dt = float(self.config.physics_dt)
         self.control_dt = float(self.config.control_dt)
         self.substeps = self.config.substeps
-        sx, sy = float(start[0]), float(start[1])
-        h = float(heading)
-        if not (math.isfinite(sx) and math.isfinite(sy) and math.isfinite(h)):
-            raise ValueError(f"start and heading must be finite, got {start!r}, {heading!r}")
-        self.start = (sx, sy)
-        self.start_heading = h
-        self._build(sx, sy, h)
-        self.v_cmd = 0.0  # m/s, after limits
-        self.omega_cmd = 0.0  # rad/s, after limits
-        self.steps = 0  # control steps taken
-        self.physics_steps = 0
+        sx, sy, h = _start_pose(start, heading)
+        self._build()
         self._log = np.empty((256, 2))  # requested (v, omega) per control step, for replay
+        self._begin(sx, sy, h)
 
     # ----------------------------------------------------------------- pickling
     def __getstate__(self) -> dict:
@@ -323,7 +323,8 @@ class World:
             self.step(float(v), float(omega))
 
     # ----------------------------------------------------------------- construction
-    def _build(self, x: float, y: float, heading: float) -> None:
+    def _build(self) -> None:
+        """The space and its static obstacles (the robot comes with :meth:`_begin`)."""
         space = pymunk.Space()
         space.gravity = (0.0, 0.0)
         space.damping = 1.0
@@ -344,10 +345,16 @@ class World:
         self.obstacle_shapes = shapes
         # the query filter that sees obstacles only (for lidar ground truth)
         self.obstacle_query_filter = pymunk.ShapeFilter(mask=OBSTACLE_CATEGORY)
-        self._add_robot(x, y, heading)
 
-    def _add_robot(self, x: float, y: float, heading: float) -> None:
-        """A new robot body and disc at (x, y), at rest, with a new contact log."""
+    def _begin(self, x: float, y: float, heading: float) -> None:
+        """A new drive: a new robot body and disc at (x, y), at rest, a new contact log, the
+        counters at zero."""
+        self.start = (x, y)
+        self.start_heading = heading
+        self.v_cmd = 0.0  # m/s, after limits
+        self.omega_cmd = 0.0  # rad/s, after limits
+        self.steps = 0  # control steps taken
+        self.physics_steps = 0
         space = self.space
         mass = float(self.robot.mass_kg)
         body = pymunk.Body(mass, math.inf)
@@ -380,17 +387,9 @@ class World:
         contacts cached from earlier steps, and a new disc has none, so the drive is the
         one a new World gives, bit for bit (the tests compare whole drives with contacts,
         ones that end in contact included)."""
-        sx, sy, h = float(start[0]), float(start[1]), float(heading)
-        if not (math.isfinite(sx) and math.isfinite(sy) and math.isfinite(h)):
-            raise ValueError(f"start and heading must be finite, got {start!r}, {heading!r}")
+        sx, sy, h = _start_pose(start, heading)
         self.space.remove(self.body, self.shape)
-        self._add_robot(sx, sy, h)
-        self.start = (sx, sy)
-        self.start_heading = h
-        self.v_cmd = 0.0
-        self.omega_cmd = 0.0
-        self.steps = 0
-        self.physics_steps = 0
+        self._begin(sx, sy, h)
 
     # ----------------------------------------------------------------- state
     @property

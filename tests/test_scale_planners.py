@@ -295,12 +295,19 @@ def test_grid_optimal_buckets_relax_the_same_edges_as_the_plain_search():
 
     for k in range(2):
         g = floor_plan(20.0, 20.0, cell_size=0.1, rng=np.random.default_rng(40 + k))
-        pts, length = optimal_path(g, g.start, g.goal, 4.0)
-        scanned = optimal_path.last_info["scanned"]
-        ref_pts, ref = optimal_path(g, g.start, g.goal, 4.0, prune=False)
-        assert length == ref
-        np.testing.assert_array_equal(pts, ref_pts)
-        assert scanned < optimal_path.last_info["scanned"] / 3
+        scanned, plain_scanned, _ = _pruned_equals_plain(g, 4.0)
+        assert scanned < plain_scanned / 3
+
+
+def _pruned_equals_plain(g, clearance):
+    """Asserts grid-optimal's pruned search gives the plain search's path and length bit
+    for bit; returns (nodes the pruned one scanned, nodes the plain one scanned, length)."""
+    pts, length = optimal_path(g, g.start, g.goal, clearance)
+    scanned = optimal_path.last_info["scanned"]
+    ref_pts, ref = optimal_path(g, g.start, g.goal, clearance, prune=False)
+    assert length == ref
+    np.testing.assert_array_equal(pts, ref_pts)
+    return scanned, optimal_path.last_info["scanned"], ref
 
 
 def test_grid_optimal_wall_shadow_acts_at_clearance_zero():
@@ -313,11 +320,7 @@ def test_grid_optimal_wall_shadow_acts_at_clearance_zero():
 
     for k in range(2):
         g = floor_plan(16.0, 16.0, cell_size=0.2, rng=np.random.default_rng(50 + k))
-        pts, length = optimal_path(g, g.start, g.goal, 0.0)
-        scanned = optimal_path.last_info["scanned"]
-        ref_pts, ref = optimal_path(g, g.start, g.goal, 0.0, prune=False)
-        assert length == ref
-        np.testing.assert_array_equal(pts, ref_pts)
+        scanned, _, ref = _pruned_equals_plain(g, 0.0)
         assert grid_optimal.SHADOW_DEPTH == 1e-6
         _, no_shadow = optimal_path(g, g.start, g.goal, 0.0, shadow_depth=math.inf)
         assert no_shadow == ref

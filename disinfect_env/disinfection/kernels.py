@@ -247,13 +247,13 @@ def _build_cell(x0, y0, x1, y1, geo, reach, bidx, out_ptr, out_idx, out_act, sta
             if gy_lb > reach:
                 continue
             gy_lb = max(gy_lb, 0.0)
-            dx = math.sqrt(max(reach2 - gy_lb * gy_lb, 0.0)) + 1.0
+            half = math.sqrt(max(reach2 - gy_lb * gy_lb, 0.0)) + 1.0  # x-reach in this row
             ta = row_ptr[row]
             tb = row_ptr[row + 1]
             if ta == tb:
                 continue
-            c_lo = int(math.floor(x0 - dx)) - 1
-            c_hi = int(math.ceil(x1 + dx)) + 1
+            c_lo = int(math.floor(x0 - half)) - 1
+            c_hi = int(math.ceil(x1 + half)) + 1
             row_t = tcol[ta:tb]
             tb = ta + np.searchsorted(row_t, c_hi, side="right")
             ta = ta + np.searchsorted(row_t, c_lo)
